@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# Set everything up on a fresh Debian machine (as root), then run one job:
+#   ./bootstrap.sh suite [ARGS]   the conformance suite against the built-in simulated hand
+#   ./bootstrap.sh test  [ARGS]   the whole test suite (pytest)
+# Idempotent: it installs only what is missing. The virtual environment is ./.venv.
+set -euo pipefail
+cd "$(dirname "$0")"
+job=${1:-}
+[ $# -gt 0 ] && shift
+case "$job" in suite|test) ;; *) echo "usage: $0 suite|test [args...]" >&2; exit 2;; esac
+
+say() { printf '\033[1m[bootstrap]\033[0m %s\n' "$*" >&2; }
+
+# --- system packages (Debian) --------------------------------------------------------------
+missing=()
+have() { command -v "$1" >/dev/null 2>&1; }
+pick_python() {
+  for py in python3.11 python3; do
+    if have "$py" && "$py" -c 'import sys, venv, ensurepip; sys.exit(sys.version_info < (3, 11))' 2>/dev/null; then
+      echo "$py"; return 0
+    fi
+  done
+  return 1
+}
+PY=$(pick_python || true)
+[ -n "$PY" ] || missing+=(python3 python3-venv)
+have cc || missing+=(gcc libc6-dev)
+have make || missing+=(make)
+[ -f /usr/include/cjson/cJSON.h ] || missing+=(libcjson-dev)
+[ -f /usr/include/dds/dds.h ] || missing+=(cyclonedds-dev)
+have idlc || missing+=(cyclonedds-tools)
+if [ "$job" = test ]; then
+  have redis-server || missing+=(redis-server)
+  have chromium || missing+=(chromium)
+fi
+if [ ${#missing[@]} -gt 0 ]; then
+  if [ "$(id -u)" != 0 ]; then
+    echo "missing Debian packages: ${missing[*]} (run as root, or: sudo apt-get install ${missing[*]})" >&2
+    exit 2
+  fi
+  say "installing Debian packages: ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -q
+  apt-get install -y -q --no-install-recommends "${missing[@]}"
+  PY=$(pick_python)
+fi
+
+# --- the project's virtual environment -------------------------------------------------------
+if [ ! -x .venv/bin/python ]; then
+  say "creating .venv with $PY"
+  "$PY" -m venv .venv
+fi
+stamp=.venv/.dex3-installed
+want=$(sha256sum pyproject.toml | cut -d' ' -f1)
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+  say "installing the project and its dependencies into .venv"
+  .venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test]'
+  echo "$want" > "$stamp"
+fi
+
+# --- the C fixtures (independent codec, shim, DDS peer) ---------------------------------------
+if [ -f fixtures/c/Makefile ]; then
+  make -s -C fixtures/c
+fi
+
+# --- the job -----------------------------------------------------------------------------------
+case "$job" in
+  suite)
+    exec .venv/bin/dex3-conformance run "$@"
+    ;;
+  test)
+    set +e
+    .venv/bin/python -m pytest "$@"
+    rc=$?
+    set -e
+    # pytest exits 5 when it collected no tests: that is a failure here, never a pass.
+    if [ $rc -eq 5 ]; then echo "bootstrap: pytest collected no tests" >&2; exit 1; fi
+    exit $rc
+    ;;
+esac

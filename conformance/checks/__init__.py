@@ -1,0 +1,1 @@
+"""The conformance check catalogue (see docs/checks.md once the suite lands)."""

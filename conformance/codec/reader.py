@@ -1,0 +1,128 @@
+"""A stream frame reader: bytes in, frames and discarded byte runs out. No I/O inside.
+
+Feed it chunks split anywhere (:meth:`FrameReader.feed`), then :meth:`FrameReader.close` at the end
+of the stream. It yields every intact frame exactly once, as a :class:`FrameEvent`, and every byte
+it throws away as part of a :class:`Discarded` run with the reason:
+
+- ``noise``: bytes before the next ``FE EE`` header;
+- ``crc``: a header whose 20-byte candidate fails the CRC; the run ends where the next ``FE EE``
+  inside the candidate starts (so a frame that begins inside a broken one is still found);
+- ``truncated``: a header with fewer than 20 bytes after it when the stream closes.
+
+Frame events and discarded runs together account for every input byte once, in stream order.
+Adjacent runs with the same reason are merged; a run is reported when it ends (the next frame, a
+different reason, or :meth:`close`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from conformance.codec.crc import crc32_bytes
+from conformance.codec.frame import MotorCmdFrame, decode_frame
+from conformance.codec.layout import CRC_SPAN, FRAME_LENGTH, HEADER
+
+_N = FRAME_LENGTH
+_CRC_END = CRC_SPAN[1]
+
+
+@dataclass(frozen=True, slots=True)
+class FrameEvent:
+    offset: int  # stream offset of the frame's first byte
+    raw: bytes
+    frame: MotorCmdFrame
+
+
+@dataclass(frozen=True, slots=True)
+class Discarded:
+    offset: int  # stream offset of the run's first byte
+    data: bytes
+    reason: str  # "noise", "crc" or "truncated"
+
+
+Event = FrameEvent | Discarded
+
+
+class FrameReader:
+    def __init__(self) -> None:
+        self._buf = bytearray()
+        self._base = 0  # stream offset of _buf[0]
+        self._pending: tuple[int, bytearray, str] | None = None
+        self._closed = False
+        self.frames = 0
+        self.discarded_bytes = 0
+
+    def _discard(self, out: list[Event], start: int, end: int, reason: str) -> None:
+        if end <= start:
+            return
+        offset = self._base + start
+        data = self._buf[start:end]
+        self.discarded_bytes += end - start
+        p = self._pending
+        if p is not None and p[2] == reason and p[0] + len(p[1]) == offset:
+            p[1].extend(data)
+            return
+        self._flush(out)
+        self._pending = (offset, bytearray(data), reason)
+
+    def _flush(self, out: list[Event]) -> None:
+        if self._pending is not None:
+            offset, data, reason = self._pending
+            out.append(Discarded(offset, bytes(data), reason))
+            self._pending = None
+
+    def feed(self, data: bytes | bytearray | memoryview) -> list[Event]:
+        """Add bytes; return the events they complete, in stream order."""
+        if self._closed:
+            raise RuntimeError("feed() after close()")
+        buf = self._buf
+        buf += data
+        out: list[Event] = []
+        pos, n = 0, len(buf)
+        while True:
+            idx = buf.find(HEADER, pos)
+            if idx < 0:
+                # Keep a trailing FE: it may be the first half of a header.
+                keep = 1 if n > pos and buf[-1] == HEADER[0] else 0
+                self._discard(out, pos, n - keep, "noise")
+                pos = n - keep
+                break
+            self._discard(out, pos, idx, "noise")
+            pos = idx
+            if n - idx < _N:
+                break
+            candidate = bytes(buf[idx: idx + _N])
+            if crc32_bytes(candidate[:_CRC_END]) == int.from_bytes(candidate[_CRC_END:], "little"):
+                self._flush(out)
+                out.append(FrameEvent(self._base + idx, candidate, decode_frame(candidate)))
+                self.frames += 1
+                pos = idx + _N
+            else:
+                nxt = buf.find(HEADER, idx + 1, idx + _N + 1)
+                end = nxt if nxt >= 0 else idx + _N
+                self._discard(out, idx, end, "crc")
+                pos = end
+        del buf[:pos]
+        self._base += pos
+        return out
+
+    def close(self) -> list[Event]:
+        """End of stream: report what is left (and any run still open)."""
+        out: list[Event] = []
+        if not self._closed:
+            self._closed = True
+            idx = self._buf.find(HEADER)
+            if idx < 0:
+                self._discard(out, 0, len(self._buf), "noise")
+            else:
+                self._discard(out, 0, idx, "noise")
+                self._discard(out, idx, len(self._buf), "truncated")
+            self._flush(out)
+            self._base += len(self._buf)
+            self._buf.clear()
+        return out
+
+    @property
+    def buffered(self) -> int:
+        """Bytes held back waiting for more input."""
+        return len(self._buf) + (len(self._pending[1]) if self._pending else 0)

@@ -1,0 +1,16 @@
+"""The Dex3-1 hand model: joints, URDF names, limits, topics, pressure rules (data in hand.toml)."""
+
+from conformance.hand.model import (
+    HAND,
+    SIDES,
+    Hand,
+    PressureReading,
+    classify_pressure,
+    idl_to_urdf,
+    normalise,
+    state_topics,
+    urdf_to_idl,
+)
+
+__all__ = ["HAND", "SIDES", "Hand", "PressureReading", "classify_pressure", "idl_to_urdf", "normalise",
+           "state_topics", "urdf_to_idl"]
