@@ -1,0 +1,182 @@
+"""The reference implementation of every shim operation, over the reference codec.
+
+``ReferenceHandler().handle(op, args)`` returns the result dict or raises
+:class:`~conformance.adapters.base.IutError`. It is what the Python shim serves, what
+``python:conformance.adapters.reference:ReferenceHandler`` names, and the oracle that
+differential checks compare an IUT with. No I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+from conformance import __version__
+from conformance.adapters.base import IutError
+from conformance.codec.crc import crc32_bytes
+from conformance.codec.errors import CodecError
+from conformance.codec.frame import MotorCmdFrame, decode_frame
+from conformance.codec.layout import RAW_FIELDS
+from conformance.codec.mode import RisMode
+from conformance.codec.scaling import ScalingProfile, load_profile
+
+_SPECIAL = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
+
+
+def float_from_json(value: Any, name: str) -> float:
+    """A shim float: a JSON number, or "nan" / "inf" / "-inf" / "f32:XXXXXXXX"."""
+    if isinstance(value, bool):
+        raise IutError("invalid", f"{name} must be a number, not a boolean")
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str):
+        if value in _SPECIAL:
+            return _SPECIAL[value]
+        if value.startswith("f32:") and len(value) == 12:
+            import struct
+
+            try:
+                return struct.unpack("<f", bytes.fromhex(value[4:])[::-1])[0]
+            except ValueError:
+                pass
+    raise IutError("invalid", f"{name} must be a number, 'nan', 'inf', '-inf' or 'f32:XXXXXXXX', not {value!r}")
+
+
+def float_to_json(x: float) -> float | str:
+    if math.isnan(x):
+        return "nan"
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return x
+
+
+def _int(args: dict[str, Any], name: str) -> int:
+    try:
+        v = args[name]
+    except KeyError:
+        raise IutError("invalid", f"missing argument {name!r}") from None
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise IutError("invalid", f"{name} must be an integer, not {v!r}")
+    return v
+
+
+def _hex(args: dict[str, Any], name: str) -> bytes:
+    v = args.get(name)
+    if not isinstance(v, str):
+        raise IutError("invalid", f"{name} must be a hex string")
+    try:
+        return bytes.fromhex(v)
+    except ValueError:
+        raise IutError("invalid", f"{name} is not valid hex") from None
+
+
+class ReferenceHandler:
+    """Serves the shim operations with the reference codec."""
+
+    name = "dex3-conformance reference"
+
+    def __init__(self) -> None:
+        self._profiles: dict[str, ScalingProfile] = {}
+        self._ops: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {
+            "hello": self._hello,
+            "mode.pack": self._mode_pack,
+            "mode.unpack": self._mode_unpack,
+            "crc32": self._crc32,
+            "frame.encode": self._frame_encode,
+            "frame.decode": self._frame_decode,
+            "scale.to_raw": self._to_raw,
+            "scale.from_raw": self._from_raw,
+            "hand_cmd.encode": self._hand_cmd_encode,
+            "hand_cmd.decode": self._hand_cmd_decode,
+            "hand_state.encode": self._hand_state_encode,
+            "hand_state.decode": self._hand_state_decode,
+            "bridge.cmd_to_frames": self._cmd_to_frames,
+            "shutdown": lambda args: {},
+        }
+
+    @property
+    def ops(self) -> list[str]:
+        return list(self._ops)
+
+    def handle(self, op: str, args: dict[str, Any] | None) -> dict[str, Any]:
+        fn = self._ops.get(op)
+        if fn is None:
+            raise IutError("unsupported", f"unknown op {op!r}")
+        if not isinstance(args, dict):
+            raise IutError("invalid", "args must be a JSON object")
+        try:
+            return fn(args)
+        except CodecError as exc:
+            raise IutError(exc.kind, str(exc)) from None
+        except (KeyError, TypeError) as exc:
+            raise IutError("invalid", f"bad arguments for {op}: {exc}") from None
+
+    # -- ops -------------------------------------------------------------------------------
+    def _hello(self, args: dict[str, Any]) -> dict[str, Any]:
+        return {"name": self.name, "version": __version__, "ops": self.ops}
+
+    def _mode_pack(self, a: dict[str, Any]) -> dict[str, Any]:
+        return {"mode": RisMode(_int(a, "motor_id"), _int(a, "status"), _int(a, "timeout")).byte}
+
+    def _mode_unpack(self, a: dict[str, Any]) -> dict[str, Any]:
+        m = RisMode.from_byte(_int(a, "mode"))
+        return {"motor_id": m.motor_id, "status": m.status, "timeout": m.timeout}
+
+    def _crc32(self, a: dict[str, Any]) -> dict[str, Any]:
+        return {"crc": crc32_bytes(_hex(a, "data"))}
+
+    def _frame_encode(self, a: dict[str, Any]) -> dict[str, Any]:
+        f = MotorCmdFrame(RisMode(_int(a, "motor_id"), _int(a, "status"), _int(a, "timeout")),
+                          *(_int(a, r) for r in RAW_FIELDS), res=_int(a, "res") if "res" in a else 0)
+        return {"frame": f.encode().hex()}
+
+    def _frame_decode(self, a: dict[str, Any]) -> dict[str, Any]:
+        return decode_frame(_hex(a, "frame")).to_dict()
+
+    def profile(self, name: Any) -> ScalingProfile:
+        if not isinstance(name, str):
+            raise IutError("invalid", "profile must be a string")
+        if name not in self._profiles:
+            try:
+                self._profiles[name] = load_profile(name)
+            except CodecError as exc:
+                raise IutError("unsupported", str(exc)) from None
+        return self._profiles[name]
+
+    def _to_raw(self, a: dict[str, Any]) -> dict[str, Any]:
+        p = self.profile(a.get("profile", "dex3"))
+        phys = {k: float_from_json(a[k], k) for k in ("tau", "dq", "q", "kp", "kd")}
+        return p.to_raw(**phys)
+
+    def _from_raw(self, a: dict[str, Any]) -> dict[str, Any]:
+        p = self.profile(a.get("profile", "dex3"))
+        return {k: float_to_json(v) for k, v in p.to_physical(**{r: _int(a, r) for r in RAW_FIELDS}).items()}
+
+    def _cmd_to_frames(self, a: dict[str, Any]) -> dict[str, Any]:
+        from conformance.bridge import cmd_to_frames
+        from conformance.idl import hand_cmd_from_json
+
+        p = self.profile(a.get("profile", "dex3"))
+        cmd = hand_cmd_from_json(a["hand_cmd"])
+        return {"frames": [f.hex() for f in cmd_to_frames(cmd, p)]}
+
+    def _hand_cmd_encode(self, a: dict[str, Any]) -> dict[str, Any]:
+        from conformance.idl import encode_hand_cmd, hand_cmd_from_json
+
+        return {"cdr": encode_hand_cmd(hand_cmd_from_json(a["hand_cmd"])).hex()}
+
+    def _hand_cmd_decode(self, a: dict[str, Any]) -> dict[str, Any]:
+        from conformance.idl import decode_hand_cmd, hand_cmd_to_json
+
+        return {"hand_cmd": hand_cmd_to_json(decode_hand_cmd(_hex(a, "cdr")))}
+
+    def _hand_state_encode(self, a: dict[str, Any]) -> dict[str, Any]:
+        from conformance.idl import encode_hand_state, hand_state_from_json
+
+        return {"cdr": encode_hand_state(hand_state_from_json(a["hand_state"])).hex()}
+
+    def _hand_state_decode(self, a: dict[str, Any]) -> dict[str, Any]:
+        from conformance.idl import decode_hand_state, hand_state_to_json
+
+        return {"hand_state": hand_state_to_json(decode_hand_state(_hex(a, "cdr")))}
