@@ -147,7 +147,10 @@ class ScalingProfile:
         return quant + 4 * math.ulp(abs(value) + count)
 
     def limits(self, raw_field: str) -> tuple[float, float]:
-        """The physical values that map exactly onto the raw limits."""
+        """raw min / scale and raw max / scale: the physical range a profile can express.
+
+        Under nearest rounding these map back onto the raw limits; under truncation the division
+        may land a hair inside, one count short (docs/protocol.md, A9)."""
         f = self.fields[raw_field]
         return f.min / self._scale[raw_field], f.max / self._scale[raw_field]
 
