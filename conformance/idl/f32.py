@@ -1,0 +1,55 @@
+"""IEEE-754 binary32 values held in Python floats, bit-exactly (NaN payloads included).
+
+Why this exists: CPython 3.11 converts float32 <-> float64 in hardware (``struct`` 'f'), which
+sets the quiet bit of a signalling NaN (0x7f800001 becomes 0x7fc00001). cyclonedds-python
+serialises through ``struct``, so it cannot carry a signalling NaN. Here a float32 NaN with
+mantissa m is held as the float64 NaN with mantissa ``m << 29`` (same sign, same quiet bit), which
+Python stores and copies without touching; the reverse mapping recovers m. Non-NaN values use the
+ordinary exact widening.
+
+Callers may rely on: ``f32_bits(f32_from_bits(b)) == b`` for every 32-bit pattern b, and
+``to_f32`` being the identity on values that came from ``f32_from_bits``.
+"""
+
+import math
+import struct
+
+_F64_EXP_MASK = 0x7FF0000000000000
+_F32_QUIET = 0x00400000
+
+
+def f32_from_bits(bits: int) -> float:
+    """The Python float holding the float32 with these 32 bits."""
+    if not 0 <= bits <= 0xFFFFFFFF:
+        raise ValueError(f"not a 32-bit pattern: {bits!r}")
+    exponent = (bits >> 23) & 0xFF
+    mantissa = bits & 0x7FFFFF
+    if exponent == 0xFF and mantissa:
+        sign = (bits >> 31) << 63
+        return struct.unpack("<d", struct.pack("<Q", sign | _F64_EXP_MASK | (mantissa << 29)))[0]
+    return struct.unpack("<f", struct.pack("<I", bits))[0]
+
+
+def f32_bits(value: float) -> int:
+    """The 32 bits of ``value`` as a float32 (round to nearest for non-NaN values).
+
+    A NaN keeps its sign and the top 23 bits of its float64 mantissa; if those are all zero the
+    quiet bit is set so the result stays a NaN. Raises ``OverflowError`` for a finite value
+    beyond float32 range.
+    """
+    if math.isnan(value):
+        raw = struct.unpack("<Q", struct.pack("<d", value))[0]
+        mantissa = (raw >> 29) & 0x7FFFFF
+        return ((raw >> 63) << 31) | 0x7F800000 | (mantissa or _F32_QUIET)
+    # struct.pack raises OverflowError ("float too large to pack with f format") for us.
+    return struct.unpack("<I", struct.pack("<f", value))[0]
+
+
+def to_f32(value: float) -> float:
+    """``value`` rounded to the nearest float32, as a Python float (NaN payloads kept)."""
+    return f32_from_bits(f32_bits(value))
+
+
+def same_f32(a: float, b: float) -> bool:
+    """True when a and b are the same float32 bit pattern (NaN == NaN only if bits agree)."""
+    return f32_bits(a) == f32_bits(b)
