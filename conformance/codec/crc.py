@@ -12,7 +12,9 @@ the raw byte stream; :func:`crc32_bytes` makes that word order explicit.
 
 from __future__ import annotations
 
+import array
 import struct
+import sys
 from collections.abc import Iterable, Sequence
 
 import crcmod
@@ -65,5 +67,19 @@ def crc32_bytes(data: bytes, word_order: str = "little") -> int:
         return _mpeg2(data)
     if word_order != "little":
         raise CodecError(f"word_order must be 'little' or 'big', not {word_order!r}")
+    return _mpeg2(_swap_words(data))
+
+
+def _swap_words_array(data: bytes) -> bytes:
+    words = array.array("I", data)  # native words; on a little-endian host these are the LE words
+    words.byteswap()
+    return words.tobytes()
+
+
+def _swap_words_struct(data: bytes) -> bytes:
     n = len(data) // 4
-    return _mpeg2(struct.pack(f">{n}I", *struct.unpack(f"<{n}I", data)))
+    return struct.pack(f">{n}I", *struct.unpack(f"<{n}I", data))
+
+
+# array's byteswap is C; it reads LE words only where the host is little endian with 4-byte "I".
+_swap_words = _swap_words_array if sys.byteorder == "little" and array.array("I").itemsize == 4 else _swap_words_struct

@@ -113,4 +113,23 @@ def decode_frame(data: bytes | bytearray | memoryview, *, reserved: str = "accep
         raise FrameCrcError(expected, crc)
     if res and reserved == "error":
         raise ReservedByteError(res)
-    return MotorCmdFrame(RisMode.from_byte(mode), tor, spd, pos, kp, kd, res)
+    return frame_from_fields(head, mode, res, tor, spd, pos, kp, kd)
+
+
+_new = object.__new__
+_set = object.__setattr__
+_MODES = tuple(RisMode.from_byte(b) for b in range(256))  # immutable, so shared
+
+
+def frame_from_fields(head: bytes, mode: int, res: int, tor: int, spd: int, pos: int, kp: int, kd: int,
+                      crc: int = 0) -> MotorCmdFrame:
+    """Build a frame from one ``STRUCT.unpack`` tuple without re-validating it.
+
+    Every value came out of the frame's struct, so each is in range by construction; skipping
+    the validating constructor makes the decode hot path several times faster.
+    """
+    f = _new(MotorCmdFrame)
+    for name, value in (("mode", _MODES[mode]), ("tor_des", tor), ("spd_des", spd), ("pos_des", pos),
+                        ("k_pos", kp), ("k_spd", kd), ("res", res)):
+        _set(f, name, value)
+    return f

@@ -19,11 +19,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from conformance.codec.crc import crc32_bytes
-from conformance.codec.frame import MotorCmdFrame, decode_frame
-from conformance.codec.layout import CRC_SPAN, FRAME_LENGTH, HEADER
+from conformance.codec.frame import MotorCmdFrame, frame_from_fields
+from conformance.codec.layout import CRC_SPAN, FRAME_LENGTH, HEADER, STRUCT
 
 _N = FRAME_LENGTH
 _CRC_END = CRC_SPAN[1]
+_unpack = STRUCT.unpack
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,9 +93,10 @@ class FrameReader:
             if n - idx < _N:
                 break
             candidate = bytes(buf[idx: idx + _N])
-            if crc32_bytes(candidate[:_CRC_END]) == int.from_bytes(candidate[_CRC_END:], "little"):
+            fields = _unpack(candidate)
+            if crc32_bytes(candidate[:_CRC_END]) == fields[-1]:
                 self._flush(out)
-                out.append(FrameEvent(self._base + idx, candidate, decode_frame(candidate)))
+                out.append(FrameEvent(self._base + idx, candidate, frame_from_fields(*fields)))
                 self.frames += 1
                 pos = idx + _N
             else:

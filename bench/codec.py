@@ -1,0 +1,102 @@
+"""Codec throughput, each figure beside a plain struct + zlib.crc32 baseline from the same run.
+
+    .venv/bin/python bench/codec.py [--seconds 1.0]
+
+Prints frames/s for encode, decode and the stream reader, and CRC throughput in MB/s. The
+baseline does the same struct work with zlib's CRC-32 (a C routine), so the ratio shows what the
+reference codec's declarations, validation and Unitree word order cost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import struct
+import time
+import zlib
+from collections.abc import Callable
+
+from conformance.codec import FrameReader, MotorCmdFrame, RisMode, decode_frame, encode_frame
+from conformance.codec.crc import crc32_bytes
+
+FMT = struct.Struct("<2sBBhhihhI")
+
+
+def rate(fn: Callable[[], int], seconds: float) -> float:
+    """Items per second: calls fn (which returns how many items it did) until the time is up."""
+    done, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < seconds:
+        done += fn()
+    return done / elapsed
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=1.0)
+    s = ap.parse_args().seconds
+    frames = [MotorCmdFrame(RisMode(i % 7, 1, i & 1), i, -i, i * 977, i % 300, 3) for i in range(1000)]
+    blobs = [f.encode() for f in frames]
+    stream = b"".join(b + (b"\x00\xfe" if i % 10 == 0 else b"") for i, b in enumerate(blobs))
+    base_blobs = [b[:16] + zlib.crc32(b[:16]).to_bytes(4, "little") for b in blobs]
+    base_stream = b"".join(b + (b"\x00\xfe" if i % 10 == 0 else b"") for i, b in enumerate(base_blobs))
+    buf64 = bytes(range(64)) * 16  # 1 KiB
+
+    def enc() -> int:
+        for f in frames:
+            encode_frame(f)
+        return len(frames)
+
+    def enc_base() -> int:
+        for f in frames:
+            body = FMT.pack(b"\xfe\xee", f.mode.byte, 0, f.tor_des, f.spd_des, f.pos_des, f.k_pos, f.k_spd, 0)
+            body[:16] + zlib.crc32(body[:16]).to_bytes(4, "little")
+        return len(frames)
+
+    def dec() -> int:
+        for b in blobs:
+            decode_frame(b)
+        return len(blobs)
+
+    def dec_base() -> int:
+        for b in base_blobs:
+            t = FMT.unpack(b)
+            t[-1] == zlib.crc32(b[:16])
+        return len(blobs)
+
+    def reader() -> int:
+        r = FrameReader()
+        for k in range(0, len(stream), 256):
+            r.feed(stream[k:k + 256])
+        r.close()
+        return r.frames
+
+    def reader_base() -> int:
+        n, i, data = 0, 0, base_stream
+        while (i := data.find(b"\xfe\xee", i)) >= 0 and i + 20 <= len(data):
+            t = FMT.unpack_from(data, i)
+            if t[-1] == zlib.crc32(data[i:i + 16]):
+                n += 1
+                i += 20
+            else:
+                i += 1
+        return n
+
+    def crc() -> int:
+        crc32_bytes(buf64)
+        return len(buf64)
+
+    def crc_base() -> int:
+        zlib.crc32(buf64)
+        return len(buf64)
+
+    rows = [("encode (frames/s)", enc, enc_base), ("decode (frames/s)", dec, dec_base),
+            ("stream reader (frames/s)", reader, reader_base), ("CRC over 1 KiB (MB/s)", crc, crc_base)]
+    print(f"{'operation':28} {'reference':>14} {'struct+zlib':>14} {'ratio':>7}")
+    for name, fn, base in rows:
+        a, b = rate(fn, s), rate(base, s)
+        if "MB/s" in name:
+            a, b = a / 1e6, b / 1e6
+        print(f"{name:28} {a:14,.0f} {b:14,.0f} {a / b:7.2f}")
+
+
+if __name__ == "__main__":
+    main()
