@@ -10,3 +10,36 @@ endpoints), ``strategies`` (Hypothesis).
 
 Only ``idlc`` and ``discovery`` do I/O (a subprocess, DDS).
 """
+
+from conformance.idl.cdr import (
+    CdrError,
+    decode_hand_cmd,
+    decode_hand_state,
+    encode_hand_cmd,
+    encode_hand_state,
+)
+from conformance.idl.jsonmap import (
+    JsonMappingError,
+    hand_cmd_from_json,
+    hand_cmd_to_json,
+    hand_state_from_json,
+    hand_state_to_json,
+)
+from conformance.idl.types import (
+    HandCmd_,
+    HandState_,
+    IMUState_,
+    MotorCmd_,
+    MotorState_,
+    PressSensorState_,
+    make_hand_cmd,
+    make_hand_state,
+)
+
+__all__ = [
+    "CdrError", "JsonMappingError",
+    "HandCmd_", "HandState_", "IMUState_", "MotorCmd_", "MotorState_", "PressSensorState_",
+    "make_hand_cmd", "make_hand_state",
+    "encode_hand_cmd", "decode_hand_cmd", "encode_hand_state", "decode_hand_state",
+    "hand_cmd_to_json", "hand_cmd_from_json", "hand_state_to_json", "hand_state_from_json",
+]

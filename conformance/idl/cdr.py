@@ -25,6 +25,7 @@ import math
 import struct
 from typing import Any, Literal, TypeVar
 
+from conformance.codec.errors import CodecError
 from conformance.idl.f32 import f32_bits, f32_from_bits
 from conformance.idl.layout import Array, Node, Prim, Seq, Struct, join_path, layout_of, min_size
 from conformance.idl.types import HandCmd_, HandState_
@@ -42,9 +43,11 @@ _OTHER_REPRESENTATIONS = {
 _PADDING_MASK = 0x0003
 
 
-class CdrError(ValueError):
+class CdrError(CodecError):
     """Encoding or decoding failed. ``path`` names the field (e.g. ``motor_cmd[3].kp``, empty for
-    the whole sample), ``offset`` the byte offset in the full buffer (decode only)."""
+    the whole sample), ``offset`` the byte offset in the full buffer (decode only). A
+    ``CodecError`` (so a ``ValueError``) of kind ``"invalid"``, like the project's other codec
+    errors, so the shim adapters map it without special cases."""
 
     def __init__(self, message: str, *, path: str = "", offset: int | None = None) -> None:
         super().__init__(message)
