@@ -368,8 +368,11 @@ def _requests(op: str, profile: ScalingProfile) -> SearchStrategy[Case]:
         return (case(_frame_encode_args(frame_values())) | case(out_of_range, "range")
                 | case(malformed(_frame_encode_args(frame_values())), "malformed"))
     if op == "frame.decode":
+        from conformance.fuzz.mutators import mutated_frame_cases
+
         return (case(frames().map(lambda b: {"frame": b.hex()}))
-                | frames_invalid().map(lambda t: Case(op, {"frame": t[0].hex()}, ("invalid:" + t[1],))))
+                | frames_invalid().map(lambda t: Case(op, {"frame": t[0].hex()}, ("invalid:" + t[1],)))
+                | mutated_frame_cases())
     if op == "scale.to_raw":
         return (case(_physical_args(profile, physical_valid)) | case(_physical_args(profile, physical_boundary), "boundary")
                 | case(_physical_args(profile, physical_any), "any"))
