@@ -27,6 +27,7 @@ from collections.abc import Callable
 from typing import Any
 
 from conformance.adapters.base import Hello, IutCrashed, IutError, IutFailure, IutProtocolError, IutUnreachable
+from conformance.adapters.capture import failure_fields, open_capture
 from conformance.adapters.lifecycle import AdapterBase
 from conformance.adapters.shim import Request, hello_from_result, make_request
 from conformance.adapters.spec import IutSpecError, reject_unknown
@@ -61,11 +62,11 @@ class InProcessIut(AdapterBase):
         self.max_restarts = max_restarts
         self._make = make_handler
         self._json = json_roundtrip
-        self._capture = capture
         self._next_id = 1
         self.last_request: Request | None = None
         self._closed = False
         self._handler = self._start()
+        self._capture, self._own_capture = open_capture(capture, iut=label, adapter="python")
 
     def _start(self) -> Any:
         try:
@@ -81,6 +82,8 @@ class InProcessIut(AdapterBase):
             self._handler = None
             return
         self.restarts += 1
+        if self._capture is not None:
+            self._capture.event("shim", "restart", restarts=self.restarts)
         try:
             self._handler = self._start()
         except IutUnreachable:
@@ -101,20 +104,21 @@ class InProcessIut(AdapterBase):
             raise IutUnreachable(f"{self.label}: gave up after {self.restarts} restarts", req)
         cap = self._capture
         if cap is not None:
-            cap.shim_tx(req)
+            cap.message("tx", "shim", req)
         try:
             result = self._invoke(req)
         except IutError as exc:
             if cap is not None:
-                cap.shim_rx({"id": req["id"], "ok": False, "error": {"kind": exc.kind, "message": exc.message}})
+                cap.message("rx", "shim", {"id": req["id"], "ok": False,
+                                           "error": {"kind": exc.kind, "message": exc.message}})
             raise
         except IutFailure as exc:
             if cap is not None:
-                cap.failure(exc)
+                cap.event("shim", "failure", **failure_fields(exc))
             self._restart()
             raise
         if cap is not None:
-            cap.shim_rx({"id": req["id"], "ok": True, "result": result})
+            cap.message("rx", "shim", {"id": req["id"], "ok": True, "result": result})
         return result
 
     def _invoke(self, req: Request) -> dict[str, Any]:
@@ -151,6 +155,10 @@ class InProcessIut(AdapterBase):
         self._closed = True
         close = getattr(self._handler, "close", None)
         self._handler = None
+        if self._capture is not None:
+            self._capture.event("shim", "close", restarts=self.restarts)
+            if self._own_capture:
+                self._capture.close()
         if callable(close):
             try:
                 close()

@@ -46,6 +46,8 @@ def reply_outcome(obj: dict[str, Any], expected_id: int | None, last_request: Re
         if isinstance(rid, bool) or rid != expected_id:
             raise IutProtocolError(f"reply id {rid!r} where {expected_id} was expected", last_request)
     ok = obj.get("ok")
+    if ("result" in obj) == ("error" in obj):
+        raise IutProtocolError(f"reply must hold exactly one of 'result' and 'error': {_clip(obj)!r}", last_request)
     if ok is True:
         result = obj.get("result")
         if not isinstance(result, dict):

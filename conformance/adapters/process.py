@@ -1,0 +1,532 @@
+"""``process:CMD``: a child process speaking the shim protocol (docs/iut-protocol.md) on stdin/stdout.
+
+CMD is split with :func:`shlex.split` and run without a shell (option ``shell=True`` runs it with
+``/bin/sh -c CMD`` instead). The child gets its own process group, so a shim that forks helpers
+is killed whole.
+
+What callers may rely on:
+
+- ``hello`` is the first request every child gets; :meth:`ProcessIut.hello` returns what the
+  current child answered to it. A child that cannot be started or answers ``hello`` wrongly at
+  open time is :class:`IutUnreachable`.
+- Request ids increase by one per request sent and never repeat within an adapter, across
+  restarts too.
+- :meth:`ProcessIut.call_many` pipelines: it keeps up to ``window`` requests in flight and reads
+  the replies in order, all with non-blocking I/O on one thread (stdin, stdout and stderr are all
+  serviced, so a chatty stderr cannot deadlock the child).
+- Timeout: each reply must arrive within ``timeout`` seconds (default 2) of the previous reply
+  (or of the start of the batch), so a batch's time limit scales with its length.
+- Failures are distinct: the child exits or is killed -> :class:`IutCrashed` (``returncode``,
+  ``signal`` name and ``stderr_tail`` attributes, also in the message); no reply in time ->
+  :class:`IutTimeout`; a line that is not JSON, an unexpected id, a second answer to one request,
+  a reply without its fields -> :class:`IutProtocolError`. Each carries ``last_request``, the
+  request the failure is charged to (for a duplicate answer: the request answered twice).
+- After a failure the child is killed (SIGKILL to its process group), reaped, and restarted, and
+  the batch goes on with the next request (requests in flight and unanswered are sent again to
+  the new child). At most ``max_restarts`` restarts (default 20, counted in ``restarts``);
+  then every remaining request fails with :class:`IutUnreachable`.
+- :meth:`close` is idempotent and bounded (about 1.5 s at worst): it closes the child's stdin,
+  waits briefly, then terminates and kills the group and reaps the child. No zombies are left.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import select
+import shlex
+import signal
+import subprocess
+import time
+from collections import deque
+from typing import Any
+
+from conformance.adapters.base import (
+    Hello,
+    IutCrashed,
+    IutError,
+    IutFailure,
+    IutProtocolError,
+    IutTimeout,
+    IutUnreachable,
+    Reply,
+)
+from conformance.adapters.capture import CaptureWriter, failure_fields, open_capture
+from conformance.adapters.lifecycle import AdapterBase
+from conformance.adapters.shim import Request, decode_reply_line, hello_from_result, reply_outcome
+from conformance.adapters.spec import IutSpecError, reject_unknown
+
+OPTIONS = ("timeout", "start_timeout", "window", "max_restarts", "capture", "shell", "env", "cwd")
+DEFAULT_TIMEOUT = 2.0
+DEFAULT_START_TIMEOUT = 10.0  # an interpreter importing a big library can take seconds to say hello
+DEFAULT_WINDOW = 1024
+DEFAULT_MAX_RESTARTS = 20
+_STDERR_TAIL = 4096
+_MAX_LINE = 16 << 20  # a reply longer than this is a runaway, not a reply
+_CHANNEL = "shim"
+
+
+class _Child:
+    """One running shim process and its three non-blocking pipes."""
+
+    def __init__(self, argv: list[str] | str, *, shell: bool, env: dict[str, str] | None, cwd: str | None) -> None:
+        self.proc = subprocess.Popen(argv, shell=shell, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, bufsize=0, env=env, cwd=cwd, start_new_session=True)
+        assert self.proc.stdin and self.proc.stdout and self.proc.stderr
+        self.fd_in = self.proc.stdin.fileno()
+        self.fd_out = self.proc.stdout.fileno()
+        self.fd_err = self.proc.stderr.fileno()
+        for fd in (self.fd_in, self.fd_out, self.fd_err):
+            os.set_blocking(fd, False)
+        self.rbuf = b""  # an incomplete last line
+        self.lines: deque[bytes] = deque()  # complete lines not yet consumed
+        self.stderr_tail = bytearray()
+        self.stdin_open = True
+        self.stdout_open = True
+        self.stderr_open = True
+        self.first_id = 0  # the id of this child's hello: ids below it belong to older children
+
+    def drain_stderr(self) -> None:
+        while self.stderr_open:
+            try:
+                data = os.read(self.fd_err, 1 << 16)
+            except BlockingIOError:
+                return
+            except (OSError, ValueError):
+                data = b""
+            if not data:
+                self.stderr_open = False
+                return
+            self.stderr_tail += data
+            del self.stderr_tail[:-_STDERR_TAIL]
+
+    def kill(self) -> None:
+        """SIGKILL the process group and reap; bounded."""
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+        self._reap(2.0)
+
+    def read_stdout(self) -> None:
+        """Move what stdout has now into ``lines`` / ``rbuf``; EOF clears ``stdout_open``."""
+        chunks = []
+        while True:
+            try:
+                data = os.read(self.fd_out, 1 << 16)
+            except BlockingIOError:
+                break
+            if not data:
+                self.stdout_open = False
+                break
+            chunks.append(data)
+            if len(data) < (1 << 16):
+                break
+        if chunks:
+            parts = (self.rbuf + b"".join(chunks)).split(b"\n")
+            self.rbuf = parts.pop()
+            self.lines.extend(parts)
+
+    def stop(self, goodbye: bytes = b"") -> None:
+        """Polite then firm: ``goodbye`` and EOF on stdin, SIGTERM, SIGKILL; about 1.5 s at worst."""
+        if goodbye and self.stdin_open and self.proc.poll() is None:
+            try:
+                os.write(self.fd_in, goodbye)
+            except OSError:
+                pass  # full or broken pipe: EOF below says the same
+        self.close_stdin()
+        if self._reap(0.5):
+            self._kill_group_leftovers()
+            return
+        try:
+            os.killpg(self.proc.pid, signal.SIGTERM)
+        except (ProcessLookupError, PermissionError):
+            pass
+        if not self._reap(0.5):
+            self.kill()
+        self._kill_group_leftovers()
+
+    def _kill_group_leftovers(self) -> None:
+        # Helpers the shim forked into its group must not outlive it.
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+    def _reap(self, timeout: float) -> bool:
+        try:
+            self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            return False
+        self._close_pipes()
+        return True
+
+    def close_stdin(self) -> None:
+        if self.stdin_open:
+            self.stdin_open = False
+            try:
+                self.proc.stdin.close()  # type: ignore[union-attr]
+            except OSError:
+                pass
+
+    def _close_pipes(self) -> None:
+        self.drain_stderr()
+        self.close_stdin()
+        for f in (self.proc.stdout, self.proc.stderr):
+            try:
+                f.close()  # type: ignore[union-attr]
+            except OSError:
+                pass
+        self.stdout_open = False
+
+    def exit_description(self) -> tuple[int | None, str | None, str]:
+        """(returncode, signal name, text) once the child has exited (waits up to 1 s for it)."""
+        try:
+            rc = self.proc.wait(1.0)
+        except subprocess.TimeoutExpired:
+            return None, None, "closed its stdout but is still running"
+        if rc < 0:
+            try:
+                name = signal.Signals(-rc).name
+            except ValueError:
+                name = f"signal {-rc}"
+            return rc, name, f"was killed by {name}"
+        return rc, None, f"exited with status {rc}"
+
+    def stderr_text(self) -> str:
+        self.drain_stderr()
+        return self.stderr_tail.decode("utf-8", "replace").strip()
+
+
+class ProcessIut(AdapterBase):
+    """A shim child process; see the module docstring for the guarantees."""
+
+    def __init__(self, cmd: str, *, timeout: float = DEFAULT_TIMEOUT, start_timeout: float = DEFAULT_START_TIMEOUT,
+                 window: int = DEFAULT_WINDOW, max_restarts: int = DEFAULT_MAX_RESTARTS, capture: Any = None,
+                 shell: bool = False, env: dict[str, str] | None = None, cwd: str | None = None) -> None:
+        if not cmd.strip():
+            raise IutSpecError("process IUT needs a command: process:CMD")
+        if timeout <= 0 or start_timeout <= 0 or window < 1 or max_restarts < 0:
+            raise IutSpecError("timeout and start_timeout must be > 0, window >= 1, max_restarts >= 0")
+        try:
+            self._argv: list[str] | str = cmd if shell else shlex.split(cmd)
+        except ValueError as exc:
+            raise IutSpecError(f"cannot split command {cmd!r}: {exc}") from None
+        self.label = f"process:{cmd}"
+        self.timeout = float(timeout)
+        self.start_timeout = float(start_timeout)
+        self.window = int(window)
+        self.max_restarts = int(max_restarts)
+        self.restarts = 0
+        self.last_request: Request | None = None
+        self._shell, self._env, self._cwd = shell, env, cwd
+        self._next_id = 1
+        self._child: _Child | None = None
+        self._hello: Hello | None = None
+        self._closed = False
+        self._dead_reason = ""
+        self._cap: CaptureWriter | None
+        self._cap, self._own_cap = open_capture(capture, iut=self.label, adapter="process",
+                                                extra={"timeout": self.timeout, "window": self.window})
+        try:
+            self._start()
+        except IutFailure as exc:
+            self._shutdown_child()
+            if self._cap is not None:
+                self._cap.event(_CHANNEL, "failure", **failure_fields(exc))
+                if self._own_cap:
+                    self._cap.close()
+            if isinstance(exc, IutUnreachable):
+                raise
+            raise IutUnreachable(f"{self.label}: {exc}", exc.last_request) from exc
+
+    # -- child lifecycle ---------------------------------------------------------------------
+    def _start(self) -> None:
+        """Spawn a child and get its hello; raises IutFailure (or IutUnreachable if it cannot spawn)."""
+        try:
+            child = _Child(self._argv, shell=self._shell, env=self._env, cwd=self._cwd)
+        except OSError as exc:
+            raise IutUnreachable(f"{self.label}: cannot start: {exc}") from None
+        child.first_id = self._next_id
+        self._child = child
+        self._hello = None
+        replies, failure = self._exchange([("hello", {})], 0, self.start_timeout)
+        if failure is not None:
+            raise failure[1]
+        err = replies[0].error
+        if err is not None:
+            raise IutProtocolError(f"hello was refused: {err}", self.last_request)
+        self._hello = hello_from_result(replies[0].result or {}, self.last_request)
+        if self._cap is not None:
+            self._cap.event(_CHANNEL, "start", pid=child.proc.pid, hello={
+                "name": self._hello.name, "version": self._hello.version, "ops": sorted(self._hello.ops)})
+
+    def _shutdown_child(self, polite: bool = False) -> None:
+        child, self._child = self._child, None
+        self._hello = None
+        if child is None:
+            return
+        if not polite:
+            child.kill()
+            return
+        bye = {"id": self._next_id, "op": "shutdown", "args": {}}
+        self._next_id += 1
+        if self._cap is not None:
+            self._cap.message("tx", _CHANNEL, bye)
+        child.stop((json.dumps(bye, separators=(",", ":")) + "\n").encode())
+
+    def _restart(self) -> None:
+        """Kill the current child and start a new one; on giving up the adapter is dead."""
+        self._shutdown_child()
+        while self.restarts < self.max_restarts:
+            self.restarts += 1
+            if self._cap is not None:
+                self._cap.event(_CHANNEL, "restart", restarts=self.restarts)
+            try:
+                self._start()
+                return
+            except IutUnreachable as exc:
+                self._dead_reason = str(exc)
+                break
+            except IutFailure as exc:
+                self._dead_reason = f"restart failed: {exc}"
+                self._shutdown_child()
+        self._shutdown_child()
+        self._dead_reason = self._dead_reason or f"gave up after {self.restarts} restarts"
+
+    # -- the public interface ----------------------------------------------------------------
+    def hello(self) -> Hello:
+        """What the current child answered to its first request (restart: the new child's)."""
+        if self._hello is None:
+            raise IutUnreachable(f"{self.label}: {self._dead_reason or 'not running'}", self.last_request)
+        return self._hello
+
+    def call(self, op: str, args: dict[str, Any] | None = None) -> dict[str, Any]:
+        """One request, not pipelined. Raises IutError, or an IutFailure (then the child restarts)."""
+        reply = self.call_many([(op, {} if args is None else args)])[0]
+        if reply.error is not None:
+            raise reply.error
+        return reply.result  # type: ignore[return-value]
+
+    def call_many(self, requests: list[tuple[str, dict[str, Any]]]) -> list[Reply]:
+        """One Reply per request, in order; failures become that request's error and the run goes on."""
+        replies: list[Reply | None] = [None] * len(requests)
+        i = 0
+        while i < len(requests):
+            if self._closed or self._child is None:
+                reason = "adapter is closed" if self._closed else self._dead_reason or "not running"
+                for j in range(i, len(requests)):
+                    op, args = requests[j]
+                    replies[j] = Reply(error=IutUnreachable(f"{self.label}: {reason}",
+                                                            {"id": None, "op": op, "args": args}))
+                break
+            done, failure = self._exchange(requests, i, self.timeout)
+            for j, r in enumerate(done):
+                replies[i + j] = r
+            if failure is None:
+                break
+            index, exc = failure
+            replies[index] = Reply(error=exc)
+            if self._cap is not None:
+                self._cap.event(_CHANNEL, "failure", **failure_fields(exc))
+            self._restart()
+            i = max(index + 1, i + len(done))
+        return replies  # type: ignore[return-value]
+
+    def close(self) -> None:
+        """Idempotent and bounded; leaves no process behind."""
+        if self._closed:
+            return
+        self._closed = True
+        self._shutdown_child(polite=True)
+        if self._cap is not None:
+            self._cap.event(_CHANNEL, "close", restarts=self.restarts)
+            if self._own_cap:
+                self._cap.close()
+
+    def __del__(self) -> None:
+        # A forgotten adapter must not leave a child running.
+        try:
+            if not self._closed and self._child is not None:
+                self._child.kill()
+        except Exception:
+            pass
+
+    # -- the pipelined exchange --------------------------------------------------------------
+    def _exchange(self, requests: list[tuple[str, dict[str, Any]]], start: int,
+                  timeout: float) -> tuple[list[Reply], tuple[int, IutFailure] | None]:
+        """Send requests[start:] to the current child, pipelined; collect replies in order.
+
+        Returns (replies for requests[start:start+k], failure) where failure is None when all
+        were answered, else (index into ``requests``, the IutFailure charged to it); replies
+        already collected for requests after that index are dropped (they are sent again)."""
+        child = self._child
+        assert child is not None
+        n = len(requests)
+        cap = self._cap
+        out: list[Reply] = []
+        sent_reqs: list[Request] = []  # sent_reqs[k] is the request for requests[start + k]
+        wbuf = bytearray()
+        wpos = 0
+        sent = start
+        expect = start
+        deadline = time.monotonic() + timeout
+        encode = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
+
+        def fail(index: int, exc: IutFailure) -> tuple[list[Reply], tuple[int, IutFailure]]:
+            self.last_request = exc.last_request
+            return out[: index - start], (index, exc)
+
+        while expect < n:
+            # Queue more requests while the window allows; ids are assigned as they are queued.
+            if sent < n and sent - expect < self.window and len(wbuf) - wpos < (1 << 16):
+                batch = []
+                while sent < n and sent - expect < self.window and len(batch) < 512:
+                    op, args = requests[sent]
+                    req = {"id": self._next_id, "op": op, "args": args}
+                    self._next_id += 1
+                    sent_reqs.append(req)
+                    try:
+                        line = encode(req)
+                    except (TypeError, ValueError) as exc:
+                        raise ValueError(f"request {op!r} args are not JSON: {exc}") from None
+                    batch.append(line)
+                    sent += 1
+                    if cap is not None:
+                        cap.message("tx", _CHANNEL, req)
+                del wbuf[:wpos]
+                wpos = 0
+                wbuf += ("\n".join(batch) + "\n").encode()
+            self.last_request = sent_reqs[expect - start]
+
+            # Write as much as the pipe takes now.
+            if wpos < len(wbuf) and child.stdin_open:
+                try:
+                    wpos += os.write(child.fd_in, memoryview(wbuf)[wpos:])
+                except BlockingIOError:
+                    pass
+                except OSError as exc:
+                    if exc.errno not in (errno.EPIPE, errno.EBADF):
+                        raise
+                    child.close_stdin()  # the child is gone; read what it left, then report the exit
+
+            # Parse every complete line already buffered before waiting for more.
+            while expect < n and child.lines:
+                line = child.lines.popleft()
+                if cap is not None:
+                    cap.line("rx", _CHANNEL, line)
+                req = sent_reqs[expect - start]
+                try:
+                    obj = decode_reply_line(line, req)
+                    self._check_id(obj, req, child, sent_reqs, start)
+                    outcome = reply_outcome(obj, None, req)
+                except _Duplicate as dup:
+                    return fail(dup.index, dup.failure)
+                except IutProtocolError as exc:
+                    return fail(expect, self._with_stderr(exc, child))
+                out.append(Reply(error=outcome) if isinstance(outcome, IutError) else Reply(result=outcome))
+                expect += 1
+                deadline = time.monotonic() + timeout
+            if expect >= n:
+                break
+            if len(child.rbuf) > _MAX_LINE:
+                child.rbuf = b""
+                return fail(expect, IutProtocolError(f"reply line longer than {_MAX_LINE} bytes",
+                                                     sent_reqs[expect - start]))
+
+            if not child.stdout_open:
+                return fail(expect, self._crash(child, sent_reqs[expect - start]))
+            if sent < n and sent - expect < self.window and len(wbuf) - wpos < (1 << 16):
+                continue  # replies freed window space: queue more before waiting
+            now = time.monotonic()
+            if now >= deadline:
+                exc = IutTimeout(f"{self.label}: no reply within {timeout:g} s to request id "
+                                 f"{sent_reqs[expect - start]['id']}" + _tail(child.stderr_text()),
+                                 sent_reqs[expect - start])
+                return fail(expect, exc)
+            rlist = [child.fd_out, child.fd_err] if child.stderr_open else [child.fd_out]
+            wlist = [child.fd_in] if child.stdin_open and wpos < len(wbuf) else []
+            try:
+                readable, writable, _ = select.select(rlist, wlist, [], deadline - now)
+            except InterruptedError:
+                continue
+            if child.fd_err in readable:
+                child.drain_stderr()
+            if child.fd_out in readable:
+                child.read_stdout()
+
+        # A second answer to the last request often arrives in the same write: catch it now.
+        if out and child.stdout_open:
+            try:
+                readable, _, _ = select.select([child.fd_out], [], [], 0)
+            except InterruptedError:
+                readable = []
+            if readable:
+                child.read_stdout()
+            if child.lines or child.rbuf:
+                line = child.lines[0] if child.lines else child.rbuf
+                last = sent_reqs[-1]
+                if cap is not None:
+                    cap.line("rx", _CHANNEL, line)
+                child.lines.clear()
+                child.rbuf = b""
+                return fail(n - 1, IutProtocolError(
+                    f"{self.label}: unsolicited output after the reply to id {last['id']}: {line[:200]!r}", last))
+        if sent_reqs:
+            self.last_request = sent_reqs[-1]
+        return out, None
+
+    def _check_id(self, obj: dict[str, Any], req: Request, child: _Child, sent_reqs: list[Request], start: int) -> None:
+        rid = obj.get("id")
+        want = req["id"]
+        if isinstance(rid, int) and not isinstance(rid, bool) and rid == want:
+            return
+        if isinstance(rid, int) and not isinstance(rid, bool) and child.first_id <= rid < want:
+            # Charged to the request answered twice when it is in this batch.
+            first_sent = sent_reqs[0]["id"]
+            if rid >= first_sent:
+                k = rid - first_sent
+                raise _Duplicate(start + k, IutProtocolError(
+                    f"{self.label}: request id {rid} was answered twice", sent_reqs[k]))
+            raise IutProtocolError(f"{self.label}: a second answer to an earlier request (id {rid}) "
+                                   f"arrived where id {want} was expected", req)
+        if isinstance(rid, int) and not isinstance(rid, bool) and want < rid < self._next_id:
+            raise IutProtocolError(f"{self.label}: reply to id {rid} arrived before the reply to id {want}", req)
+        raise IutProtocolError(f"{self.label}: reply has id {rid!r} where {want} was expected", req)
+
+    def _crash(self, child: _Child, req: Request) -> IutCrashed:
+        rc, sig, text = child.exit_description()
+        stderr = child.stderr_text()
+        exc = IutCrashed(f"{self.label} {text} before answering request id {req['id']}" + _tail(stderr), req)
+        exc.returncode = rc  # type: ignore[attr-defined]
+        exc.signal = sig  # type: ignore[attr-defined]
+        exc.stderr_tail = stderr  # type: ignore[attr-defined]
+        return exc
+
+    def _with_stderr(self, exc: IutProtocolError, child: _Child) -> IutProtocolError:
+        tail = child.stderr_text()
+        if tail:
+            exc.args = (str(exc) + _tail(tail),)
+        return exc
+
+
+class _Duplicate(Exception):
+    """A reply repeated an id already answered in this batch (index into the batch's requests)."""
+
+    def __init__(self, index: int, failure: IutProtocolError) -> None:
+        self.index, self.failure = index, failure
+
+
+def _tail(stderr: str, lines: int = 10) -> str:
+    if not stderr:
+        return ""
+    return "; stderr tail:\n" + "\n".join(stderr.splitlines()[-lines:])
+
+
+def open_process(body: str, **options: Any) -> ProcessIut:
+    """Factory for ``process:CMD``. Options: timeout, start_timeout, window, max_restarts,
+    capture, shell, env (a dict), cwd."""
+    reject_unknown("process", options, OPTIONS)
+    return ProcessIut(body, **options)
