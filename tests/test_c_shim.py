@@ -333,18 +333,18 @@ def test_scale(shim: Shim) -> None:
         ("scale.to_raw", dict(base, q="one")),
         # 9.765625e-06 N.m * 256000 = 2.5 exactly: truncate 2, nearest-even 2, nearest-away 3
         ("scale.to_raw", dict(base, tau=9.765625e-06, rounding="truncate")),
-        ("scale.to_raw", dict(base, tau=9.765625e-06, rounding="nearest_even")),
-        ("scale.to_raw", dict(base, tau=9.765625e-06, rounding="nearest_away")),
-        ("scale.to_raw", dict(base, tau=-9.765625e-06, rounding="nearest_away")),
+        ("scale.to_raw", dict(base, tau=9.765625e-06, rounding="nearest-even")),
+        ("scale.to_raw", dict(base, tau=9.765625e-06, rounding="nearest-away")),
+        ("scale.to_raw", dict(base, tau=-9.765625e-06, rounding="nearest_away")),  # "_" alias
         # 1.3671875e-05 * 256000 = 3.5: nearest-even 4
-        ("scale.to_raw", dict(base, tau=1.3671875e-05, rounding="nearest_even")),
+        ("scale.to_raw", dict(base, tau=1.3671875e-05, rounding="nearest-even")),
         # strict: kp = 1.5 -> 1 920 000 does not fit
         ("scale.to_raw", dict(base, saturation="strict")),
         ("scale.to_raw", dict(base, kp=0.0, kd=0.0, saturation="strict")),
         # 0.127998046875 * 256000 = 32767.5: truncates into range, rounds out of it
         ("scale.to_raw", dict(base, kp=0.0, kd=0.0, tau=0.127998046875, saturation="strict")),
         ("scale.to_raw", dict(base, kp=0.0, kd=0.0, tau=0.127998046875, saturation="strict",
-                              rounding="nearest_even")),
+                              rounding="nearest-even")),
         ("scale.to_raw", dict(base, rounding="sideways")),
         ("scale.from_raw", {"profile": "dex3", "tor_des": 256, "spd_des": 0, "pos_des": 5215,
                             "k_pos": 0, "k_spd": -1}),
