@@ -1,0 +1,145 @@
+"""The oracles: what makes one case a finding, and which class of finding. Pure.
+
+Five classes, reported apart (each has its own :class:`FindingClass`):
+
+- ``crash``: the IUT died or raised (adapter verdict ``crashed``/``unreachable``);
+- ``hang``: no answer within the timeout (``timeout``);
+- ``protocol-error``: an answer that is not a shim reply (garbage, wrong id, twice...);
+- ``actuation-on-invalid``: the reference refuses the input and the IUT acts on it: a bridge that
+  returns motor frames for an invalid HandCmd_, a decoder that accepts a frame the reference
+  rejects, a reader that emits a frame from bytes the reference discards. Safety first: this class
+  wins over ``differential`` when both apply;
+- ``differential``: any other disagreement with the reference (the comparison is the check
+  catalogue's :func:`conformance.checks.compare.diff`, with the float rule the catalogue's checks
+  use for that op).
+
+A flag's ``signature`` is stable across runs and inputs (class, op, what went wrong, CRC class):
+the campaign keeps one finding per signature.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Any
+
+from conformance.adapters.base import IutError, IutFailure, Reply
+from conformance.checks.compare import diff
+from conformance.checks.verdict import Outcome
+from conformance.fuzz.cases import Case
+
+
+class FindingClass(str, enum.Enum):
+    CRASH = "crash"
+    HANG = "hang"
+    PROTOCOL = "protocol-error"
+    ACTUATION = "actuation-on-invalid"
+    DIFFERENTIAL = "differential"
+
+
+_FAILURE_CLASS = {"crashed": FindingClass.CRASH, "unreachable": FindingClass.CRASH,
+                  "timeout": FindingClass.HANG, "protocol-error": FindingClass.PROTOCOL}
+#: Ops whose ok answer makes something move: a motor frame sent, or a frame accepted.
+ACTUATING_OPS = frozenset({"bridge.cmd_to_frames", "frame.decode", "reader.feed"})
+_FLOAT_FALLBACK = {"scale.from_raw": "ulp4", "hand_cmd.decode": "exact", "hand_cmd.encode": "exact"}
+
+
+@dataclass(frozen=True)
+class Flag:
+    """One case judged a finding."""
+
+    cls: FindingClass
+    signature: str
+    detail: str
+    expected: dict[str, Any]
+    got: dict[str, Any]
+
+
+def outcome_of(reply: Reply) -> Outcome:
+    """An adapter :class:`Reply` as the catalogue's :class:`Outcome`."""
+    if reply.error is None:
+        return Outcome(result=reply.result)
+    e = reply.error
+    if isinstance(e, IutError):
+        return Outcome(error_kind=e.kind, message=e.message)
+    if isinstance(e, IutFailure):
+        return Outcome(failure=e.verdict, message=str(e), last_request=e.last_request)
+    return Outcome(failure="crashed", message=f"{type(e).__name__}: {e}")
+
+
+def reference_outcome(reference: Any, case: Case) -> Outcome:
+    """What the reference handler answers to ``case`` (it raises only IutError, by contract)."""
+    try:
+        return Outcome(result=reference.handle(case.op, case.args))
+    except IutError as exc:
+        return Outcome(error_kind=exc.kind, message=exc.message)
+
+
+def float_rule(op: str) -> str:
+    """The float comparison the catalogue's checks of ``op`` use (the loosest of them)."""
+    rules = _catalogue_rules()
+    return rules.get(op, _FLOAT_FALLBACK.get(op, "exact"))
+
+
+_RULES: dict[str, str] | None = None
+_LOOSENESS = ("exact", "f32", "ulp4")
+
+
+def _catalogue_rules() -> dict[str, str]:
+    global _RULES
+    if _RULES is None:
+        _RULES = {}
+        try:
+            from conformance.checks.base import codec_impl, registered_ids
+
+            for cid in sorted(registered_ids()):
+                try:
+                    impl = codec_impl(cid)
+                except KeyError:
+                    continue  # an observation check
+                op, rule = impl.op, getattr(impl, "floats", "exact")
+                if op and rule in _LOOSENESS and _LOOSENESS.index(rule) > _LOOSENESS.index(_RULES.get(op, "exact")):
+                    _RULES[op] = rule
+        except Exception:  # noqa: BLE001 - the catalogue is optional for the fuzzer: fall back to our rules
+            _RULES = {}
+    return _RULES
+
+
+def _path(detail: str) -> str:
+    head = detail.split(":", 1)[0]
+    return head if head.startswith("result") else "value"
+
+
+def judge(case: Case, expected: Outcome, got: Outcome) -> Flag | None:
+    """The finding ``got`` makes for ``case`` (``expected`` from the reference), or None."""
+    crc = case.tag("crc")
+    suffix = f"[crc:{crc}]" if crc else ""
+
+    def flag(cls: FindingClass, what: str, detail: str) -> Flag:
+        return Flag(cls, f"{cls.value}:{case.op}:{what}{suffix}", detail, expected.to_json(), got.to_json())
+
+    if got.failure is not None:
+        cls = _FAILURE_CLASS.get(got.failure, FindingClass.CRASH)
+        return flag(cls, got.failure, got.message)
+    if not expected.ok and got.ok and case.op in ACTUATING_OPS and _acts(case.op, got.result):
+        return flag(FindingClass.ACTUATION, f"accepted-{expected.error_kind}",
+                    f"reference refuses ({expected.error_kind}: {expected.message}); the IUT acted on it")
+    if "malformed" in case.tags and not expected.ok and not got.ok:
+        return None  # wrong argument types: any error reply is right
+    d = diff(expected, got, float_rule(case.op))
+    if d is None:
+        return None
+    if expected.ok != got.ok:
+        what = f"error-{got.error_kind}" if expected.ok else f"ok-not-{expected.error_kind}"
+    elif not expected.ok:
+        what = f"kind-{expected.error_kind}-got-{got.error_kind}"
+    else:
+        what = _path(d)
+    return flag(FindingClass.DIFFERENTIAL, what, d)
+
+
+def _acts(op: str, result: dict[str, Any] | None) -> bool:
+    if op == "bridge.cmd_to_frames":
+        frames = (result or {}).get("frames")
+        return bool(frames) if isinstance(frames, list) else True
+    return True
