@@ -9,12 +9,16 @@ cannot be actuated safely produces no frame at all:
 - a mode byte's id is not its index, or its status is not LOCK or FOC (``invalid``);
 - any of q, dq, tau, kp, kd is NaN or infinite (``nan``).
 
+Checks run in that order over the whole command (structure before values), so an invalid mode
+anywhere is reported before a NaN anywhere (docs/iut-protocol.md, ``bridge.cmd_to_frames``).
+
 Values beyond a raw field's range follow the profile: ``dex3`` clamps, a strict profile rejects
 (``range``).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from conformance.codec.errors import CodecError, NonFiniteError
@@ -36,19 +40,26 @@ def _mode_byte(m: Any) -> int:
     return m[0] if isinstance(m, (bytes, bytearray)) else int(m)
 
 
-def cmd_to_frame_values(cmd: Any, profile: ScalingProfile) -> list[MotorCmdFrame]:
+def cmd_to_frame_values(cmd: Any, profile: ScalingProfile, **overrides: str) -> list[MotorCmdFrame]:
     motors = list(cmd.motor_cmd)
     if len(motors) != HAND.motors:
         raise BridgeRejected("invalid", f"motor_cmd holds {len(motors)} commands, expected {HAND.motors}")
-    out = []
+    modes = []
     for i, m in enumerate(motors):
         mode = RisMode.from_byte(_mode_byte(m.mode))
         if mode.motor_id != i:
             raise BridgeRejected("invalid", f"motor_cmd[{i}].mode id is {mode.motor_id}, expected {i}")
         if mode.status_class is not StatusClass.NAMED:
             raise BridgeRejected("invalid", f"motor_cmd[{i}].mode status {mode.status} is not LOCK or FOC")
+        modes.append(mode)
+    for i, m in enumerate(motors):
+        for name in ("q", "dq", "tau", "kp", "kd"):
+            if not math.isfinite(getattr(m, name)):
+                raise BridgeRejected("nan", f"motor_cmd[{i}].{name} is not finite")
+    out = []
+    for i, (m, mode) in enumerate(zip(motors, modes)):
         try:
-            raw = profile.to_raw(tau=m.tau, dq=m.dq, q=m.q, kp=m.kp, kd=m.kd)
+            raw = profile.to_raw(tau=m.tau, dq=m.dq, q=m.q, kp=m.kp, kd=m.kd, **overrides)
         except NonFiniteError as exc:
             raise BridgeRejected("nan", f"motor_cmd[{i}].{exc.field} is not finite") from None
         except CodecError as exc:
@@ -57,6 +68,8 @@ def cmd_to_frame_values(cmd: Any, profile: ScalingProfile) -> list[MotorCmdFrame
     return out
 
 
-def cmd_to_frames(cmd: Any, profile: ScalingProfile) -> list[bytes]:
-    """The 20-byte frames, in motor order; raises :class:`BridgeRejected` instead of any frame."""
-    return [f.encode() for f in cmd_to_frame_values(cmd, profile)]
+def cmd_to_frames(cmd: Any, profile: ScalingProfile, **overrides: str) -> list[bytes]:
+    """The 20-byte frames, in motor order; raises :class:`BridgeRejected` instead of any frame.
+
+    ``overrides`` may set ``rounding`` and ``saturation`` (as in the profile) for this call."""
+    return [f.encode() for f in cmd_to_frame_values(cmd, profile, **overrides)]

@@ -109,3 +109,24 @@ def test_json_floats():
         float_from_json("one", "x")
     with pytest.raises(IutError):
         float_from_json(True, "x")
+
+
+def test_structure_is_checked_before_values():
+    cmd = make_hand_cmd()
+    cmd.motor_cmd[0].q = math.nan
+    cmd.motor_cmd[5].mode = 0x65  # status 6 on motor 5
+    with pytest.raises(BridgeRejected, match=r"motor_cmd\[5\]") as e:
+        cmd_to_frames(cmd, DEX3)
+    assert e.value.kind == "invalid"
+
+
+def test_handler_rounding_overrides():
+    args = {"profile": "dex3", "tau": 0, "dq": 0, "q": 2.5 / DEX3.scale("pos_des") * 1.0000001, "kp": 0, "kd": 0}
+    assert H.handle("scale.to_raw", args)["pos_des"] == 2
+    assert H.handle("scale.to_raw", {**args, "rounding": "nearest-away"})["pos_des"] == 3
+    with pytest.raises(IutError) as e:
+        H.handle("scale.to_raw", {**args, "rounding": "up"})
+    assert e.value.kind == "unsupported"
+    with pytest.raises(IutError) as e:
+        H.handle("scale.to_raw", {**args, "kp": 1.5, "saturation": "strict"})
+    assert e.value.kind == "range"

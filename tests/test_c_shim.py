@@ -328,7 +328,7 @@ def test_scale(shim: Shim) -> None:
         ("scale.to_raw", dict(base, tau="nan")),
         ("scale.to_raw", dict(base, q="inf")),
         ("scale.to_raw", dict(base, kd="-inf")),
-        ("scale.to_raw", dict(base, kd=1e308)),              # product overflows: nan too
+        ("scale.to_raw", dict(base, kd=1e308)),              # product overflows: out of range, clamped
         ("scale.to_raw", dict(base, profile="rotor-r10")),
         ("scale.to_raw", dict(base, q="one")),
         # 9.765625e-06 N.m * 256000 = 2.5 exactly: truncate 2, nearest-even 2, nearest-away 3
@@ -356,7 +356,8 @@ def test_scale(shim: Shim) -> None:
     assert ok(r[0]) == {"tor_des": 0, "spd_des": 0, "pos_des": 5215, "k_pos": 32767, "k_spd": 32767}
     assert ok(r[1]) == {"tor_des": 256, "spd_des": 40, "pos_des": -5215, "k_pos": -32768, "k_spd": 0}
     assert ok(r[2])["pos_des"] == 2**31 - 1
-    assert [kind(x) for x in r[3:7]] == ["nan"] * 4
+    assert [kind(x) for x in r[3:6]] == ["nan"] * 3
+    assert ok(r[6])["k_spd"] == 32767
     assert r[3]["error"]["detail"] == {"field": "tau"}
     assert kind(r[7]) == "unsupported"
     assert kind(r[8]) == "invalid"

@@ -53,8 +53,9 @@ def test_word_order_traps_differ():
 
 @pytest.mark.parametrize("n", [1, 2, 3, 5, 17])
 def test_refuses_partial_words(n):
-    with pytest.raises(CrcLengthError, match="multiple of 4"):
+    with pytest.raises(CrcLengthError, match="multiple of 4") as e:
         crc32_bytes(bytes(n))
+    assert e.value.kind == "length"
 
 
 @pytest.mark.parametrize("bad", [[-1], [2**32], [1.0], [True]])

@@ -19,7 +19,7 @@ from conformance.codec.errors import CodecError
 from conformance.codec.frame import MotorCmdFrame, decode_frame
 from conformance.codec.layout import RAW_FIELDS
 from conformance.codec.mode import RisMode
-from conformance.codec.scaling import ScalingProfile, load_profile
+from conformance.codec.scaling import ROUNDING_MODES, SATURATION_POLICIES, ScalingProfile, load_profile
 
 _SPECIAL = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
 
@@ -144,10 +144,22 @@ class ReferenceHandler:
                 raise IutError("unsupported", str(exc)) from None
         return self._profiles[name]
 
+    @staticmethod
+    def overrides(a: dict[str, Any]) -> dict[str, str]:
+        """The optional ``rounding`` / ``saturation`` arguments, checked (unknown -> unsupported)."""
+        out = {}
+        for key, allowed in (("rounding", ROUNDING_MODES), ("saturation", SATURATION_POLICIES)):
+            if key in a:
+                value = a[key]
+                if value not in allowed:
+                    raise IutError("unsupported", f"{key} {value!r} is not one of {', '.join(allowed)}")
+                out[key] = value
+        return out
+
     def _to_raw(self, a: dict[str, Any]) -> dict[str, Any]:
         p = self.profile(a.get("profile", "dex3"))
         phys = {k: float_from_json(a[k], k) for k in ("tau", "dq", "q", "kp", "kd")}
-        return p.to_raw(**phys)
+        return p.to_raw(**phys, **self.overrides(a))
 
     def _from_raw(self, a: dict[str, Any]) -> dict[str, Any]:
         p = self.profile(a.get("profile", "dex3"))
@@ -159,7 +171,7 @@ class ReferenceHandler:
 
         p = self.profile(a.get("profile", "dex3"))
         cmd = hand_cmd_from_json(a["hand_cmd"])
-        return {"frames": [f.hex() for f in cmd_to_frames(cmd, p)]}
+        return {"frames": [f.hex() for f in cmd_to_frames(cmd, p, **self.overrides(a))]}
 
     def _hand_cmd_encode(self, a: dict[str, Any]) -> dict[str, Any]:
         from conformance.idl import encode_hand_cmd, hand_cmd_from_json

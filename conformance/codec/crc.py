@@ -33,7 +33,7 @@ _mpeg2 = crcmod.mkCrcFun(POLY | (1 << 32), initCrc=INIT, rev=REFIN, xorOut=XOROU
 
 
 class CrcLengthError(CodecError):
-    kind = "invalid"
+    kind = "length"
 
     def __init__(self, length: int) -> None:
         self.length = length
