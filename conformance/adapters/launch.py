@@ -1,0 +1,101 @@
+"""Launching an IUT's own program next to an adapter (``serial:pty``, later ``dds:``), with placeholders.
+
+``LaunchedPeer("my-iut --port {tty} --baud {baud}", tty="/dev/pts/3", baud=4000000)`` splits the
+command with :func:`shlex.split` (no shell), fills ``{name}`` placeholders in each argument from
+the keyword arguments, and starts it in its own process group with stdin closed, stdout and
+stderr to a temporary file (so a chatty peer can never block on a full pipe). :meth:`stop` is
+idempotent and bounded (about 1 s): SIGTERM, then SIGKILL to the whole group, then reap.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import signal
+import subprocess
+import tempfile
+from typing import Any
+
+from conformance.adapters.base import IutUnreachable
+from conformance.adapters.spec import IutSpecError
+
+_TAIL = 4096
+
+
+def fill_placeholders(cmd: str, **values: Any) -> list[str]:
+    """argv for ``cmd`` with ``{name}`` replaced in every argument; unknown names are config errors."""
+    try:
+        argv = shlex.split(cmd)
+    except ValueError as exc:
+        raise IutSpecError(f"cannot split launch command {cmd!r}: {exc}") from None
+    if not argv:
+        raise IutSpecError("empty launch command")
+    try:
+        return [arg.format(**values) for arg in argv]
+    except (KeyError, IndexError, ValueError) as exc:
+        raise IutSpecError(f"launch command {cmd!r}: unknown or bad placeholder {exc}; "
+                           f"available: {', '.join('{' + k + '}' for k in values)}") from None
+
+
+class LaunchedPeer:
+    """A running peer program; ``proc`` is its Popen, ``argv`` what was run."""
+
+    def __init__(self, cmd: str, *, env: dict[str, str] | None = None, cwd: str | None = None,
+                 **placeholders: Any) -> None:
+        self.argv = fill_placeholders(cmd, **placeholders)
+        self._log = tempfile.TemporaryFile()
+        try:
+            self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT,
+                                         env=env, cwd=cwd, start_new_session=True)
+        except OSError as exc:
+            self._log.close()
+            raise IutUnreachable(f"cannot launch {self.argv[0]!r}: {exc}") from None
+        self._stopped = False
+
+    def exited(self) -> int | None:
+        """The exit status if the peer has exited (negative: killed by that signal), else None."""
+        return self.proc.poll()
+
+    def describe_exit(self) -> str:
+        rc = self.proc.poll()
+        if rc is None:
+            return "is running"
+        if rc < 0:
+            try:
+                return f"was killed by {signal.Signals(-rc).name}"
+            except ValueError:
+                return f"was killed by signal {-rc}"
+        return f"exited with status {rc}"
+
+    def output_tail(self) -> str:
+        """The last few KiB of what the peer wrote on stdout/stderr."""
+        try:
+            size = os.fstat(self._log.fileno()).st_size
+            self._log.seek(max(0, size - _TAIL))
+            return self._log.read().decode("utf-8", "replace").strip()
+        except (OSError, ValueError):
+            return ""
+
+    def stop(self) -> None:
+        """Idempotent; leaves neither the peer nor anything it forked into its group."""
+        if self._stopped:
+            return
+        self._stopped = True
+        for sig, wait in ((signal.SIGTERM, 0.5), (signal.SIGKILL, 2.0)):
+            try:
+                os.killpg(self.proc.pid, sig)
+            except (ProcessLookupError, PermissionError):
+                pass
+            try:
+                self.proc.wait(wait)
+                break
+            except subprocess.TimeoutExpired:
+                continue
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)  # helpers left in the group
+        except (ProcessLookupError, PermissionError):
+            pass
+
+    def close(self) -> None:
+        self.stop()
+        self._log.close()
