@@ -11,11 +11,12 @@ Differences from the current layout (``unitree_hg_legacy.idl``):
 - ``PressSensorState_``: pressure[12], temperature[12] only (no lost / reserve).
 ``MotorCmd_``, ``MotorState_`` and ``IMUState_`` did not change; the current classes are reused.
 
-Coexistence (callers may rely on it): both layouts can be used in one process and even in one
-DomainParticipant, on different topics. cyclonedds-python keys its XTypes cache by class, not by
-type name, and Cyclone keys types by type identifier, so two classes with one name do not clash
-(``tests/test_idl_types.py`` proves it, ``docs/dds-notes.md`` has the details). What does not
-work is the same topic name with both layouts in one participant: a topic has one type.
+Coexistence (callers may rely on it): both layouts can be used in one process and in one
+DomainParticipant, on different topics and even on the same topic name. cyclonedds-python keys
+its XTypes cache by class, not by type name, and Cyclone 11 keys topic types by type identifier,
+so each reader only matches writers of its own layout (``tests/test_idl_dds.py`` proves it;
+``docs/dds-notes.md`` has the details). The harness can therefore listen with both layouts at
+once to tell which one a peer speaks.
 """
 
 from dataclasses import dataclass

@@ -1,0 +1,166 @@
+"""Which types remote endpoints announce: type name and XTypes identifiers from discovery.
+
+What cyclonedds-python 11.0.1 offers (docs/dds-notes.md has the details): a
+``BuiltinDataReader`` on ``BuiltinTopicDcpsPublication`` / ``BuiltinTopicDcpsSubscription``
+yields ``DcpsEndpoint`` samples with ``topic_name``, ``type_name`` and ``type_id``, where
+``type_id`` is only the COMPLETE identifier (and silently ``None`` when it cannot be decoded).
+The minimal identifier, which is what decides matching for a minimal-only peer, is not exposed.
+So this module reads the same builtin reader through libddsc (the copy cyclonedds-python
+loaded) with ``dds_read`` on loaned samples and asks Cyclone for each endpoint's TypeInformation
+(``dds_builtintopic_get_endpoint_type_info``), from which it takes both identifiers
+(``ddsi_typeinfo_{minimal,complete}_typeid`` + ``ddsi_typeid_ser``). These functions are exported
+by libddsc 0.10 and 11 with the same signatures.
+
+Callers may rely on: ``announced_types`` returns one ``AnnouncedType`` per alive endpoint
+(local ones included, flagged by participant), identifiers in the hex form of
+``conformance.idl.typeids`` (``None`` when the peer announced no type information, e.g. a C peer
+built with ``idlc -t``); it waits at most ``timeout`` seconds. This module does I/O (DDS).
+"""
+
+from __future__ import annotations
+
+import ctypes as ct
+import time
+import uuid
+from dataclasses import dataclass
+from typing import Literal
+
+from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription
+from cyclonedds.core import InstanceState
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.internal import DDS, dds_c_t
+
+Kind = Literal["publication", "subscription"]
+_BATCH = 64
+_POLL_S = 0.05
+# sample_info.instance_state holds the mask bit (DDS_IST_ALIVE == DDS_ALIVE_INSTANCE_STATE == 16).
+_IST_ALIVE = InstanceState.Alive
+
+
+@dataclass(frozen=True)
+class AnnouncedType:
+    """One endpoint as discovery describes it."""
+
+    kind: Kind
+    endpoint_key: uuid.UUID
+    participant_key: uuid.UUID
+    topic_name: str
+    type_name: str
+    minimal: str | None
+    complete: str | None
+
+
+class _Endpoint(ct.Structure):
+    # dds_builtintopic_endpoint_t (dds.h), unchanged from 0.10 to 11.
+    _fields_ = [
+        ("key", ct.c_uint8 * 16),
+        ("participant_key", ct.c_uint8 * 16),
+        ("participant_instance_handle", ct.c_uint64),
+        ("topic_name", ct.c_char_p),
+        ("type_name", ct.c_char_p),
+        ("qos", ct.c_void_p),
+    ]
+
+
+def _lib() -> ct.CDLL:
+    lib = DDS._dll_handle  # the libddsc cyclonedds-python itself uses: same entities, same heap
+    lib.dds_read.argtypes = [ct.c_int32, ct.POINTER(ct.c_void_p), ct.POINTER(dds_c_t.sample_info),
+                             ct.c_size_t, ct.c_uint32]
+    lib.dds_read.restype = ct.c_int32
+    lib.dds_return_loan.argtypes = [ct.c_int32, ct.POINTER(ct.c_void_p), ct.c_int32]
+    lib.dds_return_loan.restype = ct.c_int32
+    lib.dds_builtintopic_get_endpoint_type_info.argtypes = [ct.c_void_p, ct.POINTER(ct.c_void_p)]
+    lib.dds_builtintopic_get_endpoint_type_info.restype = ct.c_int32
+    for fn in ("ddsi_typeinfo_minimal_typeid", "ddsi_typeinfo_complete_typeid"):
+        getattr(lib, fn).argtypes = [ct.c_void_p]
+        getattr(lib, fn).restype = ct.c_void_p
+    lib.ddsi_typeid_ser.argtypes = [ct.c_void_p, ct.POINTER(ct.POINTER(ct.c_ubyte)), ct.POINTER(ct.c_uint32)]
+    lib.ddsi_typeid_ser.restype = None
+    lib.dds_free.argtypes = [ct.c_void_p]
+    lib.dds_free.restype = None
+    return lib
+
+
+def _typeid_hex(lib: ct.CDLL, typeid: int | None) -> str | None:
+    if not typeid:
+        return None
+    buf = ct.POINTER(ct.c_ubyte)()
+    size = ct.c_uint32(0)
+    lib.ddsi_typeid_ser(typeid, ct.byref(buf), ct.byref(size))
+    if not buf:
+        return None
+    try:
+        return ct.string_at(buf, size.value).hex()
+    finally:
+        lib.dds_free(buf)
+
+
+def _snapshot(lib: ct.CDLL, reader: BuiltinDataReader, kind: Kind) -> list[AnnouncedType]:
+    out: list[AnnouncedType] = []
+    samples = (ct.c_void_p * _BATCH)()
+    infos = (dds_c_t.sample_info * _BATCH)()
+    # dds_read (not take): later snapshots still see endpoints already reported.
+    n = lib.dds_read(reader._ref, samples, infos, _BATCH, _BATCH)
+    if n < 0:
+        raise RuntimeError(f"dds_read on the {kind} builtin reader failed: {n}")
+    try:
+        for i in range(n):
+            # Only alive endpoints with data; disposed ones are the peers that left.
+            if not infos[i].valid_data or infos[i].instance_state != _IST_ALIVE:
+                continue
+            ep = ct.cast(samples[i], ct.POINTER(_Endpoint)).contents
+            info = ct.c_void_p()
+            minimal = complete = None
+            if lib.dds_builtintopic_get_endpoint_type_info(samples[i], ct.byref(info)) == 0 and info.value:
+                minimal = _typeid_hex(lib, lib.ddsi_typeinfo_minimal_typeid(info))
+                complete = _typeid_hex(lib, lib.ddsi_typeinfo_complete_typeid(info))
+            out.append(AnnouncedType(
+                kind=kind,
+                endpoint_key=uuid.UUID(bytes=bytes(ep.key)),
+                participant_key=uuid.UUID(bytes=bytes(ep.participant_key)),
+                topic_name=(ep.topic_name or b"").decode("utf-8", "replace"),
+                type_name=(ep.type_name or b"").decode("utf-8", "replace"),
+                minimal=minimal,
+                complete=complete,
+            ))
+    finally:
+        lib.dds_return_loan(reader._ref, samples, n)
+    return out
+
+
+def announced_types(
+    participant: DomainParticipant,
+    topic_name: str | None = None,
+    *,
+    kinds: tuple[Kind, ...] = ("publication", "subscription"),
+    exclude_participant: uuid.UUID | None = None,
+    timeout: float = 5.0,
+    min_count: int = 1,
+) -> list[AnnouncedType]:
+    """Endpoints discovery reports on ``participant``'s domain, optionally only on ``topic_name``
+    and not from ``exclude_participant`` (pass your own participant's GUID to see remote ones).
+
+    Polls until at least ``min_count`` matching endpoints are known or ``timeout`` seconds have
+    passed, then returns what it has (possibly fewer, never waits longer).
+    """
+    lib = _lib()
+    readers = {
+        "publication": BuiltinDataReader(participant, BuiltinTopicDcpsPublication),
+        "subscription": BuiltinDataReader(participant, BuiltinTopicDcpsSubscription),
+    }
+    deadline = time.monotonic() + timeout
+    found: list[AnnouncedType] = []
+    try:
+        while True:
+            found = [
+                a for kind in kinds for a in _snapshot(lib, readers[kind], kind)
+                if (topic_name is None or a.topic_name == topic_name)
+                and (exclude_participant is None or a.participant_key != exclude_participant)
+            ]
+            if len(found) >= min_count or time.monotonic() >= deadline:
+                return found
+            time.sleep(min(_POLL_S, max(0.0, deadline - time.monotonic())))
+    finally:
+        for r in readers.values():
+            # Entity.__del__ is cyclonedds-python's dds_delete (idempotent); do it now, not at GC.
+            r.__del__()
