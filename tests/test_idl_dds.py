@@ -19,10 +19,10 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
 from conformance.idl import legacy, variants
+from conformance.idl.cdr import decode_hand_cmd, encode_hand_cmd
 from conformance.idl.compare import first_difference
 from conformance.idl.cyclone_config import loopback_config
 from conformance.idl.discovery import announced_types
-from conformance.idl.cdr import decode_hand_cmd, encode_hand_cmd
 from conformance.idl.f32 import f32_bits, f32_from_bits
 from conformance.idl.jsonmap import hand_cmd_from_json, hand_cmd_to_json
 from conformance.idl.reference_ids import load_reference_ids

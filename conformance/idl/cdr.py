@@ -27,7 +27,7 @@ from typing import Any, Literal, TypeVar
 
 from conformance.codec.errors import CodecError
 from conformance.idl.f32 import f32_bits, f32_from_bits
-from conformance.idl.layout import Array, Node, Prim, Seq, Struct, join_path, layout_of, min_size
+from conformance.idl.layout import Array, Node, Prim, Struct, join_path, layout_of, min_size
 from conformance.idl.types import HandCmd_, HandState_
 
 T = TypeVar("T")

@@ -23,6 +23,7 @@ import ctypes as ct
 import time
 import uuid
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Literal
 
 from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription
@@ -62,26 +63,38 @@ class _Endpoint(ct.Structure):
     ]
 
 
-def _lib() -> ct.CDLL:
-    lib = DDS._dll_handle  # the libddsc cyclonedds-python itself uses: same entities, same heap
-    lib.dds_read.argtypes = [ct.c_int32, ct.POINTER(ct.c_void_p), ct.POINTER(dds_c_t.sample_info),
-                             ct.c_size_t, ct.c_uint32]
-    lib.dds_read.restype = ct.c_int32
-    lib.dds_return_loan.argtypes = [ct.c_int32, ct.POINTER(ct.c_void_p), ct.c_int32]
-    lib.dds_return_loan.restype = ct.c_int32
-    lib.dds_builtintopic_get_endpoint_type_info.argtypes = [ct.c_void_p, ct.POINTER(ct.c_void_p)]
-    lib.dds_builtintopic_get_endpoint_type_info.restype = ct.c_int32
-    for fn in ("ddsi_typeinfo_minimal_typeid", "ddsi_typeinfo_complete_typeid"):
-        getattr(lib, fn).argtypes = [ct.c_void_p]
-        getattr(lib, fn).restype = ct.c_void_p
-    lib.ddsi_typeid_ser.argtypes = [ct.c_void_p, ct.POINTER(ct.POINTER(ct.c_ubyte)), ct.POINTER(ct.c_uint32)]
-    lib.ddsi_typeid_ser.restype = None
-    lib.dds_free.argtypes = [ct.c_void_p]
-    lib.dds_free.restype = None
-    return lib
+class _Lib:
+    """Our own ctypes function objects on the libddsc cyclonedds-python loaded (same entities,
+    same heap). ``CDLL[name]`` makes fresh function objects, so setting argtypes here cannot
+    change the prototypes cyclonedds-python attached to its own (``CDLL.name`` is shared)."""
+
+    def __init__(self) -> None:
+        dll = DDS._dll_handle
+
+        def fn(name: str, restype: object, *argtypes: object):  # noqa: ANN202
+            f = dll[name]
+            f.restype, f.argtypes = restype, list(argtypes)
+            return f
+
+        self.dds_read = fn("dds_read", ct.c_int32, ct.c_int32, ct.POINTER(ct.c_void_p),
+                           ct.POINTER(dds_c_t.sample_info), ct.c_size_t, ct.c_uint32)
+        self.dds_return_loan = fn("dds_return_loan", ct.c_int32, ct.c_int32, ct.POINTER(ct.c_void_p), ct.c_int32)
+        self.dds_builtintopic_get_endpoint_type_info = fn(
+            "dds_builtintopic_get_endpoint_type_info", ct.c_int32, ct.c_void_p, ct.POINTER(ct.c_void_p))
+        self.ddsi_typeinfo_minimal_typeid = fn("ddsi_typeinfo_minimal_typeid", ct.c_void_p, ct.c_void_p)
+        self.ddsi_typeinfo_complete_typeid = fn("ddsi_typeinfo_complete_typeid", ct.c_void_p, ct.c_void_p)
+        # void ddsi_typeid_ser (const ddsi_typeid_t *, unsigned char **buf, uint32_t *sz)
+        self.ddsi_typeid_ser = fn("ddsi_typeid_ser", None, ct.c_void_p,
+                                  ct.POINTER(ct.POINTER(ct.c_ubyte)), ct.POINTER(ct.c_uint32))
+        self.dds_free = fn("dds_free", None, ct.c_void_p)
 
 
-def _typeid_hex(lib: ct.CDLL, typeid: int | None) -> str | None:
+@lru_cache(maxsize=1)
+def _lib() -> _Lib:
+    return _Lib()
+
+
+def _typeid_hex(lib: _Lib, typeid: int | None) -> str | None:
     if not typeid:
         return None
     buf = ct.POINTER(ct.c_ubyte)()
@@ -95,7 +108,7 @@ def _typeid_hex(lib: ct.CDLL, typeid: int | None) -> str | None:
         lib.dds_free(buf)
 
 
-def _snapshot(lib: ct.CDLL, reader: BuiltinDataReader, kind: Kind) -> list[AnnouncedType]:
+def _snapshot(lib: _Lib, reader: BuiltinDataReader, kind: Kind) -> list[AnnouncedType]:
     out: list[AnnouncedType] = []
     samples = (ct.c_void_p * _BATCH)()
     infos = (dds_c_t.sample_info * _BATCH)()

@@ -13,7 +13,7 @@ from typing import Any
 from hypothesis import strategies as st
 
 from conformance.idl.f32 import f32_from_bits
-from conformance.idl.layout import Array, Node, Prim, Seq, Struct, layout_of
+from conformance.idl.layout import Array, Node, Prim, Seq, layout_of
 
 #: Bit patterns worth hitting on purpose: NaNs random bits would rarely produce.
 SPECIAL_F32_BITS = (
