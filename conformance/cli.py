@@ -24,6 +24,7 @@ EXIT_UNREACHABLE = 3
 _VERB_MODULES = [
     "conformance.checks.cli",
     "conformance.codec.cli",
+    "conformance.adapters.cli",
 ]
 
 

@@ -35,7 +35,7 @@ def odd_chunks(stream: bytes, sizes: tuple[int, ...] = (1, 7, 13, 3, 29, 2)) -> 
     out, pos, k = [], 0, 0
     while pos < len(stream):
         n = sizes[k % len(sizes)]
-        out.append((stream[pos: pos + n], 0.002))
+        out.append((stream[pos: pos + n], 0.01))
         pos, k = pos + n, k + 1
     return out
 
@@ -86,7 +86,7 @@ def test_partial_frame_from_a_peer_that_stops_is_reported_in_bounded_time(tmp_pa
 
 def test_a_peer_that_exits_is_a_crash_not_a_timeout(tmp_path: Path) -> None:
     with open_iut("serial:pty", launch=launch(tmp_path, [(frame(0), 0)], then="crash")) as iut:
-        time.sleep(0.5)  # let it write and exit
+        time.sleep(0.3)  # let it write and exit
         with pytest.raises(IutCrashed, match="exited with status 5"):
             iut.expect_frames(2, timeout=0.5)
 
@@ -95,7 +95,6 @@ def test_echo_peer_round_trip_through_the_call_interface(tmp_path: Path) -> None
     frames = b"".join(frame(i) for i in range(7))
     with open_iut("serial:pty", launch=launch(tmp_path, [], then="echo"), timeout=5.0) as iut:
         assert "serial.exchange" in iut.hello().ops
-        time.sleep(0.3)  # the peer must have opened the port before it can echo
         got = iut.call("serial.exchange", {"data": "0102" + frames.hex(), "frames": 7, "timeout": 5.0})
         assert got["frames"] == [frame(i).hex() for i in range(7)]
         assert got["discarded"] == [{"offset": 0, "data": "0102", "reason": "noise"}]
@@ -110,6 +109,16 @@ def test_pty_peer_path_without_launch_works_with_pyserial_directly() -> None:
             assert [f.raw for f in iut.read(frames=1, timeout=2.0).frames] == [frame(3)]
             iut.send_frames([frame(4)])
             assert peer.read(20) == frame(4)
+
+
+def test_a_peer_that_never_opens_its_end_is_unreachable(tmp_path: Path) -> None:
+    with pytest.raises(IutUnreachable, match="exited with status 0 without opening"):
+        open_iut("serial:pty", launch=f"{shlex.quote(sys.executable)} -c pass")
+    t = time.monotonic()
+    with pytest.raises(IutUnreachable, match="did not open"):
+        open_iut("serial:pty", launch=f"{shlex.quote(sys.executable)} -c 'import time; time.sleep(5)'",
+                 ready_timeout=0.3)
+    assert time.monotonic() - t < 2.0
 
 
 def test_real_device_needs_allow_hardware() -> None:

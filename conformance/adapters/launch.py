@@ -67,6 +67,42 @@ class LaunchedPeer:
                 return f"was killed by signal {-rc}"
         return f"exited with status {rc}"
 
+    def group_pids(self) -> list[int]:
+        """The peer and every process in its process group (Linux /proc), peer first."""
+        pids = [self.proc.pid]
+        try:
+            entries = os.listdir("/proc")
+        except OSError:
+            return pids
+        for name in entries:
+            if not name.isdigit() or int(name) == self.proc.pid:
+                continue
+            try:
+                with open(f"/proc/{name}/stat", "rb") as fh:
+                    stat = fh.read()
+            except OSError:
+                continue
+            # Fields after the parenthesised command: state ppid pgrp ...
+            fields = stat[stat.rfind(b")") + 2:].split()
+            if len(fields) > 2 and int(fields[2]) == self.proc.pid:
+                pids.append(int(name))
+        return pids
+
+    def has_open(self, path: str) -> bool:
+        """True if the peer or a process of its group has ``path`` open (Linux /proc)."""
+        for pid in self.group_pids():
+            try:
+                fds = os.listdir(f"/proc/{pid}/fd")
+            except OSError:
+                continue
+            for fd in fds:
+                try:
+                    if os.readlink(f"/proc/{pid}/fd/{fd}") == path:
+                        return True
+                except OSError:
+                    continue
+        return False
+
     def output_tail(self) -> str:
         """The last few KiB of what the peer wrote on stdout/stderr."""
         try:

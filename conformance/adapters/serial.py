@@ -15,7 +15,9 @@ pyserial with ``rts_level_for_tx``, ``rts_level_for_rx``, ``delay_before_tx``,
 ``timeout`` (s, default 1.0: how long :meth:`SerialIut.read` waits for frames from a silent
 peer); ``frame_timeout`` (s, default 0.05: a started frame whose remaining bytes do not arrive in
 that time is reported as a ``truncated`` discarded run instead of being held forever);
-``capture``; ``launch``, ``env``, ``cwd`` (pty only).
+``capture``; ``launch``, ``env``, ``cwd``, ``ready_timeout`` (pty only: how long to wait, default
+5 s, for the launched peer to open its end; bytes written before that would be lost, as opening
+a port with pyserial flushes its input; a peer that exits or never opens it is IutUnreachable).
 
 What callers may rely on: every received byte ends up exactly once in a frame or in a discarded
 run (reasons ``noise``, ``crc``, ``truncated``), in stream order, with stream offsets that never
@@ -51,7 +53,10 @@ DEFAULT_TIMEOUT = 1.0
 DEFAULT_FRAME_TIMEOUT = 0.05
 _RS485_KEYS = ("rts_level_for_tx", "rts_level_for_rx", "delay_before_tx", "delay_before_rx")
 LINE_OPTIONS = ("baud", "parity", "stopbits", "bytesize", "rs485", *_RS485_KEYS)
-OPTIONS = (*LINE_OPTIONS, "timeout", "frame_timeout", "capture", "allow_hardware", "launch", "env", "cwd")
+OPTIONS = (*LINE_OPTIONS, "timeout", "frame_timeout", "capture", "allow_hardware", "launch", "env", "cwd",
+           "ready_timeout")
+DEFAULT_READY_TIMEOUT = 5.0
+_SETTLE = 0.02  # after the peer's open() shows in /proc, its pyserial still configures and flushes
 OPS = ("hello", "serial.write", "serial.read", "serial.exchange")
 _CHANNEL = "serial"
 _READ = 1 << 16
@@ -327,8 +332,8 @@ def open_serial(body: str, **options: Any) -> SerialIut:
     common = {k: options[k] for k in ("timeout", "frame_timeout", "capture") if k in options}
     if body == "pty":
         return _open_pty(baud, line, options, common)
-    if "launch" in options:
-        raise IutSpecError("launch is for serial:pty; an existing device's IUT is started by its owner")
+    if "launch" in options or "ready_timeout" in options:
+        raise IutSpecError("launch and ready_timeout are for serial:pty; an existing device's IUT is started by its owner")
     if not options.get("allow_hardware"):
         raise IutSpecError(f"serial:{body} is not a pty this harness created, so it may be real hardware: "
                            "pass allow_hardware=True (CLI --allow-hardware) to use it")
@@ -357,6 +362,7 @@ def _open_pty(baud: int, line: dict[str, Any], options: dict[str, Any], common: 
         if "launch" in options:
             peer = LaunchedPeer(options["launch"], env=options.get("env"), cwd=options.get("cwd"),
                                 tty=pair.peer_path, baud=baud)
+            _wait_peer_open(peer, pair, float(options.get("ready_timeout", DEFAULT_READY_TIMEOUT)))
         return SerialIut(_Link(fd=pair.master_fd), label=f"serial:pty({pair.peer_path})", pty=pair, peer=peer,
                          baud=baud, **common)
     except BaseException:
@@ -364,3 +370,23 @@ def _open_pty(baud: int, line: dict[str, Any], options: dict[str, Any], common: 
             peer.close()
         pair.close()
         raise
+
+
+def _wait_peer_open(peer: LaunchedPeer, pair: PtyPair, timeout: float) -> None:
+    """Return once the launched peer has its end open (or has written to it already, in case it
+    came and went between two looks); IutUnreachable if it exits or never opens it."""
+    path = pair.peer_path
+    deadline = time.monotonic() + timeout
+    while True:
+        if peer.has_open(path):
+            time.sleep(_SETTLE)
+            return
+        if select.select([pair.master_fd], [], [], 0)[0]:
+            return
+        if peer.exited() is not None:
+            tail = peer.output_tail()
+            raise IutUnreachable(f"serial:pty: the launched peer {peer.describe_exit()} without opening {path}"
+                                 + (f"; output tail:\n{tail}" if tail else ""))
+        if time.monotonic() >= deadline:
+            raise IutUnreachable(f"serial:pty: the launched peer did not open {path} within {timeout:g} s")
+        time.sleep(0.01)

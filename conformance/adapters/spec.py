@@ -137,3 +137,24 @@ def reject_unknown(scheme: str, options: dict[str, Any], known: Iterable[str]) -
     if extra:
         raise IutSpecError(f"IUT scheme {scheme!r} does not take option(s) {', '.join(extra)}; "
                            f"it takes {', '.join(sorted(known)) or 'none'}")
+
+
+def add_iut_arguments(parser: Any, *, default: str | None = DEFAULT_SPEC) -> None:
+    """Add ``--iut SPEC``, ``--iut-opt KEY=VALUE`` (repeatable) and ``--allow-hardware`` to an
+    argparse parser; :func:`open_iut_from_args` then opens what they name."""
+    parser.add_argument("--iut", default=default, required=default is None, metavar="SPEC",
+                        help=f"implementation under test: {', '.join(s + ':...' for s in _SCHEMES)}"
+                             + (f" (default {default})" if default else ""))
+    parser.add_argument("--iut-opt", action="append", default=[], metavar="KEY=VALUE",
+                        help="an adapter option, e.g. timeout=0.5, baud=115200, launch='peer {tty}'")
+    parser.add_argument("--allow-hardware", action="store_true",
+                        help="allow real devices and networks (serial devices, DDS domain 0, non-loopback)")
+
+
+def open_iut_from_args(args: Any, **extra: Any) -> CodecIut:
+    """open_iut from the arguments :func:`add_iut_arguments` added (``extra`` options win)."""
+    options = parse_options(args.iut_opt)
+    if args.allow_hardware:
+        options["allow_hardware"] = True
+    options.update(extra)
+    return open_iut(args.iut, **options)

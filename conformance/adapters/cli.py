@@ -1,0 +1,100 @@
+"""Capture verbs: ``capture validate FILE`` and ``capture replay FILE --iut SPEC``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_UNREACHABLE, EXIT_USAGE
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from conformance.adapters.spec import add_iut_arguments
+
+    p = sub.add_parser("capture", help="check or replay a capture file (docs/capture.md)")
+    verbs = p.add_subparsers(dest="capture_verb", metavar="ACTION", required=True)
+
+    v = verbs.add_parser("validate", help="check a capture offline: framing, CRCs, mode bytes, shim replies")
+    v.add_argument("file")
+    v.add_argument("--json", action="store_true", help="print the report as JSON")
+    v.add_argument("--max-problems", type=int, default=50, help="problems to print (default 50)")
+    v.set_defaults(func=_validate)
+
+    r = verbs.add_parser("replay", help="send a capture's tx traffic to an IUT and compare the replies")
+    r.add_argument("file")
+    add_iut_arguments(r, default=None)
+    r.add_argument("--max-diffs", type=int, default=20, help="differences to print (default 20)")
+    r.set_defaults(func=_replay)
+
+
+def _load(path: str):  # -> (header, records, malformed) or None after printing why
+    from conformance.capture import CaptureFormatError, read_capture
+
+    try:
+        return read_capture(path)
+    except (OSError, CaptureFormatError, UnicodeDecodeError) as exc:
+        print(f"capture: {path}: {exc}", file=sys.stderr)
+        return None
+
+
+def _validate(args: argparse.Namespace) -> int:
+    from conformance.capture import validate_capture
+
+    loaded = _load(args.file)
+    if loaded is None:
+        return EXIT_USAGE
+    report = validate_capture(*loaded)
+    if args.json:
+        print(json.dumps(report.to_json(), indent=2))
+    else:
+        header = report.header
+        print(f"capture {args.file}: iut {header.get('iut') or '?'} (adapter {header.get('adapter') or '?'}, "
+              f"harness {header.get('harness_version', '?')})")
+        for name, n in sorted(report.counts.items()):
+            print(f"  {name}: {n}")
+        for p in report.problems[: args.max_problems]:
+            print(f"PROBLEM {p}")
+        if len(report.problems) > args.max_problems:
+            print(f"... and {len(report.problems) - args.max_problems} more problems")
+        for n in report.notes[:10]:
+            print(f"note    {n}")
+        print(f"{'OK' if report.ok else 'FAIL'}: {len(report.problems)} problems, {len(report.notes)} notes")
+    return EXIT_OK if report.ok else EXIT_NONCONFORMANT
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from conformance.adapters.base import IutFailure, IutUnreachable
+    from conformance.adapters.replay import replay_capture
+    from conformance.adapters.spec import IutSpecError, open_iut_from_args
+
+    loaded = _load(args.file)
+    if loaded is None:
+        return EXIT_USAGE
+    header, records, malformed = loaded
+    if malformed:
+        print(f"capture: {len(malformed)} malformed lines skipped (run 'capture validate')", file=sys.stderr)
+    try:
+        iut = open_iut_from_args(args)
+    except IutSpecError as exc:
+        print(f"capture replay: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except IutUnreachable as exc:
+        print(f"capture replay: IUT unreachable: {exc}", file=sys.stderr)
+        return EXIT_UNREACHABLE
+    try:
+        report = replay_capture(records, iut)
+    except IutFailure as exc:
+        print(f"capture replay: {exc.verdict}: {exc}", file=sys.stderr)
+        return EXIT_NONCONFORMANT
+    finally:
+        iut.close()
+    for name, n in sorted(report.counts.items()):
+        print(f"  {name}: {n}")
+    for d in report.differences[: args.max_diffs]:
+        print(f"DIFF {d}")
+    if len(report.differences) > args.max_diffs:
+        print(f"... and {len(report.differences) - args.max_diffs} more differences")
+    print(f"{'SAME' if report.ok else 'DIFFERENT'}: {len(report.differences)} differences "
+          f"(recorded with {header.get('iut') or '?'}, replayed to {args.iut})")
+    return EXIT_OK if report.ok else EXIT_NONCONFORMANT
