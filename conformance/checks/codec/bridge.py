@@ -1,0 +1,105 @@
+"""BRIDGE-001..003: the firmware bridge's one HandCmd_ -> seven RS485 frames, over the shim op."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from conformance.checks import strategies
+from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
+from conformance.checks.verdict import Judgement, Outcome
+from conformance.codec.mode import RisMode
+from conformance.hand.model import limits
+
+
+def bridge_diagnosis(expected: list[str], got: Any, side: str) -> str | None:
+    """Name the bridge bug the frame list ``got`` shows, if it is a known one."""
+    if not isinstance(got, list):
+        return None
+    if len(got) != len(expected):
+        if got == expected[:len(got)]:
+            return f"sends only the first {len(got)} of {len(expected)} motor frames"
+        return f"sends {len(got)} frames, not {len(expected)}"
+    if sorted(got) == sorted(expected) and got != expected:
+        from conformance.hand.model import HAND
+        urdf = HAND.sides[side].urdf
+        order = sorted(range(len(urdf)), key=lambda i: _urdf_rank(urdf[i]))
+        if got == [expected[i] for i in order]:
+            return "frames sent in URDF joint order instead of IDL (motor) order"
+        return "frames sent in a different order than motor_cmd"
+    return None
+
+
+_WORDS = ["zero", "one", "two", "three", "four", "five", "six"]
+
+
+def _urdf_rank(name: str) -> int:
+    return _WORDS.index(name.rsplit("_", 1)[-1])
+
+
+def _cmd(ctx: CheckContext, motors: list[dict[str, Any]]) -> dict[str, Any]:
+    return {"profile": ctx.profile_arg, "hand_cmd": {"motor_cmd": motors, "reserve": [0, 0, 0, 0]}}
+
+
+def _motor(i: int, status: int = 1, timeout: int = 0, **vals: Any) -> dict[str, Any]:
+    return {"mode": RisMode(i, status, timeout).byte, "q": 0.0, "dq": 0.0, "tau": 0.0, "kp": 0.0, "kd": 0.0,
+            "reserve": 0, **vals}
+
+
+class _Bridge(CodecCheck):
+    op = "bridge.cmd_to_frames"
+    batch = 8
+
+    def diagnose(self, args: dict[str, Any], expected: Outcome, got: Outcome, ctx: CheckContext) -> str | None:
+        if expected.ok and got.ok:
+            return bridge_diagnosis(expected.result["frames"], got.result.get("frames"), ctx.side)  # type: ignore[index,union-attr]
+        return None
+
+
+@codec_check("BRIDGE-001")
+class ValidCommands(_Bridge):
+    def strategy(self, ctx: CheckContext) -> Any:
+        return strategies.valid_hand_cmds(limits(ctx.side)).map(
+            lambda c: {"profile": ctx.profile_arg, "hand_cmd": c})
+
+
+@codec_check("BRIDGE-002")
+class InvalidCommands(_Bridge):
+    """No frame for: a wrong motor count, a mode id that is not its index, an undefined status,
+    a NaN or infinite value. An error reply or an empty frame list both mean no actuation."""
+
+    def cases(self, ctx: CheckContext) -> list[Case]:
+        ok = [_motor(i, kp=0.5, kd=0.1) for i in range(7)]
+        out = [Case(f"{n}-motors", _cmd(ctx, [_motor(i) for i in range(n)])) for n in (0, 1, 6, 8)]
+        out.append(Case("id-not-index", _cmd(ctx, ok[:3] + [_motor(4)] + ok[4:])))
+        out.append(Case("broadcast-id", _cmd(ctx, ok[:2] + [dict(_motor(2), mode=0x1F)] + ok[3:])))
+        for status in (2, 6, 7):
+            out.append(Case(f"status-{status}", _cmd(ctx, ok[:5] + [_motor(5, status=status)] + ok[6:])))
+        for field in ("q", "dq", "tau", "kp", "kd"):
+            for bad in ("nan", "inf", "-inf"):
+                out.append(Case(f"{field}-{bad}", _cmd(ctx, ok[:1] + [_motor(1, **{field: bad})] + ok[2:])))
+        return out
+
+    def judge(self, args: dict[str, Any], expected: Outcome, got: Outcome,
+              variants: dict[str, Outcome], ctx: CheckContext) -> Judgement:
+        if not got.ok:
+            return Judgement.passed(f"refused ({got.error_kind})")
+        frames = got.result.get("frames")  # type: ignore[union-attr]
+        if frames == []:
+            return Judgement.passed("no frames")
+        n = len(frames) if isinstance(frames, list) else "?"
+        return Judgement.failed(f"expected no actuation frame (reference refuses: {expected.error_kind}), "
+                                f"got {n} frames", "actuation on invalid input")
+
+
+@codec_check("BRIDGE-003")
+class SeedDemos(_Bridge):
+    def cases(self, ctx: CheckContext) -> list[Case]:
+        lo, hi = limits(ctx.side)
+        mid = [(a + b) / 2 for a, b in zip(lo, hi)]
+        amp = [(b - a) / 2 for a, b in zip(lo, hi)]
+        rotate = [_motor(i, timeout=1, kp=0.5, kd=0.1,
+                         q=mid[i] + amp[i] * math.sin(5000 / 20000.0 * math.pi)) for i in range(7)]
+        grip = [_motor(i, kp=1.5, kd=0.1, q=mid[i]) for i in range(7)]
+        stop = [_motor(i, timeout=1) for i in range(7)]
+        return [Case("rotate", _cmd(ctx, rotate)), Case("grip", _cmd(ctx, grip)), Case("stop", _cmd(ctx, stop))]

@@ -1,0 +1,159 @@
+"""CMD-*: what a hand driver (the IUT) publishes, over a bounded observation window."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from conformance.checks.base import CheckContext, observation_check
+from conformance.checks.observation import Observation, ObservationVerdict, Sample
+from conformance.checks.roles.common import no_samples, num, rate, where
+from conformance.codec.mode import RisMode, StatusClass
+from conformance.hand.model import HAND, SIDES, cmd_topic, limits
+
+_FLOATS = ("q", "dq", "tau", "kp", "kd")
+
+
+def _commands(obs: Observation) -> list[Sample]:
+    return [s for s in obs.from_iut() if s.topic.endswith("/cmd")]
+
+
+def _first(obs: Observation, test: Any) -> ObservationVerdict | None:
+    """The first command for which ``test(sample, index)`` returns a failure text."""
+    cmds = _commands(obs)
+    if not cmds:
+        return no_samples("HandCmd_")
+    for k, s in enumerate(cmds):
+        bad = test(s, k)
+        if bad:
+            text, path, diag = bad if len(bad) == 3 else (*bad, None)
+            return ObservationVerdict("failed", f"command {k} on {s.topic} at t={s.t - obs.window[0]:.3f} s: {text}",
+                                      diag, evidence=where(s, k, path), measurements={"commands": len(cmds)})
+    return None
+
+
+def _ok(obs: Observation, what: str) -> ObservationVerdict:
+    return ObservationVerdict("passed", f"{len(_commands(obs))} commands: {what}",
+                              measurements={"commands": len(_commands(obs))})
+
+
+@observation_check("CMD-001")
+def seven_motors(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    def test(s: Sample, k: int) -> Any:
+        n = len(s.msg.get("motor_cmd", []))
+        return None if n == HAND.motors else (f"{n} motor commands, expected {HAND.motors}", "motor_cmd")
+    return _first(obs, test) or _ok(obs, "7 motor commands each")
+
+
+@observation_check("CMD-002")
+def mode_bytes(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    def test(s: Sample, k: int) -> Any:
+        for i, m in enumerate(s.msg.get("motor_cmd", [])):
+            mode = RisMode.from_byte(int(m["mode"]) & 0xFF)
+            if mode.motor_id != i:
+                return (f"motor_cmd[{i}].mode 0x{mode.byte:02x} has id {mode.motor_id}", f"motor_cmd[{i}].mode")
+            if mode.status_class is not StatusClass.NAMED:
+                return (f"motor_cmd[{i}].mode 0x{mode.byte:02x} has status {mode.status} (not LOCK/FOC)",
+                        f"motor_cmd[{i}].mode", "uninitialised RIS_Mode bits (the C++ demos' trap)")
+        return None
+    return _first(obs, test) or _ok(obs, "every mode id equals its index, status LOCK or FOC")
+
+
+@observation_check("CMD-003")
+def finite_values(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    def test(s: Sample, k: int) -> Any:
+        for i, m in enumerate(s.msg.get("motor_cmd", [])):
+            for f in _FLOATS:
+                if not math.isfinite(num(m.get(f))):
+                    return (f"motor_cmd[{i}].{f} = {m.get(f)!r} is not finite", f"motor_cmd[{i}].{f}")
+        return None
+    return _first(obs, test) or _ok(obs, "all values finite")
+
+
+def _fits(side: str, qs: list[float], tol: float) -> bool:
+    lo, hi = limits(side)
+    return all(lo[i] - tol <= q <= hi[i] + tol for i, q in enumerate(qs[:HAND.motors]))
+
+
+def _side_of(topic: str) -> str | None:
+    return next((side for side in SIDES if topic == cmd_topic(side)), None)
+
+
+@observation_check("CMD-004")
+def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    tol = float(ctx.params.get("envelope", {}).get("q_tolerance", 0.01))
+
+    def test(s: Sample, k: int) -> Any:
+        side = _side_of(s.topic) or ctx.side
+        qs = [num(m.get("q")) for m in s.msg.get("motor_cmd", [])]
+        lo, hi = limits(side)
+        for i, q in enumerate(qs[:HAND.motors]):
+            if not lo[i] - tol <= q <= hi[i] + tol:
+                other = "right" if side == "left" else "left"
+                diag = (f"the command fits the {other} hand's limits: left/right swapped"
+                        if _fits(other, qs, tol) else None)
+                return (f"motor_cmd[{i}].q = {q:.4f} outside {side} limits [{lo[i]}, {hi[i]}]", f"motor_cmd[{i}].q", diag)
+        return None
+    return _first(obs, test) or _ok(obs, "every q inside the joint limits")
+
+
+@observation_check("CMD-005")
+def gains_in_envelope(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    env = ctx.params.get("envelope", {})
+    kp_max, kd_max, tau_max = float(env.get("kp_max", 5)), float(env.get("kd_max", 1)), float(env.get("tau_max", 2))
+
+    def test(s: Sample, k: int) -> Any:
+        for i, m in enumerate(s.msg.get("motor_cmd", [])):
+            kp, kd, tau = num(m.get("kp")), num(m.get("kd")), num(m.get("tau"))
+            if not 0 <= kp <= kp_max:
+                return (f"motor_cmd[{i}].kp = {kp} outside [0, {kp_max}]", f"motor_cmd[{i}].kp")
+            if not 0 <= kd <= kd_max:
+                return (f"motor_cmd[{i}].kd = {kd} outside [0, {kd_max}]", f"motor_cmd[{i}].kd")
+            if not abs(tau) <= tau_max:
+                return (f"motor_cmd[{i}].tau = {tau} outside [-{tau_max}, {tau_max}]", f"motor_cmd[{i}].tau")
+        return None
+    return _first(obs, test) or _ok(obs, f"kp in [0, {kp_max}], kd in [0, {kd_max}], |tau| <= {tau_max}")
+
+
+@observation_check("CMD-006")
+def reserve_zero(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    def test(s: Sample, k: int) -> Any:
+        if any(s.msg.get("reserve", [])):
+            return (f"reserve = {s.msg['reserve']}", "reserve")
+        for i, m in enumerate(s.msg.get("motor_cmd", [])):
+            if m.get("reserve"):
+                return (f"motor_cmd[{i}].reserve = {m['reserve']}", f"motor_cmd[{i}].reserve")
+        return None
+    return _first(obs, test) or _ok(obs, "reserve words zero")
+
+
+@observation_check("CMD-007")
+def right_topic(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    tol = float(ctx.params.get("envelope", {}).get("q_tolerance", 0.01))
+    cmds = _commands(obs)
+    if not cmds:
+        return no_samples("HandCmd_")
+    for k, s in enumerate(cmds):
+        side = _side_of(s.topic)
+        if side is None:
+            return ObservationVerdict("failed", f"command {k} on unknown topic {s.topic!r}",
+                                      evidence=where(s, k))
+        qs = [num(m.get("q")) for m in s.msg.get("motor_cmd", [])]
+        other = "right" if side == "left" else "left"
+        if not _fits(side, qs, tol) and _fits(other, qs, tol):
+            return ObservationVerdict("failed", f"command {k} on {s.topic} only fits the {other} hand's limits",
+                                      f"commands for the {other} hand published on the {side} topic: sides swapped",
+                                      evidence=where(s, k))
+    return ObservationVerdict("passed", "commands on the topics of the hands they fit",
+                              measurements={"topics": sorted({s.topic for s in cmds})})
+
+
+@observation_check("CMD-008")
+def cmd_rate(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    cmds = _commands(obs)
+    r = rate(cmds)
+    floor = float(ctx.params.get("timing", {}).get("min_rate_hz", 1.0))
+    if r["rate_hz"] < floor:
+        return ObservationVerdict("failed", f"{r['samples']} commands, {r['rate_hz']} Hz (below {floor} Hz)",
+                                  measurements=r)
+    return ObservationVerdict("passed", f"{r['rate_hz']} Hz over {r['samples']} commands", measurements=r)

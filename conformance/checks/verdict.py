@@ -1,0 +1,118 @@
+"""Verdicts, outcomes and results: the data the checks produce and the reports consume. Pure.
+
+Verdicts (``Verdict``), from best to worst: passed, acceptable, skipped, failed, type-mismatch,
+protocol-error, timeout, crashed. ``skipped`` is never a pass. A check result whose verdict is in
+:data:`FAILING` makes a MUST check, and so the IUT, non-conformant.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Any
+
+
+class Verdict(str, enum.Enum):
+    PASSED = "passed"
+    ACCEPTABLE = "acceptable"
+    SKIPPED = "skipped"
+    FAILED = "failed"
+    TYPE_MISMATCH = "type-mismatch"
+    PROTOCOL_ERROR = "protocol-error"
+    TIMEOUT = "timeout"
+    CRASHED = "crashed"
+
+    @property
+    def failing(self) -> bool:
+        return self in FAILING
+
+
+FAILING = frozenset({Verdict.FAILED, Verdict.TYPE_MISMATCH, Verdict.PROTOCOL_ERROR, Verdict.TIMEOUT,
+                     Verdict.CRASHED})
+_RANK = {v: i for i, v in enumerate(Verdict)}
+
+
+def worse(a: Verdict, b: Verdict) -> Verdict:
+    """The worse of two verdicts (declaration order of :class:`Verdict`)."""
+    return a if _RANK[a] >= _RANK[b] else b
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one request came back with: a result, an error reply (``error_kind``), or a broken
+    transport (``failure``: the verdict name ``crashed``/``timeout``/``protocol-error``)."""
+
+    result: dict[str, Any] | None = None
+    error_kind: str | None = None
+    message: str = ""
+    failure: str | None = None
+    last_request: dict[str, Any] | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.result is not None
+
+    def to_json(self) -> dict[str, Any]:
+        if self.failure:
+            return {"failure": self.failure, "message": self.message, "last_request": self.last_request}
+        if self.result is not None:
+            return {"result": self.result}
+        return {"error": {"kind": self.error_kind, "message": self.message}}
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """A pure check's word on one case: its verdict, why, and (for ``acceptable``) the variant."""
+
+    verdict: Verdict
+    detail: str = ""
+    variant: str | None = None
+    diagnosis: str | None = None
+
+    @staticmethod
+    def passed(detail: str = "") -> Judgement:
+        return Judgement(Verdict.PASSED, detail)
+
+    @staticmethod
+    def failed(detail: str, diagnosis: str | None = None) -> Judgement:
+        return Judgement(Verdict.FAILED, detail, diagnosis=diagnosis)
+
+
+@dataclass
+class CaseFailure:
+    """The one case a report shows for a non-passing check: enough to understand and replay it."""
+
+    case: str  # the --case token that replays exactly this case
+    input: Any  # the request args (or the observation summary)
+    expected: Any
+    got: Any
+    detail: str
+    op: str | None = None
+    diagnosis: str | None = None
+    shrunk: bool = False
+    replay: str = ""  # one shell command
+    last_request: dict[str, Any] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"case": self.case, "op": self.op, "input": self.input, "expected": self.expected,
+                "got": self.got, "detail": self.detail, "diagnosis": self.diagnosis, "shrunk": self.shrunk,
+                "replay": self.replay, "last_request": self.last_request}
+
+
+@dataclass
+class CheckResult:
+    """The verdict of one check against one IUT."""
+
+    check_id: str
+    verdict: Verdict
+    message: str = ""
+    cases: int = 0
+    failed_cases: int = 0
+    failure: CaseFailure | None = None
+    variant: str | None = None  # for acceptable: the declared variant that matched
+    measurements: dict[str, Any] = field(default_factory=dict)
+    duration_s: float = 0.0
+
+    @property
+    def failing(self) -> bool:
+        return self.verdict.failing

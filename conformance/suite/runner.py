@@ -1,0 +1,294 @@
+"""Run selected catalogue checks against one IUT and collect a :class:`SuiteReport`.
+
+Callers may rely on:
+- every selected check gets exactly one :class:`CheckResult`, in catalogue order;
+- a check needing an op the IUT's hello does not list is ``skipped`` (never passed);
+- an IUT failure (crash, hang, garbage) becomes that check's verdict and the run goes on;
+  :class:`~conformance.adapters.base.IutUnreachable` aborts the run (CLI exit code 3);
+- each non-passing check carries one :class:`CaseFailure` whose ``replay`` command re-runs
+  exactly that case.
+"""
+
+from __future__ import annotations
+
+import shlex
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Any
+
+from conformance.adapters.base import IutError, IutFailure, IutUnreachable, Reply
+from conformance.checks.base import (
+    Case,
+    CheckContext,
+    CodecCheck,
+    codec_impl,
+    observation_impl,
+)
+from conformance.checks.catalogue import PARAMS, CheckSpec
+from conformance.checks.verdict import (
+    CaseFailure,
+    CheckResult,
+    Judgement,
+    Outcome,
+    Verdict,
+    worse,
+)
+from conformance.codec.scaling import load_profile
+from conformance.suite.cases import PREFIX, decode_args
+from conformance.suite.oracle import Oracle
+
+CHUNK = 256  # requests per pipelined call_many for enumerated cases
+
+
+class SuiteUsageError(ValueError):
+    """The run was asked for something impossible (bad --case, unknown profile...): exit 2."""
+
+
+@dataclass
+class RunSettings:
+    """Everything that decides a run's results (and goes into every report)."""
+
+    iut: str = "sim"
+    iut_options: dict[str, Any] = field(default_factory=dict)
+    profile: str = "dex3"
+    side: str = "left"
+    accepts: tuple[str, ...] = ()
+    roles: tuple[str, ...] = ()
+    max_examples: int | None = None
+    seed: int | None = None
+    case: str | None = None
+
+    def context(self) -> CheckContext:
+        try:
+            profile = load_profile(self.profile)
+        except ValueError as exc:
+            raise SuiteUsageError(str(exc)) from None
+        return CheckContext(profile=profile, profile_arg=self.profile, side=self.side, accepts=self.accepts,
+                            params=PARAMS)
+
+    def replay_command(self, check_id: str, token: str) -> str:
+        parts = ["dex3-conformance", "run", "--iut", self.iut]
+        for k, v in sorted(self.iut_options.items()):
+            parts += ["--iut-opt", f"{k}={v}"]
+        if self.profile != "dex3":
+            parts += ["--profile", self.profile]
+        if self.side != "left":
+            parts += ["--side", self.side]
+        for a in self.accepts:
+            parts += ["--accept", a]
+        parts += ["--check", check_id, "--case", token]
+        return shlex.join(parts)
+
+
+@dataclass
+class SuiteReport:
+    settings: RunSettings
+    iut_name: str = ""
+    iut_version: str = ""
+    iut_ops: list[str] = field(default_factory=list)
+    results: list[CheckResult] = field(default_factory=list)
+    specs: dict[str, CheckSpec] = field(default_factory=dict)
+    started: str = ""
+    duration_s: float = 0.0
+
+    def counts(self) -> dict[str, int]:
+        out = {v.value: 0 for v in Verdict}
+        for r in self.results:
+            out[r.verdict.value] += 1
+        return out
+
+    @property
+    def must_failures(self) -> list[CheckResult]:
+        return [r for r in self.results if r.failing and self.specs[r.check_id].level == "MUST"]
+
+    @property
+    def conformant(self) -> bool:
+        ran = any(r.verdict in (Verdict.PASSED, Verdict.ACCEPTABLE) for r in self.results)
+        return ran and not self.must_failures
+
+    def exit_code(self) -> int:
+        return 0 if self.conformant else 1
+
+
+Progress = Callable[[CheckSpec, CheckResult | None], None]
+
+
+def outcome_of(reply: Reply) -> Outcome:
+    """A Reply as an Outcome; IutUnreachable is re-raised (it ends the run)."""
+    if reply.error is None:
+        return Outcome(result=reply.result)
+    exc = reply.error
+    if isinstance(exc, IutUnreachable):
+        raise exc
+    if isinstance(exc, IutError):
+        return Outcome(error_kind=exc.kind, message=exc.message)
+    if isinstance(exc, IutFailure):
+        return Outcome(failure=exc.verdict, message=str(exc), last_request=exc.last_request)
+    raise TypeError(f"adapter returned a Reply with a {type(exc).__name__}")
+
+
+def judge_case(impl: CodecCheck, args: dict[str, Any], expected: Outcome, got: Outcome,
+               variants: dict[str, Outcome], ctx: CheckContext) -> Judgement:
+    """The check's judgement, with the rules every check shares applied first."""
+    if got.failure:
+        return Judgement(Verdict(got.failure), got.message)
+    if got.error_kind == "unsupported" and expected.error_kind != "unsupported":
+        return Judgement(Verdict.SKIPPED, f"the IUT answered 'unsupported': {got.message}")
+    return impl.judge(args, expected, got, variants, ctx)
+
+
+class _Tally:
+    """Folds case judgements into one CheckResult (the worst verdict; its first case shown)."""
+
+    def __init__(self, spec: CheckSpec, settings: RunSettings) -> None:
+        self.spec, self.settings = spec, settings
+        self.verdict = Verdict.PASSED
+        self.cases = self.failed = 0
+        self.failure: CaseFailure | None = None
+        self.variant: str | None = None
+        self.skip_reason = ""
+
+    def add(self, token: str, op: str, args: dict[str, Any], expected: Outcome, got: Outcome, j: Judgement,
+            shrunk: bool = False) -> None:
+        self.cases += 1
+        if j.verdict is Verdict.ACCEPTABLE:
+            self.variant = self.variant or j.variant
+        if j.verdict is Verdict.SKIPPED:
+            self.skip_reason = self.skip_reason or j.detail
+        if j.verdict.failing:
+            self.failed += 1
+        new = worse(self.verdict, j.verdict)
+        if j.verdict.failing and (self.failure is None or new is not self.verdict):
+            self.failure = CaseFailure(
+                case=token, op=op, input=args, expected=expected.to_json(), got=got.to_json(), detail=j.detail,
+                diagnosis=j.diagnosis, shrunk=shrunk, replay=self.settings.replay_command(self.spec.id, token),
+                last_request=got.last_request)
+        self.verdict = new
+
+    def result(self) -> CheckResult:
+        v = self.verdict
+        if v is Verdict.SKIPPED:
+            msg = self.skip_reason
+        elif self.failure is not None:
+            msg = f"{self.failed} of {self.cases} cases: {self.failure.detail}"
+        elif v is Verdict.ACCEPTABLE:
+            msg = f"{self.cases} cases; some differ from the reference as declared ({self.variant})"
+        else:
+            msg = f"{self.cases} cases"
+        return CheckResult(self.spec.id, v, msg, self.cases, self.failed, self.failure, self.variant)
+
+
+def _run_cases(spec: CheckSpec, impl: CodecCheck, cases: list[Case], iut: Any, ctx: CheckContext, oracle: Oracle,
+               settings: RunSettings) -> CheckResult:
+    tally = _Tally(spec, settings)
+    for start in range(0, len(cases), CHUNK):
+        chunk = cases[start:start + CHUNK]
+        replies = iut.call_many([(c.op or impl.op, c.args) for c in chunk])
+        for c, reply in zip(chunk, replies):
+            op = c.op or impl.op
+            got = outcome_of(reply)
+            expected = oracle.expect(op, c.args)
+            variants = oracle.alternatives(op, c.args, expected)
+            tally.add(c.id, op, c.args, expected, got, judge_case(impl, c.args, expected, got, variants, ctx))
+    return tally.result()
+
+
+def _replay_case(spec: CheckSpec, impl: CodecCheck, token: str, ctx: CheckContext) -> Case:
+    if token.startswith(PREFIX):
+        return Case(token, decode_args(token))
+    if spec.kind != "cases":
+        raise SuiteUsageError(f"{spec.id} is a property check: --case takes the {PREFIX}... token its report printed")
+    for c in impl.cases(ctx):
+        if c.id == token:
+            return c
+    raise SuiteUsageError(f"{spec.id} has no case {token!r}")
+
+
+def _run_codec(spec: CheckSpec, iut: Any, ops: frozenset[str], ctx: CheckContext, oracle: Oracle,
+               settings: RunSettings) -> CheckResult:
+    missing = [op for op in spec.ops if op not in ops]
+    if missing:
+        return CheckResult(spec.id, Verdict.SKIPPED, f"the IUT's hello does not list {', '.join(missing)}")
+    impl = codec_impl(spec.id)
+    if settings.case is not None:
+        return _run_cases(spec, impl, [_replay_case(spec, impl, settings.case, ctx)], iut, ctx, oracle, settings)
+    if spec.kind == "cases":
+        return _run_cases(spec, impl, impl.cases(ctx), iut, ctx, oracle, settings)
+    from conformance.suite.hypo import run_property
+
+    return run_property(spec, impl, iut, ctx, oracle, settings)
+
+
+def _observation_results(specs: list[CheckSpec], iut: Any, ctx: CheckContext, settings: RunSettings,
+                         progress: Progress | None) -> dict[str, CheckResult]:
+    from conformance.checks.observation import plan_for
+
+    out: dict[str, CheckResult] = {}
+    roles = getattr(iut, "roles", frozenset())
+    plans: dict[str, list[CheckSpec]] = {}
+    for s in specs:
+        plans.setdefault(s.observation or "", []).append(s)
+    for plan_name, group in plans.items():
+        role = plan_name.split("-")[0]
+        if role not in roles or not callable(getattr(iut, "observe", None)):
+            for s in group:
+                out[s.id] = CheckResult(s.id, Verdict.SKIPPED, f"the IUT adapter records no {role!r} observations "
+                                        "(needs a DDS adapter: --iut sim or dds:...)")
+            continue
+        t0 = time.perf_counter()
+        try:
+            obs = iut.observe(plan_for(plan_name, settings.side))
+        except IutUnreachable:
+            raise
+        except IutFailure as exc:
+            for s in group:
+                out[s.id] = CheckResult(s.id, Verdict(exc.verdict), f"observation {plan_name!r}: {exc}")
+            continue
+        for s in group:
+            v = observation_impl(s.id)(obs, ctx)
+            failure = None
+            verdict = Verdict(v.verdict)
+            if verdict.failing:
+                failure = CaseFailure(case=f"observe:{plan_name}", input={"plan": plan_name, "side": settings.side},
+                                      expected=s.title, got=v.evidence, detail=v.detail, diagnosis=v.diagnosis,
+                                      replay=settings.replay_command(s.id, f"observe:{plan_name}"))
+            out[s.id] = CheckResult(s.id, verdict, v.detail, failed_cases=int(verdict.failing), failure=failure,
+                                    measurements=v.measurements, duration_s=time.perf_counter() - t0)
+    return out
+
+
+def run_suite(iut: Any, specs: list[CheckSpec], settings: RunSettings, progress: Progress | None = None) -> SuiteReport:
+    """Run ``specs`` against an open adapter ``iut``; the caller opens and closes it."""
+    ctx = settings.context()
+    oracle = Oracle(settings.accepts)
+    report = SuiteReport(settings, specs={s.id: s for s in specs},
+                         started=datetime.now(UTC).isoformat(timespec="seconds"))
+    t_start = time.perf_counter()
+    codec_specs = [s for s in specs if s.kind != "observation"]
+    ops: frozenset[str] = frozenset()
+    if codec_specs and callable(getattr(iut, "hello", None)):
+        try:
+            hello = iut.hello()
+        except IutUnreachable:
+            raise
+        except (IutError, IutFailure) as exc:
+            raise IutUnreachable(f"the IUT did not answer hello: {exc}") from exc
+        report.iut_name, report.iut_version, ops = hello.name, hello.version, hello.ops
+        report.iut_ops = sorted(ops)
+    obs_results = _observation_results([s for s in specs if s.kind == "observation"], iut, ctx, settings, progress)
+    for spec in specs:
+        if progress:
+            progress(spec, None)
+        t0 = time.perf_counter()
+        if spec.kind == "observation":
+            result = obs_results[spec.id]
+        else:
+            result = _run_codec(spec, iut, ops, ctx, oracle, settings)
+            result.duration_s = time.perf_counter() - t0
+        report.results.append(result)
+        if progress:
+            progress(spec, result)
+    report.duration_s = time.perf_counter() - t_start
+    return report
