@@ -67,6 +67,7 @@ def error_round() -> list[Request]:
         ("frame.decode", {"frame": "00" * 20}),           # header
         ("frame.decode", {"frame": FRAME[:-2] + "00"}),   # crc
         ("frame.decode", {"frame": FRAME[:-2]}),          # length
+        ("crc32", {"data": "000000"}),                    # length
         ("no.such.op", {}),                               # unsupported
         ("mode.pack", {"motor_id": 16, "status": 1, "timeout": 0}),  # range
     ]
