@@ -23,6 +23,7 @@ EXIT_UNREACHABLE = 3
 # Modules that add verbs. Order is the order of `--help`.
 _VERB_MODULES = [
     "conformance.checks.cli",
+    "conformance.fuzz.cli",
     "conformance.codec.cli",
     "conformance.adapters.cli",
 ]

@@ -2,7 +2,8 @@
 
 A :class:`Mutation` is data (a name and integer parameters), so a finding can say exactly what
 was done to which frame. The operators: ``bitflip``, ``insert``, ``delete``, ``truncate``,
-``header`` (damage a header byte), ``concat`` (append a second frame), ``set`` (overwrite a byte).
+``header`` (damage a header byte), ``concat`` (append a second frame), ``set`` (overwrite a byte),
+``crcxor`` (damage the CRC word by a bit, a byte or a half).
 Positions are taken modulo the current length, so every mutation applies to every input.
 
 The CRC class decides what happens to the CRC word after the mutations:
@@ -25,12 +26,12 @@ from dataclasses import dataclass
 from hypothesis import strategies as st
 
 from conformance.codec.frame import frame_crc
-from conformance.codec.layout import CRC_SPAN, FRAME_LENGTH, HEADER
+from conformance.codec.layout import CRC_SPAN, FIELDS, FRAME_LENGTH, HEADER
 from conformance.fuzz.cases import Case, StreamCase
 from conformance.fuzz.strategies import frames
 
 CRC_CLASSES = ("recomputed", "stale")
-OPERATORS = ("bitflip", "insert", "delete", "truncate", "header", "concat", "set")
+OPERATORS = ("bitflip", "insert", "delete", "truncate", "header", "concat", "set", "crcxor")
 _CRC_AT = CRC_SPAN[1]
 
 
@@ -69,6 +70,12 @@ class Mutation:
             return data[:i] + bytes([v]) + data[i + 1:]
         if self.op == "concat":
             return data + other
+        if self.op == "crcxor":  # damage the CRC word: one bit, one byte, one half
+            if n < _CRC_AT + 4:
+                return data
+            masks = (1 << (self.b % 32), 0xFF << (8 * (self.b % 4)), 0xFFFF0000, 0x0000FFFF)
+            crc = int.from_bytes(data[_CRC_AT:_CRC_AT + 4], "little") ^ masks[self.a % 4]
+            return data[:_CRC_AT] + crc.to_bytes(4, "little") + data[_CRC_AT + 4:]
         if self.op == "set":
             if not n:
                 return data
@@ -155,8 +162,15 @@ def mutated_streams(max_frames: int = 6) -> st.SearchStrategy[StreamCase]:
 
 
 # -- fast seeded expansion -----------------------------------------------------------------------
+# First and last byte of every declared field: where off-by-one parsers break.
+_FIELD_EDGES = sorted({f.offset for f in FIELDS} | {f.offset + f.size - 1 for f in FIELDS})
+
+
 def random_mutations(rng: random.Random, max_size: int = 3) -> list[Mutation]:
-    return [Mutation(rng.choice(OPERATORS), rng.randrange(2 * FRAME_LENGTH), rng.randrange(256))
+    """1..max_size mutations; half of the positions fall on a declared field's first or last byte."""
+    return [Mutation(rng.choice(OPERATORS),
+                     rng.choice(_FIELD_EDGES) if rng.random() < 0.5 else rng.randrange(2 * FRAME_LENGTH),
+                     rng.randrange(256))
             for _ in range(rng.randint(1, max_size))]
 
 

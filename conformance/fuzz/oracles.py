@@ -20,6 +20,7 @@ the campaign keeps one finding per signature.
 from __future__ import annotations
 
 import enum
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -106,8 +107,9 @@ def _catalogue_rules() -> dict[str, str]:
 
 
 def _path(detail: str) -> str:
+    """The field a difference is in, list indices dropped (one bug, whichever motor or event)."""
     head = detail.split(":", 1)[0]
-    return head if head.startswith("result") else "value"
+    return re.sub(r"\[\d+\]", "[]", head) if head.startswith("result") else "value"
 
 
 def judge(case: Case, expected: Outcome, got: Outcome) -> Flag | None:
@@ -119,8 +121,9 @@ def judge(case: Case, expected: Outcome, got: Outcome) -> Flag | None:
         return Flag(cls, f"{cls.value}:{case.op}:{what}{suffix}", detail, expected.to_json(), got.to_json())
 
     if got.failure is not None:
+        # A dead or stuck IUT is one bug whatever the CRC class of the input that hit it.
         cls = _FAILURE_CLASS.get(got.failure, FindingClass.CRASH)
-        return flag(cls, got.failure, got.message)
+        return Flag(cls, f"{cls.value}:{case.op}:{got.failure}", got.message, expected.to_json(), got.to_json())
     if not expected.ok and got.ok and case.op in ACTUATING_OPS and _acts(case.op, got.result):
         return flag(FindingClass.ACTUATION, f"accepted-{expected.error_kind}",
                     f"reference refuses ({expected.error_kind}: {expected.message}); the IUT acted on it")

@@ -34,6 +34,7 @@ class Observation:
 
     case: Case | StreamCase
     flag: Flag | None
+    behaviour: str = ""  # op and the reference's outcome kind: a cheap coverage proxy
 
 
 class _Alarm(BaseException):
@@ -91,8 +92,11 @@ class CodecTarget:
 
     def run(self, cases: list[Case]) -> list[Observation]:
         got = self.replies(cases)
-        return [Observation(c, judge(c, reference_outcome(self.reference, c), outcome_of(r)))
-                for c, r in zip(cases, got)]
+        out = []
+        for c, r in zip(cases, got):
+            expected = reference_outcome(self.reference, c)
+            out.append(Observation(c, judge(c, expected, outcome_of(r)), f"{c.op}:{expected.error_kind or 'ok'}"))
+        return out
 
 
 def events_json(events: list[Any]) -> list[dict[str, Any]]:
@@ -133,7 +137,8 @@ class ReaderTarget:
         out = []
         for c in cases:
             expected = Outcome(result={"events": events_json(read_stream(FrameReader(), c))})
-            out.append(Observation(c, judge_stream(c, expected, self._got(c))))
+            reasons = sorted({e.get("reason", "frame") for e in expected.result["events"]})  # type: ignore[index]
+            out.append(Observation(c, judge_stream(c, expected, self._got(c)), "reader:" + "+".join(reasons)))
         return out
 
 

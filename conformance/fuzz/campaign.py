@@ -1,0 +1,291 @@
+"""A fuzz campaign: a budget of time or cases, run as a series of short Hypothesis runs.
+
+Each Hypothesis example draws a genome (a base case, a seed) and runs the whole batch
+:func:`~conformance.fuzz.expand.expand` makes of it. A finding raises an exception whose *type*
+is unique to its signature, so Hypothesis shrinks each bug separately (``report_multiple_bugs``)
+and stores each in the example database. After a run, the shrunk findings are saved to the
+findings directory and their signatures are known: later runs do not stop for them again, so
+generation moves on to new bugs. Runs are seeded ``seed + run`` (deterministic under ``--seed``
+and always in ``ci`` mode), and the database is keyed by target, profile and the IUT's ops, so
+another worker or a later campaign replays what this one found.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import unittest
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hypothesis import Phase, given, seed, settings
+from hypothesis import strategies as st
+
+from conformance.codec.scaling import load_profile
+from conformance.fuzz.cases import Case, StreamCase
+from conformance.fuzz.database import KeepingDatabase, open_database
+from conformance.fuzz.expand import expand, expand_stream, pools
+from conformance.fuzz.findings import Finding, FindingStore
+from conformance.fuzz.mutators import mutated_streams
+from conformance.fuzz.profiles import profile as settings_profile
+from conformance.fuzz.strategies import target_requests
+from conformance.fuzz.targets import CodecTarget, Observation, ReaderTarget
+
+TARGETS = ("codec", "bridge", "reader")
+DEFAULT_IUT = "python:conformance.adapters.reference:ReferenceHandler"
+DEFAULT_CASES = 20_000  # when neither a time nor a case budget is given
+CI_EXAMPLES_PER_RUN = 20
+
+
+@dataclass
+class CampaignConfig:
+    iut: str = DEFAULT_IUT
+    iut_options: dict[str, Any] = field(default_factory=dict)
+    target: str = "codec"
+    budget_s: float | None = None
+    cases: int | None = None
+    seed: int | None = None
+    mode: str = "ci"
+    findings: str | None = None
+    database: str | None = None  # None: the mode's default; "none"; a path; redis://...
+    profile: str = "dex3"
+    batch: int = 64
+    timeout: float = 2.0
+    replay_database_only: bool = False  # phases = reuse: prove what the database holds
+    progress: bool | None = None  # None: when stderr is a terminal
+    save: bool = True
+    hardware: bool = False  # real motors: every command is kept inside conformance.safety.ENVELOPE
+
+
+@dataclass
+class CampaignResult:
+    cases: int
+    seconds: float
+    runs: int
+    findings: list[Finding]
+    behaviours: int
+
+    @property
+    def cases_per_s(self) -> float:
+        return self.cases / self.seconds if self.seconds > 0 else 0.0
+
+
+class FindingRaised(Exception):
+    """Base of the per-signature exception types raised inside the Hypothesis test."""
+
+
+class Progress:
+    """One status line on a terminal, redrawn at most 5 times a second."""
+
+    def __init__(self, enabled: bool, label: str) -> None:
+        self.enabled, self.label, self._last = enabled, label, 0.0
+
+    def show(self, cases: int, elapsed: float, findings: int, behaviours: int, budget: str, force: bool = False) -> None:
+        now = time.monotonic()
+        if not self.enabled or (not force and now - self._last < 0.2):
+            return
+        self._last = now
+        rate = cases / elapsed if elapsed > 0 else 0.0
+        sys.stderr.write(f"\r{self.label}  cases {cases}  {rate:,.0f}/s  findings {findings}  "
+                         f"behaviours {behaviours}  {elapsed:5.1f}s{budget}\x1b[K")
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+class Campaign:
+    def __init__(self, cfg: CampaignConfig) -> None:
+        if cfg.target not in TARGETS:
+            raise ValueError(f"target must be one of {TARGETS}, not {cfg.target!r}")
+        self.cfg = cfg
+        self.store = FindingStore(cfg.findings)
+        self.profile = load_profile(cfg.profile)
+        self.pools = pools(self.profile)
+        self.known: set[str] = set()
+        self.findings: list[Finding] = []
+        self.cases = 0
+        self.behaviours: set[str] = set()
+        self._pending: dict[str, tuple[Observation, int]] = {}
+        self._types: dict[str, type[FindingRaised]] = {}
+        self._raised = False
+        self._gone = False
+        self.iut: Any = None
+        self.target: Any = None
+        self.ops: frozenset[str] | None = None
+        self.database = self._database()
+        self.progress = Progress(sys.stderr.isatty() if cfg.progress is None else cfg.progress,
+                                 f"fuzz {cfg.target} {cfg.iut}")
+
+    # -- setup ------------------------------------------------------------------------------
+    def _database(self) -> Any:
+        default = self.store.root / "examples" if self.cfg.mode == "nightly" else None
+        db = open_database(self.cfg.database, default)
+        return KeepingDatabase(db) if db is not None else None
+
+    def open(self) -> None:
+        if self.cfg.target == "reader":
+            from conformance.adapters.inprocess import load_object
+            from conformance.adapters.spec import IutSpecError, split_spec
+
+            scheme, body = split_spec(self.cfg.iut)
+            if scheme != "python":
+                raise IutSpecError("--target reader needs a python:MODULE:CLASS stream reader")
+            self.target = ReaderTarget(load_object(body), timeout=self.cfg.timeout)
+            return
+        from conformance.adapters.spec import open_iut, split_spec
+
+        opts = dict(self.cfg.iut_options)
+        # A fuzzer crashes its IUT on purpose: restart it for as long as the budget lasts.
+        opts.setdefault("max_restarts", {"python": 10**9, "process": 1000}.get(split_spec(self.cfg.iut)[0], 0))
+        if not opts["max_restarts"]:
+            del opts["max_restarts"]
+        self.iut = open_iut(self.cfg.iut, **opts)
+        self.ops = self.iut.hello().ops
+        self.target = CodecTarget(self.iut, timeout=self.cfg.timeout)
+
+    def close(self) -> None:
+        if self.iut is not None:
+            self.iut.close()
+            self.iut = None
+
+    def genome(self) -> st.SearchStrategy[tuple[Any, int]]:
+        base = mutated_streams() if self.cfg.target == "reader" else \
+            target_requests(self.cfg.target, self.profile, self.ops)
+        return st.tuples(base, st.integers(0, 2**32 - 1))
+
+    def database_key(self) -> bytes:
+        ops = ",".join(sorted(self.ops or ()))
+        return f"dex3-fuzz|{self.cfg.target}|{self.profile.name}|{ops}".encode()
+
+    # -- budget -----------------------------------------------------------------------------
+    def _over(self) -> bool:
+        if self._gone:
+            return True
+        if self.cfg.cases is not None and self.cases >= self.cfg.cases:
+            return True
+        if self.cfg.budget_s is not None and time.monotonic() - self._t0 >= self.cfg.budget_s:
+            return True
+        return self.cfg.cases is None and self.cfg.budget_s is None and self.cases >= DEFAULT_CASES
+
+    def _budget_text(self) -> str:
+        if self.cfg.budget_s is not None:
+            return f"/{self.cfg.budget_s:.0f}s"
+        return f"  of {self.cfg.cases or DEFAULT_CASES} cases"
+
+    # -- one batch --------------------------------------------------------------------------
+    def batch(self, genome: tuple[Any, int]) -> list[Case] | list[StreamCase]:
+        base, s = genome
+        if isinstance(base, StreamCase):
+            return expand_stream(base, s, max(1, self.cfg.batch // 8))
+        return expand(base, s, self.cfg.batch, self.pools)
+
+    def _exception(self, signature: str) -> type[FindingRaised]:
+        if signature not in self._types:
+            self._types[signature] = type(f"Finding{len(self._types)}", (FindingRaised,), {})
+        return self._types[signature]
+
+    def _one(self, genome: tuple[Any, int]) -> None:
+        if self._over() and not self._raised:
+            return  # out of budget: let the run end quickly (never while a bug is being shrunk)
+        obs = self.target.run(self.batch(genome))
+        self.cases += len(obs)
+        for o in obs:
+            self.behaviours.add(o.behaviour)
+            if o.flag is not None and o.flag.signature.endswith(":unreachable"):
+                self._gone = True  # the IUT cannot be restarted any more: nothing more to learn
+            if o.flag is not None and o.flag.signature not in self.known:
+                self._pending[o.flag.signature] = (o, genome[1])
+                self._raised = True
+                raise self._exception(o.flag.signature)(o.flag.signature)
+        self.progress.show(self.cases, time.monotonic() - self._t0, len(self.findings), len(self.behaviours),
+                           self._budget_text())
+
+    def _test(self, run: int, examples: int) -> Any:
+        base = settings_profile(self.cfg.mode)
+        phases = (Phase.reuse,) if self.cfg.replay_database_only else base.phases
+        s = settings(base, max_examples=examples, database=self.database, phases=phases)
+
+        @s
+        @given(self.genome())
+        def fuzz_one(genome: tuple[Any, int]) -> None:
+            self._one(genome)
+
+        fuzz_one.hypothesis.inner_test._hypothesis_internal_add_digest = self.database_key()  # type: ignore[attr-defined]
+        if self.cfg.seed is not None or self.cfg.mode == "ci":
+            fuzz_one = seed((self.cfg.seed or 0) + run)(fuzz_one)
+        return fuzz_one
+
+    # -- the campaign -----------------------------------------------------------------------
+    def run(self) -> CampaignResult:
+        self._t0 = time.monotonic()
+        self.open()
+        runs, examples = 0, CI_EXAMPLES_PER_RUN
+        try:
+            while runs == 0 or not self._over():
+                t_run, before = time.monotonic(), self.cases
+                self._raised = False
+                try:
+                    self._test(runs, examples)()
+                except (FindingRaised, BaseExceptionGroup):
+                    pass
+                except unittest.SkipTest:
+                    pass  # Hypothesis had nothing to run (an empty database with --replay-db)
+                except Exception as exc:
+                    if not self._pending:
+                        raise
+                    _ = exc
+                self._collect(runs)
+                runs += 1
+                if self.cfg.replay_database_only:
+                    break
+                if self.cfg.mode == "ci":
+                    continue  # fixed run sizes: the same seed gives the same campaign
+                # Size the next run to about a second, so budgets are kept and findings come back.
+                dt = time.monotonic() - t_run
+                per_example = dt / max(1, (self.cases - before) / self.cfg.batch)
+                examples = int(min(500, max(5, 1.0 / max(per_example, 1e-6))))
+        finally:
+            self.close()
+            self.progress.show(self.cases, time.monotonic() - self._t0, len(self.findings), len(self.behaviours),
+                               self._budget_text(), force=True)
+            self.progress.done()
+        return CampaignResult(self.cases, time.monotonic() - self._t0, runs, self.findings, len(self.behaviours))
+
+    def _collect(self, run: int) -> None:
+        for sig, (obs, _s) in sorted(self._pending.items()):
+            self.known.add(sig)
+            flag = obs.flag
+            assert flag is not None
+            f = Finding(cls=flag.cls.value, signature=sig, detail=flag.detail, target=self.cfg.target,
+                        iut=self.cfg.iut, case=obs.case.to_json(), expected=flag.expected, got=flag.got,
+                        profile=self.cfg.profile, iut_options=_jsonable(self.cfg.iut_options),
+                        seed=(self.cfg.seed or 0) + run if self.cfg.seed is not None or self.cfg.mode == "ci" else None,
+                        mode=self.cfg.mode)
+            if self.cfg.save:
+                self.store.save(f)
+            self.findings.append(f)
+        self._pending.clear()
+
+
+def _jsonable(opts: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in opts.items() if isinstance(v, (str, int, float, bool)) or v is None}
+
+
+def replay(finding: Finding, iut: str | None = None) -> Observation:
+    """Run the finding's case again over the same transport (or ``iut``); the new observation."""
+    cfg = CampaignConfig(iut=iut or finding.iut, iut_options=dict(finding.iut_options), target=finding.target,
+                         profile=finding.profile, save=False, progress=False)
+    c = Campaign(cfg)
+    c.open()
+    try:
+        case = StreamCase.from_json(finding.case) if finding.target == "reader" else Case.from_json(finding.case)
+        return c.target.run([case])[0]
+    finally:
+        c.close()
+
+
+def findings_root(explicit: str | None) -> Path:
+    return FindingStore(explicit).root

@@ -1,0 +1,137 @@
+"""The ``fuzz`` verb: campaigns, ``fuzz replay ID``, ``fuzz list``; and ``vectors promote ID``.
+
+Exit codes: 0 no finding (replay: the finding no longer reproduces), 1 findings (replay: it still
+reproduces), 2 usage or configuration error, 3 IUT unreachable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+
+from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_UNREACHABLE, EXIT_USAGE
+
+
+def parse_budget(text: str) -> float:
+    """``30s``, ``5m``, ``2h``, ``90`` (seconds) -> seconds."""
+    m = re.fullmatch(r"\s*(\d+(?:\.\d+)?)\s*([smh]?)\s*", text)
+    if not m:
+        raise argparse.ArgumentTypeError(f"budget must look like 30s, 5m or 2h, not {text!r}")
+    return float(m.group(1)) * {"": 1, "s": 1, "m": 60, "h": 3600}[m.group(2)]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("fuzz", help="fuzz a codec, bridge or stream reader; replay findings",
+                       description="Fuzz an IUT. Findings are saved with a one-line replay command.")
+    p.add_argument("--iut", default=None, help="IUT spec (default: the in-process reference handler)")
+    p.add_argument("--iut-opt", action="append", default=[], metavar="KEY=VALUE", help="adapter option")
+    p.add_argument("--target", choices=["codec", "bridge", "reader"], default="codec")
+    p.add_argument("--engine", choices=["hypothesis", "atheris"], default="hypothesis")
+    p.add_argument("--budget", type=parse_budget, default=None, help="time budget: 30s, 5m, 2h")
+    p.add_argument("--cases", type=int, default=None, help="case budget")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--mode", choices=["ci", "nightly"], default="ci",
+                   help="ci: derandomised, deterministic; nightly: exploration with the example database")
+    p.add_argument("--findings", default=None, help="findings directory (default $DEX3_FINDINGS or .dex3-findings)")
+    p.add_argument("--db", default=None, help="example database: a directory, redis://HOST:PORT/N, or none")
+    p.add_argument("--profile", default="dex3")
+    p.add_argument("--batch", type=int, default=64, help="cases run per drawn example")
+    p.add_argument("--timeout", type=float, default=2.0, help="seconds before a silent IUT is a hang")
+    p.add_argument("--replay-db", action="store_true", help="only replay the example database (no generation)")
+    p.add_argument("--allow-hardware", action="store_true",
+                   help="the IUT drives real motors: keep every command inside the safety envelope")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=_campaign)
+    fsub = p.add_subparsers(dest="fuzz_verb", metavar="ACTION")
+    r = fsub.add_parser("replay", help="replay one finding over the same transport")
+    r.add_argument("id")
+    r.add_argument("--iut-override", default=None, help="replay against another IUT (e.g. the fixed build)")
+    r.set_defaults(func=_replay)
+    ls = fsub.add_parser("list", help="list the saved findings")
+    ls.set_defaults(func=_list)
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from conformance.adapters.base import IutUnreachable
+    from conformance.adapters.spec import IutSpecError, parse_options
+    from conformance.fuzz.campaign import DEFAULT_IUT, Campaign, CampaignConfig
+
+    try:
+        opts = parse_options(args.iut_opt)
+    except IutSpecError as exc:
+        print(f"dex3-conformance fuzz: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    iut = args.iut or (DEFAULT_IUT if args.target != "reader" else "python:conformance.codec.reader:FrameReader")
+    if args.engine == "atheris":
+        from conformance.fuzz.engine_atheris import run_atheris
+
+        return run_atheris(args.target, budget_s=args.budget, runs=args.cases, seed=args.seed, findings=args.findings)
+    if args.allow_hardware:
+        from conformance.safety import ENVELOPE
+
+        print(ENVELOPE.describe(), file=sys.stderr)
+        if args.iut and args.iut.split(":", 1)[0] in ("dds", "serial"):
+            opts["allow_hardware"] = True  # the transport's own opt-in (domain 0, a real device)
+    cfg = CampaignConfig(iut=iut, iut_options=opts, target=args.target, budget_s=args.budget, cases=args.cases,
+                         seed=args.seed, mode=args.mode, findings=args.findings, database=args.db,
+                         profile=args.profile, batch=args.batch, timeout=args.timeout,
+                         replay_database_only=args.replay_db, hardware=args.allow_hardware)
+    try:
+        camp = Campaign(cfg)
+        result = camp.run()
+    except IutSpecError as exc:
+        print(f"dex3-conformance fuzz: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except IutUnreachable as exc:
+        print(f"dex3-conformance fuzz: IUT unreachable: {exc}", file=sys.stderr)
+        return EXIT_UNREACHABLE
+    if args.json:
+        print(json.dumps({"cases": result.cases, "seconds": round(result.seconds, 3),
+                          "cases_per_s": round(result.cases_per_s), "runs": result.runs,
+                          "behaviours": result.behaviours,
+                          "findings": [{"id": f.id, "class": f.cls, "signature": f.signature,
+                                        "replay": f.replay_command(camp.store.root)} for f in result.findings]}))
+    else:
+        for f in result.findings:
+            print(f.summary())
+            print(f"    replay: {f.replay_command(camp.store.root)}")
+        print(f"{result.cases} cases in {result.seconds:.1f} s ({result.cases_per_s:,.0f}/s), "
+              f"{len(result.findings)} finding(s), {result.behaviours} behaviours")
+    return EXIT_NONCONFORMANT if result.findings else EXIT_OK
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from conformance.adapters.base import IutUnreachable
+    from conformance.fuzz.campaign import replay
+    from conformance.fuzz.findings import FindingStore
+
+    store = FindingStore(args.findings)
+    try:
+        finding = store.load(args.id)
+    except KeyError as exc:
+        print(f"dex3-conformance fuzz replay: {exc.args[0]}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        obs = replay(finding, args.iut_override)
+    except IutUnreachable as exc:
+        print(f"dex3-conformance fuzz replay: IUT unreachable: {exc}", file=sys.stderr)
+        return EXIT_UNREACHABLE
+    print(finding.summary())
+    if obs.flag is None:
+        print(f"does not reproduce on {args.iut_override or finding.iut}: the IUT now agrees with the reference")
+        return EXIT_OK
+    same = obs.flag.signature == finding.signature
+    print(f"{'reproduces' if same else 'fails differently'}: [{obs.flag.cls.value}] {obs.flag.signature}")
+    print(f"    {obs.flag.detail}")
+    return EXIT_NONCONFORMANT
+
+
+def _list(args: argparse.Namespace) -> int:
+    from conformance.fuzz.findings import FindingStore
+
+    store = FindingStore(args.findings)
+    for f in store.all():
+        print(f"{f.id}  {f.summary()}")
+    return EXIT_OK
