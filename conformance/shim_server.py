@@ -88,7 +88,7 @@ def serve(handler: Any, in_fd: int = 0, out_fd: int = 1) -> int:
             try:
                 reply, stop = answer(handler, line)
                 out.append(dumps(reply))
-            except Exception:
+            except Exception:  # noqa: BLE001 (any handler bug is a crash, reported as such)
                 # Flush what was answered so the client sees exactly where the crash happened.
                 if out:
                     _write_all(out_fd, ("\n".join(out) + "\n").encode())

@@ -23,7 +23,7 @@ PY_SHIM = f"process:{shlex.quote(sys.executable)} -m conformance.shim_server"
 @pytest.fixture(scope="module")
 def c_shim() -> Path:
     # make is a no-op when the shim is up to date; test_c_shim.py reports build problems in detail.
-    proc = subprocess.run(["make", "-C", str(CDIR)], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(["make", "-C", str(CDIR)], check=False, capture_output=True, text=True, timeout=300)
     if proc.returncode != 0 or not C_SHIM.exists():
         pytest.fail(f"make -C fixtures/c failed (exit {proc.returncode}):\n{proc.stderr[-2000:]}")
     return C_SHIM

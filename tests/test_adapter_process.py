@@ -11,7 +11,13 @@ from pathlib import Path
 
 import pytest
 
-from conformance.adapters.base import IutCrashed, IutError, IutProtocolError, IutTimeout, IutUnreachable
+from conformance.adapters.base import (
+    IutCrashed,
+    IutError,
+    IutProtocolError,
+    IutTimeout,
+    IutUnreachable,
+)
 from conformance.adapters.op_round import error_round, every_op_round
 from conformance.adapters.process import ProcessIut
 from conformance.adapters.reference import ReferenceHandler
@@ -114,6 +120,17 @@ def test_answering_twice_on_a_single_call_is_caught(tmp_path: Path) -> None:
         with pytest.raises(IutProtocolError, match="twice|unsolicited"):
             iut.call("echo", {})
         assert iut.call("echo", {"after": 1})["op"] == "echo"
+
+
+def test_a_late_second_answer_fails_the_next_call_and_then_recovers(tmp_path: Path) -> None:
+    with open_iut(bad_shim("twice-late", tmp_path, on=2), timeout=1.0) as iut:
+        assert iut.call("echo", {"first": 1})["op"] == "echo"  # its duplicate is still on the way
+        time.sleep(0.4)
+        with pytest.raises(IutProtocolError, match="second answer to an earlier request") as exc:
+            iut.call("echo", {"second": 1})
+        assert exc.value.last_request["args"] == {"second": 1}
+        assert iut.call("echo", {"third": 1})["op"] == "echo"
+        assert iut.restarts == 1
 
 
 def test_single_call_failures_raise_and_recover(tmp_path: Path) -> None:

@@ -5,8 +5,19 @@ from __future__ import annotations
 import pytest
 
 from conformance.adapters import spec
-from conformance.adapters.base import IutCrashed, IutError, IutProtocolError, IutUnreachable
-from conformance.adapters.spec import IutSpecError, open_iut, parse_options, register_scheme, split_spec
+from conformance.adapters.base import (
+    IutCrashed,
+    IutError,
+    IutProtocolError,
+    IutUnreachable,
+)
+from conformance.adapters.spec import (
+    IutSpecError,
+    open_iut,
+    parse_options,
+    register_scheme,
+    split_spec,
+)
 
 REF = "python:conformance.adapters.reference:ReferenceHandler"
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import shlex
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -83,7 +82,7 @@ def test_misbehaving_shim_capture_fails_validation_and_replay_shows_the_verdict(
     report = validate(cap)
     assert not report.ok
     assert any(mode_word in str(p) for p in report.problems for mode_word in ("protocol-error", "crashed"))
-    items, lost = recorded_shim_requests(read_capture(cap)[1], "shim")
+    items, _ = recorded_shim_requests(read_capture(cap)[1], "shim")
     outcomes = [(args.get("k"), o[0]) for _, _, args, o in items]
     # The failing request keeps the adapter's verdict; the rest were answered.
     assert outcomes == [(0, "ok"), (1, "failure"), (2, "ok"), (3, "ok")], outcomes
@@ -112,8 +111,7 @@ def _handmade(path: Path, rx_chunks: list[bytes], extra_lines: list[str] = ()) -
         w.bytes("rx", "serial", chunk)
     w.close()
     with open(path, "a") as fh:
-        for line in extra_lines:
-            fh.write(line + "\n")
+        fh.writelines(line + "\n" for line in extra_lines)
     return path
 
 

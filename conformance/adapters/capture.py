@@ -29,7 +29,7 @@ class CaptureWriter:
                  extra: dict[str, Any] | None = None) -> None:
         self.path = Path(path)
         self._lock = threading.Lock()
-        self._fh: IO[str] | None = open(self.path, "w", encoding="utf-8")
+        self._fh: IO[str] | None = open(self.path, "w", encoding="utf-8")  # noqa: SIM115 (lives as long as the writer)
         self.records = 0
         header = {"format": FORMAT, "format_version": FORMAT_VERSION, "harness_version": __version__,
                   "python": platform.python_version(), "iut": iut, "adapter": adapter,

@@ -26,7 +26,14 @@ import traceback
 from collections.abc import Callable
 from typing import Any
 
-from conformance.adapters.base import Hello, IutCrashed, IutError, IutFailure, IutProtocolError, IutUnreachable
+from conformance.adapters.base import (
+    Hello,
+    IutCrashed,
+    IutError,
+    IutFailure,
+    IutProtocolError,
+    IutUnreachable,
+)
 from conformance.adapters.capture import failure_fields, open_capture
 from conformance.adapters.lifecycle import AdapterBase
 from conformance.adapters.shim import Request, hello_from_result, make_request
@@ -162,8 +169,8 @@ class InProcessIut(AdapterBase):
         if callable(close):
             try:
                 close()
-            except Exception:
-                pass  # closing must not fail the run; the IUT is gone either way
+            except Exception:  # noqa: BLE001, S110 (closing must not fail the run; the IUT is gone either way)
+                pass
 
 
 def open_python(body: str, **options: Any) -> InProcessIut:

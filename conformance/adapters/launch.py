@@ -43,7 +43,7 @@ class LaunchedPeer:
     def __init__(self, cmd: str, *, env: dict[str, str] | None = None, cwd: str | None = None,
                  **placeholders: Any) -> None:
         self.argv = fill_placeholders(cmd, **placeholders)
-        self._log = tempfile.TemporaryFile()
+        self._log = tempfile.TemporaryFile()  # noqa: SIM115 (lives as long as the peer)
         try:
             self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT,
                                          env=env, cwd=cwd, start_new_session=True)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Self
 
 from conformance.adapters.base import IutError, IutFailure, Reply
 
@@ -12,7 +12,7 @@ class AdapterBase:
 
     Subclasses provide ``call`` and ``close``; ``close`` must be idempotent."""
 
-    def __enter__(self) -> AdapterBase:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

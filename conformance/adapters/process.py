@@ -54,7 +54,12 @@ from conformance.adapters.base import (
 )
 from conformance.adapters.capture import CaptureWriter, failure_fields, open_capture
 from conformance.adapters.lifecycle import AdapterBase
-from conformance.adapters.shim import Request, decode_reply_line, hello_from_result, reply_outcome
+from conformance.adapters.shim import (
+    Request,
+    decode_reply_line,
+    hello_from_result,
+    reply_outcome,
+)
 from conformance.adapters.spec import IutSpecError, reject_unknown
 
 OPTIONS = ("timeout", "start_timeout", "window", "max_restarts", "capture", "shell", "env", "cwd")
@@ -351,7 +356,7 @@ class ProcessIut(AdapterBase):
         try:
             if not self._closed and self._child is not None:
                 self._child.kill()
-        except Exception:
+        except Exception:  # noqa: BLE001, S110 (interpreter shutdown: nothing left to report to)
             pass
 
     # -- the pipelined exchange --------------------------------------------------------------
@@ -449,7 +454,7 @@ class ProcessIut(AdapterBase):
             rlist = [child.fd_out, child.fd_err] if child.stderr_open else [child.fd_out]
             wlist = [child.fd_in] if child.stdin_open and wpos < len(wbuf) else []
             try:
-                readable, writable, _ = select.select(rlist, wlist, [], deadline - now)
+                readable, _, _ = select.select(rlist, wlist, [], deadline - now)
             except InterruptedError:
                 continue
             if child.fd_err in readable:

@@ -32,6 +32,7 @@ from __future__ import annotations
 import os
 import select
 import time
+from bisect import bisect_right
 from collections import Counter
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -39,7 +40,13 @@ from typing import Any
 import serial
 import serial.rs485
 
-from conformance.adapters.base import Hello, IutCrashed, IutError, IutTimeout, IutUnreachable
+from conformance.adapters.base import (
+    Hello,
+    IutCrashed,
+    IutError,
+    IutTimeout,
+    IutUnreachable,
+)
 from conformance.adapters.capture import CaptureWriter, failure_fields, open_capture
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.lifecycle import AdapterBase
@@ -225,8 +232,9 @@ class SerialIut(AdapterBase):
             if isinstance(ev, FrameEvent):
                 out.frames.append(ev)
                 self.stats["frames"] += 1
-                end = ev.offset + FRAME_LENGTH
-                if any(ev.offset < s < end for s in self._chunk_starts):
+                # Split across reads iff a later read chunk starts inside the frame.
+                k = bisect_right(self._chunk_starts, ev.offset)
+                if k < len(self._chunk_starts) and self._chunk_starts[k] < ev.offset + FRAME_LENGTH:
                     self.stats["split_frames"] += 1
             else:
                 out.discarded.append(ev)

@@ -2,7 +2,8 @@
 
 Usage: misbehaving_shim.py MODE [--on N] [--once MARKER]
 
-MODE: ok | crash | segv | hang | garbage | wrong-id | twice | missing-ok | partial | stderr-flood.
+MODE: ok | crash | segv | hang | garbage | wrong-id | twice | twice-late | missing-ok | partial |
+stderr-flood.
 Requests are counted from 1 per process, hello included. With --once, the shim misbehaves only if
 MARKER does not exist yet and creates it, so a restarted shim behaves: tests then see exactly one
 failure. Deliberately standalone (no conformance imports) so it starts in milliseconds.
@@ -26,9 +27,7 @@ def main() -> int:
     mode = sys.argv[1]
     on = int(sys.argv[sys.argv.index("--on") + 1]) if "--on" in sys.argv else 3
     marker = sys.argv[sys.argv.index("--once") + 1] if "--once" in sys.argv else None
-    count = 0
-    for line in sys.stdin:
-        count += 1
+    for count, line in enumerate(sys.stdin, 1):
         req = json.loads(line)
         rid, op = req["id"], req["op"]
         good = {"id": rid, "ok": True, "result": (
@@ -55,12 +54,16 @@ def main() -> int:
         elif mode == "wrong-id":
             reply({**good, "id": rid + 1000})
         elif mode == "twice":
+            sys.stdout.write((json.dumps(good) + "\n") * 2)  # one write: both lines arrive together
+            sys.stdout.flush()
+        elif mode == "twice-late":
             reply(good)
+            time.sleep(0.2)
             reply(good)
         elif mode == "missing-ok":
             reply({"id": rid, "result": {}})
         elif mode == "partial":
-            sys.stdout.write('{"id": %d, "ok": tr' % rid)
+            sys.stdout.write(f'{{"id": {rid}, "ok": tr')
             sys.stdout.flush()
             time.sleep(60)
         elif mode == "stderr-flood":
