@@ -56,6 +56,7 @@ class CampaignConfig:
     progress: bool | None = None  # None: when stderr is a terminal
     save: bool = True
     hardware: bool = False  # real motors: every command is kept inside conformance.safety.ENVELOPE
+    side: str = "left"  # the hand whose joint limits bound q on hardware
 
 
 @dataclass
@@ -112,6 +113,9 @@ class Campaign:
         self._types: dict[str, type[FindingRaised]] = {}
         self._raised = False
         self._gone = False
+        self._last_sent = 0.0
+        if cfg.hardware and cfg.target != "bridge":
+            raise ValueError("--allow-hardware fuzzes the bridge only (the other targets move nothing)")
         self.iut: Any = None
         self.target: Any = None
         self.ops: frozenset[str] | None = None
@@ -180,7 +184,21 @@ class Campaign:
         base, s = genome
         if isinstance(base, StreamCase):
             return expand_stream(base, s, max(1, self.cfg.batch // 8))
-        return expand(base, s, self.cfg.batch, self.pools)
+        cases = expand(base, s, self.cfg.batch, self.pools)
+        if self.cfg.hardware:
+            cases = [self._safe(c) for c in cases]
+        return cases
+
+    def _safe(self, c: Case) -> Case:
+        """On hardware: the command pulled inside the envelope, and sent no faster than its rate."""
+        from conformance.safety import ENVELOPE
+
+        gap = 1.0 / ENVELOPE.rate_hz_max - (time.monotonic() - self._last_sent)
+        if gap > 0:
+            time.sleep(min(gap, 1.0))
+        self._last_sent = time.monotonic()
+        return Case(c.op, {**c.args, "hand_cmd": ENVELOPE.make_safe(c.args.get("hand_cmd") or {}, self.cfg.side)},
+                    c.tags + ("envelope",))
 
     def _exception(self, signature: str) -> type[FindingRaised]:
         if signature not in self._types:

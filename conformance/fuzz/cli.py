@@ -42,6 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--replay-db", action="store_true", help="only replay the example database (no generation)")
     p.add_argument("--allow-hardware", action="store_true",
                    help="the IUT drives real motors: keep every command inside the safety envelope")
+    p.add_argument("--side", choices=["left", "right"], default="left", help="hand side (hardware envelope)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=_campaign)
     fsub = p.add_subparsers(dest="fuzz_verb", metavar="ACTION")
@@ -77,9 +78,14 @@ def _campaign(args: argparse.Namespace) -> int:
     cfg = CampaignConfig(iut=iut, iut_options=opts, target=args.target, budget_s=args.budget, cases=args.cases,
                          seed=args.seed, mode=args.mode, findings=args.findings, database=args.db,
                          profile=args.profile, batch=args.batch, timeout=args.timeout,
-                         replay_database_only=args.replay_db, hardware=args.allow_hardware)
+                         replay_database_only=args.replay_db, hardware=args.allow_hardware,
+                         side=args.side)
     try:
         camp = Campaign(cfg)
+    except ValueError as exc:
+        print(f"dex3-conformance fuzz: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
         result = camp.run()
     except IutSpecError as exc:
         print(f"dex3-conformance fuzz: {exc}", file=sys.stderr)
