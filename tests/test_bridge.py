@@ -130,3 +130,11 @@ def test_handler_rounding_overrides():
     with pytest.raises(IutError) as e:
         H.handle("scale.to_raw", {**args, "kp": 1.5, "saturation": "strict"})
     assert e.value.kind == "range"
+
+
+def test_integral_floats_are_integers_and_fractions_are_not():
+    assert H.handle("mode.pack", {"motor_id": 3.0, "status": 1, "timeout": 1}) == {"mode": 0x93}
+    for bad in (3.5, True, "3"):
+        with pytest.raises(IutError) as e:
+            H.handle("mode.pack", {"motor_id": bad, "status": 1, "timeout": 1})
+        assert e.value.kind == "invalid"

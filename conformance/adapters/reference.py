@@ -56,6 +56,8 @@ def _int(args: dict[str, Any], name: str) -> int:
         v = args[name]
     except KeyError:
         raise IutError("invalid", f"missing argument {name!r}") from None
+    if isinstance(v, float) and v.is_integer():  # docs/iut-protocol.md: 3.0 is the integer 3
+        return int(v)
     if isinstance(v, bool) or not isinstance(v, int):
         raise IutError("invalid", f"{name} must be an integer, not {v!r}")
     return v
