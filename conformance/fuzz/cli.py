@@ -68,7 +68,8 @@ def _campaign(args: argparse.Namespace) -> int:
     if args.engine == "atheris":
         from conformance.fuzz.engine_atheris import run_atheris
 
-        return run_atheris(args.target, budget_s=args.budget, runs=args.cases, seed=args.seed, findings=args.findings)
+        return run_atheris(args.target, iut=args.iut, budget_s=args.budget, runs=args.cases, seed=args.seed,
+                           findings=args.findings)
     if args.allow_hardware:
         from conformance.safety import ENVELOPE
 
