@@ -1,0 +1,117 @@
+"""pytest plugin (entry point ``pytest11``): ``pytest --dex3-iut SPEC`` turns the catalogue into
+test items, one per check, so ``--junitxml``, ``-k``, ``-x`` and xdist work as usual.
+
+Items are named ``dex3::CHECK-ID`` (node id ``dex3-conformance::CHECK-ID``) and carry the
+markers ``dex3_<role>`` and ``dex3_<level>``. A failing verdict fails the item with the check's
+report (input, expected, got, replay command); ``skipped`` skips it with the reason;
+``acceptable`` passes. Without ``--dex3-iut`` the plugin adds nothing. Each pytest process
+(each xdist worker) opens the IUT once, on first use, and closes it at the end of the session.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+_STATE: dict[str, Any] = {}
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    g = parser.getgroup("dex3", "Dex3-1 conformance suite")
+    g.addoption("--dex3-iut", default=None, metavar="SPEC", help="run the conformance checks against this IUT")
+    g.addoption("--dex3-profile", default="dex3", help="scaling profile name or TOML path")
+    g.addoption("--dex3-side", default="left", choices=["left", "right"])
+    g.addoption("--dex3-accept", action="append", default=[], metavar="VARIANT")
+    g.addoption("--dex3-role", action="append", default=[], help="only checks of this role (repeatable)")
+    g.addoption("--dex3-max-examples", type=int, default=None)
+    g.addoption("--dex3-iut-opt", action="append", default=[], metavar="KEY=VALUE")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "dex3_codec: Dex3 conformance check of the codec role")
+    for name in ("bridge", "controller", "hand", "MUST", "SHOULD"):
+        config.addinivalue_line("markers", f"dex3_{name}: Dex3 conformance check ({name})")
+
+
+class Dex3Failure(Exception):
+    """A failing verdict; its text is the check's report."""
+
+
+class CheckItem(pytest.Item):
+    def __init__(self, *, spec: Any, **kw: Any) -> None:
+        super().__init__(**kw)
+        self.spec = spec
+        self.add_marker(f"dex3_{spec.role}")
+        self.add_marker(f"dex3_{spec.level}")
+        self.user_properties += [("clause", spec.clause), ("level", spec.level), ("title", spec.title)]
+
+    def runtest(self) -> None:
+        from conformance.suite.runner import run_suite
+
+        iut, settings = _iut(self.config)
+        result = run_suite(iut, [self.spec], settings).results[0]
+        self.user_properties.append(("verdict", result.verdict.value))
+        if result.verdict.value == "skipped":
+            pytest.skip(result.message)
+        if result.failing:
+            raise Dex3Failure(_describe(self.spec, result))
+
+    def repr_failure(self, excinfo: pytest.ExceptionInfo[BaseException], style: Any = None) -> str:
+        if isinstance(excinfo.value, Dex3Failure):
+            return str(excinfo.value)
+        return str(super().repr_failure(excinfo))
+
+    def reportinfo(self) -> tuple[str, int | None, str]:
+        return "dex3-conformance", None, f"{self.spec.id}: {self.spec.title}"
+
+
+def _describe(spec: Any, r: Any) -> str:
+    lines = [f"{r.verdict.value.upper()} {spec.id} [{spec.level}, {spec.clause}] {spec.title}", r.message]
+    f = r.failure
+    if f is not None:
+        lines += [f"case: {f.case}", f"input: {f.input}", f"expected: {f.expected}", f"got: {f.got}"]
+        if f.diagnosis:
+            lines.append(f"diagnosis: {f.diagnosis}")
+        lines.append(f"replay: {f.replay}")
+    return "\n".join(lines)
+
+
+class CatalogueCollector(pytest.Collector):
+    def collect(self) -> list[pytest.Item]:
+        from conformance.checks.catalogue import select
+
+        roles = self.config.getoption("dex3_role")
+        return [CheckItem.from_parent(self, name=s.id, spec=s) for s in select(roles=roles)]
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config, items: list[pytest.Item]) -> None:
+    # tryfirst: the catalogue's items are in the list before -k / -m deselection runs on it.
+    if not config.getoption("dex3_iut"):
+        return
+    collector = CatalogueCollector.from_parent(session, name="dex3-conformance")
+    items.extend(collector.collect())
+
+
+def _iut(config: pytest.Config) -> tuple[Any, Any]:
+    if "iut" not in _STATE:
+        from conformance.adapters.spec import open_iut, parse_options
+        from conformance.suite.runner import RunSettings
+        from conformance.suite.sim_fallback import ensure_sim_scheme
+
+        settings = RunSettings(iut=config.getoption("dex3_iut"), profile=config.getoption("dex3_profile"),
+                               side=config.getoption("dex3_side"), accepts=tuple(config.getoption("dex3_accept")),
+                               max_examples=config.getoption("dex3_max_examples"),
+                               iut_options=parse_options(config.getoption("dex3_iut_opt")))
+        ensure_sim_scheme()
+        _STATE["iut"] = open_iut(settings.iut, **settings.iut_options)
+        _STATE["settings"] = settings
+    return _STATE["iut"], _STATE["settings"]
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    iut = _STATE.pop("iut", None)
+    _STATE.pop("settings", None)
+    if iut is not None:
+        iut.close()
