@@ -25,6 +25,7 @@ _VERB_MODULES = [
     "conformance.checks.cli",
     "conformance.fuzz.cli",
     "conformance.codec.cli",
+    "conformance.vectors.cli",
     "conformance.adapters.cli",
 ]
 

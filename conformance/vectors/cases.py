@@ -1,0 +1,99 @@
+"""What one vector asks of an implementation under test, and how its replies are judged.
+
+An :class:`IutCase` is a few shim requests plus a judge. A judge returns normally when the replies
+agree with the vector, raises :class:`Mismatch` (the IUT is wrong) or :class:`Skipped` (the IUT
+said ``unsupported`` for an op). The helpers below are the only ways judges read replies.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from conformance.adapters.base import IutError, IutFailure, Reply
+from conformance.vectors.fmt import f64_bits, f64_from_json
+
+
+class Mismatch(Exception):
+    """The IUT's reply disagrees with the vector."""
+
+
+class Skipped(Exception):
+    """The IUT does not support an op this vector needs."""
+
+
+Judge = Callable[[list[Reply]], None]
+
+
+@dataclass
+class IutCase:
+    tc_id: int
+    requests: list[tuple[str, dict[str, Any]]]
+    judge: Judge
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One disagreement: ``tc_id`` is None for a file-level problem."""
+
+    file: str
+    tc_id: int | None
+    message: str
+
+    def __str__(self) -> str:
+        where = f"{self.file} tcId {self.tc_id}" if self.tc_id is not None else self.file
+        return f"{where}: {self.message}"
+
+
+def result_of(reply: Reply) -> dict[str, Any]:
+    """The result of an ok reply; Skipped for ``unsupported``; Mismatch for any other error."""
+    err = reply.error
+    if err is None:
+        assert reply.result is not None
+        return reply.result
+    if isinstance(err, IutError):
+        if err.kind == "unsupported":
+            raise Skipped(str(err))
+        raise Mismatch(f"expected a result, got error {err.kind!r}: {err.message}")
+    if isinstance(err, IutFailure):
+        raise Mismatch(f"{err.verdict}: {err}")
+    raise Mismatch(f"{type(err).__name__}: {err}")
+
+
+def expect_result(reply: Reply, expected: dict[str, Any]) -> dict[str, Any]:
+    """The result, after checking each key of ``expected`` equals (ints, strings, bools)."""
+    res = result_of(reply)
+    for key, want in expected.items():
+        got = res.get(key)
+        if isinstance(got, bool) != isinstance(want, bool) or got != want:
+            raise Mismatch(f"{key}: expected {want!r}, got {got!r}")
+    return res
+
+
+def expect_f64(res: dict[str, Any], key: str, want_bits: str) -> None:
+    """``res[key]`` is the double with these IEEE-754 bits (a number or 'nan'/'inf'/'-inf')."""
+    try:
+        got = f64_bits(f64_from_json(res.get(key)))
+    except ValueError:
+        raise Mismatch(f"{key}: expected a number, got {res.get(key)!r}") from None
+    if got != want_bits:
+        raise Mismatch(f"{key}: expected bits {want_bits}, got {got} ({res.get(key)!r})")
+
+
+def expect_error(reply: Reply, kinds: tuple[str, ...] | None = None) -> None:
+    """An error reply (of one of ``kinds`` if given). ``unsupported`` is Skipped unless listed."""
+    err = reply.error
+    if err is None:
+        raise Mismatch(f"expected an error{' ' + '/'.join(kinds) if kinds else ''}, got result {reply.result!r}")
+    if isinstance(err, IutFailure):
+        raise Mismatch(f"{err.verdict}: {err}")
+    if isinstance(err, IutError):
+        if kinds is not None and err.kind in kinds:
+            return
+        if err.kind == "unsupported":
+            raise Skipped(str(err))
+        if kinds is not None:
+            raise Mismatch(f"expected error kind {'/'.join(kinds)}, got {err.kind!r}: {err.message}")
+        return
+    raise Mismatch(f"{type(err).__name__}: {err}")

@@ -1,0 +1,106 @@
+"""``dex3-conformance vectors generate | verify | history``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_UNREACHABLE, EXIT_USAGE
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("vectors", help="golden test vectors: generate, verify (reference or IUT), history")
+    vsub = p.add_subparsers(dest="vectors_verb", metavar="ACTION", required=True)
+
+    g = vsub.add_parser("generate", help="rewrite the vector files, schemas and tcId registry (deterministic)")
+    g.add_argument("--out", type=Path, default=Path("vectors"), help="output directory (default: vectors)")
+    g.add_argument("--from", dest="previous", type=Path, default=None,
+                   help="directory whose tcids.json gives the existing ids (default: vectors if it exists, "
+                        "else --out)")
+    g.set_defaults(func=_generate)
+
+    v = vsub.add_parser("verify", help="check vector files against their schemas and the reference codec, "
+                                       "or run them against an IUT")
+    v.add_argument("files", nargs="*", type=Path, help="vector files (default: every vector file in --dir)")
+    v.add_argument("--dir", type=Path, default=Path("vectors"), help="vector directory (default: vectors)")
+    v.add_argument("--iut", metavar="SPEC", help="run the vectors against this implementation under test "
+                                                 "(e.g. python:MODULE:OBJECT, process:CMD)")
+    v.add_argument("--iut-opt", action="append", default=[], metavar="KEY=VALUE", help="adapter option")
+    v.set_defaults(func=_verify)
+
+    h = vsub.add_parser("history", help="hold the vector files against their previous version in git "
+                                        "(tcId stability, errata)")
+    h.add_argument("--dir", type=Path, default=Path("vectors"))
+    h.set_defaults(func=_history)
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from conformance.vectors.generate import generate
+
+    previous = args.previous
+    if previous is None:
+        previous = Path("vectors") if (Path("vectors") / "tcids.json").is_file() else args.out
+    for path in generate(args.out, previous):
+        print(path)
+    return EXIT_OK
+
+
+def _files(args: argparse.Namespace) -> list[Path] | None:
+    from conformance.vectors.verify import vector_files
+
+    if args.files:
+        return list(args.files)
+    if not args.dir.is_dir():
+        print(f"error: no vector directory {args.dir}", file=sys.stderr)
+        return None
+    return vector_files(args.dir)
+
+
+def _verify(args: argparse.Namespace) -> int:
+    from conformance.vectors.verify import format_table, verify_iut, verify_reference
+
+    files = _files(args)
+    if not files:
+        if files is not None:
+            print(f"error: no vector files in {args.dir}", file=sys.stderr)
+        return EXIT_USAGE
+    if not args.iut:
+        reports = [verify_reference(p) for p in files]
+    else:
+        from conformance.adapters.base import IutFailure, IutUnreachable
+        from conformance.adapters.spec import IutSpecError, open_iut, parse_options
+
+        try:
+            iut = open_iut(args.iut, **parse_options(args.iut_opt))
+        except IutSpecError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        except IutUnreachable as exc:
+            print(f"error: IUT unreachable: {exc}", file=sys.stderr)
+            return EXIT_UNREACHABLE
+        try:
+            try:
+                ops = iut.hello().ops
+            except IutFailure as exc:
+                print(f"error: IUT unreachable (hello failed): {exc}", file=sys.stderr)
+                return EXIT_UNREACHABLE
+            reports = [verify_iut(p, iut, ops) for p in files]
+        finally:
+            iut.close()
+    print(format_table(reports))
+    return EXIT_OK if all(r.ok for r in reports) else EXIT_NONCONFORMANT
+
+
+def _history(args: argparse.Namespace) -> int:
+    from conformance.vectors.history import check_history
+    from conformance.vectors.verify import vector_files
+
+    names = [p.name for p in vector_files(args.dir)]
+    problems, notes = check_history(args.dir, names)
+    for n in notes:
+        print(f"note: {n}")
+    for p in problems:
+        print(f"FAIL {p}")
+    print(f"{len(names)} files, {len(problems)} problems")
+    return EXIT_NONCONFORMANT if problems else EXIT_OK

@@ -1,0 +1,190 @@
+"""Check vector files: against their JSON Schemas and the reference codec, or against an IUT.
+
+Callers may rely on: every function here reads files but writes nothing; a report's ``ok`` is
+False exactly when some test or the file itself failed; IUT runs need only the
+:class:`~conformance.adapters.base.CodecIut` interface (``hello``, ``call_many``).
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from jsonschema import Draft202012Validator
+from jsonschema.exceptions import SchemaError
+
+from conformance.adapters.base import CodecIut
+from conformance.vectors.cases import IutCase, Mismatch, Problem, Skipped
+from conformance.vectors.generate import SCHEMA_DIR
+from conformance.vectors.kinds import BY_ALGORITHM
+
+
+@dataclass
+class FileReport:
+    file: str
+    algorithm: str = "?"
+    tests: int = 0
+    failed: int = 0
+    skipped: int = 0
+    problems: list[Problem] = field(default_factory=list)
+    note: str = ""
+
+    @property
+    def passed(self) -> int:
+        return self.tests - self.failed - self.skipped
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+
+def vector_files(directory: Path) -> list[Path]:
+    """The vector files of a directory (every ``*.json`` that names an algorithm), sorted."""
+    out = []
+    for p in sorted(directory.glob("*.json")):
+        try:
+            doc = json.loads(p.read_text("utf-8"))
+        except (OSError, ValueError):
+            out.append(p)  # unreadable: let the verifier report it
+            continue
+        if isinstance(doc, dict) and "algorithm" in doc:
+            out.append(p)
+    return out
+
+
+def _load(path: Path, report: FileReport) -> dict[str, Any] | None:
+    try:
+        doc = json.loads(path.read_text("utf-8"))
+    except (OSError, ValueError) as exc:
+        report.problems.append(Problem(path.name, None, f"cannot read: {exc}"))
+        return None
+    if not isinstance(doc, dict):
+        report.problems.append(Problem(path.name, None, "not a JSON object"))
+        return None
+    report.algorithm = str(doc.get("algorithm", "?"))
+    return doc
+
+
+def _tests(doc: dict[str, Any]) -> list[dict[str, Any]]:
+    return [t for g in doc.get("testGroups", []) if isinstance(g, dict) for t in g.get("tests", [])
+            if isinstance(t, dict)]
+
+
+def schema_problems(path: Path, doc: dict[str, Any]) -> list[Problem]:
+    """Problems validating ``doc`` against the schema it names (looked up in ``<dir>/schema/``)."""
+    name = path.name
+    schema_path = path.parent / SCHEMA_DIR / str(doc.get("schema", ""))
+    try:
+        schema = json.loads(schema_path.read_text("utf-8"))
+        Draft202012Validator.check_schema(schema)
+    except (OSError, ValueError, SchemaError) as exc:
+        return [Problem(name, None, f"schema {schema_path.name}: {exc}")]
+    errors = sorted(Draft202012Validator(schema).iter_errors(doc), key=lambda e: list(e.absolute_path))
+    return [Problem(name, None, f"schema: at /{'/'.join(map(str, e.absolute_path))}: {e.message[:200]}")
+            for e in errors[:20]]
+
+
+def structure_problems(path: Path, doc: dict[str, Any]) -> list[Problem]:
+    """What a schema cannot say: counts, unique tcIds, every flag explained once and used."""
+    name, tests = path.name, _tests(doc)
+    out = []
+    if doc.get("numberOfTests") != len(tests):
+        out.append(Problem(name, None, f"numberOfTests is {doc.get('numberOfTests')}, the file holds {len(tests)}"))
+    dup = sorted(i for i, n in Counter(t.get("tcId") for t in tests).items() if n > 1)
+    if dup:
+        out.append(Problem(name, None, f"repeated tcIds {dup[:10]}"))
+    used = {f for t in tests for f in t.get("flags", [])}
+    notes = set(doc.get("notes", {}))
+    if used - notes:
+        out.append(Problem(name, None, f"flags without a note: {sorted(used - notes)}"))
+    if notes - used:
+        out.append(Problem(name, None, f"notes for flags no test uses: {sorted(notes - used)}"))
+    kind = BY_ALGORITHM.get(str(doc.get("algorithm")))
+    if kind is None:
+        out.append(Problem(name, None, f"unknown algorithm {doc.get('algorithm')!r}"))
+    elif doc.get("schema") != kind.SCHEMA:
+        out.append(Problem(name, None, f"schema is {doc.get('schema')!r}, expected {kind.SCHEMA!r}"))
+    return out
+
+
+def _count(report: FileReport, doc: dict[str, Any]) -> None:
+    report.tests = len(_tests(doc))
+    report.failed = len({p.tc_id for p in report.problems if p.tc_id is not None})
+    if any(p.tc_id is None for p in report.problems):
+        report.failed = report.tests
+
+
+def verify_reference(path: Path) -> FileReport:
+    """Schema, structure, then every test recomputed with the reference codec."""
+    report = FileReport(path.name)
+    doc = _load(path, report)
+    if doc is None:
+        return report
+    report.problems += schema_problems(path, doc)
+    report.problems += structure_problems(path, doc)
+    if not report.problems:
+        kind = BY_ALGORITHM[doc["algorithm"]]
+        try:
+            report.problems += kind.check(doc)
+        except Exception as exc:  # noqa: BLE001 - a malformed file must give a report, not a traceback
+            report.problems.append(Problem(path.name, None, f"check failed: {type(exc).__name__}: {exc}"))
+    _count(report, doc)
+    return report
+
+
+def verify_iut(path: Path, iut: CodecIut, ops: frozenset[str] | None = None) -> FileReport:
+    """Run every test of a (schema-valid) file against ``iut``. ``ops``: the IUT's announced ops."""
+    report = FileReport(path.name)
+    doc = _load(path, report)
+    if doc is None:
+        return report
+    kind = BY_ALGORITHM.get(report.algorithm)
+    if kind is None:
+        report.problems.append(Problem(path.name, None, f"unknown algorithm {report.algorithm!r}"))
+        return report
+    cases: list[IutCase] = kind.iut_cases(doc)
+    report.tests = len(cases)
+    if not cases:
+        report.tests = report.skipped = len(_tests(doc))
+        report.note = "n/a: no shim operation"
+        return report
+    runnable = [c for c in cases if ops is None or all(op in ops for op, _ in c.requests)]
+    report.skipped = len(cases) - len(runnable)
+    replies = iut.call_many([r for c in runnable for r in c.requests])
+    i = 0
+    for c in runnable:
+        mine = replies[i:i + len(c.requests)]
+        i += len(c.requests)
+        try:
+            c.judge(mine)
+        except Skipped:
+            report.skipped += 1
+        except Mismatch as exc:
+            report.failed += 1
+            report.problems.append(Problem(path.name, c.tc_id, str(exc)))
+    if report.skipped:
+        report.note = f"{report.skipped} skipped (op unsupported)"
+    return report
+
+
+def format_table(reports: list[FileReport], max_problems: int = 5) -> str:
+    """A fixed-width pass/fail table, then up to ``max_problems`` problems per failing file."""
+    w = max([len(r.file) for r in reports] + [4])
+    lines = [f"{'file':<{w}}  {'algorithm':<22} {'tests':>6} {'passed':>6} {'failed':>6}  result",
+             f"{'-' * w}  {'-' * 22} {'-' * 6} {'-' * 6} {'-' * 6}  ------"]
+    for r in reports:
+        verdict = "PASS" if r.ok else "FAIL"
+        note = r.note
+        if r.ok and note.startswith("n/a: "):
+            verdict, note = "n/a", note[5:]
+        extra = f"  ({note})" if note else ""
+        lines.append(f"{r.file:<{w}}  {r.algorithm:<22} {r.tests:>6} {r.passed:>6} {r.failed:>6}  {verdict}{extra}")
+    for r in reports:
+        for p in r.problems[:max_problems]:
+            lines.append(f"  {p}")
+        if len(r.problems) > max_problems:
+            lines.append(f"  {r.file}: ... and {len(r.problems) - max_problems} more")
+    return "\n".join(lines)
