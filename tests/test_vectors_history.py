@@ -36,7 +36,7 @@ def test_a_changed_expected_value_needs_an_erratum():
     _first(new)["fields"]["k_pos"] ^= 1
     [p] = compare_files("frame.json", FRAME, new)
     assert p.tc_id == _first(FRAME)["tcId"] and "erratum" in p.message
-    new["errata"].append({"tcId": _first(FRAME)["tcId"], "kind": "changed", "since": "0.2.0", "reason": "x"})
+    new["errata"].append({"tcIds": [_first(FRAME)["tcId"]], "kind": "changed", "since": "0.2.0", "reason": "x"})
     assert compare_files("frame.json", FRAME, new) == []
 
 
@@ -56,9 +56,9 @@ def test_a_removed_test_needs_a_retired_erratum_and_errata_are_append_only():
     new = copy.deepcopy(FRAME)
     gone = new["testGroups"][0]["tests"].pop(0)
     assert compare_files("frame.json", FRAME, new)
-    new["errata"].append({"tcId": gone["tcId"], "kind": "changed", "since": "0.2.0", "reason": "x"})
+    new["errata"].append({"tcIds": [gone["tcId"]], "kind": "changed", "since": "0.2.0", "reason": "x"})
     assert compare_files("frame.json", FRAME, new)  # 'changed' does not retire
-    new["errata"].append({"tcId": gone["tcId"], "kind": "retired", "since": "0.2.0", "reason": "x"})
+    new["errata"].append({"tcIds": [gone["tcId"]], "kind": "retired", "since": "0.2.0", "reason": "x"})
     assert compare_files("frame.json", FRAME, new) == []
     assert compare_files("frame.json", new, FRAME)  # dropping the errata again is refused
 

@@ -86,7 +86,8 @@ def build() -> list[FileSpec]:
                  []) for n in range(4, 65, 4)],
     ]
     invalid = [TestSpec(key=f"bad length {n}", comment=f"{n} bytes is not a whole number of 32-bit words",
-                        result="invalid", flags=["LengthNotWords"], data={"data": _data_for_length(n).hex()})
+                        result="invalid", flags=["LengthNotWords"],
+                        data={"data": _data_for_length(n).hex(), "error": "length"})
                for n in range(1, 66) if n % 4]
     params = {"width": 32, "poly": u32_hex(POLY), "init": u32_hex(INIT), "refin": False, "refout": False,
               "xorout": u32_hex(XOROUT), "wordOrder": "little"}
@@ -111,7 +112,7 @@ def schema() -> dict[str, Any]:
         "data": S.HEX, "words": S.array(S.U32_HEX), "crc": S.U32_HEX,
         "wrongCrcs": S.obj({"zlibCrc32": S.U32_HEX, "mpeg2RawBytes": S.U32_HEX})}, results=("valid",)))
     invalid = S.group_schema("CrcInvalidLengthTest", {"wordOrder": {"const": "little"}},
-                             S.test_schema({"data": S.HEX}, results=("invalid",)))
+                             S.test_schema({"data": S.HEX, "error": S.enum("length")}, results=("invalid",)))
     return S.file_schema("Unitree crc32_core vectors", ALGORITHM, [valid, invalid])
 
 
@@ -132,7 +133,9 @@ def check(doc: dict[str, Any]) -> list[Problem]:
                 else:
                     try:
                         crc32_bytes(data)
-                    except CrcLengthError:
+                    except CrcLengthError as exc:
+                        if exc.kind != t["error"]:
+                            raise Mismatch(f"reference error kind is {exc.kind!r}") from None
                         continue
                     raise Mismatch("reference computes a CRC for it")
             except Mismatch as exc:
@@ -158,5 +161,6 @@ def iut_cases(doc: dict[str, Any]) -> list[IutCase]:
 
                 cases.append(IutCase(t["tcId"], req, judge))
             else:
-                cases.append(IutCase(t["tcId"], req, lambda r: expect_error(r[0])))
+                kinds = (t["error"],)
+                cases.append(IutCase(t["tcId"], req, lambda r, kinds=kinds: expect_error(r[0], kinds)))
     return cases

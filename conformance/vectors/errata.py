@@ -3,7 +3,8 @@
 An erratum is needed when a published test's inputs, expected values, flags or result change, or
 when a published test is retired. Add one entry here, regenerate, and commit both: the entry is
 copied into the file's ``errata`` list and the history check (``vectors history``) accepts the
-change. ``kind`` is ``changed`` or ``retired``; ``since`` names the project version.
+change. ``kind`` is ``changed`` or ``retired``; ``since`` names the project version; ``tcIds``
+lists the tests one reason covers.
 """
 
 from __future__ import annotations
@@ -11,7 +12,12 @@ from __future__ import annotations
 from typing import Any
 
 ERRATA: dict[str, list[dict[str, Any]]] = {
-    # "frame.json": [{"tcId": 12, "kind": "changed", "since": "0.2.0", "reason": "..."}],
+    "crc.json": [{
+        "tcIds": list(range(27, 76)), "kind": "changed", "since": "0.1.0",
+        "reason": "Input that is not a whole number of 32-bit words must now fail with error kind 'length' "
+                  "(docs/iut-protocol.md section 5; the reference said 'invalid' before). The tests gained "
+                  "'error': 'length'; which inputs are refused did not change.",
+    }],
 }
 
 

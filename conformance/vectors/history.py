@@ -65,8 +65,9 @@ def compare_files(name: str, old: dict[str, Any], new: dict[str, Any]) -> list[P
     old_errata, new_errata = old.get("errata", []), new.get("errata", [])
     if new_errata[:len(old_errata)] != old_errata:
         out.append(Problem(name, None, "errata were removed or rewritten; they may only be appended"))
-    added = Counter(e["tcId"] for e in new_errata[len(old_errata):])
-    retired = {e["tcId"] for e in new_errata[len(old_errata):] if e.get("kind") == "retired"}
+    fresh = new_errata[len(old_errata):]
+    added = Counter(i for e in fresh for i in e["tcIds"])
+    retired = {i for e in fresh if e.get("kind") == "retired" for i in e["tcIds"]}
     before, after = _by_tcid(old), _by_tcid(new)
     for tc_id, meaning in sorted(before.items()):
         if tc_id not in after:

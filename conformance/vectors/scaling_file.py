@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from typing import Any
 
 from conformance.adapters.base import Reply
-from conformance.codec.errors import NonFiniteError
+from conformance.codec.errors import NonFiniteError, ScalingRangeError
 from conformance.codec.layout import RAW_FIELDS, raw_range
 from conformance.codec.scaling import (
     PHYSICAL_NAMES,
@@ -21,6 +22,7 @@ from conformance.vectors.cases import (
     IutCase,
     Mismatch,
     Problem,
+    Skipped,
     expect_error,
     expect_f64,
     expect_result,
@@ -54,6 +56,9 @@ NOTES = {
     "NegativeZero": Note("EdgeCase", "-0.0 gives raw 0."),
     "Tiny": Note("EdgeCase", "A subnormal value: far below one count, gives raw 0 in every mode."),
     "UnitreeExample": Note("Functionality", "A value from Unitree's examples (kp 0.5 and 1.5, kd 0.1, q 1.05)."),
+    "StrictSaturation": Note("Functionality", "The same value under saturation 'strict' (the shim's override): a "
+                             "raw value inside the field's range is returned, anything beyond it fails with kind "
+                             "'range' instead of being clamped."),
     "NonFinite": Note("MissingCheck", "NaN or an infinity has no raw value: conversion must fail (error kind "
                       "'nan'), never produce a number, whatever the saturation policy. 'valueBits' gives the exact "
                       "NaN payload; 'value' can only say \"nan\"."),
@@ -84,6 +89,7 @@ class _Builder:
         self.p, self.field, self.scale = p, field, p.scale(field)
         self.tests: list[TestSpec] = []
         self.invalid: list[TestSpec] = []
+        self.strict: list[TestSpec] = []
         self.seen: set[str] = set()
 
     def add(self, x: float, comment: str, flags: list[str]) -> None:
@@ -92,10 +98,25 @@ class _Builder:
             return
         self.seen.add(bits)
         self.tests.append(to_raw_test(self.p, self.field, x, f"{self.field} {bits}", comment, flags))
+        if set(flags) & _STRICT_FLAGS:
+            self.strict.append(strict_test(self.p, self.field, x, f"strict {self.field} {bits}", comment))
 
     def add_nonfinite(self, x: float, comment: str) -> None:
         self.invalid.append(TestSpec(f"{self.field} {f64_bits(x)}", comment, "invalid",
                                      {**_value(x), "error": "nan"}, ["NonFinite"]))
+
+
+_STRICT_FLAGS = {"ExactCount", "Limit", "JustBeyond", "Saturated", "ProductOverflows"}
+
+
+def strict_test(p: ScalingProfile, field: str, x: float, key: str, comment: str) -> TestSpec:
+    try:
+        raw: int | None = p.field_to_raw(field, x, saturation="strict")
+        error, result = None, "valid"
+    except ScalingRangeError as exc:
+        raw, error, result = None, exc.kind, "invalid"
+    return TestSpec(key, f"{comment}, strict", result, {**_value(x), "raw": raw, "error": error},
+                    ["StrictSaturation"])
 
 
 def to_raw_test(p: ScalingProfile, field: str, x: float, key: str, comment: str, flags: list[str]) -> TestSpec:
@@ -154,12 +175,12 @@ def _field_tests(p: ScalingProfile, field: str) -> _Builder:
     return b
 
 
-def _params(p: ScalingProfile, field: str) -> dict[str, Any]:
+def _params(p: ScalingProfile, field: str, saturation: str | None = None) -> dict[str, Any]:
     f = p.fields[field]
     return {"profile": p.name, "field": field, "physical": f.physical, "unit": f.unit, "side": p.side,
             "gearRatio": p.gear_ratio, "countsPerUnit": f.counts_per_unit, "scale": p.scale(field),
             "scaleBits": f64_bits(p.scale(field)), "rawMin": f.min, "rawMax": f.max, "rounding": p.rounding,
-            "saturation": p.saturation}
+            "saturation": saturation or p.saturation}
 
 
 def _from_raw_tests(p: ScalingProfile, field: str) -> list[TestSpec]:
@@ -179,6 +200,7 @@ def build_profile(name: str) -> FileSpec:
         b = _field_tests(p, field)
         groups.append(GroupSpec("ScaleToRawTest", _params(p, field), b.tests))
         groups.append(GroupSpec("ScaleToRawInvalidTest", _params(p, field), b.invalid))
+        groups.append(GroupSpec("ScaleToRawStrictTest", _params(p, field, "strict"), b.strict))
     for field in RAW_FIELDS:
         groups.append(GroupSpec("ScaleFromRawTest", _params(p, field), _from_raw_tests(p, field)))
     header = [
@@ -189,8 +211,9 @@ def build_profile(name: str) -> FileSpec:
         "which is the authority. 'raw' is the answer under the group's rounding and saturation (the profile's own);",
         "'rawByRounding' is each rounding mode's answer under the same saturation: truncate (toward zero, a C",
         "cast), nearest-even, nearest-away (half away from zero).",
-        "ScaleToRawTest: value -> raw. ScaleToRawInvalidTest: value -> error kind 'nan'. ScaleFromRawTest: raw ->",
-        "value, bit-exact.",
+        "ScaleToRawTest: value -> raw. ScaleToRawInvalidTest: value -> error kind 'nan'. ScaleToRawStrictTest:",
+        "the profile with saturation 'strict' (group 'saturation'): value -> raw, or (raw null) error kind 'range'.",
+        "ScaleFromRawTest: raw -> value, bit-exact.",
     ]
     return FileSpec(file_name(p.name), ALGORITHM, SCHEMA, header, NOTES, groups)
 
@@ -210,8 +233,10 @@ def schema() -> dict[str, Any]:
         {**value, "raw": S.INT, "rawByRounding": S.obj({m: S.INT for m in ROUNDING_MODES})}, results=("valid",)))
     invalid = S.group_schema("ScaleToRawInvalidTest", params, S.test_schema(
         {**value, "error": S.enum("nan")}, results=("invalid",)))
+    strict = S.group_schema("ScaleToRawStrictTest", params, S.test_schema(
+        {**value, "raw": {"type": ["integer", "null"]}, "error": S.enum("range", None)}, results=("valid", "invalid")))
     from_raw = S.group_schema("ScaleFromRawTest", params, S.test_schema({"raw": S.INT, **value}, results=("valid",)))
-    return S.file_schema("Scaling profile vectors", ALGORITHM, [to_raw, invalid, from_raw])
+    return S.file_schema("Scaling profile vectors", ALGORITHM, [to_raw, invalid, strict, from_raw])
 
 
 def _value_of(t: dict[str, Any]) -> float:
@@ -232,7 +257,8 @@ def check(doc: dict[str, Any]) -> list[Problem]:
         return [Problem(fname, None, f"profile {name!r}: {exc}")]
     for g in doc["testGroups"]:
         field = g["field"]
-        if {k: g[k] for k in _params(p, field)} != _params(p, field):
+        want_params = _params(p, field, "strict" if g["type"] == "ScaleToRawStrictTest" else None)
+        if {k: g.get(k) for k in want_params} != want_params:
             out.append(Problem(fname, None, f"group parameters of {field} differ from profile {name!r}"))
             continue
         for t in g["tests"]:
@@ -243,6 +269,11 @@ def check(doc: dict[str, Any]) -> list[Problem]:
                         raise Mismatch(f"reference gives {got!r} ({f64_bits(got)})")
                     continue
                 x = _value_of(t)
+                if g["type"] == "ScaleToRawStrictTest":
+                    want = strict_test(p, field, x, "", "")
+                    if {k: t[k] for k in want.data} != want.data or t["result"] != want.result:
+                        raise Mismatch(f"reference gives {want.data} ({want.result})")
+                    continue
                 if g["type"] == "ScaleToRawInvalidTest":
                     try:
                         raw = p.field_to_raw(field, x)
@@ -277,11 +308,33 @@ def iut_cases(doc: dict[str, Any]) -> list[IutCase]:
                 kinds = (t["error"],)
                 cases.append(IutCase(t["tcId"], [("scale.to_raw", args)],
                                      lambda r, kinds=kinds: expect_error(r[0], kinds)))
+            elif g["type"] == "ScaleToRawStrictTest":
+                strict = {**args, "saturation": "strict"}
+                cases.append(IutCase(t["tcId"], [("scale.to_raw", strict)], _judge_strict(field, t)))
             else:
-                want = {field: t["raw"]}
-
-                def judge_raw(r: list[Reply], want: dict[str, int] = want) -> None:
-                    expect_result(r[0], want)
-
-                cases.append(IutCase(t["tcId"], [("scale.to_raw", args)], judge_raw))
+                reqs = [("scale.to_raw", args)] + [("scale.to_raw", {**args, "rounding": m}) for m in ROUNDING_MODES]
+                cases.append(IutCase(t["tcId"], reqs, _judge_rounding(field, t)))
     return cases
+
+
+def _judge_rounding(field: str, t: dict[str, Any]) -> Callable[[list[Reply]], None]:
+    """The profile's own answer must match; each rounding override too, unless it is unsupported."""
+    def judge(r: list[Reply]) -> None:
+        expect_result(r[0], {field: t["raw"]})
+        for mode, reply in zip(ROUNDING_MODES, r[1:]):
+            try:
+                expect_result(reply, {field: t["rawByRounding"][mode]})
+            except Skipped:
+                continue
+            except Mismatch as exc:
+                raise Mismatch(f"rounding {mode}: {exc}") from None
+    return judge
+
+
+def _judge_strict(field: str, t: dict[str, Any]) -> Callable[[list[Reply]], None]:
+    def judge(r: list[Reply]) -> None:
+        if t["error"] is None:
+            expect_result(r[0], {field: t["raw"]})
+        else:
+            expect_error(r[0], (t["error"],))
+    return judge

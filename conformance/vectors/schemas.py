@@ -69,7 +69,7 @@ def _by_type(groups: list[dict[str, Any]]) -> dict[str, Any]:
 def file_schema(title: str, algorithm: str, groups: list[dict[str, Any]]) -> dict[str, Any]:
     """The whole file: the envelope plus ``testGroups`` whose items are one of ``groups``."""
     note = obj({"bugType": STR, "description": STR, "effect": STR}, optional=("effect",))
-    erratum = obj({"tcId": {"type": "integer", "minimum": 1}, "kind": enum("changed", "retired"),
+    erratum = obj({"tcIds": array({"type": "integer", "minimum": 1}, 1), "kind": enum("changed", "retired"),
                    "since": STR, "reason": STR})
     return {
         "$schema": DRAFT,
