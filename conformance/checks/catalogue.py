@@ -52,8 +52,9 @@ class CheckSpec:
         return None
 
     def keywords(self) -> set[str]:
-        """Words ``-k`` matches against (case-insensitively, as substrings)."""
-        return {self.id, self.area, self.role, self.level, self.kind, self.clause, self.title, *self.needs}
+        """Words ``-k`` matches against (case-insensitively, as substrings); not the title, whose
+        prose would make short words match far too much."""
+        return {self.id, self.area, self.role, self.level, self.kind, self.clause, *self.needs}
 
 
 def _load() -> tuple[tuple[CheckSpec, ...], dict[str, Any]]:
@@ -104,7 +105,7 @@ def keyword_matcher(expr: str) -> Any:
     """A predicate over CheckSpec for a pytest-style ``-k`` expression.
 
     Words match case-insensitively as substrings of any keyword (id, area, role, level, kind,
-    clause, title, needs); ``and``, ``or``, ``not`` and parentheses combine them. Raises
+    clause, needs); ``and``, ``or``, ``not`` and parentheses combine them. Raises
     :class:`CatalogueError` for a malformed expression."""
     tokens = _TOKEN.findall(expr)
     if not tokens:

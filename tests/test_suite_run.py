@@ -1,0 +1,212 @@
+"""`dex3-conformance run`: verdicts, exit codes, replay, settings from pyproject.toml, reports."""
+
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from conformance.adapters.inprocess import InProcessIut
+from conformance.checks.catalogue import select
+from conformance.cli import main
+from conformance.suite.runner import RunSettings, run_suite
+
+ROOT = Path(__file__).resolve().parents[1]
+REF = "python:conformance.adapters.reference:ReferenceHandler"
+SCHEMA = json.loads((ROOT / "docs" / "report-schema.json").read_text())
+FAST = ["--max-examples", "10", "--no-progress", "--color", "never"]
+
+
+@pytest.fixture(autouse=True)
+def _repo_on_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.syspath_prepend(str(ROOT))  # python:fixtures.... IUTs
+    monkeypatch.setenv("PYTHONPATH", str(ROOT))  # ... and process shims serving them
+    monkeypatch.delenv("NO_COLOR", raising=False)
+
+
+def run(tmp_path: Path, *args: str) -> tuple[int, dict]:
+    out = tmp_path / "report.json"
+    code = main(["run", *args, "--report-json", str(out)])
+    report = json.loads(out.read_text()) if out.exists() else {}
+    if report:
+        jsonschema.validate(report, SCHEMA)
+    return code, report
+
+
+def by_id(report: dict) -> dict[str, dict]:
+    return {r["id"]: r for r in report["results"]}
+
+
+def codec_specs() -> list:
+    return [s for s in select(roles=["codec", "bridge"]) if s.kind != "observation"]
+
+
+def test_reference_is_conformant(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # bench/suite.py runs the default Hypothesis settings; 30 examples keep this test quick
+    code, report = run(tmp_path, "--iut", REF, "--no-progress", "--max-examples", "30",
+                       "--report-junit", str(tmp_path / "j.xml"))
+    assert code == 0 and report["conformant"] and report["counts"]["passed"] == len(codec_specs())
+    assert "CONFORMANT" in capsys.readouterr().out
+    suite = ET.parse(tmp_path / "j.xml").getroot()
+    assert suite.get("tests") == str(len(codec_specs())) and suite.get("failures") == "0"
+
+
+def test_sim_default_runs_and_is_conformant(tmp_path: Path) -> None:
+    code, report = run(tmp_path, *FAST)
+    assert code == 0 and report["iut"]["spec"] == "sim"
+
+
+def test_missing_ops_are_skipped_never_passed(tmp_path: Path) -> None:
+    code, report = run(tmp_path, "--iut", "python:fixtures.iuts.misbehaving:OnlyModeOps", *FAST)
+    r = by_id(report)
+    assert r["MODE-002"]["verdict"] == "passed"
+    assert r["CRC-001"]["verdict"] == "skipped" and "crc32" in r["CRC-001"]["message"]
+    assert report["counts"]["passed"] == 4 and code == 0
+
+
+def test_an_iut_that_only_skips_is_not_conformant() -> None:
+    iut = InProcessIut(lambda: type("H", (), {"handle": lambda self, op, a: {"name": "x", "version": "0", "ops": []}})())
+    rep = run_suite(iut, codec_specs(), RunSettings(iut="python:x", max_examples=5))
+    assert rep.counts()["skipped"] == len(codec_specs()) and rep.exit_code() == 1
+
+
+@pytest.mark.parametrize(("handler", "verdict"), [("CrashOnCrc", "crashed"), ("GarbageOnCrc", "protocol-error")])
+def test_transport_failures_are_their_own_verdicts_and_the_run_goes_on(tmp_path: Path, handler: str, verdict: str) -> None:
+    code, report = run(tmp_path, "--iut", f"python:fixtures.iuts.misbehaving:{handler}", *FAST)
+    r = by_id(report)
+    assert code == 1
+    assert {r[c]["verdict"] for c in ("CRC-001", "CRC-002", "CRC-003")} == {verdict}
+    assert r["CRC-001"]["failure"]["last_request"]["op"] == "crc32"
+    assert r["FRAME-001"]["verdict"] == "passed"  # the run went on after the failure
+
+
+def test_a_hanging_shim_is_a_timeout(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("DEX3_HANG_S", "5")
+    spec = f"process:{sys.executable} -m conformance.shim_server --handler fixtures.iuts.misbehaving:HangOnCrc"
+    code, report = run(tmp_path, "--iut", spec, "--iut-opt", "timeout=0.3", "--check", "CRC-001",
+                       "--check", "MODE-001", *FAST)
+    r = by_id(report)
+    assert code == 1 and r["CRC-001"]["verdict"] == "timeout" and r["MODE-001"]["verdict"] == "passed"
+
+
+def test_declared_variant_is_acceptable_not_failed(tmp_path: Path) -> None:
+    mutant = "python:fixtures.mutants.codec_rounds_nearest:Handler"
+    code, report = run(tmp_path, "--iut", mutant, "-k", "SCALE", *FAST)
+    assert code == 1 and by_id(report)["SCALE-002"]["verdict"] == "failed"
+    code, report = run(tmp_path, "--iut", mutant, "-k", "SCALE", "--accept", "rounding=nearest-away", *FAST)
+    r = by_id(report)
+    assert code == 0 and r["SCALE-002"]["verdict"] == "acceptable"
+    assert r["SCALE-002"]["variant"] == "rounding=nearest-away"
+
+
+def _replay(cmd: str) -> list[str]:
+    argv = shlex.split(cmd)
+    assert argv[:2] == ["dex3-conformance", "run"]
+    return argv[1:]
+
+
+def test_failure_shows_everything_and_its_replay_reproduces_exactly_that_case(tmp_path: Path) -> None:
+    mutant = "python:fixtures.mutants.codec_kp_kd_swapped:Handler"
+    code, report = run(tmp_path, "--iut", mutant, "--check", "SCALE-001", "--seed", "3", *FAST)
+    f = by_id(report)["SCALE-001"]["failure"]
+    assert code == 1 and f["shrunk"] and f["case"].startswith("j:")
+    assert f["op"] == "scale.to_raw" and f["input"] and f["expected"] and f["got"] and f["diagnosis"]
+    out = tmp_path / "replay.json"
+    assert main([*_replay(f["replay"]), "--report-json", str(out), "--no-progress"]) == 1
+    again = json.loads(out.read_text())["results"][0]
+    assert again["cases"] == 1 and again["failure"]["input"] == f["input"] and again["failure"]["got"] == f["got"]
+    # the same case against the reference passes
+    argv = _replay(f["replay"])
+    argv[argv.index("--iut") + 1] = REF
+    assert main([*argv, "--no-progress"]) == 0
+
+
+def test_enumerated_cases_replay_by_id(tmp_path: Path) -> None:
+    mutant = "python:fixtures.mutants.codec_timeout_dropped:Handler"
+    code, report = run(tmp_path, "--iut", mutant, "--check", "MODE-002", *FAST)
+    f = by_id(report)["MODE-002"]["failure"]
+    assert f["case"] == "id0-status0-timeout1" and f["diagnosis"] == "timeout bit dropped"
+    assert main([*_replay(f["replay"]), "--no-progress"]) == 1
+
+
+@pytest.mark.parametrize("argv", [
+    ["--case", "x"],
+    ["--check", "NOPE-001"],
+    ["--accept", "rounding=sometimes"],
+    ["--profile", "no-such-profile"],
+    ["-k", "MODE and"],
+    ["--iut", "nosuchscheme:x"],
+    ["--check", "MODE-002", "--case", "no-such-case"],
+    ["--check", "MODE-002", "--case", "j:!!!"],
+])
+def test_usage_errors_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    full = ["run", *argv] if "--iut" in argv else ["run", "--iut", REF, *argv]
+    assert main(full) == 2
+    assert "dex3-conformance:" in capsys.readouterr().err
+
+
+def test_unreachable_iut_exits_3(tmp_path: Path) -> None:
+    assert main(["run", "--iut", f"process:{tmp_path}/no-such-shim", "--no-progress"]) == 3
+    assert main(["run", "--iut", "python:no_such_module_xyz:Handler", "--no-progress"]) == 3
+
+
+def test_settings_come_from_the_nearest_pyproject(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    (tmp_path / "pyproject.toml").write_text(
+        '[tool.dex3-conformance]\niut = "python:fixtures.mutants.codec_zlib_crc:Handler"\n'
+        'check = ["CRC-001", "MODE-001"]\nreport-json = "out/report.json"\n')
+    (tmp_path / "out").mkdir()
+    sub = tmp_path / "deeper" / "down"
+    sub.mkdir(parents=True)
+    monkeypatch.chdir(sub)
+    assert main(["run", "--no-progress"]) == 1
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert [r["id"] for r in report["results"]] == ["MODE-001", "CRC-001"]
+    assert main(["run", "--no-progress", "--iut", REF]) == 0  # the command line wins
+    (tmp_path / "pyproject.toml").write_text('[tool.dex3-conformance]\nbogus = 1\n')
+    assert main(["run", "--no-progress"]) == 2
+
+
+def test_terminal_report_colour_rules(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    mutant = "python:fixtures.mutants.codec_zlib_crc:Handler"
+    main(["run", "--iut", mutant, "-k", "CRC or MODE", "--no-progress", "--color", "always"])
+    out = capsys.readouterr().out
+    assert "\033[" in out and out.index("FAILURES") < out.index("SUMMARY")
+    assert "diagnosis:" in out and "replay:" in out
+    monkeypatch.setenv("NO_COLOR", "1")
+    main(["run", "--iut", mutant, "-k", "CRC", "--no-progress"])
+    assert "\033[" not in capsys.readouterr().out
+
+
+def test_checks_verb_lists_and_filters(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["checks", "--role", "hand"]) == 0
+    out = capsys.readouterr().out
+    assert "STATE-005" in out and "MODE-001" not in out
+    assert main(["checks", "-k", "CRC", "--format", "json"]) == 0
+    assert [c["id"] for c in json.loads(capsys.readouterr().out)] == ["CRC-001", "CRC-002", "CRC-003"]
+
+
+def test_progress_bar_draws_only_on_a_tty() -> None:
+    import io
+
+    from conformance.checks.catalogue import get
+    from conformance.checks.verdict import CheckResult, Verdict
+    from conformance.report.terminal import ProgressBar
+
+    class Tty(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    tty, pipe = Tty(), io.StringIO()
+    for stream in (tty, pipe):
+        bar = ProgressBar(2, stream)
+        for cid in ("MODE-001", "MODE-002"):
+            bar(get(cid), None)
+            bar(get(cid), CheckResult(cid, Verdict.FAILED if cid == "MODE-002" else Verdict.PASSED))
+    assert "\r[" in tty.getvalue() and "2/2 failing 1" in tty.getvalue()
+    assert pipe.getvalue() == ""
