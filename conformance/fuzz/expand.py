@@ -113,7 +113,7 @@ def perturb(base: Case, rng: random.Random, p: Pools) -> Case:
             # would otherwise keep every variant away from the CRC gate and the parser behind it.
             src = frame if rng.random() < 0.5 else p.valid_frame(rng)
             return mutation_case(src, random_mutations(rng), rng.choice(CRC_CLASSES))
-    if base.op in ("crc32", "hand_cmd.decode"):
+    if base.op in ("crc32", "hand_cmd.decode", "hand_state.decode"):
         key = "data" if base.op == "crc32" else "cdr"
         data = _hex_bytes(args.get(key))
         if data is not None:

@@ -307,7 +307,7 @@ def _frame_encode_args(values: SearchStrategy[MotorCmdFrame]) -> SearchStrategy[
 def _physical_args(profile: ScalingProfile, value: Callable[[ScalingProfile, str], SearchStrategy[float]]
                    ) -> SearchStrategy[dict[str, Any]]:
     return motor_values(profile, value).map(
-        lambda d: {"profile": profile.name, **{k: json_float(v) for k, v in d.items()}})
+        lambda d: {"profile": profile_arg(profile), **{k: json_float(v) for k, v in d.items()}})
 
 
 _OPTIONAL_ARGS = ("profile", "res")  # the shim protocol gives these defaults
@@ -326,6 +326,27 @@ def malformed(args: SearchStrategy[dict[str, Any]]) -> SearchStrategy[dict[str, 
             a[key] = draw(_MALFORMED_VALUES)
         return a
     return build()
+
+
+def profile_arg(profile: ScalingProfile) -> str:
+    """What a request names the profile by: the built-in name, or the file it was loaded from."""
+    return profile.name if profile.source.startswith("builtin:") or not profile.source else profile.source
+
+
+def _cdr_of(cmd: dict) -> str:
+    from conformance.idl.cdr import encode_hand_cmd
+    from conformance.idl.jsonmap import hand_cmd_from_json
+
+    return encode_hand_cmd(hand_cmd_from_json(cmd)).hex()
+
+
+def hand_states() -> SearchStrategy[dict]:
+    """HandState_ (JSON mapping): 7 motor states at any float32 positions, 7 or 9 pressure sensors."""
+    from conformance.idl.jsonmap import hand_state_to_json
+    from conformance.idl.types import make_hand_state
+
+    return st.builds(lambda q, n: hand_state_to_json(make_hand_state(q, press_sensors=n)),
+                     st.lists(st.floats(-4, 4, width=32), min_size=7, max_size=7), st.sampled_from([7, 9]))
 
 
 _REQUESTS: dict[tuple[str, str, str], SearchStrategy[Case]] = {}
@@ -377,14 +398,23 @@ def _requests(op: str, profile: ScalingProfile) -> SearchStrategy[Case]:
         return (case(_physical_args(profile, physical_valid)) | case(_physical_args(profile, physical_boundary), "boundary")
                 | case(_physical_args(profile, physical_any), "any"))
     if op == "scale.from_raw":
-        raw = st.fixed_dictionaries({f: raw_values(f) for f in RAW_FIELDS}).map(lambda d: {"profile": profile.name, **d})
+        raw = st.fixed_dictionaries({f: raw_values(f) for f in RAW_FIELDS}).map(lambda d: {"profile": profile_arg(profile), **d})
         return case(raw) | case(malformed(raw), "malformed")
     if op == "hand_cmd.encode":
         return case(hand_cmds(profile, value=physical_any).map(lambda c: {"hand_cmd": c}))
+    if op == "hand_cmd.decode":
+        return case(hand_cmds(profile, value=physical_any).map(lambda c: {"cdr": _cdr_of(c)}))
+    if op == "hand_state.encode":
+        return case(hand_states().map(lambda m: {"hand_state": m}))
+    if op == "hand_state.decode":
+        from conformance.idl.cdr import encode_hand_state
+        from conformance.idl.jsonmap import hand_state_from_json
+
+        return case(hand_states().map(lambda m: {"cdr": encode_hand_state(hand_state_from_json(m)).hex()}))
     if op == "bridge.cmd_to_frames":
-        return (case(hand_cmds(profile).map(lambda c: {"profile": profile.name, "hand_cmd": c}))
-                | case(hand_cmds(profile, value=physical_boundary).map(lambda c: {"profile": profile.name, "hand_cmd": c}), "boundary")
-                | hand_cmds_invalid(profile).map(lambda t: Case(op, {"profile": profile.name, "hand_cmd": t[0]},
+        return (case(hand_cmds(profile).map(lambda c: {"profile": profile_arg(profile), "hand_cmd": c}))
+                | case(hand_cmds(profile, value=physical_boundary).map(lambda c: {"profile": profile_arg(profile), "hand_cmd": c}), "boundary")
+                | hand_cmds_invalid(profile).map(lambda t: Case(op, {"profile": profile_arg(profile), "hand_cmd": t[0]},
                                                                ("invalid:" + t[1],))))
     raise ValueError(f"no request strategy for op {op!r}")
 
@@ -392,7 +422,7 @@ def _requests(op: str, profile: ScalingProfile) -> SearchStrategy[Case]:
 #: The ops each target exercises.
 TARGET_OPS: dict[str, tuple[str, ...]] = {
     "codec": ("mode.pack", "mode.unpack", "crc32", "frame.encode", "frame.decode", "scale.to_raw",
-              "scale.from_raw"),
+              "scale.from_raw", "hand_cmd.encode", "hand_cmd.decode", "hand_state.encode", "hand_state.decode"),
     "bridge": ("bridge.cmd_to_frames",),
 }
 

@@ -1,0 +1,77 @@
+"""Proof: within a small fixed budget the fuzzer finds every mutant in fixtures/mutants/, and
+nothing against the correct implementations (reference in-process, Python shim, C shim)."""
+
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from conformance.fuzz.campaign import Campaign, CampaignConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+MUTANTS = ROOT / "fixtures" / "mutants"
+CASES = {"codec": 5000, "bridge": 800}  # the documented budget (docs/fuzzing.md), seed 0, ci mode
+C_SHIM = ROOT / "fixtures" / "c" / "build" / "dex3_shim"
+# Found by this fuzzer, reported to the C codec's owner: the C shim refuses CDR samples whose
+# padding bytes are non-zero; the reference (conformance/idl/cdr.py) accepts them, as CDR allows.
+C_SHIM_KNOWN = {"differential:hand_cmd.decode:error-invalid", "differential:hand_state.decode:error-invalid"}
+
+
+def _mutants():
+    listed = tomllib.loads((MUTANTS / "mutants.toml").read_text())["mutant"]
+    own = [{"id": p.stem} for p in sorted(MUTANTS.glob("fuzz_*.py")) if p.stem != "fuzz_reader_skips"]
+    return listed + own
+
+
+def _profile(m):
+    args = m.get("args", [])
+    return args[args.index("--profile") + 1] if "--profile" in args else "dex3"
+
+
+def run(tmp_path, iut, target, profile="dex3"):
+    return Campaign(CampaignConfig(iut=iut, target=target, profile=profile, cases=CASES[target], seed=0,
+                                   findings=str(tmp_path), progress=False)).run()
+
+
+@pytest.fixture(autouse=True)
+def _repo_on_path(monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT))
+    monkeypatch.chdir(ROOT)  # profile paths in mutants.toml are relative to the repo
+
+
+@pytest.mark.parametrize("m", _mutants(), ids=lambda m: m["id"])
+def test_every_mutant_is_found_within_the_budget(m, tmp_path):
+    target = "bridge" if m["id"].startswith("bridge") or "bridge" in m["id"] else "codec"
+    r = run(tmp_path, f"python:fixtures.mutants.{m['id']}:Handler", target, _profile(m))
+    assert r.findings, f"{m['id']} survived {r.cases} cases"
+
+
+def test_the_stream_reader_mutant_is_found(tmp_path):
+    r = Campaign(CampaignConfig(iut="python:fixtures.mutants.fuzz_reader_skips:Reader", target="reader",
+                                cases=400, seed=0, findings=str(tmp_path), progress=False)).run()
+    assert r.findings
+
+
+CORRECT = {
+    "reference": "python:conformance.adapters.reference:ReferenceHandler",
+    "python-shim": f"process:{sys.executable} -m conformance.shim_server",
+    "c-shim": f"process:{C_SHIM}",
+}
+
+
+@pytest.mark.parametrize("name", list(CORRECT))
+@pytest.mark.parametrize("target", ["codec", "bridge"])
+def test_nothing_is_found_against_correct_implementations(name, target, tmp_path):
+    if name == "c-shim" and not C_SHIM.exists():
+        pytest.skip("C shim not built (bootstrap.sh builds it: make -C fixtures/c)")
+    r = run(tmp_path, CORRECT[name], target)
+    found = {f.signature for f in r.findings}
+    assert found <= (C_SHIM_KNOWN if name == "c-shim" else set()), [f.summary() for f in r.findings]
+    assert r.cases >= CASES[target]
+
+
+def test_reader_reference_has_no_findings(tmp_path):
+    r = Campaign(CampaignConfig(iut="python:conformance.codec.reader:FrameReader", target="reader", cases=400,
+                                seed=0, findings=str(tmp_path), progress=False)).run()
+    assert r.findings == []
