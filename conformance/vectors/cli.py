@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g = vsub.add_parser("generate", help="rewrite the vector files, schemas and tcId registry (deterministic)")
     g.add_argument("--out", type=Path, default=Path("vectors"), help="output directory (default: vectors)")
     g.add_argument("--from", dest="previous", type=Path, default=None,
-                   help="directory whose tcids.json gives the existing ids (default: vectors if it exists, "
+                   help="directory whose meta/tcids.json gives the existing ids (default: vectors if it exists, "
                         "else --out)")
     g.set_defaults(func=_generate)
 
@@ -37,10 +37,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _generate(args: argparse.Namespace) -> int:
     from conformance.vectors.generate import generate
+    from conformance.vectors.registry import FILE_NAME
 
     previous = args.previous
     if previous is None:
-        previous = Path("vectors") if (Path("vectors") / "tcids.json").is_file() else args.out
+        previous = Path("vectors") if (Path("vectors") / FILE_NAME).is_file() else args.out
     for path in generate(args.out, previous):
         print(path)
     return EXIT_OK

@@ -5,7 +5,7 @@ as it is now: in a working tree with uncommitted changes that is HEAD's version;
 (CI) it is the version before the last commit that changed the file. A file with no differing
 version (new file, first commit, shallow clone) has nothing to be held against.
 
-Rules (docs/vectors.md, "Versioning"): an id keeps its key in ``tcids.json``; a published test
+Rules (docs/vectors.md, "Versioning"): an id keeps its key in ``meta/tcids.json``; a published test
 keeps its meaning (group parameters, inputs, expected values, flags, result; only ``comment`` may
 change) unless the file records a new erratum for that tcId; a published test disappears only with
 a ``retired`` erratum; errata are never removed.
@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from conformance.vectors.cases import Problem
-from conformance.vectors.registry import FILE_NAME, Registry
+from conformance.vectors.registry import FILE_NAME, FORMER_NAMES, Registry
 
 
 def _git(cwd: Path, *args: str) -> str | None:
@@ -31,20 +31,23 @@ def _git(cwd: Path, *args: str) -> str | None:
     return p.stdout if p.returncode == 0 else None
 
 
-def previous_text(directory: Path, name: str) -> str | None:
-    """The newest committed text of ``directory/name`` that differs from the current one, or None."""
-    path = directory / name
+def previous_text(directory: Path, name: str, former: tuple[str, ...] = ()) -> str | None:
+    """The newest committed text of ``directory/name`` that differs from the current one, or None.
+
+    ``former``: earlier names of the same file (inside ``directory``), searched after ``name``."""
     top = _git(directory, "rev-parse", "--show-toplevel")
     if top is None:
         return None
     root = Path(top.strip()).resolve()
-    rel = path.resolve().relative_to(root).as_posix()
+    path = directory / name
     current = path.read_text("utf-8") if path.is_file() else None
-    log = _git(root, "log", "--format=%H", "--", rel) or ""
-    for commit in log.split():
-        text = _git(root, "show", f"{commit}:{rel}")
-        if text is not None and text != current:
-            return text
+    for candidate in (name, *former):
+        rel = (directory / candidate).resolve().relative_to(root).as_posix()
+        log = _git(root, "log", "--format=%H", "--", rel) or ""
+        for commit in log.split():
+            text = _git(root, "show", f"{commit}:{rel}")
+            if text is not None and text != current:
+                return text
     return None
 
 
@@ -99,7 +102,7 @@ def check_history(directory: Path, names: list[str]) -> tuple[list[Problem], lis
     problems, notes = [], []
     if _git(directory, "rev-parse", "--show-toplevel") is None:
         return [], [f"{directory} is not in a git work tree: nothing to compare"]
-    old_reg_text = previous_text(directory, FILE_NAME)
+    old_reg_text = previous_text(directory, FILE_NAME, FORMER_NAMES)
     new_reg = Registry.load(directory / FILE_NAME)
     if old_reg_text is None:
         notes.append(f"{FILE_NAME}: no previous version")

@@ -1,4 +1,4 @@
-"""The tcId registry (``vectors/tcids.json``): test key -> tcId, per file, append-only.
+"""The tcId registry (``vectors/meta/tcids.json``): test key -> tcId, per file, append-only.
 
 Callers may rely on: an id once given to a key is never given to another key, even after the
 key's test is retired; a new key gets one more than the largest id the file ever used; the
@@ -13,7 +13,11 @@ from typing import Any
 
 from conformance.vectors.fmt import dumps
 
-FILE_NAME = "tcids.json"
+#: Path inside the vector directory. Kept out of the top level so that ``vectors/*.json`` is
+#: exactly the vector files.
+FILE_NAME = "meta/tcids.json"
+#: Where earlier versions kept it (the history check follows the move).
+FORMER_NAMES = ("tcids.json",)
 _COMMENT = ("Generated. Maps each test's stable key (its inputs, never its expected output) to its tcId, "
             "per vector file. Append-only: ids of retired tests are not reused. See docs/vectors.md.")
 

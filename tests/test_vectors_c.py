@@ -1,0 +1,76 @@
+"""Issue 3: the independent C codec (fixtures/c) checks every vector it covers; any disagreement fails.
+
+The build is part of the test: if the C runner does not compile, this fails rather than skips.
+"""
+
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+VECTORS = ROOT / "vectors"
+C_DIR = ROOT / "fixtures" / "c"
+C_ALGORITHMS = {"dex3-ris-mode", "unitree-crc32-core", "dex3-motor-cmd-frame", "dex3-scaling",
+                "dex3-hand-cmd-cdr", "dex3-hand-state-cdr"}
+
+# Disagreements that are bugs of the Python reference, reported and left for its owner to fix
+# (see docs/vectors.md, "Known issues"). The vectors carry the reference's answer; when the
+# reference is fixed, regenerate, record an erratum for these tcIds and empty this set.
+KNOWN_REFERENCE_BUGS = {
+    # round_half(-0.49999999999999994, "nearest-away") gives -1: x - floor(x) rounds to 0.5.
+    ("scaling_dex3.json", 118), ("scaling_dex3.json", 164),
+}
+
+
+@pytest.fixture(scope="module")
+def runner(tmp_path_factory) -> Path:
+    if shutil.which("make") is None or shutil.which("cc") is None:
+        pytest.fail("make and cc are needed to build the C vector runner")
+    build = tmp_path_factory.mktemp("cbuild")
+    p = subprocess.run(["make", "--no-print-directory", "-C", str(C_DIR), f"BUILD={build}",
+                        f"{build}/vectors_runner"], capture_output=True, text=True, timeout=120, check=False)
+    assert p.returncode == 0, f"C vector runner did not build:\n{p.stdout}\n{p.stderr}"
+    return build / "vectors_runner"
+
+
+def _run(runner: Path, files: list[Path]) -> tuple[subprocess.CompletedProcess, set, tuple[int, int]]:
+    p = subprocess.run([str(runner), *map(str, files)], capture_output=True, text=True, timeout=60, check=False)
+    last = p.stdout.strip().splitlines()[-1]
+    m = re.fullmatch(r"(\d+) passed, (\d+) failed", last)
+    assert m, f"last line is {last!r}"
+    failures = {(f, int(t)) for f, t in re.findall(r"^FAIL (\S+) tcId (\d+):", p.stdout, re.M)}
+    return p, failures, (int(m.group(1)), int(m.group(2)))
+
+
+def _expected_count(files: list[Path]) -> int:
+    docs = [json.loads(f.read_text("utf-8")) for f in files]
+    return sum(d["numberOfTests"] for d in docs if d["algorithm"] in C_ALGORITHMS)
+
+
+def test_the_c_codec_agrees_with_every_vector_it_covers(runner):
+    files = sorted(VECTORS.glob("*.json"))
+    p, failures, (passed, failed) = _run(runner, files)
+    assert failures == KNOWN_REFERENCE_BUGS, p.stdout[-3000:]
+    assert failed == len(KNOWN_REFERENCE_BUGS)
+    assert passed + failed == _expected_count(files)  # nothing silently skipped
+    assert p.returncode == (1 if failed else 0)
+
+
+def test_the_runner_fails_on_a_wrong_vector(runner, tmp_path):
+    doc = json.loads((VECTORS / "frame.json").read_text("utf-8"))
+    t = doc["testGroups"][0]["tests"][0]
+    t["fields"]["pos_des"] ^= 1
+    bad = tmp_path / "frame.json"
+    bad.write_text(json.dumps(doc), "utf-8")
+    p, failures, (passed, failed) = _run(runner, [bad])
+    assert failures == {("frame.json", t["tcId"])} and failed == 1 and p.returncode == 1
+
+
+def test_the_make_target_prints_the_summary_last(runner):
+    p = subprocess.run(["make", "--no-print-directory", "-s", "-C", str(C_DIR), f"BUILD={runner.parent}",
+                        "vectors-check"], capture_output=True, text=True, timeout=120, check=False)
+    assert re.fullmatch(r"\d+ passed, \d+ failed", p.stdout.strip().splitlines()[-1])
