@@ -42,7 +42,7 @@ def _run(runner: Path, files: list[Path]) -> tuple[subprocess.CompletedProcess, 
     last = p.stdout.strip().splitlines()[-1]
     m = re.fullmatch(r"(\d+) passed, (\d+) failed", last)
     assert m, f"last line is {last!r}"
-    failures = {(f, int(t)) for f, t in re.findall(r"^FAIL (\S+) tcId (\d+):", p.stdout, re.M)}
+    failures = {(f, int(t)) for f, t in re.findall(r"^FAIL (\S+) tcId (\d+):", p.stdout, re.MULTILINE)}
     return p, failures, (int(m.group(1)), int(m.group(2)))
 
 
@@ -66,7 +66,7 @@ def test_the_runner_fails_on_a_wrong_vector(runner, tmp_path):
     t["fields"]["pos_des"] ^= 1
     bad = tmp_path / "frame.json"
     bad.write_text(json.dumps(doc), "utf-8")
-    p, failures, (passed, failed) = _run(runner, [bad])
+    p, failures, (_, failed) = _run(runner, [bad])
     assert failures == {("frame.json", t["tcId"])} and failed == 1 and p.returncode == 1
 
 
@@ -74,3 +74,16 @@ def test_the_make_target_prints_the_summary_last(runner):
     p = subprocess.run(["make", "--no-print-directory", "-s", "-C", str(C_DIR), f"BUILD={runner.parent}",
                         "vectors-check"], capture_output=True, text=True, timeout=120, check=False)
     assert re.fullmatch(r"\d+ passed, \d+ failed", p.stdout.strip().splitlines()[-1])
+
+
+def test_the_runner_checks_nan_payloads_bit_for_bit(runner, tmp_path):
+    text = (VECTORS / "hand_cmd.json").read_text("utf-8")
+    assert '"f32:7f800001"' in text
+    doc = json.loads(text)
+    t = next(t for g in doc["testGroups"] for t in g["tests"] if "NanPayload" in t["flags"])
+    t["message"]["motor_cmd"][0]["q"] = "f32:7fc00001" if t["message"]["motor_cmd"][0]["q"] != "f32:7fc00001" \
+        else "f32:7fc00000"
+    bad = tmp_path / "hand_cmd.json"
+    bad.write_text(json.dumps(doc), "utf-8")
+    _, failures, _ = _run(runner, [bad])
+    assert failures == {("hand_cmd.json", t["tcId"])}

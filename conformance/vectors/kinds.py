@@ -1,4 +1,4 @@
-"""The vector kinds, one module each; every module offers the same five names.
+"""The vector kinds; every kind offers the same names.
 
 ``build() -> list[FileSpec]``, ``schema() -> dict`` (its JSON Schema), ``check(doc) -> list[Problem]``
 (recompute every test with the reference codec), ``iut_cases(doc) -> list[IutCase]`` (the shim
@@ -8,21 +8,17 @@ file name).
 
 from __future__ import annotations
 
-from types import ModuleType
+from typing import Any
 
-from conformance.vectors import crc_file, frame_file, hand_file, mode_file, scaling_file
+from conformance.vectors import (
+    crc_file,
+    dds_file,
+    frame_file,
+    hand_file,
+    mode_file,
+    scaling_file,
+)
 
-KINDS: list[ModuleType] = [mode_file, crc_file, frame_file, scaling_file, hand_file]
-
-
-def _dds_kind() -> list[ModuleType]:
-    # The DDS message vectors need conformance.idl; without it they are left out, not faked.
-    try:
-        from conformance.vectors import dds_file
-    except ImportError:
-        return []
-    return [dds_file]
-
-
-KINDS += _dds_kind()
-BY_ALGORITHM: dict[str, ModuleType] = {k.ALGORITHM: k for k in KINDS}
+#: Modules, or objects with the same names (the two DDS message kinds share one class).
+KINDS: list[Any] = [mode_file, crc_file, frame_file, scaling_file, hand_file, *dds_file.KINDS]
+BY_ALGORITHM: dict[str, Any] = {k.ALGORITHM: k for k in KINDS}
