@@ -7,7 +7,14 @@ from pathlib import Path
 import pytest
 
 from conformance.checks.base import registered_ids
-from conformance.checks.catalogue import CATALOGUE, ROLES, CatalogueError, get, keyword_matcher, select
+from conformance.checks.catalogue import (
+    CATALOGUE,
+    ROLES,
+    CatalogueError,
+    get,
+    keyword_matcher,
+    select,
+)
 from conformance.checks.docs import render
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -15,7 +15,13 @@ from conformance.checks.codec.frame import frame_diagnosis
 from conformance.checks.codec.mode import mode_diagnosis
 from conformance.checks.codec.scale import scale_diagnosis
 from conformance.checks.compare import diff, diff_values
-from conformance.checks.observation import AnnouncedType, Observation, Sample, hold_command, plan_for
+from conformance.checks.observation import (
+    AnnouncedType,
+    Observation,
+    Sample,
+    hold_command,
+    plan_for,
+)
 from conformance.checks.verdict import Outcome
 from conformance.codec.crc import crc32_bytes
 from conformance.codec.scaling import load_profile

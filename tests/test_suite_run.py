@@ -128,7 +128,8 @@ def test_failure_shows_everything_and_its_replay_reproduces_exactly_that_case(tm
 
 def test_enumerated_cases_replay_by_id(tmp_path: Path) -> None:
     mutant = "python:fixtures.mutants.codec_timeout_dropped:Handler"
-    code, report = run(tmp_path, "--iut", mutant, "--check", "MODE-002", *FAST)
+    assert run(tmp_path, "--iut", mutant, "--check", "MODE-002", *FAST)[0] == 1
+    _, report = run(tmp_path, "--iut", mutant, "--check", "MODE-002", *FAST)
     f = by_id(report)["MODE-002"]["failure"]
     assert f["case"] == "id0-status0-timeout1" and f["diagnosis"] == "timeout bit dropped"
     assert main([*_replay(f["replay"]), "--no-progress"]) == 1

@@ -112,20 +112,23 @@ def physical_beyond(profile: ScalingProfile, profile_arg: str) -> st.SearchStrat
 # -- DDS messages -----------------------------------------------------------------------------------
 
 
+_F32 = struct.Struct("<f")
+
+
 def f32_json(bits: int) -> float | str:
     """The JSON mapping of the float32 with these bits (``f32:`` hex for NaNs)."""
-    if (bits >> 23) & 0xFF == 0xFF:
-        if bits & 0x7FFFFF:
-            return f"f32:{bits:08x}"
-        return "-inf" if bits >> 31 else "inf"
-    return struct.unpack("<f", bits.to_bytes(4, "little"))[0]
+    if (bits >> 23) & 0xFF != 0xFF:
+        return _F32.unpack(bits.to_bytes(4, "little"))[0]
+    if bits & 0x7FFFFF:
+        return f"f32:{bits:08x}"
+    return "-inf" if bits >> 31 else "inf"
 
 
 class _Blob:
     """Reads field values out of a byte string, zero once it runs out."""
 
-    def __init__(self, data: bytes) -> None:
-        self.data, self.pos = data, 0
+    def __init__(self, data: bytes, size: int = 0) -> None:
+        self.data, self.pos = data.ljust(size, b"\0"), 0
 
     def take(self, n: int) -> int:
         chunk = self.data[self.pos:self.pos + n]
@@ -133,32 +136,56 @@ class _Blob:
         return int.from_bytes(chunk.ljust(n, b"\0"), "little")
 
 
-def _fill(node: Any, blob: _Blob, counts: list[int]) -> Any:
+def _compile(node: Any) -> Any:
+    """A function (blob, counts) -> JSON value for one IDL layout node; the fields are read in
+    declaration order, so the same blob always gives the same message."""
     from conformance.idl.layout import Array, Prim, Seq, Struct
 
     if isinstance(node, Prim):
+        fmt, size = "<" + node.fmt, node.size
         if node.is_float:
-            return f32_json(blob.take(4))
-        width = node.size
-        v = blob.take(width)
-        if node.lo < 0 and v >= 1 << (8 * width - 1):
-            v -= 1 << (8 * width)
-        return v
+            def read_float(b: _Blob, counts: list[int]) -> Any:
+                (bits,) = struct.unpack_from("<I", b.data, b.pos)
+                b.pos += 4
+                return f32_json(bits)
+            return read_float
+
+        def read_int(b: _Blob, counts: list[int]) -> Any:
+            (v,) = struct.unpack_from(fmt, b.data, b.pos)
+            b.pos += size
+            return v
+        return read_int
     if isinstance(node, Array):
-        return [_fill(node.elem, blob, counts) for _ in range(node.length)]
+        if isinstance(node.elem, Prim) and node.elem.is_float:
+            n = node.length
+
+            def read_floats(b: _Blob, counts: list[int]) -> Any:
+                bits = struct.unpack_from(f"<{n}I", b.data, b.pos)
+                b.pos += 4 * n
+                return [f32_json(x) for x in bits]
+            return read_floats
+        elem = _compile(node.elem)
+        return lambda b, counts: [elem(b, counts) for _ in range(node.length)]
     if isinstance(node, Seq):
-        n = counts.pop(0) if counts else 0
-        return [_fill(node.elem, blob, counts) for _ in range(n)]
+        elem = _compile(node.elem)
+        return lambda b, counts: [elem(b, counts) for _ in range(counts.pop(0) if counts else 0)]
     assert isinstance(node, Struct)
-    return {name: _fill(sub, blob, counts) for name, sub in node.fields}
+    fields = [(name, _compile(sub)) for name, sub in node.fields]
+    return lambda b, counts: {name: fn(b, counts) for name, fn in fields}
+
+
+_COMPILED: dict[type, Any] = {}
 
 
 def message_json(cls: type, counts: list[int], data: bytes) -> dict[str, Any]:
     """The JSON mapping of a ``cls`` message whose sequences have ``counts`` elements (in field
-    order) and whose fields are read from ``data``."""
+    order) and whose fields are read from ``data`` (zeros past its end)."""
     from conformance.idl.layout import layout_of
 
-    return _fill(layout_of(cls), _Blob(data), list(counts))
+    fn = _COMPILED.get(cls)
+    if fn is None:
+        fn = _COMPILED[cls] = _compile(layout_of(cls))
+    return fn(_Blob(data, 64 + 200 * (sum(counts) + 1) + 4 * len(data)), list(counts))
 
 
 def hand_cmds(*, motors: st.SearchStrategy[int] | None = None) -> st.SearchStrategy[dict[str, Any]]:

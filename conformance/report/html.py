@@ -20,7 +20,8 @@ _CSS = """
 body{font:14px/1.4 system-ui,sans-serif;margin:1.5em;color:#222}
 h1{font-size:1.4em} table{border-collapse:collapse;margin:1em 0}
 th,td{border:1px solid #ccc;padding:3px 8px;text-align:left;vertical-align:top}
-td.cell{text-align:center;width:5.5em} .hit{font-weight:bold}
+td.cell{text-align:center;width:5.5em} .hit{font-weight:bold} td:nth-child(-n+4){white-space:nowrap}
+tfoot td{font-weight:bold}
 .passed{background:#d9f2d9} .acceptable{background:#d5eef5} .skipped{background:#f7efcf}
 .failed,.protocol-error,.timeout,.crashed{background:#f6d3d3} .type-mismatch{background:#ecd5f2}
 .banner{padding:.6em 1em;font-weight:bold;display:inline-block}
@@ -78,6 +79,7 @@ def render(report: SuiteReport) -> str:
             parts.append(f"<h4>{label}</h4><pre>{_e(json.dumps(f[key], indent=1, sort_keys=True))}</pre>")
         parts.append(f'<h4>replay</h4><pre class="replay">{_e(f["replay"])}</pre></section>')
         failures.append("".join(parts))
+    foot = "".join(f'<td class="cell">{data["counts"][v]}</td>' for v in verdicts)
     counts = " ".join(f'<span class="{_e(k)}">{_e(k)}: {n}</span>' for k, n in data["counts"].items() if n)
     banner_cls = "passed" if data["conformant"] else "failed"
     banner = "CONFORMANT" if data["conformant"] else "NOT CONFORMANT"
@@ -95,7 +97,8 @@ started {_e(data["started"])}, {data["duration_s"]:.2f} s.</p>
 <div class="filters">{filters}</div>
 <p id="shown-count"></p>
 <table id="matrix"><thead><tr><th>check</th><th>area</th><th>level</th><th>clause</th><th>title</th>{head}</tr></thead>
-<tbody>{"".join(rows)}</tbody></table>
+<tbody>{"".join(rows)}</tbody>
+<tfoot><tr><td colspan="5">{len(rows)} checks</td>{foot}</tr></tfoot></table>
 <h2>Failures ({len(failures)})</h2>
 {"".join(failures) or "<p>none</p>"}
 <script>{_JS}</script>

@@ -20,13 +20,15 @@ def crc_diagnosis(data: bytes, got: int) -> str | None:
     if len(data) % 4:
         return None
     swapped = b"".join(data[k:k + 4][::-1] for k in range(0, len(data), 4))
-    known = {
-        zlib.crc32(data): "zlib's CRC-32 (reflected, final XOR) instead of Unitree's crc32_core",
-        crc32_mpeg2(data): "CRC-32/MPEG-2 over the raw byte stream: words not read little-endian",
-        _init0(swapped): "register initialised to 0 instead of 0xFFFFFFFF",
-        crc32_bytes(data) ^ 0xFFFFFFFF: "a final XOR with 0xFFFFFFFF that crc32_core does not do",
-    }
-    return known.get(got) if got != crc32_bytes(data) else None
+    known = [
+        (zlib.crc32(data), "zlib's CRC-32 (reflected, final XOR) instead of Unitree's crc32_core"),
+        (_init0(swapped), "register initialised to 0 instead of 0xFFFFFFFF"),
+        (crc32_mpeg2(data), "CRC-32/MPEG-2 over the raw byte stream: words not read little-endian"),
+        (crc32_bytes(data) ^ 0xFFFFFFFF, "a final XOR with 0xFFFFFFFF that crc32_core does not do"),
+    ]
+    if got == crc32_bytes(data):
+        return None
+    return next((why for value, why in known if value == got), None)
 
 
 class _Crc(CodecCheck):

@@ -32,20 +32,22 @@ def frame_diagnosis(fields: dict[str, int], got: bytes) -> str | None:
     if len(got) != len(good):
         return f"frame is {len(got)} bytes, not {len(good)}"
     body = good[:16]
+    if got[:2] == body[:2] and got[3:16] == body[3:16] and got[2] != body[2]:
+        from conformance.checks.codec.mode import mode_diagnosis
+        return mode_diagnosis(fields, got[2]) or f"mode byte 0x{got[2]:02x}, expected 0x{body[2]:02x}"
     if got[:16] == body:
         crc = int.from_bytes(got[16:], "little")
-        spans = {
-            zlib.crc32(body): "CRC is zlib's CRC-32, not Unitree's crc32_core",
-            _init0(b"".join(body[k:k + 4][::-1] for k in range(0, 16, 4))): "CRC register initialised to 0",
-            crc32_bytes(body[4:16]): "CRC skips the first word (header, mode, res): the seed says the header participates",
-            crc32_bytes(body[:12]): "CRC covers 12 bytes, not the 16 before the CRC word",
-            crc32_bytes(body, word_order="big"): "CRC reads the words big-endian",
-        }
-        if int.from_bytes(got[16:], "big") == crc32_bytes(body):
-            return "CRC word stored big-endian"
-        return spans.get(crc, "CRC differs from crc32_core over bytes 0..15")
+        known = [
+            (zlib.crc32(body), "CRC is zlib's CRC-32, not Unitree's crc32_core"),
+            (_init0(b"".join(body[k:k + 4][::-1] for k in range(0, 16, 4))), "CRC register initialised to 0"),
+            (crc32_bytes(body[4:16]), "CRC skips the first word (header, mode, res): the seed says the header participates"),
+            (crc32_bytes(body[:12]), "CRC covers 12 bytes, not the 16 before the CRC word"),
+            (crc32_bytes(body, word_order="big"), "CRC reads the words big-endian"),
+            (int.from_bytes(crc32_bytes(body).to_bytes(4, "big"), "little"), "CRC word stored big-endian"),
+        ]
+        return next((why for value, why in known if value == crc), "CRC differs from crc32_core over bytes 0..15")
     big = _BIG.pack(b"\xfe\xee", f.mode.byte, 0, f.tor_des, f.spd_des, f.pos_des, f.k_pos, f.k_spd, 0)
-    if got[4:16] == big[4:16]:
+    if got[4:16] == big[4:16] != good[4:16]:
         return "multi-byte fields are big-endian (the frame is little endian)"
     if got[:2] != b"\xfe\xee":
         return f"header is {got[:2].hex()}, not feee"

@@ -12,10 +12,10 @@ from conformance.codec.layout import MODE_BITS
 def mode_diagnosis(fields: dict[str, Any], got: int) -> str | None:
     """Name the packing bug a wrong mode byte shows, if it is a known one."""
     i, s, t = fields.get("motor_id", 0), fields.get("status", 0), fields.get("timeout", 0)
+    if t and got == (i | s << 4):
+        return "timeout bit dropped"
     if got in ((i << 4 | s | t << 7) & 0xFF, (i << 4 | s) & 0xFF):
         return "id and status nibbles swapped (id packed into the high nibble)"
-    if got == (i | s << 4):
-        return "timeout bit dropped"
     return None
 
 

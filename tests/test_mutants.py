@@ -1,0 +1,73 @@
+"""Proof that the suite catches real bugs: every mutant in fixtures/mutants/mutants.toml makes
+`dex3-conformance run` exit 1 with its expected checks failing, in-process and as a `process:`
+shim; every correct implementation (the reference in-process, the Python shim, the C shim)
+exits 0 with no failing check."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from conformance.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+MUTANTS = tomllib.loads((ROOT / "fixtures" / "mutants" / "mutants.toml").read_text())["mutant"]
+C_SHIM = ROOT / "fixtures" / "c" / "build" / "dex3_shim"
+FAILING = {"failed", "type-mismatch", "protocol-error", "timeout", "crashed"}
+
+
+@pytest.fixture(autouse=True)
+def _repo_on_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.syspath_prepend(str(ROOT))
+    monkeypatch.setenv("PYTHONPATH", str(ROOT))
+    monkeypatch.chdir(ROOT)  # mutant args name files relative to the repository
+
+
+def run(tmp_path: Path, iut: str, *args: str) -> tuple[int, dict[str, str]]:
+    out = tmp_path / "r.json"
+    code = main(["run", "--iut", iut, "--no-progress", "--seed", "1", *args, "--report-json", str(out)])
+    return code, {r["id"]: r["verdict"] for r in json.loads(out.read_text())["results"]}
+
+
+def test_there_are_at_least_twelve_mutants_each_with_a_module() -> None:
+    assert len(MUTANTS) >= 12
+    for m in MUTANTS:
+        assert (ROOT / "fixtures" / "mutants" / f"{m['id']}.py").is_file(), m["id"]
+
+
+@pytest.mark.parametrize("mutant", MUTANTS, ids=[m["id"] for m in MUTANTS])
+def test_mutant_in_process_is_caught_by_its_checks(mutant: dict, tmp_path: Path) -> None:
+    code, verdicts = run(tmp_path, f"python:fixtures.mutants.{mutant['id']}:Handler", "--max-examples", "5",
+                         *mutant.get("args", []))
+    assert code == 1
+    missed = [c for c in mutant["killed_by"] if verdicts[c] not in FAILING]
+    assert not missed, f"{mutant['id']} not caught by {missed}: {verdicts}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mutant", MUTANTS, ids=[m["id"] for m in MUTANTS])
+def test_mutant_as_a_process_shim_is_caught(mutant: dict, tmp_path: Path) -> None:
+    spec = f"process:{sys.executable} -m conformance.shim_server --handler fixtures.mutants.{mutant['id']}:Handler"
+    checks = [a for c in mutant["killed_by"] for a in ("--check", c)]
+    code, verdicts = run(tmp_path, spec, "--max-examples", "5", *checks, *mutant.get("args", []))
+    assert code == 1 and all(verdicts[c] in FAILING for c in mutant["killed_by"]), verdicts
+
+
+def _correct_iuts() -> list[str]:
+    return ["python:conformance.adapters.reference:ReferenceHandler",
+            f"process:{sys.executable} -m conformance.shim_server",
+            f"process:{C_SHIM}"]
+
+
+@pytest.mark.parametrize("iut", _correct_iuts(), ids=["reference", "python-shim", "c-shim"])
+def test_correct_implementations_conform(iut: str, tmp_path: Path) -> None:
+    if iut.endswith("dex3_shim") and not C_SHIM.exists():
+        subprocess.run(["make", "-s", "-C", str(ROOT / "fixtures" / "c")], check=True, timeout=120)
+    code, verdicts = run(tmp_path, iut, "--max-examples", "15")
+    bad = {c: v for c, v in verdicts.items() if v != "passed"}
+    assert code == 0 and not bad, bad

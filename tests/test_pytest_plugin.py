@@ -1,0 +1,48 @@
+"""The pytest11 plugin: `pytest --dex3-iut SPEC` makes one test item per catalogue check, so
+--junitxml, -k, -x and xdist behave as pytest users expect. Run as real pytest subprocesses
+in an empty folder (only the catalogue's items exist there)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+REF = "python:conformance.adapters.reference:ReferenceHandler"
+ZLIB = "python:fixtures.mutants.codec_zlib_crc:Handler"
+
+
+def pytest_run(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "--rootdir", str(tmp_path),
+                           "--dex3-max-examples", "5", *args], cwd=tmp_path, env=env, capture_output=True,
+                          text=True, timeout=120, check=False)
+
+
+def test_items_junit_and_keyword_selection(tmp_path: Path) -> None:
+    done = pytest_run(tmp_path, "--dex3-iut", REF, "-k", "MODE or CRC-001", f"--junitxml={tmp_path}/j.xml")
+    assert done.returncode == 0, done.stdout[-3000:]
+    cases = ET.parse(tmp_path / "j.xml").getroot().iter("testcase")
+    names = sorted(c.get("name") for c in cases)
+    assert names == ["CRC-001", "MODE-001", "MODE-002", "MODE-003", "MODE-004"]
+
+
+def test_failures_report_the_check_and_x_stops_at_the_first(tmp_path: Path) -> None:
+    done = pytest_run(tmp_path, "--dex3-iut", ZLIB, "-k", "CRC", "-x")
+    assert done.returncode == 1
+    assert "CRC-001" in done.stdout and "zlib" in done.stdout and "--check CRC-001 --case" in done.stdout
+    assert "1 failed" in done.stdout and "CRC-002" not in done.stdout.split("short test summary")[-1]
+
+
+def test_xdist_and_skips(tmp_path: Path) -> None:
+    done = pytest_run(tmp_path, "--dex3-iut", REF, "-n", "2", "-k", "MODE or STATE")
+    assert done.returncode == 0, done.stdout[-3000:]
+    assert "4 passed" in done.stdout and "6 skipped" in done.stdout  # hand role: no DDS observations
+
+
+def test_without_the_option_the_plugin_adds_nothing(tmp_path: Path) -> None:
+    done = pytest_run(tmp_path)
+    assert done.returncode == 5 and "no tests ran" in done.stdout  # pytest's "nothing collected"
