@@ -77,6 +77,22 @@ class ReservedRejected(ReferenceHandler):
         return r
 
 
+class NanQuieted(ReferenceHandler):
+    """hand_cmd.decode sets the quiet bit of every NaN (what a float32 -> double -> float32 trip does)."""
+
+    def _hand_cmd_decode(self, a: dict[str, Any]) -> dict[str, Any]:
+        def quiet(v: Any) -> Any:
+            if isinstance(v, dict):
+                return {k: quiet(x) for k, x in v.items()}
+            if isinstance(v, list):
+                return [quiet(x) for x in v]
+            if isinstance(v, str) and v.startswith("f32:") and (int(v[4:], 16) & 0x7F800000) == 0x7F800000 \
+                    and int(v[4:], 16) & 0x7FFFFF:
+                return f"f32:{int(v[4:], 16) | 0x00400000:08x}"
+            return v
+        return quiet(super()._hand_cmd_decode(a))
+
+
 class NoScaling(ReferenceHandler):
     """Says `unsupported` for the scaling ops: skipped, not failed."""
 
@@ -101,7 +117,7 @@ def test_the_reference_passes_every_file():
 
 @pytest.mark.parametrize("handler, file", [
     (CrcRawByteOrder, "crc.json"), (HeaderUnchecked, "frame.json"), (RoundsNearest, "scaling_dex3.json"),
-    (TimeoutBitDropped, "mode.json"), (ReservedRejectedAsCrc, "frame.json")])
+    (TimeoutBitDropped, "mode.json"), (ReservedRejectedAsCrc, "frame.json"), (NanQuieted, "hand_cmd.json")])
 def test_one_bug_fails_exactly_its_file(handler, file):
     failing = _failing(handler)
     assert list(failing) == [file], failing
