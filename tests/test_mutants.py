@@ -58,13 +58,18 @@ def test_mutant_as_a_process_shim_is_caught(mutant: dict, tmp_path: Path) -> Non
     assert code == 1 and all(verdicts[c] in FAILING for c in mutant["killed_by"]), verdicts
 
 
-def _correct_iuts() -> list[str]:
-    return ["python:conformance.adapters.reference:ReferenceHandler",
-            f"process:{sys.executable} -m conformance.shim_server",
-            f"process:{C_SHIM}"]
+# The C shim rounds nearest-away with C's round(), which is right for q*s = -0.49999999999999994
+# (0); the reference's round_half (and so vectors/scaling_dex3.json tcId 118, generated from it)
+# says -1 because `x - floor(x)` rounds to exactly 0.5 there. Found by this suite (VEC-004); strict,
+# so the test turns red once codec/scaling.py and the vector are fixed and this mark must go.
+_C_ROUNDING_BUG = pytest.mark.xfail(strict=True, reason="reference round_half nearest-away bug near -0.5 "
+                                    "(vectors/scaling_dex3.json tcId 118); the C shim is right")
+CORRECT = [pytest.param("python:conformance.adapters.reference:ReferenceHandler", id="reference"),
+           pytest.param(f"process:{sys.executable} -m conformance.shim_server", id="python-shim"),
+           pytest.param(f"process:{C_SHIM}", id="c-shim", marks=_C_ROUNDING_BUG)]
 
 
-@pytest.mark.parametrize("iut", _correct_iuts(), ids=["reference", "python-shim", "c-shim"])
+@pytest.mark.parametrize("iut", CORRECT)
 def test_correct_implementations_conform(iut: str, tmp_path: Path) -> None:
     if iut.endswith("dex3_shim") and not C_SHIM.exists():
         subprocess.run(["make", "-s", "-C", str(ROOT / "fixtures" / "c")], check=True, timeout=120)

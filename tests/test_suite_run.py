@@ -66,7 +66,8 @@ def test_missing_ops_are_skipped_never_passed(tmp_path: Path) -> None:
     r = by_id(report)
     assert r["MODE-002"]["verdict"] == "passed"
     assert r["CRC-001"]["verdict"] == "skipped" and "crc32" in r["CRC-001"]["message"]
-    assert report["counts"]["passed"] == 4 and code == 0
+    assert r["VEC-001"]["verdict"] == "passed" and r["VEC-002"]["verdict"] == "skipped"
+    assert report["counts"]["passed"] == 5 and code == 0
 
 
 def test_an_iut_that_only_skips_is_not_conformant() -> None:
@@ -96,9 +97,10 @@ def test_a_hanging_shim_is_a_timeout(tmp_path: Path, monkeypatch: pytest.MonkeyP
 
 def test_declared_variant_is_acceptable_not_failed(tmp_path: Path) -> None:
     mutant = "python:fixtures.mutants.codec_rounds_nearest:Handler"
-    code, report = run(tmp_path, "--iut", mutant, "-k", "SCALE", *FAST)
+    # (the golden vectors pin dex3's truncation and know no declared variants: VEC-004 left out)
+    code, report = run(tmp_path, "--iut", mutant, "-k", "SCALE and not VEC", *FAST)
     assert code == 1 and by_id(report)["SCALE-002"]["verdict"] == "failed"
-    code, report = run(tmp_path, "--iut", mutant, "-k", "SCALE", "--accept", "rounding=nearest-away", *FAST)
+    code, report = run(tmp_path, "--iut", mutant, "-k", "SCALE and not VEC", "--accept", "rounding=nearest-away", *FAST)
     r = by_id(report)
     assert code == 0 and r["SCALE-002"]["verdict"] == "acceptable"
     assert r["SCALE-002"]["variant"] == "rounding=nearest-away"
@@ -128,8 +130,8 @@ def test_failure_shows_everything_and_its_replay_reproduces_exactly_that_case(tm
 
 def test_enumerated_cases_replay_by_id(tmp_path: Path) -> None:
     mutant = "python:fixtures.mutants.codec_timeout_dropped:Handler"
-    assert run(tmp_path, "--iut", mutant, "--check", "MODE-002", *FAST)[0] == 1
-    _, report = run(tmp_path, "--iut", mutant, "--check", "MODE-002", *FAST)
+    code, report = run(tmp_path, "--iut", mutant, "--check", "MODE-002", *FAST)
+    assert code == 1
     f = by_id(report)["MODE-002"]["failure"]
     assert f["case"] == "id0-status0-timeout1" and f["diagnosis"] == "timeout bit dropped"
     assert main([*_replay(f["replay"]), "--no-progress"]) == 1
@@ -189,7 +191,7 @@ def test_checks_verb_lists_and_filters(capsys: pytest.CaptureFixture[str]) -> No
     out = capsys.readouterr().out
     assert "STATE-005" in out and "MODE-001" not in out
     assert main(["checks", "-k", "CRC", "--format", "json"]) == 0
-    assert [c["id"] for c in json.loads(capsys.readouterr().out)] == ["CRC-001", "CRC-002", "CRC-003"]
+    assert [c["id"] for c in json.loads(capsys.readouterr().out)] == ["CRC-001", "CRC-002", "CRC-003", "VEC-002"]
 
 
 def test_progress_bar_draws_only_on_a_tty() -> None:
@@ -211,3 +213,15 @@ def test_progress_bar_draws_only_on_a_tty() -> None:
             bar(get(cid), CheckResult(cid, Verdict.FAILED if cid == "MODE-002" else Verdict.PASSED))
     assert "\r[" in tty.getvalue() and "2/2 failing 1" in tty.getvalue()
     assert pipe.getvalue() == ""
+
+
+def test_golden_vectors_run_and_replay_by_tcid(tmp_path: Path) -> None:
+    code, report = run(tmp_path, "--iut", "python:fixtures.mutants.codec_zlib_crc:Handler", "-k", "VEC", *FAST)
+    r = by_id(report)
+    assert code == 1 and r["VEC-002"]["verdict"] == "failed" and r["VEC-001"]["verdict"] == "passed"
+    f = r["VEC-002"]["failure"]
+    assert f["case"].startswith("tc") and "crc.json tcId" in f["detail"] and f["expected"]["result"]
+    assert main([*_replay(f["replay"]), "--no-progress"]) == 1
+    assert main(["run", "--iut", REF, "--check", "VEC-002", "--case", f["case"], "--no-progress"]) == 0
+    code, report = run(tmp_path, "--iut", REF, "-k", "VEC", "--vectors", str(tmp_path / "none"), *FAST)
+    assert code == 1 and {x["verdict"] for x in report["results"]} == {"skipped"}

@@ -113,5 +113,8 @@ def observation_impl(check_id: str) -> ObservationJudge:
 
 
 def registered_ids() -> set[str]:
+    """Ids with an implementation; vector checks share one (the vectors package's judges)."""
+    from conformance.checks.catalogue import CATALOGUE
+
     _load_all()
-    return set(_CODEC) | set(_OBSERVATION)
+    return set(_CODEC) | set(_OBSERVATION) | {c.id for c in CATALOGUE if c.kind == "vectors"}

@@ -16,7 +16,7 @@ from typing import Any
 
 ROLES = ("codec", "bridge", "controller", "hand")
 LEVELS = ("MUST", "SHOULD")
-KINDS = ("cases", "property", "observation")
+KINDS = ("cases", "property", "vectors", "observation")
 _ID = re.compile(r"[A-Z]+-\d{3}")
 
 
@@ -37,6 +37,8 @@ class CheckSpec:
     needs: tuple[str, ...]
     kind: str
     seed: str = ""
+    vectors: str = ""  # kind "vectors": the file name in the vector directory
+    profile: str = ""  # the only profile the check applies to ("" = any)
 
     @property
     def ops(self) -> tuple[str, ...]:
@@ -65,8 +67,11 @@ def _load() -> tuple[tuple[CheckSpec, ...], dict[str, Any]]:
         spec = CheckSpec(
             id=entry["id"], title=entry["title"], area=entry["area"], role=entry["role"],
             clause=entry["clause"], level=entry["level"], needs=tuple(entry.get("needs", ())),
-            kind=entry["kind"], seed=entry.get("seed", ""),
+            kind=entry["kind"], seed=entry.get("seed", ""), vectors=entry.get("vectors", ""),
+            profile=entry.get("profile", ""),
         )
+        if (spec.kind == "vectors") != bool(spec.vectors):
+            raise CatalogueError(f"{spec.id}: vector checks, and only they, name a vectors file")
         if not _ID.fullmatch(spec.id) or not spec.id.startswith(spec.area + "-"):
             raise CatalogueError(f"check id {spec.id!r} must be AREA-NNN with area {spec.area!r}")
         if spec.role not in ROLES or spec.level not in LEVELS or spec.kind not in KINDS:

@@ -4,7 +4,7 @@ The nearest pyproject.toml from the working directory upward that has a
 ``[tool.dex3-conformance]`` table is used (others are skipped). Keys (all optional) mirror the
 ``run`` options: ``iut``, ``iut-options`` (table), ``role`` (list), ``side``, ``profile``,
 ``accept`` (list), ``k``, ``check`` (list), ``max-examples``, ``seed``, ``report-json``,
-``report-junit``, ``report-html``, ``color``. Relative paths (reports, a profile file) are taken
+``report-junit``, ``report-html``, ``color``, ``vectors``. Relative paths (reports, a profile file) are taken
 relative to the pyproject.toml's folder. Command-line options override the file.
 """
 
@@ -18,9 +18,9 @@ TABLE = "dex3-conformance"
 _TYPES: dict[str, type | tuple[type, ...]] = {
     "iut": str, "iut-options": dict, "role": list, "side": str, "profile": str, "accept": list, "k": str,
     "check": list, "max-examples": int, "seed": int, "report-json": str, "report-junit": str,
-    "report-html": str, "color": str,
+    "report-html": str, "color": str, "vectors": str,
 }
-_PATHS = ("report-json", "report-junit", "report-html")
+_PATHS = ("report-json", "report-junit", "report-html", "vectors")
 
 
 class ConfigError(ValueError):

@@ -59,6 +59,7 @@ class RunSettings:
     max_examples: int | None = None
     seed: int | None = None
     case: str | None = None
+    vectors: str | None = None  # golden vector directory (None: ./vectors or the checkout's)
 
     def context(self) -> CheckContext:
         try:
@@ -78,6 +79,8 @@ class RunSettings:
             parts += ["--side", self.side]
         for a in self.accepts:
             parts += ["--accept", a]
+        if self.vectors:
+            parts += ["--vectors", self.vectors]
         parts += ["--check", check_id, "--case", token]
         return shlex.join(parts)
 
@@ -208,6 +211,10 @@ def _replay_case(spec: CheckSpec, impl: CodecCheck, token: str, ctx: CheckContex
 
 def _run_codec(spec: CheckSpec, iut: Any, ops: frozenset[str], ctx: CheckContext, oracle: Oracle,
                settings: RunSettings) -> CheckResult:
+    if spec.kind == "vectors":
+        from conformance.suite.vectors_run import run_vectors
+
+        return run_vectors(spec, iut, ops, settings)
     missing = [op for op in spec.ops if op not in ops]
     if missing:
         return CheckResult(spec.id, Verdict.SKIPPED, f"the IUT's hello does not list {', '.join(missing)}")

@@ -1,0 +1,105 @@
+"""Vector checks (catalogue kind ``vectors``): every test of one golden vector file, judged by
+the vectors package's own judge against the file's expected result.
+
+The vector directory is ``RunSettings.vectors`` (``--vectors DIR``), else ``./vectors``, else
+the ``vectors/`` beside the installed package (a source checkout). A case's --case token is
+``tcN``; a vector whose op the IUT does not list, or that the IUT answers ``unsupported``, is
+counted as skipped, and a file with nothing runnable makes the check ``skipped``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from conformance.adapters.base import IutError, IutFailure, IutUnreachable
+from conformance.checks.catalogue import CheckSpec
+from conformance.checks.verdict import CaseFailure, CheckResult, Verdict, worse
+
+CHUNK = 512
+
+
+def vector_dir(explicit: str | None) -> Path | None:
+    candidates = [Path(explicit)] if explicit else [Path.cwd() / "vectors",
+                                                    Path(__file__).resolve().parents[2] / "vectors"]
+    return next((p for p in candidates if p.is_dir()), None)
+
+
+def _tests_by_id(doc: dict[str, Any]) -> dict[int, dict[str, Any]]:
+    return {t["tcId"]: t for g in doc.get("testGroups", []) for t in g.get("tests", []) if "tcId" in t}
+
+
+def _reply_json(reply: Any) -> Any:
+    if reply.error is None:
+        return {"result": reply.result}
+    err = reply.error
+    if isinstance(err, IutError):
+        return {"error": {"kind": err.kind, "message": err.message}}
+    return {"failure": getattr(err, "verdict", "error"), "message": str(err)}
+
+
+def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -> CheckResult:
+    from conformance.vectors.cases import Mismatch, Skipped
+    from conformance.vectors.kinds import BY_ALGORITHM
+
+    if spec.profile and settings.profile != spec.profile:
+        return CheckResult(spec.id, Verdict.SKIPPED, f"the vectors are for profile {spec.profile!r}; "
+                           f"this run uses {settings.profile!r}")
+    folder = vector_dir(getattr(settings, "vectors", None))
+    path = folder / spec.vectors if folder else None
+    if path is None or not path.is_file():
+        return CheckResult(spec.id, Verdict.SKIPPED, f"no golden vector file {spec.vectors} (give --vectors DIR)")
+    doc = json.loads(path.read_text("utf-8"))
+    cases = BY_ALGORITHM[doc["algorithm"]].iut_cases(doc)
+    if settings.case is not None:
+        cases = [c for c in cases if f"tc{c.tc_id}" == settings.case]
+        if not cases:
+            from conformance.suite.runner import SuiteUsageError
+            raise SuiteUsageError(f"{spec.id} has no case {settings.case!r} (cases are tcN, N a tcId of {spec.vectors})")
+    runnable = [c for c in cases if all(op in ops for op, _ in c.requests)]
+    skipped = len(cases) - len(runnable)
+    verdict, failed, failure = Verdict.PASSED, 0, None
+    tests = _tests_by_id(doc)
+    for start in range(0, len(runnable), CHUNK):
+        chunk = runnable[start:start + CHUNK]
+        replies = iut.call_many([r for c in chunk for r in c.requests])
+        i = 0
+        for c in chunk:
+            mine = replies[i:i + len(c.requests)]
+            i += len(c.requests)
+            broken = next((r.error for r in mine if isinstance(r.error, IutFailure)), None)
+            if isinstance(broken, IutUnreachable):
+                raise broken
+            this, detail = Verdict.PASSED, ""
+            if broken is not None:
+                this, detail = Verdict(broken.verdict), str(broken)
+            else:
+                try:
+                    c.judge(mine)
+                except Skipped:
+                    skipped += 1
+                    continue
+                except Mismatch as exc:
+                    this, detail = Verdict.FAILED, str(exc)
+            if this.failing:
+                failed += 1
+                if failure is None or worse(verdict, this) is not verdict:
+                    token = f"tc{c.tc_id}"
+                    t = tests.get(c.tc_id, {})
+                    failure = CaseFailure(
+                        case=token, op=c.requests[0][0], input=[{"op": op, "args": a} for op, a in c.requests],
+                        expected={k: v for k, v in t.items() if k not in ("tcId",)},
+                        got=[_reply_json(r) for r in mine], detail=f"{spec.vectors} tcId {c.tc_id}: {detail}",
+                        replay=settings.replay_command(spec.id, token),
+                        last_request=getattr(broken, "last_request", None))
+                verdict = worse(verdict, this)
+    ran = len(runnable) - (skipped - (len(cases) - len(runnable)))
+    if ran == 0:
+        return CheckResult(spec.id, Verdict.SKIPPED, f"none of the {len(cases)} vectors of {spec.vectors} could run "
+                           f"(ops {', '.join(sorted({op for c in cases for op, _ in c.requests}))})")
+    if failure is not None:
+        msg = f"{failed} of {ran} vectors: {failure.detail}"
+    else:
+        msg = f"{ran} vectors of {spec.vectors}" + (f", {skipped} skipped (op unsupported)" if skipped else "")
+    return CheckResult(spec.id, verdict, msg, ran, failed, failure)
