@@ -87,3 +87,19 @@ def test_the_runner_checks_nan_payloads_bit_for_bit(runner, tmp_path):
     bad.write_text(json.dumps(doc), "utf-8")
     _, failures, _ = _run(runner, [bad])
     assert failures == {("hand_cmd.json", t["tcId"])}
+
+
+def test_verify_iut_runs_the_vectors_through_the_c_shim(runner):
+    from conformance.adapters.spec import open_iut
+    from conformance.vectors.verify import vector_files, verify_iut
+
+    shim = runner.parent / "dex3_shim"
+    p = subprocess.run(["make", "--no-print-directory", "-s", "-C", str(C_DIR), f"BUILD={runner.parent}", str(shim)],
+                       capture_output=True, text=True, timeout=120, check=False)
+    assert p.returncode == 0, p.stderr
+    with open_iut(f"process:{shim}") as iut:
+        ops = iut.hello().ops
+        reports = [verify_iut(f, iut, ops) for f in vector_files(VECTORS)]
+    failures = {(x.file, x.tc_id) for r in reports for x in r.problems}
+    assert failures == KNOWN_REFERENCE_BUGS
+    assert sum(r.passed for r in reports) > 1000

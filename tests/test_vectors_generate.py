@@ -20,7 +20,8 @@ def test_regeneration_into_a_temp_dir_is_byte_identical_to_the_committed_files(t
     committed = {rel: (VECTORS / rel).read_bytes() for rel in _committed()}
     assert sorted(fresh) == sorted(committed), "vectors/ holds files the generator does not write, or misses some"
     changed = [rel for rel in fresh if fresh[rel] != committed[rel]]
-    assert not changed, f"regenerate with `dex3-conformance vectors generate` and commit: {changed}"
+    assert not changed, (f"regenerate with `dex3-conformance vectors generate` and commit: {changed}; if a published "
+                         "test changed meaning, record an erratum (conformance/vectors/errata.py, docs/vectors.md)")
 
 
 def test_render_is_a_pure_function_of_the_registry():

@@ -21,6 +21,9 @@ from conformance.vectors.cases import IutCase, Mismatch, Problem, Skipped
 from conformance.vectors.generate import SCHEMA_DIR
 from conformance.vectors.kinds import BY_ALGORITHM
 
+#: Vectors per call_many batch: bounds what is in flight on a pipe at once.
+CHUNK = 256
+
 
 @dataclass
 class FileReport:
@@ -153,18 +156,20 @@ def verify_iut(path: Path, iut: CodecIut, ops: frozenset[str] | None = None) -> 
         return report
     runnable = [c for c in cases if ops is None or all(op in ops for op, _ in c.requests)]
     report.skipped = len(cases) - len(runnable)
-    replies = iut.call_many([r for c in runnable for r in c.requests])
-    i = 0
-    for c in runnable:
-        mine = replies[i:i + len(c.requests)]
-        i += len(c.requests)
-        try:
-            c.judge(mine)
-        except Skipped:
-            report.skipped += 1
-        except Mismatch as exc:
-            report.failed += 1
-            report.problems.append(Problem(path.name, c.tc_id, str(exc)))
+    for start in range(0, len(runnable), CHUNK):
+        chunk = runnable[start:start + CHUNK]
+        replies = iut.call_many([r for c in chunk for r in c.requests])
+        i = 0
+        for c in chunk:
+            mine = replies[i:i + len(c.requests)]
+            i += len(c.requests)
+            try:
+                c.judge(mine)
+            except Skipped:
+                report.skipped += 1
+            except Mismatch as exc:
+                report.failed += 1
+                report.problems.append(Problem(path.name, c.tc_id, str(exc)))
     if report.skipped:
         report.note = f"{report.skipped} skipped (op unsupported)"
     return report
