@@ -225,3 +225,17 @@ def test_golden_vectors_run_and_replay_by_tcid(tmp_path: Path) -> None:
     assert main(["run", "--iut", REF, "--check", "VEC-002", "--case", f["case"], "--no-progress"]) == 0
     code, report = run(tmp_path, "--iut", REF, "-k", "VEC", "--vectors", str(tmp_path / "none"), *FAST)
     assert code == 1 and {x["verdict"] for x in report["results"]} == {"skipped"}
+
+
+def test_hand_role_runs_over_the_simulator_or_says_why_not(tmp_path: Path) -> None:
+    from conformance.suite.sim_fallback import real_sim_available
+
+    code, report = run(tmp_path, "--role", "hand", *FAST)
+    r = by_id(report)
+    if real_sim_available():  # the DDS simulator: every hand-role check runs over real Cyclone DDS
+        assert code == 0, {k: v["message"] for k, v in r.items() if v["verdict"] != "passed"}
+        assert 0.75 <= r["STATE-005"]["measurements"]["latency_s"] <= 1.25
+        assert r["STATE-006"]["measurements"]["rate_hz"] > 100
+    else:  # the in-process fallback has no DDS: skipped with the reason, and so not conformant
+        assert code == 1 and {v["verdict"] for v in r.values()} == {"skipped"}
+        assert "observations" in r["STATE-001"]["message"]

@@ -114,6 +114,11 @@ def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> 
         if verbose:
             for r in results:
                 lines.append(f"      {r.check_id:<11} {paint.verdict(r.verdict):<12} {r.message[:100]}")
+    measured = [r for r in report.results if r.measurements and not r.failing]
+    if measured and not verbose:
+        lines.append("  measured:")
+        for r in measured:
+            lines.append(f"    {r.check_id:<11} {r.message[:100]}")
     skipped = [r for r in report.results if r.verdict is Verdict.SKIPPED]
     if skipped:
         reasons: dict[str, list[str]] = {}

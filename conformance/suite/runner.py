@@ -228,42 +228,42 @@ def _run_codec(spec: CheckSpec, iut: Any, ops: frozenset[str], ctx: CheckContext
     return run_property(spec, impl, iut, ctx, oracle, settings)
 
 
-def _observation_results(specs: list[CheckSpec], iut: Any, ctx: CheckContext, settings: RunSettings,
-                         progress: Progress | None) -> dict[str, CheckResult]:
-    from conformance.checks.observation import plan_for
+class _Observations:
+    """Runs each observation plan once, when its first check comes up, and judges its checks."""
 
-    out: dict[str, CheckResult] = {}
-    roles = getattr(iut, "roles", frozenset())
-    plans: dict[str, list[CheckSpec]] = {}
-    for s in specs:
-        plans.setdefault(s.observation or "", []).append(s)
-    for plan_name, group in plans.items():
+    def __init__(self, iut: Any, ctx: CheckContext, settings: RunSettings) -> None:
+        self.iut, self.ctx, self.settings = iut, ctx, settings
+        self.cache: dict[str, Any] = {}
+
+    def result(self, spec: CheckSpec) -> CheckResult:
+        from conformance.checks.observation import plan_for
+
+        plan_name = spec.observation or ""
         role = plan_name.split("-")[0]
-        if role not in roles or not callable(getattr(iut, "observe", None)):
-            for s in group:
-                out[s.id] = CheckResult(s.id, Verdict.SKIPPED, f"the IUT adapter records no {role!r} observations "
-                                        "(needs a DDS adapter: --iut sim or dds:...)")
-            continue
+        if role not in getattr(self.iut, "roles", frozenset()) or not callable(getattr(self.iut, "observe", None)):
+            return CheckResult(spec.id, Verdict.SKIPPED, f"the IUT adapter records no {role!r} observations "
+                               "(needs a DDS adapter: --iut sim or dds:...)")
         t0 = time.perf_counter()
-        try:
-            obs = iut.observe(plan_for(plan_name, settings.side))
-        except IutUnreachable:
-            raise
-        except IutFailure as exc:
-            for s in group:
-                out[s.id] = CheckResult(s.id, Verdict(exc.verdict), f"observation {plan_name!r}: {exc}")
-            continue
-        for s in group:
-            v = observation_impl(s.id)(obs, ctx)
-            failure = None
-            verdict = Verdict(v.verdict)
-            if verdict.failing:
-                failure = CaseFailure(case=f"observe:{plan_name}", input={"plan": plan_name, "side": settings.side},
-                                      expected=s.title, got=v.evidence, detail=v.detail, diagnosis=v.diagnosis,
-                                      replay=settings.replay_command(s.id, f"observe:{plan_name}"))
-            out[s.id] = CheckResult(s.id, verdict, v.detail, failed_cases=int(verdict.failing), failure=failure,
-                                    measurements=v.measurements, duration_s=time.perf_counter() - t0)
-    return out
+        if plan_name not in self.cache:
+            try:
+                self.cache[plan_name] = self.iut.observe(plan_for(plan_name, self.settings.side))
+            except IutUnreachable:
+                raise
+            except IutFailure as exc:
+                self.cache[plan_name] = exc
+        obs = self.cache[plan_name]
+        if isinstance(obs, IutFailure):
+            return CheckResult(spec.id, Verdict(obs.verdict), f"observation {plan_name!r}: {obs}")
+        v = observation_impl(spec.id)(obs, self.ctx)
+        verdict = Verdict(v.verdict)
+        failure = None
+        if verdict.failing:
+            token = f"observe:{plan_name}"
+            failure = CaseFailure(case=token, input={"plan": plan_name, "side": self.settings.side},
+                                  expected=spec.title, got=v.evidence, detail=v.detail, diagnosis=v.diagnosis,
+                                  replay=self.settings.replay_command(spec.id, token))
+        return CheckResult(spec.id, verdict, v.detail, failed_cases=int(verdict.failing), failure=failure,
+                           measurements=v.measurements, duration_s=time.perf_counter() - t0)
 
 
 def run_suite(iut: Any, specs: list[CheckSpec], settings: RunSettings, progress: Progress | None = None) -> SuiteReport:
@@ -284,13 +284,13 @@ def run_suite(iut: Any, specs: list[CheckSpec], settings: RunSettings, progress:
             raise IutUnreachable(f"the IUT did not answer hello: {exc}") from exc
         report.iut_name, report.iut_version, ops = hello.name, hello.version, hello.ops
         report.iut_ops = sorted(ops)
-    obs_results = _observation_results([s for s in specs if s.kind == "observation"], iut, ctx, settings, progress)
+    observations = _Observations(iut, ctx, settings)
     for spec in specs:
         if progress:
             progress(spec, None)
         t0 = time.perf_counter()
         if spec.kind == "observation":
-            result = obs_results[spec.id]
+            result = observations.result(spec)
         else:
             result = _run_codec(spec, iut, ops, ctx, oracle, settings)
             result.duration_s = time.perf_counter() - t0
