@@ -123,7 +123,9 @@ def test_nan_and_infinities_never_become_numbers(field, bad, saturation):
 @pytest.mark.parametrize(
     "x, truncate, even, away",
     [(2.5, 2, 2, 3), (-2.5, -2, -2, -3), (3.5, 3, 4, 4), (-0.5, 0, 0, -1), (0.49999999999999994, 0, 0, 0),
-     (-3.7, -3, -4, -4), (1e20, 10**20, 10**20, 10**20)],
+     (-3.7, -3, -4, -4), (1e20, 10**20, 10**20, 10**20),
+     # found by the C implementation: x - floor(x) rounds to exactly 0.5 for this one double
+     (-0.49999999999999994, 0, 0, 0), (0.5000000000000001, 0, 1, 1), (-1.5, -1, -2, -2)],
 )
 def test_rounding_modes(x, truncate, even, away):
     assert (round_half(x, "truncate"), round_half(x, "nearest-even"), round_half(x, "nearest-away")) == (truncate, even, away)
@@ -176,3 +178,13 @@ def test_unknown_profile_name():
 def test_raw_to_physical_refuses_values_outside_the_raw_type():
     with pytest.raises(ValueError):
         DEX3.field_to_physical("tor_des", 40000)
+
+
+@given(st.floats(-1e15, 1e15))
+def test_nearest_away_agrees_with_exact_rational_rounding(x):
+    from fractions import Fraction
+
+    f = Fraction(x)
+    n, frac = divmod(abs(f), 1)
+    expected = int(n) + (1 if frac >= Fraction(1, 2) else 0)
+    assert round_half(x, "nearest-away") == (expected if x >= 0 else -expected)

@@ -20,10 +20,9 @@ C_ALGORITHMS = {"dex3-ris-mode", "unitree-crc32-core", "dex3-motor-cmd-frame", "
 # Disagreements that are bugs of the Python reference, reported and left for its owner to fix
 # (see docs/vectors.md, "Known issues"). The vectors carry the reference's answer; when the
 # reference is fixed, regenerate, record an erratum for these tcIds and empty this set.
-KNOWN_REFERENCE_BUGS = {
-    # round_half(-0.49999999999999994, "nearest-away") gives -1: x - floor(x) rounds to 0.5.
-    ("scaling_dex3.json", 118), ("scaling_dex3.json", 164),
-}
+# (file, tcId) pairs where the reference is known to be wrong and the C implementation right.
+# Empty: the last one (nearest-away of -0.49999999999999994) is fixed and recorded as an erratum.
+KNOWN_REFERENCE_BUGS: set[tuple[str, int]] = set()
 
 
 @pytest.fixture(scope="module")

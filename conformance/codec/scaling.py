@@ -51,11 +51,13 @@ def round_half(x: float, mode: str) -> int:
     if mode == "nearest-even":
         return round(x)
     if mode == "nearest-away":
-        f = math.floor(x)
-        d = x - f  # exact for doubles of magnitude < 2**52; larger ones are integers already
-        if d > 0.5 or (d == 0.5 and x > 0):
-            return f + 1
-        return f
+        t = math.trunc(x)
+        d = x - t  # exact: the fractional part of a double is a double (x - floor(x) is not, near -0.5)
+        if d >= 0.5:
+            return t + 1
+        if d <= -0.5:
+            return t - 1
+        return t
     raise ProfileError(f"unknown rounding mode {mode!r}; expected one of {', '.join(ROUNDING_MODES)}")
 
 

@@ -18,6 +18,12 @@ ERRATA: dict[str, list[dict[str, Any]]] = {
                   "(docs/iut-protocol.md section 5; the reference said 'invalid' before). The tests gained "
                   "'error': 'length'; which inputs are refused did not change.",
     }],
+    "scaling_dex3.json": [{
+        "tcIds": [118, 164], "kind": "changed", "since": "0.1.0",
+        "reason": "The reference rounded -0.49999999999999994 counts to -1 under nearest-away (it computed "
+                  "x - floor(x), which rounds to 0.5 for that double); the right answer, 0, is what the "
+                  "independent C implementation gave. Only the nearest-away alternative answer changed.",
+    }],
 }
 
 
