@@ -56,11 +56,6 @@ def test_reference_is_conformant(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert suite.get("tests") == str(len(codec_specs())) and suite.get("failures") == "0"
 
 
-def test_sim_default_runs_and_is_conformant(tmp_path: Path) -> None:
-    code, report = run(tmp_path, *FAST)
-    assert code == 0 and report["iut"]["spec"] == "sim"
-
-
 def test_missing_ops_are_skipped_never_passed(tmp_path: Path) -> None:
     code, report = run(tmp_path, "--iut", "python:fixtures.iuts.misbehaving:OnlyModeOps", *FAST)
     r = by_id(report)
@@ -227,15 +222,20 @@ def test_golden_vectors_run_and_replay_by_tcid(tmp_path: Path) -> None:
     assert code == 1 and {x["verdict"] for x in report["results"]} == {"skipped"}
 
 
-def test_hand_role_runs_over_the_simulator_or_says_why_not(tmp_path: Path) -> None:
+def test_default_run_is_the_simulator_and_it_conforms(tmp_path: Path) -> None:
+    """`run` with no IUT (bootstrap.sh suite): the codec checks, and with the DDS simulator present
+    every hand-role check over real Cyclone DDS; without it the hand role is not selected."""
     from conformance.suite.sim_fallback import real_sim_available
 
-    code, report = run(tmp_path, "--role", "hand", *FAST)
+    code, report = run(tmp_path, *FAST)
     r = by_id(report)
-    if real_sim_available():  # the DDS simulator: every hand-role check runs over real Cyclone DDS
-        assert code == 0, {k: v["message"] for k, v in r.items() if v["verdict"] != "passed"}
+    assert report["iut"]["spec"] == "sim"
+    assert code == 0, {k: v["message"] for k, v in r.items() if v["verdict"] != "passed"}
+    assert all(v["verdict"] == "passed" for v in r.values())
+    if real_sim_available():
         assert 0.75 <= r["STATE-005"]["measurements"]["latency_s"] <= 1.25
         assert r["STATE-006"]["measurements"]["rate_hz"] > 100
-    else:  # the in-process fallback has no DDS: skipped with the reason, and so not conformant
-        assert code == 1 and {v["verdict"] for v in r.values()} == {"skipped"}
-        assert "observations" in r["STATE-001"]["message"]
+    else:
+        assert "STATE-001" not in r
+        code, report = run(tmp_path, "--role", "hand", *FAST)  # asked for: skipped, with the reason
+        assert code == 1 and "observations" in by_id(report)["STATE-001"]["message"]
