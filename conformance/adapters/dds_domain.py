@@ -1,0 +1,98 @@
+"""Cyclone DDS domains in this process: one configured ``Domain`` per id, shared and refcounted.
+
+Why: Cyclone allows one domain instance per id and process, and the first participant on an id
+fixes its configuration. The in-process simulator and the harness's own participant share a
+domain, so both go through :func:`acquire_domain`, which creates the ``Domain`` with the given
+Cyclone XML once, refuses a different XML for an id already in use, and deletes the domain when
+the last lease is released (no threads or sockets outlive the adapters).
+
+:func:`free_domain` picks a non-zero domain id nobody on this host is using (its discovery port
+for participant index 0 can be bound), for ``sim`` and tests that need a private domain.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import socket
+import threading
+from dataclasses import dataclass
+
+from cyclonedds.domain import Domain
+
+# Cyclone's default port mapping (DDSI spec 9.6.1.1): PB + DG * domain + d1 + PG * index.
+_PB, _DG, _PG, _D1 = 7400, 250, 2, 10
+_MAX_INDEX = 20  # conformance.idl.cyclone_config.DEFAULT_MAX_PARTICIPANT_INDEX
+
+_lock = threading.Lock()
+_domains: dict[int, tuple[Domain, str, int]] = {}  # id -> (Domain, xml, leases)
+
+
+class DomainConfigConflict(RuntimeError):
+    """The domain id is already in use in this process with another configuration."""
+
+
+@dataclass
+class DomainLease:
+    """Keeps domain ``domain_id`` alive until :meth:`release` (idempotent)."""
+
+    domain_id: int
+    _released: bool = False
+
+    def release(self) -> None:
+        if self._released:
+            return
+        self._released = True
+        with _lock:
+            dom, xml, n = _domains[self.domain_id]
+            if n > 1:
+                _domains[self.domain_id] = (dom, xml, n - 1)
+                return
+            del _domains[self.domain_id]
+        dom.__del__()  # cyclonedds-python's dds_delete (idempotent); now, not at garbage collection
+
+
+def acquire_domain(domain_id: int, xml: str) -> DomainLease:
+    """A lease on ``domain_id`` configured with ``xml``; DomainConfigConflict if it is already in
+    use here with different XML."""
+    with _lock:
+        if domain_id in _domains:
+            dom, have, n = _domains[domain_id]
+            if have != xml:
+                raise DomainConfigConflict(f"DDS domain {domain_id} is already open in this process with another "
+                                           "Cyclone configuration")
+            _domains[domain_id] = (dom, have, n + 1)
+        else:
+            _domains[domain_id] = (Domain(domain_id, xml), xml, 1)
+    return DomainLease(domain_id)
+
+
+def _port_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def domain_in_use(domain_id: int) -> bool:
+    """True if a participant of ``domain_id`` on this host holds one of its unicast discovery ports
+    (or this process has the domain open)."""
+    with _lock:
+        if domain_id in _domains:
+            return True
+    base = _PB + _DG * domain_id + _D1
+    return not all(_port_free(base + _PG * i) for i in range(0, _MAX_INDEX + 1, 5))
+
+
+def free_domain(lo: int = 100, hi: int = 230, *, rng: random.Random | None = None) -> int:
+    """A domain id in ``lo..hi`` (never 0) that looks unused on this host; RuntimeError if none."""
+    if lo < 1 or hi > 232 or lo > hi:
+        raise ValueError(f"domain range {lo}..{hi} must lie within 1..232")
+    ids = list(range(lo, hi + 1))
+    (rng or random.Random(os.getpid() ^ id(ids))).shuffle(ids)
+    for d in ids:
+        if not domain_in_use(d):
+            return d
+    raise RuntimeError(f"no free DDS domain in {lo}..{hi}")

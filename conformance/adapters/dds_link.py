@@ -1,0 +1,294 @@
+"""One Cyclone DDS participant moving Dex3 samples as raw CDR bytes, with timestamps and capture.
+
+Why raw bytes: cyclonedds-python quiets signalling NaNs in ``write``/``take`` and decodes leniently
+(docs/dds-notes.md). Writing the reference codec's bytes with ``ddspy_write`` and taking undecoded
+bytes with ``ddspy_take`` keeps every bit, lets the harness send malformed samples, and keeps the
+receive path cheap (decoding happens later, off the hot path).
+
+QoS (both directions): RELIABLE, VOLATILE. Readers keep the last 4096 samples (KEEP_LAST 4096: at
+2 x 1 kHz that is two seconds of slack for the receiving thread, yet a stalled harness can never
+block a real-time writer, as KEEP_ALL would); writers keep the last 64 (64 ms of retransmission
+window at 1 kHz, and a writer never blocks its caller). VOLATILE because a late-joining hand must
+never act on a stale command; so the adapter waits for a match before it sends. These QoS match
+Cyclone's defaults on the other side (reliable writers, best-effort or reliable readers); a
+best-effort writer on the IUT side does not match a reliable reader, which discovery reports
+(``matched`` stays empty while the endpoint is announced).
+
+Callers may rely on:
+- every sample received on a reader, of either layout, is seen exactly once: passed to the
+  ``on_rx`` callbacks (in the receiving thread) and, while recording, appended to the recording;
+  each written sample is recorded as well (direction ``tx``); both go to the capture if one is set
+  (channel ``dds:<topic>``, ``hex`` = the CDR bytes with their 4-byte header, plus ``layout``);
+- ``t_ns`` is ``time.monotonic_ns()`` just before the write call (tx) or when the batch was taken
+  (rx); the receiving thread wakes within 1 ms of a sample's arrival;
+- :meth:`close` is idempotent and bounded; it stops the thread and deletes the participant.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from cyclonedds._clayer import ddspy_take, ddspy_write
+from cyclonedds.core import (
+    GuardCondition,
+    InstanceState,
+    Policy,
+    Qos,
+    ReadCondition,
+    SampleState,
+    ViewState,
+    WaitSet,
+)
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+
+from conformance.adapters.capture import CaptureWriter
+from conformance.adapters.dds_domain import DomainLease, acquire_domain
+from conformance.idl import legacy
+from conformance.idl.types import HandCmd_, HandState_
+
+Kind = Literal["HandCmd_", "HandState_"]
+Layout = Literal["current", "legacy"]
+READER_DEPTH = 4096
+WRITER_DEPTH = 64
+_BLOCK_NS = 1_000_000_000
+_TAKE_BATCH = 256
+_MASK = SampleState.Any | ViewState.Any | InstanceState.Any
+_WAIT_NS = 100_000_000
+
+CLASSES: dict[tuple[Kind, Layout], type] = {
+    ("HandCmd_", "current"): HandCmd_,
+    ("HandState_", "current"): HandState_,
+    ("HandCmd_", "legacy"): legacy.LegacyHandCmd_,
+    ("HandState_", "legacy"): legacy.LegacyHandState_,
+}
+
+
+def reader_qos(depth: int = READER_DEPTH) -> Qos:
+    return Qos(Policy.Reliability.Reliable(_BLOCK_NS), Policy.Durability.Volatile, Policy.History.KeepLast(depth))
+
+
+def writer_qos(depth: int = WRITER_DEPTH) -> Qos:
+    return Qos(Policy.Reliability.Reliable(_BLOCK_NS), Policy.Durability.Volatile, Policy.History.KeepLast(depth))
+
+
+@dataclass(frozen=True)
+class DdsSample:
+    """One sample as it crossed the wire. ``cdr`` includes the 4-byte encapsulation header."""
+
+    t_ns: int
+    direction: Literal["tx", "rx"]
+    topic: str
+    kind: Kind
+    layout: Layout
+    cdr: bytes
+    source_ns: int | None = None  # the writer's source timestamp (wall clock), rx only
+    writer: int | None = None  # instance handle of the remote writer, rx only
+
+    def decode(self) -> Any:
+        """The message, by the strict reference codec (``CdrError`` for malformed bytes)."""
+        from conformance.idl import cdr
+
+        return cdr.decode(CLASSES[(self.kind, self.layout)], self.cdr)
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON mapping of docs/iut-protocol.md (current layout only; ``CdrError`` if malformed,
+        ``ValueError`` for a legacy sample, which has no JSON mapping)."""
+        if self.layout != "current":
+            raise ValueError("legacy-layout samples have no JSON mapping")
+        from conformance.idl import jsonmap
+
+        msg = self.decode()
+        return jsonmap.hand_cmd_to_json(msg) if self.kind == "HandCmd_" else jsonmap.hand_state_to_json(msg)
+
+
+@dataclass(frozen=True)
+class MatchedEndpoint:
+    """A remote endpoint Cyclone matched with one of ours (so its type and QoS are compatible)."""
+
+    topic: str
+    kind: Literal["writer", "reader"]
+    participant_key: uuid.UUID
+    type_name: str
+    layout: Layout  # the layout of OUR endpoint it matched
+
+
+class DdsLink:
+    """A participant on ``domain_id`` configured by ``xml``; add endpoints, then :meth:`start`."""
+
+    def __init__(self, domain_id: int, xml: str, *, capture: CaptureWriter | None = None) -> None:
+        self.domain_id = domain_id
+        self._lease: DomainLease | None = acquire_domain(domain_id, xml)
+        try:
+            self.participant = DomainParticipant(domain_id)
+        except Exception:
+            self._lease.release()
+            raise
+        self.guid: uuid.UUID = self.participant.guid
+        self._capture = capture
+        self._topics: dict[tuple[str, type], Topic] = {}
+        self._readers: list[tuple[DataReader, str, Kind, Layout]] = []
+        self._writers: dict[str, tuple[DataWriter, Kind]] = {}
+        self._callbacks: list[Callable[[DdsSample], None]] = []
+        self._recording: list[DdsSample] | None = None
+        self._rec_lock = threading.Lock()
+        self._waitset = WaitSet(self.participant)
+        self._guard = GuardCondition(self.participant)
+        self._waitset.attach(self._guard)
+        self._stop = False
+        self._thread: threading.Thread | None = None
+        self.rx_count = 0
+        self.legacy_rx = 0  # samples received with the legacy layout
+        self.errors: list[str] = []
+
+    # -- endpoints ---------------------------------------------------------------------------
+    def _topic(self, name: str, cls: type) -> Topic:
+        key = (name, cls)
+        if key not in self._topics:
+            self._topics[key] = Topic(self.participant, name, cls)
+        return self._topics[key]
+
+    def add_reader(self, topic: str, kind: Kind, layout: Layout = "current", depth: int = READER_DEPTH) -> None:
+        """A reader of ``kind`` in ``layout`` on ``topic`` (before :meth:`start`)."""
+        if self._thread is not None:
+            raise RuntimeError("add readers before start()")
+        reader = DataReader(self.participant, self._topic(topic, CLASSES[(kind, layout)]), qos=reader_qos(depth))
+        self._waitset.attach(ReadCondition(reader, _MASK))
+        self._readers.append((reader, topic, kind, layout))
+
+    def add_writer(self, topic: str, kind: Kind, depth: int = WRITER_DEPTH) -> None:
+        """A writer of ``kind`` (current layout) on ``topic``."""
+        if topic in self._writers:
+            raise ValueError(f"a writer on {topic} exists already")
+        self._writers[topic] = (DataWriter(self.participant, self._topic(topic, CLASSES[(kind, "current")]),
+                                           qos=writer_qos(depth)), kind)
+
+    @property
+    def writer_topics(self) -> list[str]:
+        return list(self._writers)
+
+    @property
+    def reader_topics(self) -> list[str]:
+        return list(dict.fromkeys(t for _, t, _, _ in self._readers))
+
+    def on_rx(self, callback: Callable[[DdsSample], None]) -> None:
+        """Call ``callback(sample)`` in the receiving thread for every received sample."""
+        self._callbacks.append(callback)
+
+    # -- traffic -----------------------------------------------------------------------------
+    def start(self) -> None:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._receive, name=f"dds-rx-{self.domain_id}", daemon=True)
+            self._thread.start()
+
+    def write(self, topic: str, raw: bytes) -> DdsSample:
+        """Write serialized bytes as they are on ``topic``; RuntimeError if Cyclone refuses them."""
+        writer, kind = self._writers[topic]
+        t = time.monotonic_ns()
+        rc = ddspy_write(writer._ref, raw)
+        if rc is not None and rc < 0:
+            raise RuntimeError(f"dds write on {topic} failed: {rc}")
+        sample = DdsSample(t, "tx", topic, kind, "current", bytes(raw))
+        self._record(sample)
+        return sample
+
+    def _record(self, sample: DdsSample) -> None:
+        if self._recording is not None:
+            with self._rec_lock:
+                if self._recording is not None:
+                    self._recording.append(sample)
+        if self._capture is not None:
+            extra = {"layout": sample.layout} if sample.layout != "current" else {}
+            self._capture.bytes(sample.direction, f"dds:{sample.topic}", sample.cdr, **extra)
+
+    def _receive(self) -> None:
+        while not self._stop:
+            try:
+                self._waitset.wait(_WAIT_NS)
+            except Exception as exc:  # noqa: BLE001 - a deleted waitset at close, or worse: stop, say so
+                if not self._stop:
+                    self.errors.append(f"waitset: {exc}")
+                return
+            if self._stop:
+                return
+            for reader, topic, kind, layout in self._readers:
+                while True:
+                    got = ddspy_take(reader._ref, _MASK, _TAKE_BATCH)
+                    if isinstance(got, int) or not got:
+                        break
+                    t = time.monotonic_ns()
+                    for raw, info in got:
+                        if not info.valid_data:
+                            continue  # a writer left or disposed: no data
+                        self.rx_count += 1
+                        if layout == "legacy":
+                            self.legacy_rx += 1
+                        s = DdsSample(t, "rx", topic, kind, layout, bytes(raw), info.source_timestamp,
+                                      info.publication_handle)
+                        self._record(s)
+                        for cb in self._callbacks:
+                            try:
+                                cb(s)
+                            except Exception as exc:  # noqa: BLE001 - a callback must not kill the receiver
+                                self.errors.append(f"callback: {type(exc).__name__}: {exc}")
+                    if len(got) < _TAKE_BATCH:
+                        break
+
+    def start_recording(self) -> None:
+        """From now on, append every sample sent or received to the recording."""
+        with self._rec_lock:
+            self._recording = []
+
+    def stop_recording(self) -> list[DdsSample]:
+        """The samples recorded since :meth:`start_recording`, in the order they were seen."""
+        with self._rec_lock:
+            out, self._recording = self._recording or [], None
+        return out
+
+    # -- discovery ---------------------------------------------------------------------------
+    def matched(self) -> list[MatchedEndpoint]:
+        """Remote endpoints currently matched with our readers and writers."""
+        out: list[MatchedEndpoint] = []
+        for reader, topic, _, layout in self._readers:
+            for h in reader.get_matched_publications():
+                ep = reader.get_matched_publication_data(h)
+                if ep is not None and ep.participant_key != self.guid:
+                    out.append(MatchedEndpoint(topic, "writer", ep.participant_key, ep.type_name, layout))
+        for topic, (writer, _) in self._writers.items():
+            for h in writer.get_matched_subscriptions():
+                ep = writer.get_matched_subscription_data(h)
+                if ep is not None and ep.participant_key != self.guid:
+                    out.append(MatchedEndpoint(topic, "reader", ep.participant_key, ep.type_name, "current"))
+        return out
+
+    def announced(self, timeout: float = 0.0, min_count: int = 1) -> list[Any]:
+        """Remote endpoints discovery knows on this link's topics (``discovery.AnnouncedType``)."""
+        from conformance.idl.discovery import announced_types
+
+        topics = set(self.reader_topics) | set(self._writers)
+        found = announced_types(self.participant, None, exclude_participant=self.guid, timeout=timeout,
+                                min_count=min_count)
+        return [a for a in found if a.topic_name in topics]
+
+    # -- end ---------------------------------------------------------------------------------
+    def close(self) -> None:
+        """Idempotent: stop the receiving thread, delete the participant, release the domain."""
+        if self._lease is None:
+            return
+        self._stop = True
+        try:
+            self._guard.set(True)
+        except Exception:  # noqa: BLE001, S110 - already deleted: the thread stops on the flag alone
+            pass
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self.participant.__del__()  # dds_delete: the participant and all its endpoints, now
+        lease, self._lease = self._lease, None
+        lease.release()
