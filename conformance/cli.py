@@ -27,6 +27,7 @@ _VERB_MODULES = [
     "conformance.codec.cli",
     "conformance.vectors.cli",
     "conformance.adapters.cli",
+    "conformance.sim.cli",
 ]
 
 

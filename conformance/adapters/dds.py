@@ -1,0 +1,341 @@
+"""``dds:role=hand|controller,side=left|right,domain=N[,...]``: an IUT reached over Cyclone DDS.
+
+The spec body and the network safety envelope are in ``conformance.adapters.dds_config``
+(docs/dds.md has the user's view). ``role`` is the IUT's role:
+
+- ``role=hand``: the IUT is a hand (or a simulator, or the robot's service). The harness is the
+  controller: it writes HandCmd_ on ``rt/dex3/<side>/cmd`` and reads HandState_ on the selected
+  state topic or on both (A10), recording which one the IUT used.
+- ``role=controller``: the IUT is a driver. The harness is the hand: it reads the IUT's HandCmd_
+  and publishes the simulated hand's HandState_ (``conformance.sim``) on the state topic(s).
+
+On both sides it also listens with the legacy (pre-2025) layout, so a legacy peer is recognised.
+
+What callers may rely on:
+
+- :meth:`DdsIut.discover` waits at most ``discovery_timeout`` seconds. It returns a
+  :class:`Discovery` when the IUT's endpoints the role needs are matched; it raises
+  :class:`~conformance.adapters.dds_types.IutTypeMismatch` (verdict ``type-mismatch``) when any of
+  the IUT's endpoints on those topics announces a type other than the reference one (even one
+  Cyclone matched: a wrong type name matches on the minimal identifier), or its samples arrive
+  only on the legacy layout; :class:`~conformance.adapters.base.IutProtocolError` when the IUT announces
+  the reference type but nothing matches (incompatible QoS, e.g. a best-effort writer);
+  :class:`~conformance.adapters.base.IutCrashed` when a launched IUT exits; and
+  :class:`~conformance.adapters.base.IutTimeout` ("silence") when nothing was announced at all.
+- :meth:`DdsIut.observe` takes an ``ObservationPlan`` and returns an ``Observation``
+  (``conformance.checks.observation``): every sample seen or sent in the window, as data.
+- :meth:`DdsIut.publish` and :meth:`DdsIut.record` are the low-level pieces (raw CDR samples with
+  monotonic timestamps: ``dds_link.DdsSample``).
+- With ``allow_hardware`` (a real hand may be listening), every command the harness sends must lie
+  inside ``conformance.safety.ENVELOPE``; others are refused with ValueError before any byte
+  goes out.
+- :meth:`close` is idempotent and bounded: it stops a launched IUT (its whole process group).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Self
+
+from conformance.adapters.base import (
+    IutCrashed,
+    IutProtocolError,
+    IutTimeout,
+    IutUnreachable,
+)
+from conformance.adapters.capture import open_capture
+from conformance.adapters.dds_config import DdsTarget, target_from_body
+from conformance.adapters.dds_link import DdsLink, DdsSample, MatchedEndpoint
+from conformance.adapters.dds_types import IutTypeMismatch, TypeFinding, judge_announced
+from conformance.adapters.launch import LaunchedPeer
+from conformance.adapters.spec import IutSpecError, reject_unknown
+from conformance.hand.model import cmd_topic
+
+OPTIONS = ("allow_hardware", "capture", "launch", "env", "cwd", "discovery_timeout", "sim_rate", "time_constant",
+           "press_sensors")
+DEFAULT_DISCOVERY_TIMEOUT = 10.0
+_POLL_S = 0.05
+_MISMATCH_SETTLE_S = 0.3  # after a first wrong type is seen, let the peer's other endpoints show up
+
+
+@dataclass
+class Discovery:
+    """What discovery found: the matched IUT endpoints, a finding for every endpoint the IUT
+    announced on the role's topics, and the state topic(s) the IUT uses (A10)."""
+
+    matched: list[MatchedEndpoint]
+    findings: list[TypeFinding]
+    state_topics_used: tuple[str, ...]
+    elapsed_s: float
+    legacy_samples: int = 0
+    notes: list[str] = field(default_factory=list)
+
+
+class DdsIut:
+    """The IUT behind one ``dds:`` spec (see the module docstring)."""
+
+    def __init__(self, target: DdsTarget, *, allow_hardware: bool = False, capture: Any = None,
+                 discovery_timeout: float = DEFAULT_DISCOVERY_TIMEOUT, env: dict[str, str] | None = None,
+                 cwd: str | None = None, sim_rate: float = 500.0, time_constant: float = 0.05,
+                 press_sensors: int | None = None, link: DdsLink | None = None) -> None:
+        self.target = target
+        self.label = target.spec()
+        self.roles = frozenset({target.role})
+        self.allow_hardware = allow_hardware
+        self.discovery_timeout = float(discovery_timeout)
+        self.cmd_topic = cmd_topic(target.side)
+        self.last_discovery: Discovery | None = None
+        self._capture, self._own_capture = open_capture(capture, iut=self.label, adapter="dds",
+                                                        extra={"domain": target.domain, "role": target.role})
+        self._closed = False
+        self._peer: LaunchedPeer | None = None
+        self._config_dir: tempfile.TemporaryDirectory[str] | None = None
+        self._sim: Any = None
+        self.link = link or DdsLink(target.domain, target.cyclone_xml(), capture=self._capture)
+        try:
+            self._setup_endpoints(sim_rate, time_constant, press_sensors)
+            self.link.start()
+            if self._sim is not None:
+                self._sim.start()
+            if target.launch:
+                self._launch(target.launch, env, cwd)
+        except BaseException:
+            self.close()
+            raise
+
+    # -- set-up ------------------------------------------------------------------------------
+    def _setup_endpoints(self, sim_rate: float, time_constant: float, press_sensors: int | None) -> None:
+        t = self.target
+        if t.role == "hand":  # the harness is the controller
+            self.link.add_writer(self.cmd_topic, "HandCmd_")
+            for topic in t.state_topics:
+                self.link.add_reader(topic, "HandState_", "current")
+                self.link.add_reader(topic, "HandState_", "legacy")
+            return
+        # the harness is the hand: the IUT's commands in, the simulated hand's state out
+        from conformance.sim.loop import HandSimulator, SimLoop
+        from conformance.sim.model import SimParams
+
+        self.link.add_reader(self.cmd_topic, "HandCmd_", "current")
+        self.link.add_reader(self.cmd_topic, "HandCmd_", "legacy")
+        for topic in t.state_topics:
+            self.link.add_writer(topic, "HandState_")
+        params = SimParams(side=t.side, time_constant_s=time_constant,
+                           **({"press_sensors": press_sensors} if press_sensors is not None else {}))
+        self._sim = SimLoop(self.link, [HandSimulator(params, t.state_topics)], sim_rate)
+
+    def _launch(self, cmd: str, env: dict[str, str] | None, cwd: str | None) -> None:
+        self._config_dir = tempfile.TemporaryDirectory(prefix="dex3-dds-")
+        config = Path(self._config_dir.name) / "cyclonedds.xml"
+        config.write_text(self.target.cyclone_xml(), encoding="utf-8")
+        child_env = dict(os.environ if env is None else env, CYCLONEDDS_URI=f"file://{config}")
+        self._peer = LaunchedPeer(cmd, env=child_env, cwd=cwd, domain=self.target.domain, side=self.target.side,
+                                  config=str(config), cmd_topic=self.cmd_topic,
+                                  state_topic=self.target.state_topics[0])
+        if self._capture is not None:
+            self._capture.event("dds", "start", argv=self._peer.argv, pid=self._peer.proc.pid)
+
+    @property
+    def peer(self) -> LaunchedPeer | None:
+        """The launched IUT process, if the spec had ``launch=``."""
+        return self._peer
+
+    # -- discovery ---------------------------------------------------------------------------
+    def _expected(self) -> dict[str, str]:
+        out = {self.cmd_topic: "HandCmd_"}
+        out.update({t: "HandState_" for t in self.target.state_topics})
+        return out
+
+    def _needed(self, matched: list[MatchedEndpoint]) -> tuple[bool, tuple[str, ...]]:
+        """(the role's required IUT endpoints are matched, state topics the IUT uses)."""
+        states = tuple(t for t in self.target.state_topics
+                       if any(m.topic == t and m.layout == "current" for m in matched))
+        if self.target.role == "hand":
+            cmd_reader = any(m.topic == self.cmd_topic and m.kind == "reader" for m in matched)
+            state_writer = any(m.topic in states and m.kind == "writer" for m in matched)
+            return cmd_reader and state_writer, states
+        cmd_writer = any(m.topic == self.cmd_topic and m.kind == "writer" and m.layout == "current" for m in matched)
+        return cmd_writer, states
+
+    def _check_peer(self, *, discovering: bool = False) -> None:
+        """IutCrashed if the launched IUT died (non-zero status or a signal). A clean exit is a
+        finished IUT (a controller that sent its commands), except before discovery succeeded."""
+        rc = self._peer.exited() if self._peer is not None else None
+        if rc is None or (rc == 0 and not discovering):
+            return
+        assert self._peer is not None
+        what = f"{self.label}: the launched IUT {self._peer.describe_exit()}"
+        if rc == 0:
+            what += " before its endpoints were discovered"
+        raise IutCrashed(f"{what}; output: {self._peer.output_tail()[-1500:] or '(none)'}")
+
+    def discover(self, timeout: float | None = None) -> Discovery:
+        """Wait (bounded) until the IUT's endpoints for the role are matched; see the module doc."""
+        wait = self.discovery_timeout if timeout is None else timeout
+        start = time.monotonic()
+        deadline = start + wait
+        first_bad: float | None = None
+        while True:
+            self._check_peer(discovering=True)
+            matched = self.link.matched()
+            findings = judge_announced(self.link.announced(), self._expected())
+            ok, states = self._needed(matched)
+            bad = [f for f in findings if f.mismatch]
+            now = time.monotonic()
+            if ok and not bad:
+                self.last_discovery = Discovery(matched, findings, states, now - start, self.link.legacy_rx)
+                return self.last_discovery
+            if bad or self.link.legacy_rx:
+                # A wrong type name can still match (the minimal identifier has no name): a
+                # mismatch is reported even when Cyclone matched the endpoint.
+                first_bad = first_bad or now
+                if ok or now - first_bad >= _MISMATCH_SETTLE_S or now >= deadline:
+                    raise self._mismatch(findings)
+            if now >= deadline:
+                break
+            time.sleep(min(_POLL_S, max(0.0, deadline - now)))
+        self.last_discovery = Discovery(matched, findings, states, time.monotonic() - start, self.link.legacy_rx)
+        if self.target.role == "hand":
+            role_needs = (f"a HandCmd_ reader on {self.cmd_topic} and a HandState_ writer on "
+                          f"{' or '.join(self.target.state_topics)}")
+        else:
+            role_needs = f"a HandCmd_ writer on {self.cmd_topic}"
+        if findings:
+            raise IutProtocolError(
+                f"{self.label}: the IUT announces {len(findings)} endpoint(s) of the reference type "
+                f"({', '.join(f.kind + ' on ' + f.topic + ' of ' + f.participant for f in findings)}) but the role's "
+                "endpoints did not match "
+                f"within {wait:g} s (needed: {role_needs}): incompatible QoS? The harness uses RELIABLE, VOLATILE; "
+                "a BEST_EFFORT writer does not match a RELIABLE reader")
+        raise IutTimeout(f"{self.label}: silence: no endpoint of the IUT was discovered on {', '.join(self._expected())} "
+                         f"within {wait:g} s (needed: {role_needs})")
+
+    def _mismatch(self, findings: list[TypeFinding]) -> IutTypeMismatch:
+        if any(f.mismatch for f in findings):
+            exc = IutTypeMismatch(findings)
+        else:  # samples on the legacy layout only: the peer announced no type information
+            exc = IutTypeMismatch(findings, f"type mismatch: {self.link.legacy_rx} sample(s) arrived with the legacy "
+                                  "layout (pre-2025 unitree_sdk2) and none with the reference layout")
+        if self._capture is not None:
+            self._capture.event("dds", "failure", verdict=exc.verdict, message=str(exc))
+        return exc
+
+    # -- traffic -----------------------------------------------------------------------------
+    def publish(self, msg: Any, topic: str | None = None) -> DdsSample:
+        """Write one message: a HandCmd_/HandState_ (reference dataclass), its JSON mapping, or
+        CDR bytes (sent as they are). Default topic: the command topic (harness as controller)
+        or the first state topic (harness as hand)."""
+        from conformance.idl import cdr, jsonmap
+        from conformance.idl.types import HandCmd_, HandState_
+
+        if topic is None:
+            topic = self.cmd_topic if self.target.role == "hand" else self.target.state_topics[0]
+        if topic not in self.link.writer_topics:
+            raise ValueError(f"the harness has no writer on {topic!r} in role {self.target.role!r}")
+        is_cmd = topic == self.cmd_topic
+        if isinstance(msg, (bytes, bytearray, memoryview)):
+            raw = bytes(msg)
+            if self.allow_hardware and is_cmd:
+                self._check_envelope(jsonmap.hand_cmd_to_json(cdr.decode_hand_cmd(raw)))
+            return self.link.write(topic, raw)
+        if isinstance(msg, dict):
+            msg = jsonmap.hand_cmd_from_json(msg) if is_cmd else jsonmap.hand_state_from_json(msg)
+        if is_cmd and not isinstance(msg, HandCmd_) or not is_cmd and not isinstance(msg, HandState_):
+            raise TypeError(f"{type(msg).__name__} cannot go on {topic}")
+        if self.allow_hardware and is_cmd:
+            self._check_envelope(jsonmap.hand_cmd_to_json(msg))
+        return self.link.write(topic, cdr.encode(msg))
+
+    def _check_envelope(self, cmd_json: dict[str, Any]) -> None:
+        from conformance.safety import ENVELOPE
+
+        problems = ENVELOPE.violations(cmd_json, self.target.side)
+        if problems:
+            raise ValueError("refused: a command outside the safety envelope towards real hardware: "
+                             + "; ".join(problems[:3]))
+
+    def record(self, duration_s: float) -> list[DdsSample]:
+        """Every sample sent or received during the next ``duration_s`` seconds (bounded)."""
+        self.link.start_recording()
+        try:
+            _sleep_checked(time.monotonic() + duration_s, self._check_peer)
+        finally:
+            samples = self.link.stop_recording()
+        return samples
+
+    # -- observation (for the role checks) ------------------------------------------------
+    def observe(self, plan: Any) -> Any:
+        """Run ``plan`` (``conformance.checks.observation.ObservationPlan``) and return the
+        ``Observation``: discovery first (bounded), then the plan's commands at their offsets
+        while recording, for ``plan.duration_s``."""
+        from conformance.adapters.dds_observe import run_plan
+
+        if self._closed:
+            raise IutUnreachable(f"{self.label}: adapter is closed")
+        role = plan.name.split("-")[0]
+        if role not in self.roles:
+            raise IutUnreachable(f"{self.label}: the IUT's role is {self.target.role!r}; plan {plan.name!r} "
+                                 f"needs an IUT in role {role!r}")
+        if plan.side != self.target.side:
+            raise IutUnreachable(f"{self.label}: the IUT is the {self.target.side} hand's but the run asked for "
+                                 f"side {plan.side!r} (pass --side {self.target.side})")
+        disc = self.discover()
+        return run_plan(self, plan, disc)
+
+    # -- end ---------------------------------------------------------------------------------
+    def close(self) -> None:
+        """Idempotent and bounded."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._sim is not None:
+            self._sim.stop()
+        if self._peer is not None:
+            self._peer.stop()
+            if self._capture is not None:
+                self._capture.event("dds", "close", exit=self._peer.describe_exit())
+            self._peer.close()
+        link = getattr(self, "link", None)
+        if link is not None:
+            link.close()
+        if self._config_dir is not None:
+            self._config_dir.cleanup()
+        if self._capture is not None and self._own_capture:
+            self._capture.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _sleep_checked(until: float, check: Any) -> None:
+    while True:
+        check()
+        left = until - time.monotonic()
+        if left <= 0:
+            return
+        time.sleep(min(left, 0.05))
+
+
+def open_dds(body: str, **options: Any) -> DdsIut:
+    """Factory for ``dds:...`` (options: see ``OPTIONS`` and docs/dds.md)."""
+    reject_unknown("dds", options, OPTIONS)
+    allow = bool(options.pop("allow_hardware", False))
+    target = target_from_body(body, launch=options.pop("launch", None), allow_hardware=allow)
+    timeout = options.get("discovery_timeout", DEFAULT_DISCOVERY_TIMEOUT)
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not 0 < timeout <= 600:
+        raise IutSpecError(f"dds: discovery_timeout must be a number of seconds in (0, 600], not {timeout!r}")
+    try:
+        return DdsIut(target, allow_hardware=allow, **options)
+    except (IutSpecError, IutUnreachable):
+        raise
+    except ValueError as exc:
+        raise IutSpecError(f"dds: {exc}") from None
+    except Exception as exc:  # Cyclone refused the domain/config: nothing reachable
+        raise IutUnreachable(f"{target.spec()}: cannot create the DDS participant: {type(exc).__name__}: {exc}") from exc

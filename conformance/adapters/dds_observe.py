@@ -1,0 +1,82 @@
+"""Running an ObservationPlan over DDS and turning what crossed the wire into an Observation.
+
+The plan and the observation types belong to the checks (``conformance.checks.observation``);
+this module only does the timing and the conversion, so the checks stay pure functions of data.
+
+Conversion (callers may rely on it): every sample of the recording window becomes one
+``Sample(t, topic, msg, writer)``, in the order seen: ``t`` in seconds of ``time.monotonic``
+(the ``t_ns`` of ``dds_link.DdsSample`` / 1e9), ``writer`` ``"iut"`` for received samples and
+``"harness"`` for sent ones, ``msg`` the JSON mapping of docs/iut-protocol.md. A received sample
+that does not decode by the strict reference codec keeps its place with
+``msg = {"malformed": REASON, "cdr": HEX}`` (so the checks see it fail). Legacy-layout samples are
+not samples of the reference type and are left out (discovery reports them as a type mismatch).
+``announced`` holds the IUT's endpoints on the plan's topics as discovery saw them.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Any
+
+from conformance.adapters.dds_link import DdsSample
+
+if TYPE_CHECKING:
+    from conformance.adapters.dds import DdsIut, Discovery
+
+_LINGER_S = 0.2
+
+
+def to_samples(recorded: list[DdsSample]) -> list[Any]:
+    """``DdsSample`` records -> the checks' ``Sample`` objects (see the module doc)."""
+    from conformance.checks.observation import Sample
+    from conformance.idl.cdr import CdrError
+
+    out = []
+    for s in recorded:
+        if s.layout != "current":
+            continue
+        try:
+            msg = s.to_json()
+        except CdrError as exc:
+            msg = {"malformed": str(exc), "cdr": s.cdr.hex()}
+        out.append(Sample(s.t_ns / 1e9, s.topic, msg, "iut" if s.direction == "rx" else "harness"))
+    return out
+
+
+def announced_of(disc: Discovery) -> list[Any]:
+    from conformance.checks.observation import AnnouncedType
+
+    return [AnnouncedType(f.topic, f.type_name, f.minimal, f.complete, f.kind) for f in disc.findings]
+
+
+def run_plan(iut: DdsIut, plan: Any, disc: Discovery) -> Any:
+    """Send ``plan.commands`` at their offsets (harness as controller) while recording for
+    ``plan.duration_s``; the harness as hand keeps publishing its simulated state meanwhile."""
+    from conformance.checks.observation import Observation
+    from conformance.idl.jsonmap import hand_cmd_from_json
+
+    commands = [(c.at_s, hand_cmd_from_json(c.msg)) for c in plan.commands] if plan.commands else []
+    if commands and iut.target.role != "hand":
+        raise ValueError("only the harness as controller (IUT role hand) sends planned commands")
+    iut.link.start_recording()
+    t0 = time.monotonic()
+    try:
+        for at_s, cmd in commands:
+            _wait_until(t0 + at_s, iut)
+            iut.publish(cmd)
+        _wait_until(t0 + plan.duration_s, iut)
+        t1 = time.monotonic()
+    finally:
+        recorded = iut.link.stop_recording()
+    time.sleep(_LINGER_S)
+    return Observation(plan, (t0, t1), to_samples(recorded), [], announced_of(disc))
+
+
+def _wait_until(t: float, iut: DdsIut) -> None:
+    while True:
+        left = t - time.monotonic()
+        if left <= 0:
+            return
+        if left > 0.1:
+            iut._check_peer()
+        time.sleep(min(left, 0.05))

@@ -1,0 +1,63 @@
+"""The ``sim`` verb: run the simulated hands on a DDS domain until stopped.
+
+    dex3-conformance sim --domain 42 --side both --rate 500 [--state-topic seed|sdk|both]
+                         [--time-constant 0.05] [--timeout 1.0] [--press-sensors 9] [--duration S]
+
+Prints one JSON line when the participant is up (``{"event": "ready", ...}``) and one with the
+counters when it stops (SIGTERM, SIGINT, or after ``--duration`` seconds). Domain 0 and
+non-loopback interfaces need ``--allow-hardware`` (the network safety envelope, docs/dds.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+
+from conformance.cli import EXIT_OK, EXIT_USAGE
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sim", help="run the simulated Dex3-1 hands on DDS (the reference IUT)",
+                       description=__doc__.split("\n\n")[0])
+    p.add_argument("--domain", type=int, required=True, help="DDS domain id (1..232; 0 needs --allow-hardware)")
+    p.add_argument("--side", choices=["left", "right", "both"], default="both")
+    p.add_argument("--rate", type=float, default=500.0, help="HandState_ rate per hand, Hz (default 500)")
+    p.add_argument("--state-topic", default="seed",
+                   help="seed (rt/dex3/<side>/state, default), sdk (rt/lf/dex3/<side>/state), both, or a {side} template")
+    p.add_argument("--time-constant", type=float, default=0.05, help="first-order joint time constant, s (0.05)")
+    p.add_argument("--timeout", type=float, default=1.0, help="timeout protection delay, s (1.0, the seed's)")
+    p.add_argument("--press-sensors", type=int, default=None, help="pressure sensors per hand (default 9, A14)")
+    p.add_argument("--interface", default="lo")
+    p.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until killed)")
+    p.add_argument("--allow-hardware", action="store_true", help="allow domain 0 and non-loopback interfaces")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from conformance.adapters.spec import IutSpecError
+    from conformance.sim.node import SimNode
+
+    sides = ("left", "right") if args.side == "both" else (args.side,)
+    try:
+        node = SimNode(args.domain, sides=sides, rate_hz=args.rate, state_topic=args.state_topic,
+                       time_constant_s=args.time_constant, timeout_s=args.timeout, press_sensors=args.press_sensors,
+                       interface=args.interface, allow_hardware=args.allow_hardware)
+    except (IutSpecError, ValueError) as exc:
+        print(f"dex3-conformance sim: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        print(json.dumps({"event": "ready", "domain": args.domain, "rate_hz": args.rate,
+                          "hands": {h.params.side: {"cmd": h.cmd_topic, "state": list(h.state_topics)}
+                                    for h in node.hands}}), flush=True)
+        stop.wait(args.duration)
+    finally:
+        stats = node.stats()
+        node.close()
+    print(json.dumps({"event": "stopped", **stats}), flush=True)
+    return EXIT_OK

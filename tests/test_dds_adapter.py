@@ -1,0 +1,161 @@
+"""The dds: adapter and the simulated hand over real Cyclone participants on loopback.
+
+Domains 33..39 and a free one (one per peer, so tests never cross); every wait is bounded. Covers: the ``sim``
+IUT passing the hand-role checks through the suite runner (in-process, P-HAND-5 timeout included),
+the simulator as a child process (``dex3-conformance sim``) reached through ``dds:...,launch=``
+with the other state topic name (A10) and a capture file, and the discovery diagnoses: a peer
+declaring a wrong type is a TYPE MISMATCH naming the variant (legacy layout, ``uint8`` for
+``octet``, swapped fields, wrong type name), distinct from a QoS mismatch and from silence.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conformance.adapters.base import IutProtocolError, IutTimeout
+from conformance.adapters.dds_domain import free_domain
+from conformance.adapters.dds_types import IutTypeMismatch
+from conformance.adapters.spec import open_iut
+from conformance.checks.catalogue import select
+from conformance.checks.observation import plan_for
+from conformance.idl.cyclone_config import loopback_config
+from conformance.suite.runner import RunSettings, run_suite
+
+pytestmark = pytest.mark.dds
+
+PEER = Path(__file__).with_name("_dds_variant_peer.py")
+VARIANTS = {"legacy": 34, "uint8": 35, "swapped": 36, "wrongname": 37, "besteffort": 38}
+WAIT_S = 15.0
+
+
+def _spawn(domain: int, *args: str) -> subprocess.Popen[str]:
+    env = dict(os.environ, CYCLONEDDS_URI=loopback_config(domain))
+    return subprocess.Popen([sys.executable, *args], env=env, text=True, stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def _stop(p: subprocess.Popen[str]) -> None:
+    try:
+        p.communicate(timeout=5)  # closes stdin: the peer's cue to exit
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.communicate(timeout=5)
+
+
+@pytest.fixture(scope="module")
+def variant_peers():
+    """All wrong-type peers, started at once so their start-up overlaps."""
+    procs = {v: _spawn(d, str(PEER), str(d), v) for v, d in VARIANTS.items()}
+    try:
+        for v, p in procs.items():
+            assert p.stdout is not None
+            line = p.stdout.readline()  # bounded by the peer's own 30 s lifetime
+            assert line.strip() == "ready", f"{v} peer did not start: {p.stderr.read() if p.poll() is not None else ''}"
+        yield procs
+    finally:
+        for p in procs.values():
+            _stop(p)
+
+
+# --------------------------------------------------------------------------- the sim IUT
+
+
+def test_sim_passes_the_hand_role_checks_in_process():
+    specs = select(roles=["hand"])
+    assert {s.id for s in specs} >= {"TYPE-002", "STATE-001", "STATE-004", "STATE-005"}
+    with open_iut("sim") as iut:
+        assert iut.roles == {"hand"} and iut.domain != 0
+        assert "hand_state.encode" in iut.hello().ops  # the codec ops are served too
+        report = run_suite(iut, specs, RunSettings(side="right"))
+    bad = [(r.check_id, r.verdict.value, r.message) for r in report.results if r.verdict.value != "passed"]
+    assert not bad, bad
+    timeout = next(r for r in report.results if r.check_id == "STATE-005")
+    assert 1.0 <= timeout.measurements["latency_s"] <= 1.25  # A13: reported between 1.0 s and 1.25 s
+    rate = next(r for r in report.results if r.check_id == "STATE-006")
+    assert 450 <= rate.measurements["rate_hz"] <= 550  # 500 Hz by default
+
+
+def test_sim_child_process_through_dds_launch_on_the_sdk_state_topic(tmp_path):
+    cap = tmp_path / "dds.jsonl"
+    launch = (f"{sys.executable} -m conformance sim --domain {{domain}} --side {{side}} --state-topic sdk "
+              "--rate 200 --press-sensors 7")
+    with open_iut(f"dds:role=hand,side=right,domain=33,launch={launch}", capture=str(cap)) as iut:
+        disc = iut.discover(timeout=WAIT_S)
+        assert disc.state_topics_used == ("rt/lf/dex3/right/state",)  # A10: which one the IUT used
+        obs = iut.observe(plan_for("hand", "right"))
+        peer = iut.peer
+    assert peer is not None and peer.exited() is not None  # stopped by close()
+    states = [s for s in obs.from_iut() if s.topic == "rt/lf/dex3/right/state"]
+    assert 150 <= len(states) / obs.plan.duration_s <= 250
+    assert {len(s.msg["press_sensor_state"]) for s in states} == {7}
+    sent = obs.sent()
+    assert len(sent) == 200 and all(s.topic == "rt/dex3/right/cmd" for s in sent)
+    final_q = [m["q"] for m in states[-1].msg["motor_state"]]
+    target = [m["q"] for m in sent[-1].msg["motor_cmd"]]
+    assert final_q == pytest.approx(target, abs=0.02)  # it followed the commands
+    records = [json.loads(line) for line in cap.read_text().splitlines()]
+    assert records[0]["adapter"] == "dds" and records[0]["domain"] == 33
+    channels = {(r["dir"], r["ch"]) for r in records[1:] if "hex" in r}
+    assert channels == {("tx", "dds:rt/dex3/right/cmd"), ("rx", "dds:rt/lf/dex3/right/state")}
+    first_tx = next(r for r in records if r.get("dir") == "tx")
+    assert first_tx["hex"].startswith("00010000") and len(first_tx["hex"]) == 2 * 220  # CDR with header
+
+
+def test_sim_verb_prints_ready_and_its_counters_on_sigterm():
+    p = _spawn(39, "-m", "conformance", "sim", "--domain", "39", "--side", "left")
+    try:
+        assert p.stdout is not None
+        ready = json.loads(p.stdout.readline())
+        assert ready["event"] == "ready" and ready["hands"]["left"]["state"] == ["rt/dex3/left/state"]
+        time.sleep(0.3)
+        p.terminate()
+        out, err = p.communicate(timeout=WAIT_S)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    stopped = json.loads(out.splitlines()[-1])
+    assert p.returncode == 0 and stopped["event"] == "stopped" and stopped["ticks"] > 50, err
+    refused = subprocess.run([sys.executable, "-m", "conformance", "sim", "--domain", "0"], check=False, capture_output=True,
+                             text=True, timeout=WAIT_S)
+    assert refused.returncode == 2 and "safety envelope" in refused.stderr
+
+
+# --------------------------------------------------------------------------- diagnoses
+
+
+@pytest.mark.parametrize("variant, role, status, words", [
+    ("legacy", "hand", "legacy", "legacy layout"),
+    ("uint8", "hand", "mismatch", "`uint8` declared for IDL `octet`"),
+    ("swapped", "controller", "mismatch", "q and dq swapped"),
+    ("wrongname", "controller", "wrong-name", "wrong type name"),
+])
+def test_a_wrong_type_is_a_type_mismatch_not_silence(variant_peers, variant, role, status, words):
+    t0 = time.monotonic()
+    with (open_iut(f"dds:role={role},side=left,domain={VARIANTS[variant]}", discovery_timeout=WAIT_S) as iut,
+          pytest.raises(IutTypeMismatch) as exc):
+        iut.discover()
+    assert time.monotonic() - t0 < WAIT_S  # reported as soon as seen, not after the whole wait
+    assert exc.value.verdict == "type-mismatch" and words in str(exc.value)
+    assert status in {f.status for f in exc.value.findings if f.mismatch}
+
+
+def test_the_right_type_with_incompatible_qos_is_neither_mismatch_nor_silence(variant_peers):
+    with (open_iut(f"dds:role=hand,side=left,domain={VARIANTS['besteffort']}", discovery_timeout=2.0) as iut,
+          pytest.raises(IutProtocolError, match="BEST_EFFORT") as exc):
+        iut.discover()
+    assert exc.value.verdict == "protocol-error"
+
+
+def test_nobody_there_is_silence_within_the_bound():
+    t0 = time.monotonic()
+    with (open_iut(f"dds:role=controller,side=left,domain={free_domain()}", discovery_timeout=1.0) as iut,
+          pytest.raises(IutTimeout, match="silence")):
+        iut.observe(plan_for("controller", "left"))
+    assert time.monotonic() - t0 < 5.0
