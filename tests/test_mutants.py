@@ -16,7 +16,9 @@ import pytest
 from conformance.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-MUTANTS = tomllib.loads((ROOT / "fixtures" / "mutants" / "mutants.toml").read_text())["mutant"]
+ALL = tomllib.loads((ROOT / "fixtures" / "mutants" / "mutants.toml").read_text())["mutant"]
+MUTANTS = [m for m in ALL if "iut" not in m]  # codec/bridge mutants: Python handlers
+DDS_MUTANTS = [m for m in ALL if "iut" in m]
 C_SHIM = ROOT / "fixtures" / "c" / "build" / "dex3_shim"
 FAILING = {"failed", "type-mismatch", "protocol-error", "timeout", "crashed"}
 
@@ -35,8 +37,8 @@ def run(tmp_path: Path, iut: str, *args: str) -> tuple[int, dict[str, str]]:
 
 
 def test_there_are_at_least_twelve_mutants_each_with_a_module() -> None:
-    assert len(MUTANTS) >= 12
-    for m in MUTANTS:
+    assert len(MUTANTS) >= 12 and DDS_MUTANTS
+    for m in ALL:
         assert (ROOT / "fixtures" / "mutants" / f"{m['id']}.py").is_file(), m["id"]
 
 
@@ -76,3 +78,17 @@ def test_correct_implementations_conform(iut: str, tmp_path: Path) -> None:
     code, verdicts = run(tmp_path, iut, "--max-examples", "15")
     bad = {c: v for c, v in verdicts.items() if v != "passed"}
     assert code == 0 and not bad, bad
+
+
+@pytest.mark.slow
+@pytest.mark.dds
+@pytest.mark.parametrize("mutant", DDS_MUTANTS, ids=[m["id"] for m in DDS_MUTANTS])
+def test_dds_mutant_is_caught_over_real_dds(mutant: dict, tmp_path: Path) -> None:
+    from conformance.suite.sim_fallback import real_sim_available
+
+    # The DDS mutants are the simulator with one bug; they exist once conformance.sim is in the tree.
+    if not real_sim_available():
+        pytest.skip("conformance.sim (the DDS simulator, issue 4) is not in this tree yet")
+    launch = mutant["launch"].replace("{python}", sys.executable)
+    code, verdicts = run(tmp_path, mutant["iut"], "--iut-opt", f"launch={launch}", *mutant.get("args", []))
+    assert code == 1 and all(verdicts[c] in FAILING for c in mutant["killed_by"]), verdicts

@@ -49,16 +49,17 @@ def mutants_section(mutants_file: Path | None) -> str:
     mutants = data.get("mutant", [])
     pending = data.get("pending", [])
     intro = ("Each mutant listed in `fixtures/mutants/mutants.toml` is a realistic one-bug implementation. "
-             "`tests/test_mutants.py` runs the suite on every one (in-process, and as a `process:` shim) "
-             "and requires exit code 1 with the listed checks failing; on the correct implementations "
-             "(the reference in-process, the Python shim, the C shim) it requires exit code 0.")
+             "`tests/test_mutants.py` runs the suite on every one (codec mutants in-process and as a "
+             "`process:` shim, DDS mutants launched next to a `dds:` adapter) and requires exit code 1 "
+             "with the listed checks failing; on the correct implementations (the reference in-process, "
+             "the Python shim, the C shim, the simulator) it requires exit code 0.")
     lines = ["## Mutants and mutation score", "", intro, ""]
     killed = len(mutants)
     total = killed + len(pending)
-    lines.append(f"**Mutation score: {killed}/{total} killed** ({len(pending)} pending, see below).")
+    lines.append(f"**Mutation score: {killed}/{total} killed**" + (f" ({len(pending)} pending, see below)." if pending else "."))
     lines += ["", "| mutant | bug | run with | killed by |", "|---|---|---|---|"]
     for m in mutants:
-        extra = " ".join(m.get("args", [])) or "-"
+        extra = " ".join([*(["--iut", m["iut"]] if "iut" in m else []), *m.get("args", [])]) or "-"
         lines.append(f"| `{m['id']}` | {_cell(m['bug'])} | `{_cell(extra)}` | {', '.join(m['killed_by'])} |")
     if pending:
         lines += ["", "Pending (need the DDS hand role):", ""]
