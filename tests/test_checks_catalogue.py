@@ -70,4 +70,4 @@ def test_docs_checks_md_is_generated_from_the_catalogue() -> None:
     assert have == want, "docs/checks.md is stale: run `python -m conformance.checks.docs`"
     for c in CATALOGUE:
         assert f"| {c.id} |" in have
-    assert "Mutation score: 17/17 killed" in have
+    assert "Mutation score: 21/21 killed" in have

@@ -80,15 +80,36 @@ def test_correct_implementations_conform(iut: str, tmp_path: Path) -> None:
     assert code == 0 and not bad, bad
 
 
+def _dds_run(mutant: dict, tmp_path: Path) -> tuple[subprocess.Popen[bytes], Path]:
+    from conformance.adapters.dds_domain import free_domain
+
+    domain = free_domain()
+    out = tmp_path / f"{mutant['id']}.json"
+    launch = mutant["launch"].replace("{python}", sys.executable)
+    argv = [sys.executable, "-m", "conformance", "run", "--iut", mutant["iut"].replace("{domain}", str(domain)),
+            "--iut-opt", f"launch={launch}", "--no-progress", *mutant.get("args", []), "--report-json", str(out)]
+    return subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE), out
+
+
 @pytest.mark.slow
 @pytest.mark.dds
-@pytest.mark.parametrize("mutant", DDS_MUTANTS, ids=[m["id"] for m in DDS_MUTANTS])
-def test_dds_mutant_is_caught_over_real_dds(mutant: dict, tmp_path: Path) -> None:
+def test_dds_mutants_are_caught_and_the_correct_driver_conforms(tmp_path: Path) -> None:
+    """All DDS runs at once (each on its own free domain): they mostly wait on the network."""
     from conformance.suite.sim_fallback import real_sim_available
 
-    # The DDS mutants are the simulator with one bug; they exist once conformance.sim is in the tree.
-    if not real_sim_available():
-        pytest.skip("conformance.sim (the DDS simulator, issue 4) is not in this tree yet")
-    launch = mutant["launch"].replace("{python}", sys.executable)
-    code, verdicts = run(tmp_path, mutant["iut"], "--iut-opt", f"launch={launch}", *mutant.get("args", []))
-    assert code == 1 and all(verdicts[c] in FAILING for c in mutant["killed_by"]), verdicts
+    control = {"id": "driver_correct", "iut": "dds:role=controller,side=left,domain={domain}",
+               "launch": "{python} -m fixtures.mutants.driver_correct --domain {domain} --side {side}", "killed_by": []}
+    # The hand mutants are the DDS simulator with one bug: they need conformance.sim in the tree.
+    runs = [m for m in [*DDS_MUTANTS, control] if m.get("role") != "hand" or real_sim_available()]
+    started = [(m, *_dds_run(m, tmp_path)) for m in runs]
+    for m, proc, out in started:
+        try:
+            code = proc.wait(timeout=90)
+        finally:
+            proc.kill()
+        assert out.exists(), f"{m['id']}: no report; stderr: {proc.stderr.read().decode()[-2000:] if proc.stderr else ''}"
+        verdicts = {r["id"]: r["verdict"] for r in json.loads(out.read_text())["results"]}
+        if not m["killed_by"]:
+            assert code == 0 and set(verdicts.values()) == {"passed"}, (m["id"], verdicts)
+        else:
+            assert code == 1 and all(verdicts[c] in FAILING for c in m["killed_by"]), (m["id"], verdicts)
