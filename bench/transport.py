@@ -7,8 +7,8 @@ lock-step calls; requests per second for pipelined batches; and for ``serial:pty
 a pty accepts and frames per second one way (peer -> harness, framed by FrameReader) and round
 trip (harness -> echoing peer -> harness) at the highest standard rate (4 Mbaud, the Unitree bus
 rate) and at the highest rate the pty accepts. A pty ignores the baud rate; the 8N1 wire limit at
-4 Mbaud (20 000 frames/s) is printed for comparison. The DDS figures have their own section, to
-be filled by the DDS adapter.
+4 Mbaud (20 000 frames/s) is printed for comparison. The DDS figures (HandCmd_ round trips and
+two hands at 1 kHz, Python and C peers) come from ``bench/dds_transport.py``.
 
 ``bench/transport.py --pty-peer TTY BAUD MODE N`` is the peer process this script starts itself.
 """
@@ -148,9 +148,10 @@ def main(argv: list[str] | None = None) -> int:
         pty_figures(baud, args.frames)
 
     print("\nDDS (Cyclone, loopback)")
-    # ---- DDS figures: the DDS adapter's engineer adds them here (HandCmd_ round trips/s, p50/p99,
-    # ---- two hands at 1 kHz with no sample lost). Keep the two-space indent and one line per figure.
-    print("  not measured yet: the dds: adapter is not written")
+    # bench/dds_transport.py: HandCmd_ round trips and two hands at 1 kHz
+    from dds_transport import figures
+
+    figures(skip_c=args.skip_c)
     return 0
 
 
