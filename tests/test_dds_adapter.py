@@ -23,6 +23,8 @@ from conformance.adapters.base import IutProtocolError, IutTimeout
 from conformance.adapters.dds_domain import free_domain
 from conformance.adapters.dds_types import IutTypeMismatch
 from conformance.adapters.spec import open_iut
+from conformance.capture.format import read_capture
+from conformance.capture.validate import validate_capture
 from conformance.checks.catalogue import select
 from conformance.checks.observation import plan_for
 from conformance.idl.cyclone_config import loopback_config
@@ -106,6 +108,8 @@ def test_sim_child_process_through_dds_launch_on_the_sdk_state_topic(tmp_path):
     assert channels == {("tx", "dds:rt/dex3/right/cmd"), ("rx", "dds:rt/lf/dex3/right/state")}
     first_tx = next(r for r in records if r.get("dir") == "tx")
     assert first_tx["hex"].startswith("00010000") and len(first_tx["hex"]) == 2 * 220  # CDR with header
+    report = validate_capture(*read_capture(cap))  # offline: every sample decodes strictly
+    assert report.ok and report.counts["dds_rx_samples"] == sum(r.get("dir") == "rx" for r in records)
 
 
 def test_sim_verb_prints_ready_and_its_counters_on_sigterm():

@@ -11,7 +11,8 @@ Per channel family (the channel name up to its first ``:``):
   results well formed. A ``failure`` event (the adapter's own verdict, e.g. a timeout) is a
   problem and ends the requests in flight, as the restart did live; requests still unanswered at
   the end are problems, except the ``shutdown`` the adapter sends when closing.
-- other families (``dds:...`` until its checker is added to ``CHANNEL_CHECKS``): counted only.
+- ``dds`` channels: every sample decodes strictly as the topic's type (``conformance.capture.dds``).
+- other families: counted only.
 
 Malformed lines, records out of time order and a missing header are problems everywhere.
 """
@@ -25,6 +26,7 @@ from typing import Any, Protocol
 
 from conformance.adapters.base import IutError, IutProtocolError
 from conformance.adapters.shim import hello_from_result, reply_outcome
+from conformance.capture.dds import DdsCheck
 from conformance.capture.format import Record
 from conformance.codec.mode import StatusClass
 from conformance.codec.reader import Discarded, Event, FrameEvent, FrameReader
@@ -172,10 +174,11 @@ class ShimCheck:
                 report.problem(line, self.channel, f"request {req.get('op')} (id {req.get('id')}) was never answered")
 
 
-# Channel family -> checker factory. The DDS engineer adds "dds" here.
+# Channel family -> checker factory.
 CHANNEL_CHECKS: dict[str, Callable[[str], StreamCheck]] = {
     "serial": SerialCheck,
     "shim": ShimCheck,
+    "dds": DdsCheck,
 }
 
 
