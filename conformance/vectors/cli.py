@@ -1,4 +1,4 @@
-"""``dex3-conformance vectors generate | verify | history``."""
+"""``dex3-conformance vectors generate | verify | history | promote``."""
 
 from __future__ import annotations
 
@@ -16,7 +16,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     g = vsub.add_parser("generate", help="rewrite the vector files, schemas and tcId registry (deterministic)")
     g.add_argument("--out", type=Path, default=Path("vectors"), help="output directory (default: vectors)")
     g.add_argument("--from", dest="previous", type=Path, default=None,
-                   help="directory whose meta/tcids.json gives the existing ids (default: vectors if it exists, "
+                   help="directory whose meta/tcids.json gives the existing ids and whose meta/promoted.json the "
+                        "promoted fuzz findings (default: vectors if it exists, "
                         "else --out)")
     g.set_defaults(func=_generate)
 
@@ -33,6 +34,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                                         "(tcId stability, errata)")
     h.add_argument("--dir", type=Path, default=Path("vectors"))
     h.set_defaults(func=_history)
+
+    pr = vsub.add_parser("promote", help="turn a saved fuzz finding into a golden vector with a new tcId",
+                         description="Append the finding to meta/promoted.json and regenerate the vector directory: "
+                                     "the finding's request becomes a test of its op's vector file, expected values "
+                                     "from the reference codec, flag FuzzFinding. Idempotent.")
+    pr.add_argument("id", nargs="?", help="finding id (a unique prefix is enough)")
+    pr.add_argument("--list", action="store_true", help="list the saved findings and what promoting each would do")
+    pr.add_argument("--findings", default=None, help="findings directory (default $DEX3_FINDINGS or .dex3-findings)")
+    pr.add_argument("--vectors", "--dir", dest="vectors", type=Path, default=Path("vectors"),
+                    help="vector directory to promote into (default: vectors)")
+    pr.set_defaults(func=_promote)
 
 
 def _generate(args: argparse.Namespace) -> int:
@@ -105,3 +117,54 @@ def _history(args: argparse.Namespace) -> int:
         print(f"FAIL {p}")
     print(f"{len(names)} files, {len(problems)} problems")
     return EXIT_NONCONFORMANT if problems else EXIT_OK
+
+
+def _promote(args: argparse.Namespace) -> int:
+    from conformance.fuzz.findings import FindingStore
+    from conformance.vectors.promote import promote, statuses
+    from conformance.vectors.registry import FILE_NAME
+    from conformance.vectors.verify import format_table, verify_reference
+
+    store = FindingStore(args.findings)
+    if not args.list and not args.id:
+        print("error: vectors promote needs a finding ID (or --list)", file=sys.stderr)
+        return EXIT_USAGE
+    if not (args.vectors / FILE_NAME).is_file():
+        print(f"error: {args.vectors} is not a vector directory (no {FILE_NAME})", file=sys.stderr)
+        return EXIT_USAGE
+    if args.list:
+        found = store.all()
+        if not found:
+            print(f"no findings in {store.root}")
+            return EXIT_OK
+        rows = statuses(found, args.vectors)
+        for s in rows:
+            print(f"{s.finding.id}  {s.state:<11}  {s.where()}  [{s.finding.cls}] {s.finding.signature}")
+        count = {k: sum(1 for s in rows if s.state == k) for k in ("new", "promoted", "covered", "unsupported")}
+        print(f"{len(rows)} findings: {count['new']} promotable, {count['promoted']} promoted, "
+              f"{count['covered']} already covered, {count['unsupported']} not promotable")
+        return EXIT_OK
+    try:
+        finding = store.load(args.id)
+    except KeyError as exc:
+        print(f"error: {exc.args[0]} (list them with: dex3-conformance vectors promote --list)", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        st = promote(finding, args.vectors)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    if st.state == "unsupported":
+        print(f"error: cannot promote finding {finding.id}: {st.reason}", file=sys.stderr)
+        return EXIT_USAGE
+    if st.state == "covered":
+        print(f"nothing promoted: {st.file} tcId {st.tc_id} already makes the same requests as finding {finding.id}")
+        return EXIT_OK
+    if not st.written:
+        print(f"finding {finding.id} is already promoted: {st.file} tcId {st.tc_id}")
+        return EXIT_OK
+    print(f"promoted finding {finding.id} to {st.file} tcId {st.tc_id} ({st.group}); "
+          f"entry in {args.vectors / 'meta' / 'promoted.json'}, vectors regenerated")
+    report = verify_reference(args.vectors / st.file)
+    print(format_table([report]))
+    return EXIT_OK if report.ok else EXIT_NONCONFORMANT

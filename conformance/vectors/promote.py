@@ -1,0 +1,156 @@
+"""``vectors promote``: turn a saved fuzz finding into a golden vector with a new tcId.
+
+:func:`status` says what promoting a finding would do: ``new`` (it becomes a test of a vector
+file), ``promoted`` (already done: its tcId), ``covered`` (a test of that file already makes the
+very same requests of an IUT: nothing to add) or ``unsupported`` (no vector file has a test type
+for it; the reason). :func:`promote` appends the finding's entry to ``meta/promoted.json`` and
+regenerates the vector directory the way ``vectors generate`` does (so the registry gives the new
+test the next free tcId of its file), then verifies the file against the reference. Promoting a
+finding twice changes nothing.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from conformance.fuzz.findings import Finding
+from conformance.vectors import promoted as P
+from conformance.vectors.registry import FILE_NAME as REGISTRY
+from conformance.vectors.registry import Registry
+
+_SCALE_OPS = ("scale.to_raw", "scale.from_raw")
+
+
+@dataclass
+class Status:
+    finding: Finding
+    state: str  # new | promoted | covered | unsupported
+    file: str | None = None
+    group: str | None = None
+    tc_id: int | None = None
+    reason: str = ""
+    written: bool = False  # set by promote() when it added the entry
+
+    def where(self) -> str:
+        if self.state == "unsupported":
+            return self.reason
+        if self.tc_id is None:
+            return f"{self.file} {self.group} (new test)"
+        return f"{self.file} tcId {self.tc_id}"
+
+
+def entry_for(finding: Finding) -> dict[str, Any]:
+    """The ``meta/promoted.json`` entry of a finding: its exact request, a comment, where it came from."""
+    case = finding.case
+    op, args = case.get("op"), case.get("args")
+    tags = list(case.get("tags", []))
+    if "malformed" in tags:
+        raise P.Unsupported(f"{op}: the request is malformed on purpose (wrong argument types); a golden vector "
+                            "holds well-formed requests only")
+    entry: dict[str, Any] = {"finding": finding.id, "op": op, "args": args}
+    comment = f"fuzz finding {finding.id}: {finding.cls} ({finding.signature}) in {finding.iut}"
+    if finding.seed is not None:
+        comment += f", seed {finding.seed}"
+    if op in _SCALE_OPS and isinstance(args, dict):
+        field = P.scale_field(op, args, finding.expected, finding.got)
+        entry["field"] = field
+        if _nonzero_inputs(op, args) > 1:
+            comment += f"; {field} only, the other values zero as in every scaling test"
+    entry["comment"] = comment
+    source: dict[str, Any] = {"class": finding.cls, "signature": finding.signature, "iut": finding.iut,
+                              "target": finding.target, "profile": finding.profile, "seed": finding.seed,
+                              "mode": finding.mode, "tags": tags, "detail": finding.detail[:300]}
+    if finding.iut_options:
+        source["iutOptions"] = finding.iut_options
+    entry["source"] = source
+    return entry
+
+
+def _nonzero_inputs(op: str, args: dict[str, Any]) -> int:
+    from conformance.codec.layout import RAW_FIELDS
+    from conformance.codec.scaling import PHYSICAL_NAMES
+
+    names = [PHYSICAL_NAMES[f] for f in RAW_FIELDS] if op == "scale.to_raw" else list(RAW_FIELDS)
+    return sum(1 for n in names if json.dumps(args.get(n, 0)) not in ("0", "0.0"))
+
+
+def _test_json(test: Any, tc_id: int) -> dict[str, Any]:
+    return {"tcId": tc_id, "comment": test.comment, "flags": sorted(test.flags), **test.data, "result": test.result}
+
+
+def _signature(requests: list[tuple[str, dict[str, Any]]]) -> str:
+    return json.dumps(requests, sort_keys=True)
+
+
+class _Docs:
+    """The vector files of a directory, read once."""
+
+    def __init__(self, directory: Path) -> None:
+        self.directory = directory
+        self._docs: dict[str, dict[str, Any] | None] = {}
+        self.registry = Registry.load(directory / REGISTRY)
+        self.entries = {e.get("finding"): e for e in P.load(directory)}
+
+    def doc(self, name: str) -> dict[str, Any] | None:
+        if name not in self._docs:
+            path = self.directory / name
+            self._docs[name] = json.loads(path.read_text("utf-8")) if path.is_file() else None
+        return self._docs[name]
+
+
+def status(finding: Finding, directory: Path, docs: _Docs | None = None) -> Status:
+    """What promoting ``finding`` into the vector directory ``directory`` would do (nothing is written)."""
+    from conformance.vectors.kinds import BY_ALGORITHM
+
+    docs = docs or _Docs(directory)
+    known = docs.entries.get(finding.id)
+    try:
+        entry = known or entry_for(finding)
+        pv = P.vector_for(entry)
+    except P.Unsupported as exc:
+        return Status(finding, "unsupported", reason=str(exc))
+    if known is not None:
+        return Status(finding, "promoted", pv.file, pv.group, docs.registry.files.get(pv.file, {}).get(pv.test.key))
+    doc = docs.doc(pv.file)
+    if doc is None:
+        return Status(finding, "unsupported", reason=f"no vector file {pv.file} in {directory}")
+    kind = BY_ALGORITHM[doc["algorithm"]]
+    group = next((g for g in doc["testGroups"] if pv.fits(g["type"], g)), None)
+    if group is None:
+        return Status(finding, "unsupported", reason=f"{pv.file} has no {pv.group} group for {pv.match}")
+    tiny = {**doc, "testGroups": [{**group, "tests": [_test_json(pv.test, 0)]}]}
+    problems = kind.check(tiny)
+    if problems:
+        return Status(finding, "unsupported", reason=f"the reference does not confirm the vector: {problems[0]}")
+    mine = _signature(kind.iut_cases(tiny)[0].requests)
+    for case in kind.iut_cases(doc):
+        if _signature(case.requests) == mine:
+            return Status(finding, "covered", pv.file, pv.group, case.tc_id)
+    return Status(finding, "new", pv.file, pv.group)
+
+
+def statuses(findings: list[Finding], directory: Path) -> list[Status]:
+    docs = _Docs(directory)
+    return [status(f, directory, docs) for f in findings]
+
+
+def promote(finding: Finding, directory: Path) -> Status:
+    """Promote ``finding`` into ``directory`` (a vector directory: vector files, schema/, meta/).
+
+    Returns the status after the fact: ``promoted`` with the new (or earlier) tcId, or ``covered``
+    / ``unsupported`` with nothing written."""
+    from conformance.vectors.generate import generate
+
+    before = status(finding, directory)
+    if before.state != "new":
+        return before
+    entries = [*P.load(directory), entry_for(finding)]
+    generate(directory, directory, promoted=entries)
+    after = status(finding, directory)
+    after.written = True
+    if after.tc_id is None:  # pragma: no cover - the generator dropped it: a bug, say so
+        raise RuntimeError(f"finding {finding.id} was written to {P.FILE_NAME} but got no tcId in {after.file}")
+    return after
