@@ -45,7 +45,7 @@ def test_observation_checks_name_a_plan_and_codec_checks_ops() -> None:
 
 def test_keyword_expressions_select_like_pytest() -> None:
     ids = [c.id for c in select(keyword="MODE and not MODE-004")]
-    assert ids == ["MODE-001", "MODE-002", "MODE-003"]
+    assert ids == ["MODE-001", "MODE-002", "MODE-003", "VEC-001"]  # VEC-001 needs mode.pack
     assert [c.id for c in select(keyword="crc32 and property")] == ["CRC-002"]
     assert all(c.role == "hand" for c in select(roles=["hand"]))
     assert keyword_matcher("(frame or scale) and SHOULD")(get("FRAME-007"))

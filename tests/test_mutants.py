@@ -16,9 +16,10 @@ import pytest
 from conformance.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-ALL = tomllib.loads((ROOT / "fixtures" / "mutants" / "mutants.toml").read_text())["mutant"]
-MUTANTS = [m for m in ALL if "iut" not in m]  # codec/bridge mutants: Python handlers
-DDS_MUTANTS = [m for m in ALL if "iut" in m]
+_TABLE = tomllib.loads((ROOT / "fixtures" / "mutants" / "mutants.toml").read_text())
+MUTANTS = _TABLE["mutant"]  # codec/bridge mutants: Python handlers
+DDS_MUTANTS = _TABLE["dds_mutant"]  # hands and drivers launched next to a dds: adapter
+ALL = MUTANTS + DDS_MUTANTS
 C_SHIM = ROOT / "fixtures" / "c" / "build" / "dex3_shim"
 FAILING = {"failed", "type-mismatch", "protocol-error", "timeout", "crashed"}
 
@@ -60,15 +61,9 @@ def test_mutant_as_a_process_shim_is_caught(mutant: dict, tmp_path: Path) -> Non
     assert code == 1 and all(verdicts[c] in FAILING for c in mutant["killed_by"]), verdicts
 
 
-# The C shim rounds nearest-away with C's round(), which is right for q*s = -0.49999999999999994
-# (0); the reference's round_half (and so vectors/scaling_dex3.json tcId 118, generated from it)
-# says -1 because `x - floor(x)` rounds to exactly 0.5 there. Found by this suite (VEC-004); strict,
-# so the test turns red once codec/scaling.py and the vector are fixed and this mark must go.
-_C_ROUNDING_BUG = pytest.mark.xfail(strict=True, reason="reference round_half nearest-away bug near -0.5 "
-                                    "(vectors/scaling_dex3.json tcId 118); the C shim is right")
 CORRECT = [pytest.param("python:conformance.adapters.reference:ReferenceHandler", id="reference"),
            pytest.param(f"process:{sys.executable} -m conformance.shim_server", id="python-shim"),
-           pytest.param(f"process:{C_SHIM}", id="c-shim", marks=_C_ROUNDING_BUG)]
+           pytest.param(f"process:{C_SHIM}", id="c-shim")]
 
 
 @pytest.mark.parametrize("iut", CORRECT)
@@ -95,12 +90,9 @@ def _dds_run(mutant: dict, tmp_path: Path) -> tuple[subprocess.Popen[bytes], Pat
 @pytest.mark.dds
 def test_dds_mutants_are_caught_and_the_correct_driver_conforms(tmp_path: Path) -> None:
     """All DDS runs at once (each on its own free domain): they mostly wait on the network."""
-    from conformance.suite.sim_fallback import real_sim_available
-
     control = {"id": "driver_correct", "iut": "dds:role=controller,side=left,domain={domain}",
                "launch": "{python} -m fixtures.mutants.driver_correct --domain {domain} --side {side}", "killed_by": []}
-    # The hand mutants are the DDS simulator with one bug: they need conformance.sim in the tree.
-    runs = [m for m in [*DDS_MUTANTS, control] if m.get("role") != "hand" or real_sim_available()]
+    runs = [*DDS_MUTANTS, control]
     started = [(m, *_dds_run(m, tmp_path)) for m in runs]
     for m, proc, out in started:
         try:

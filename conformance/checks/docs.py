@@ -46,7 +46,7 @@ def mutants_section(mutants_file: Path | None) -> str:
     if mutants_file is None or not mutants_file.is_file():
         return ""
     data = tomllib.loads(mutants_file.read_text("utf-8"))
-    mutants = data.get("mutant", [])
+    mutants = [*data.get("mutant", []), *data.get("dds_mutant", [])]
     pending = data.get("pending", [])
     intro = ("Each mutant listed in `fixtures/mutants/mutants.toml` is a realistic one-bug implementation. "
              "`tests/test_mutants.py` runs the suite on every one (codec mutants in-process and as a "
