@@ -8,7 +8,8 @@ Conversion (callers may rely on it): every sample of the recording window become
 (the ``t_ns`` of ``dds_link.DdsSample`` / 1e9), ``writer`` ``"iut"`` for received samples and
 ``"harness"`` for sent ones, ``msg`` the JSON mapping of docs/iut-protocol.md. A received sample
 that does not decode by the strict reference codec keeps its place with
-``msg = {"malformed": REASON, "cdr": HEX}`` (so the checks see it fail). Legacy-layout samples are
+``msg = {"malformed": REASON, "cdr": HEX}`` (so the checks see it fail). Samples with identical
+bytes share one ``msg`` object: treat messages as read-only. Legacy-layout samples are
 not samples of the reference type and are left out (discovery reports them as a type mismatch).
 ``announced`` holds the IUT's endpoints on the plan's topics as discovery saw them.
 """
@@ -32,13 +33,17 @@ def to_samples(recorded: list[DdsSample]) -> list[Any]:
     from conformance.idl.cdr import CdrError
 
     out = []
+    seen: dict[tuple[str, bytes], dict[str, Any]] = {}  # a hand at rest repeats its state bytes
     for s in recorded:
         if s.layout != "current":
             continue
-        try:
-            msg = s.to_json()
-        except CdrError as exc:
-            msg = {"malformed": str(exc), "cdr": s.cdr.hex()}
+        msg = seen.get((s.kind, s.cdr))
+        if msg is None:
+            try:
+                msg = s.to_json()
+            except CdrError as exc:
+                msg = {"malformed": str(exc), "cdr": s.cdr.hex()}
+            seen[(s.kind, s.cdr)] = msg
         out.append(Sample(s.t_ns / 1e9, s.topic, msg, "iut" if s.direction == "rx" else "harness"))
     return out
 
