@@ -10,6 +10,8 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 REF = "python:conformance.adapters.reference:ReferenceHandler"
 ZLIB = "python:fixtures.mutants.codec_zlib_crc:Handler"
@@ -37,10 +39,11 @@ def test_failures_report_the_check_and_x_stops_at_the_first(tmp_path: Path) -> N
     assert "1 failed" in done.stdout and "CRC-002" not in done.stdout.split("short test summary")[-1]
 
 
+@pytest.mark.slow
 def test_xdist_and_skips(tmp_path: Path) -> None:
     done = pytest_run(tmp_path, "--dex3-iut", REF, "-n", "2", "-k", "MODE or STATE")
     assert done.returncode == 0, done.stdout[-3000:]
-    assert "4 passed" in done.stdout and "6 skipped" in done.stdout  # hand role: no DDS observations
+    assert "4 passed" in done.stdout and "6 skipped" in done.stdout  # hand role: python: has no DDS
 
 
 def test_without_the_option_the_plugin_adds_nothing(tmp_path: Path) -> None:
