@@ -1,6 +1,8 @@
-"""Offline validation of DDS capture channels (docs/capture.md): every recorded sample must decode
-strictly as its topic's type; what the IUT sent and does not decode, or sent in the legacy layout,
-is a problem; what the harness sent is only a note. Pure: the capture is written by hand."""
+"""DDS traffic judged offline, from recorded samples. Capture channels (docs/capture.md): every
+recorded sample must decode strictly as its topic's type; what the IUT sent and does not decode, or
+sent in the legacy layout, is a problem; what the harness sent is only a note. Observations:
+samples that decode only with the legacy layout are a type mismatch. Pure: the data is made by
+hand."""
 
 from __future__ import annotations
 
@@ -29,3 +31,20 @@ def test_dds_channels_are_decoded_offline(tmp_path):
     assert "not a valid HandState_" in problems[0][1] and "legacy" in problems[1][1] and "type-mismatch" in problems[2][1]
     assert [n.line for n in report.notes] == [6]
     assert report.counts["dds_rx_samples"] == 3 and report.counts["dds_tx_samples"] == 2
+
+
+def test_samples_that_decode_only_as_legacy_are_a_type_mismatch():
+    # A peer without type information (idlc -t) on the legacy layout matches by name alone: its
+    # samples reach both readers, and only the legacy one decodes them.
+    from conformance.adapters.dds_link import DdsSample
+    from conformance.adapters.dds_observe import legacy_evidence
+    from conformance.idl.legacy import make_legacy_hand_state
+
+    old = encode_legacy_hand_state(make_legacy_hand_state())
+    new = encode_hand_state(make_hand_state(press_sensors=7))
+    both = [DdsSample(1, "rx", "rt/dex3/left/state", "HandState_", "current", old),
+            DdsSample(1, "rx", "rt/dex3/left/state", "HandState_", "legacy", old)]
+    assert "legacy (pre-2025) layout" in legacy_evidence(both)
+    fine = [DdsSample(1, "rx", "rt/dex3/left/state", "HandState_", "current", new)]
+    assert legacy_evidence(fine) is None
+    assert legacy_evidence(fine + both[1:]) is None  # reference samples decode too: not a legacy peer

@@ -10,7 +10,9 @@ Conversion (callers may rely on it): every sample of the recording window become
 that does not decode by the strict reference codec keeps its place with
 ``msg = {"malformed": REASON, "cdr": HEX}`` (so the checks see it fail). Samples with identical
 bytes share one ``msg`` object: treat messages as read-only. Legacy-layout samples are
-not samples of the reference type and are left out (discovery reports them as a type mismatch).
+not samples of the reference type and are left out; when the received samples of a type decode
+only with the legacy layout (a peer without type information, matched by name), the observation
+raises ``IutTypeMismatch`` instead (:func:`legacy_evidence`).
 ``announced`` holds the IUT's endpoints on the plan's topics as discovery saw them.
 """
 
@@ -48,6 +50,40 @@ def to_samples(recorded: list[DdsSample]) -> list[Any]:
     return out
 
 
+def legacy_evidence(recorded: list[DdsSample]) -> str | None:
+    """Why the received samples show a legacy-layout peer, or None.
+
+    A peer that announces no type information (``idlc -t``) matches by name alone, so its samples
+    reach both the reference-layout and the legacy-layout readers. If every received sample of a
+    kind decodes only with the legacy layout, the peer speaks the legacy layout."""
+    from conformance.idl.cdr import CdrError
+
+    for kind in ("HandCmd_", "HandState_"):
+        rx = [s for s in recorded if s.direction == "rx" and s.kind == kind]
+        old = [s for s in rx if s.layout == "legacy"]
+        if not old:
+            continue
+        current_ok = 0
+        for s in rx:
+            if s.layout == "current":
+                try:
+                    s.decode()
+                    current_ok += 1
+                except CdrError:
+                    pass
+        legacy_ok = 0
+        for s in old:
+            try:
+                s.decode()
+                legacy_ok += 1
+            except CdrError:
+                pass
+        if legacy_ok and not current_ok:
+            return (f"type mismatch: {legacy_ok} {kind} sample(s) decode only with the legacy (pre-2025) layout; the "
+                    "peer announced no type information (matched by name alone), so Cyclone could not tell")
+    return None
+
+
 def announced_of(disc: Discovery) -> list[Any]:
     from conformance.checks.observation import AnnouncedType
 
@@ -74,6 +110,11 @@ def run_plan(iut: DdsIut, plan: Any, disc: Discovery) -> Any:
     finally:
         recorded = iut.link.stop_recording()
     time.sleep(_LINGER_S)
+    legacy = legacy_evidence(recorded)
+    if legacy:
+        from conformance.adapters.dds_types import IutTypeMismatch
+
+        raise IutTypeMismatch(disc.findings, legacy)
     return Observation(plan, (t0, t1), to_samples(recorded), [], announced_of(disc))
 
 
