@@ -163,3 +163,17 @@ def test_nobody_there_is_silence_within_the_bound():
           pytest.raises(IutTimeout, match="silence")):
         iut.observe(plan_for("controller", "left"))
     assert time.monotonic() - t0 < 5.0
+
+
+def test_with_allow_hardware_commands_outside_the_safety_envelope_are_refused():
+    from conformance.checks.observation import hold_command
+
+    with open_iut(f"dds:role=hand,side=left,domain={free_domain()}", allow_hardware=True) as iut:
+        iut.link.start_recording()
+        iut.publish(hold_command("left", 0.5, kp=1.5))  # inside: goes out
+        with pytest.raises(ValueError, match="safety envelope"):
+            iut.publish(hold_command("left", 0.5, kp=50.0))
+        with pytest.raises(ValueError, match="safety envelope"):
+            iut.publish(hold_command("right", 1.0))  # the right hand's limits on the left hand
+        sent = iut.link.stop_recording()
+    assert len(sent) == 1
