@@ -45,7 +45,7 @@ def test_there_are_at_least_twelve_mutants_each_with_a_module() -> None:
 
 @pytest.mark.parametrize("mutant", MUTANTS, ids=[m["id"] for m in MUTANTS])
 def test_mutant_in_process_is_caught_by_its_checks(mutant: dict, tmp_path: Path) -> None:
-    code, verdicts = run(tmp_path, f"python:fixtures.mutants.{mutant['id']}:Handler", "--max-examples", "5",
+    code, verdicts = run(tmp_path, f"python:fixtures.mutants.{mutant['id']}:Handler", "--max-examples", "5", "--no-shrink",
                          *mutant.get("args", []))
     assert code == 1
     missed = [c for c in mutant["killed_by"] if verdicts[c] not in FAILING]
@@ -57,7 +57,7 @@ def test_mutant_in_process_is_caught_by_its_checks(mutant: dict, tmp_path: Path)
 def test_mutant_as_a_process_shim_is_caught(mutant: dict, tmp_path: Path) -> None:
     spec = f"process:{sys.executable} -m conformance.shim_server --handler fixtures.mutants.{mutant['id']}:Handler"
     checks = [a for c in mutant["killed_by"] for a in ("--check", c)]
-    code, verdicts = run(tmp_path, spec, "--max-examples", "5", *checks, *mutant.get("args", []))
+    code, verdicts = run(tmp_path, spec, "--max-examples", "5", "--no-shrink", *checks, *mutant.get("args", []))
     assert code == 1 and all(verdicts[c] in FAILING for c in mutant["killed_by"]), verdicts
 
 

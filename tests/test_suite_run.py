@@ -239,3 +239,10 @@ def test_default_run_is_the_simulator_and_it_conforms(tmp_path: Path) -> None:
         assert "STATE-001" not in r
         code, report = run(tmp_path, "--role", "hand", *FAST)  # asked for: skipped, with the reason
         assert code == 1 and "observations" in by_id(report)["STATE-001"]["message"]
+
+
+def test_no_shrink_reports_the_first_failing_case_as_found(tmp_path: Path) -> None:
+    mutant = "python:fixtures.mutants.codec_kp_kd_swapped:Handler"
+    code, report = run(tmp_path, "--iut", mutant, "--check", "SCALE-001", "--no-shrink", *FAST)
+    f = by_id(report)["SCALE-001"]["failure"]
+    assert code == 1 and not f["shrunk"] and "unshrunk" in by_id(report)["SCALE-001"]["message"]

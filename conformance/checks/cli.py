@@ -37,6 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vectors", default=None, metavar="DIR", help="golden vector directory (default ./vectors)")
     p.add_argument("--max-examples", type=int, default=None, help="Hypothesis examples per property check")
     p.add_argument("--seed", type=int, default=None, help="Hypothesis seed (reproducible generation)")
+    p.add_argument("--no-shrink", action="store_true", help="report property failures unshrunk (quick triage)")
     p.add_argument("--color", choices=["auto", "always", "never"], default=None)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("-v", "--verbose", action="store_true", help="one line per check in the summary")
@@ -99,7 +100,7 @@ def settings_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
         iut=pick(args.iut, "iut", "sim"), iut_options=opts, profile=pick(args.profile, "profile", "dex3"),
         side=pick(args.side, "side", "left"), accepts=accepts, roles=tuple(_split(pick(args.role, "role", []))),
         max_examples=pick(args.max_examples, "max-examples", None), seed=pick(args.seed, "seed", None),
-        case=args.case, vectors=pick(args.vectors, "vectors", None))
+        case=args.case, vectors=pick(args.vectors, "vectors", None), shrink=not args.no_shrink)
     extras = {"keyword": pick(args.keyword, "k", None), "checks": _split(pick(args.check, "check", [])),
               "report_json": pick(args.report_json, "report-json", None),
               "report_junit": pick(args.report_junit, "report-junit", None),

@@ -48,8 +48,9 @@ class _State:
         self.unreachable: BaseException | None = None
 
 
-def hypothesis_settings(max_examples: int | None) -> hypothesis.settings:
+def hypothesis_settings(max_examples: int | None, shrink: bool = True) -> hypothesis.settings:
     kw: dict[str, Any] = {}
+    skip = {Phase.explain} if shrink else {Phase.explain, Phase.shrink}
     if max_examples is not None:
         kw["max_examples"] = max_examples
     return hypothesis.settings(
@@ -59,7 +60,7 @@ def hypothesis_settings(max_examples: int | None) -> hypothesis.settings:
         verbosity=Verbosity.quiet,
         report_multiple_bugs=False,
         suppress_health_check=list(HealthCheck),
-        phases=[p for p in hypothesis.settings.default.phases if p is not Phase.explain],
+        phases=[p for p in hypothesis.settings.default.phases if p not in skip],
         **kw,
     )
 
@@ -101,7 +102,7 @@ def run_property(spec: CheckSpec, impl: CodecCheck, iut: Any, ctx: CheckContext,
                 state.acceptable = seen
 
     test = given(st.lists(impl.strategy(ctx), min_size=1, max_size=impl.batch))(body)
-    test = hypothesis_settings(settings.max_examples)(test)
+    test = hypothesis_settings(settings.max_examples, getattr(settings, "shrink", True))(test)
     if settings.seed is not None:
         test = hypothesis.seed(settings.seed)(test)
     try:
@@ -115,7 +116,7 @@ def run_property(spec: CheckSpec, impl: CodecCheck, iut: Any, ctx: CheckContext,
         raise state.unreachable
     tally = _Tally(spec, settings)
     for seen, shrunk in ((state.acceptable, False), (state.skipped, False), (state.infra, False),
-                         (state.fail, True)):
+                         (state.fail, getattr(settings, "shrink", True))):
         if seen is not None:
             tally.add(encode_args(seen.args), op, seen.args, seen.expected, seen.got, seen.judgement, shrunk)
     result = tally.result()
@@ -123,7 +124,8 @@ def run_property(spec: CheckSpec, impl: CodecCheck, iut: Any, ctx: CheckContext,
     result.failed_cases = int(state.fail is not None or state.infra is not None)
     if result.failure is not None:
         tested = state.first_fail_at or state.cases
-        result.message = f"failed after {tested} cases (shrunk to the case shown): {result.failure.detail}" \
+        how = "shrunk to the case shown" if result.failure.shrunk else "the first failing case, unshrunk"
+        result.message = f"failed after {tested} cases ({how}): {result.failure.detail}" \
             if state.fail is not None else f"{result.failure.detail}"
     elif result.verdict is Verdict.PASSED:
         result.message = f"{state.cases} generated cases"

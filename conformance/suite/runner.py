@@ -60,6 +60,7 @@ class RunSettings:
     seed: int | None = None
     case: str | None = None
     vectors: str | None = None  # golden vector directory (None: ./vectors or the checkout's)
+    shrink: bool = True  # False: report a property check's first failing case as found (quick triage)
 
     def context(self) -> CheckContext:
         try:
