@@ -199,3 +199,22 @@ def test_announced_types_against_the_reference() -> None:
     assert verdict("TYPE-001", _typed(ref.minimal, ref.complete, "HandCmd_")) == "type-mismatch"
     silent = _ctrl_obs([])
     assert verdict("TYPE-001", silent) == "failed"  # silence is not a type mismatch
+
+
+def test_bridge_wire_checks_over_recorded_frames() -> None:
+    from conformance.bridge import cmd_to_frames
+    from conformance.checks.observation import WireFrame
+    from conformance.idl import hand_cmd_from_json
+
+    p = plan_for("bridge", "left")
+    frames = []
+    for k, c in enumerate(p.commands):
+        if c.valid:
+            frames += [WireFrame(c.at_s + 0.01, f.hex(), k) for f in cmd_to_frames(hand_cmd_from_json(c.msg), CTX.profile)]
+    good = Observation(p, (0.0, p.duration_s), frames=frames)
+    assert verdict("BRIDGE-004", good) == "passed" and verdict("BRIDGE-005", good) == "passed"
+    invalid = next(k for k, c in enumerate(p.commands) if not c.valid)
+    actuated = Observation(p, (0.0, p.duration_s), frames=[*frames, WireFrame(0.5, frames[0].data, invalid)])
+    v = observation_impl("BRIDGE-005")(actuated, CTX)
+    assert v.verdict == "failed" and v.diagnosis == "actuation on invalid input"
+    assert verdict("BRIDGE-004", Observation(p, (0.0, p.duration_s), frames=frames[1:])) == "failed"
