@@ -1,7 +1,7 @@
 """The dds: adapter and the simulated hand over real Cyclone participants on loopback.
 
 Domains 33..39 and a free one (one per peer, so tests never cross); every wait is bounded. Covers: the ``sim``
-IUT passing the hand-role checks through the suite runner (in-process, P-HAND-5 timeout included),
+IUT passing the hand-role checks through the suite runner (in-process, P-TIMEOUT-1 timeout included),
 the simulator as a child process (``dex3-conformance sim``) reached through ``dds:...,launch=``
 with the other state topic name (A10) and a capture file, and the discovery diagnoses: a peer
 declaring a wrong type is a TYPE MISMATCH naming the variant (legacy layout, ``uint8`` for

@@ -1,5 +1,5 @@
 """The simulated hand's pure model (conformance/sim/model.py): first-order response inside the
-joint limits, the 1 s timeout protection of P-MODE-4 / P-HAND-5 (A13), whole-command rejection of
+joint limits, the 1 s timeout protection of P-MODE-4 / P-TIMEOUT-1 (A13), whole-command rejection of
 invalid commands (P-BRIDGE-2), pressure readings per P-PRESS-1, and the fast state encoder
 proved equal to the reference codec. No DDS, no clock: times are data."""
 

@@ -16,7 +16,7 @@ Behaviour (docs/dds.md, "The simulated hand"; what callers and the hand-role che
   FOC with kp == 0 (Unitree's stop command), holds the joint where it is (dq = ddq = 0). q never
   leaves the joint limits (float32 rounding included). Gains, dq and tau only enter tau_est
   (kp * (target - q) + kd * (dq_des - dq) + tau), which is reported, not simulated.
-- **Timeout protection (P-MODE-4, P-HAND-5, A13).** Per motor: when the last accepted command
+- **Timeout protection (P-MODE-4, P-TIMEOUT-1, A13).** Per motor: when the last accepted command
   had the timeout bit (bit 7) set, and ``timeout_s`` (1 s) passes with no accepted command, the
   motor times out at exactly last_command + timeout_s: it stops driving (holds where it is) and
   reports ``motor_state[i].mode`` bit 7 = 1. Commands with bit 7 = 1 do not clear it (they are
