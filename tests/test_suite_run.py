@@ -92,13 +92,25 @@ def test_a_hanging_shim_is_a_timeout(tmp_path: Path, monkeypatch: pytest.MonkeyP
 
 def test_declared_variant_is_acceptable_not_failed(tmp_path: Path) -> None:
     mutant = "python:fixtures.mutants.codec_rounds_nearest:Handler"
-    # (the golden vectors pin dex3's truncation and know no declared variants: VEC-004 left out)
-    code, report = run(tmp_path, "--iut", mutant, "-k", "SCALE and not VEC", *FAST)
-    assert code == 1 and by_id(report)["SCALE-002"]["verdict"] == "failed"
-    code, report = run(tmp_path, "--iut", mutant, "-k", "SCALE and not VEC", "--accept", "rounding=nearest-away", *FAST)
+    code, report = run(tmp_path, "--iut", mutant, "-k", "SCALE or VEC-004", *FAST)
+    r = by_id(report)
+    assert code == 1 and r["SCALE-002"]["verdict"] == "failed" and r["VEC-004"]["verdict"] == "failed"
+    # every check the rounding touches: the golden vectors honour the declaration too (rawByRounding,
+    # and the reference under the variant for the strict-saturation vectors, which carry one rounding)
+    code, report = run(tmp_path, "--iut", mutant, "-k", "SCALE or VEC or BRIDGE", "--accept", "rounding=nearest-away",
+                       *FAST)
     r = by_id(report)
     assert code == 0 and r["SCALE-002"]["verdict"] == "acceptable"
     assert r["SCALE-002"]["variant"] == "rounding=nearest-away"
+    assert r["VEC-004"]["verdict"] == "acceptable" and r["VEC-004"]["variant"] == "rounding=nearest-away"
+    assert "acceptable as declared (rounding=nearest-away)" in r["VEC-004"]["message"]
+    assert not [x for x in report["results"] if x["verdict"] not in ("passed", "acceptable")]
+    # a declaration the IUT does not keep (it rounds half away, not half to even) is no excuse
+    code, report = run(tmp_path, "--iut", mutant, "--check", "VEC-004", "--accept", "rounding=nearest-even", *FAST)
+    assert code == 1 and by_id(report)["VEC-004"]["verdict"] == "failed"
+    # and the reference, declaring a variant it does not use, still passes every vector outright
+    code, report = run(tmp_path, "--iut", REF, "--check", "VEC-004", "--accept", "rounding=nearest-away", *FAST)
+    assert code == 0 and by_id(report)["VEC-004"]["verdict"] == "passed"
 
 
 def _replay(cmd: str) -> list[str]:

@@ -5,6 +5,13 @@ The vector directory is ``RunSettings.vectors`` (``--vectors DIR``), else ``./ve
 the ``vectors/`` beside the installed package (a source checkout). A case's --case token is
 ``tcN``; a vector whose op the IUT does not list, or that the IUT answers ``unsupported``, is
 counted as skipped, and a file with nothing runnable makes the check ``skipped``.
+
+Declared variants (``--accept``): a vector the IUT gets wrong, but whose answer equals the
+answer of a variant the IUT declared, is *acceptable* (the check is then acceptable if nothing
+failed). The variant's answer is the vector's own when the vector carries it (``IutCase.variants``:
+the scaling vectors' ``rawByRounding``), else the reference codec's under that variant, as the
+codec checks judge (e.g. the strict-saturation scaling vectors, which carry only the profile's
+rounding), and then only where the variant changes the reference's answer.
 """
 
 from __future__ import annotations
@@ -60,6 +67,9 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
     runnable = [c for c in cases if all(op in ops for op, _ in c.requests)]
     skipped = len(cases) - len(runnable)
     verdict, failed, failure = Verdict.PASSED, 0, None
+    declared = _declared(getattr(settings, "accepts", ()))
+    variant_handlers: dict[str, Any] = {}
+    accepted: dict[str, int] = {}
     tests = _tests_by_id(doc)
     for start in range(0, len(runnable), CHUNK):
         chunk = runnable[start:start + CHUNK]
@@ -81,6 +91,11 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
                     skipped += 1
                     continue
                 except Mismatch as exc:
+                    variant = _accepted_variant(c, mine, declared, variant_handlers)
+                    if variant is not None:
+                        accepted[variant] = accepted.get(variant, 0) + 1
+                        verdict = worse(verdict, Verdict.ACCEPTABLE)
+                        continue
                     this, detail = Verdict.FAILED, str(exc)
             if this.failing:
                 failed += 1
@@ -102,4 +117,51 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
         msg = f"{failed} of {ran} vectors: {failure.detail}"
     else:
         msg = f"{ran} vectors of {spec.vectors}" + (f", {skipped} skipped (op unsupported)" if skipped else "")
-    return CheckResult(spec.id, verdict, msg, ran, failed, failure)
+    if accepted:
+        msg += "; " + ", ".join(f"{n} acceptable as declared ({v})" for v, n in sorted(accepted.items()))
+    variant = ", ".join(sorted(accepted)) or None
+    return CheckResult(spec.id, verdict, msg, ran, failed, failure, variant)
+
+
+def _declared(accepts: Any) -> tuple[str, ...]:
+    """The ``--accept`` values in the ``key=value`` spelling of ``IutCase.variants``."""
+    from conformance.suite.oracle import parse_variant
+
+    return tuple("=".join(parse_variant(a)) for a in accepts or ())
+
+
+def _accepted_variant(case: Any, replies: list[Any], declared: tuple[str, ...], handlers: dict[str, Any]) -> str | None:
+    """The first declared variant whose answer the replies match (see the module doc)."""
+    from conformance.suite.oracle import VariantHandler, parse_variant
+    from conformance.vectors.cases import Mismatch, Skipped
+
+    for name in declared:
+        judge = case.variants.get(name)
+        if judge is not None:
+            try:
+                judge(replies)
+            except (Mismatch, Skipped):
+                continue
+            return name
+        if name not in handlers:
+            handlers[name] = VariantHandler(*parse_variant(name))
+        if _is_variant_answer(case.requests, replies, handlers[name]):
+            return name
+    return None
+
+
+def _is_variant_answer(requests: list[tuple[str, dict[str, Any]]], replies: list[Any], variant: Any) -> bool:
+    """Every reply is the variant reference's answer (same result, or same error kind), and the
+    variant answers at least one request differently from the reference."""
+    from conformance.adapters.reference import ReferenceHandler
+    from conformance.suite.oracle import _call
+    from conformance.suite.runner import outcome_of
+
+    reference, differs = ReferenceHandler(), False
+    for (op, args), reply in zip(requests, replies, strict=True):
+        want, got = _call(variant, op, args), outcome_of(reply)
+        if (want.result, want.error_kind) != (got.result, got.error_kind):
+            return False
+        ref = _call(reference, op, args)
+        differs = differs or (ref.result, ref.error_kind) != (want.result, want.error_kind)
+    return differs

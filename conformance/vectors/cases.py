@@ -3,12 +3,17 @@
 An :class:`IutCase` is a few shim requests plus a judge. A judge returns normally when the replies
 agree with the vector, raises :class:`Mismatch` (the IUT is wrong) or :class:`Skipped` (the IUT
 said ``unsupported`` for an op). The helpers below are the only ways judges read replies.
+
+``IutCase.variants`` maps a declarable variant (``"rounding=nearest-away"``, the ``--accept``
+spelling) to a judge of the answer that variant gives, taken from the vector itself (the scaling
+vectors' ``rawByRounding``); a runner that was told the IUT declares it may call that judge after
+the main one raised :class:`Mismatch`, and a pass there makes the vector *acceptable*.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from conformance.adapters.base import IutError, IutFailure, Reply
@@ -31,6 +36,7 @@ class IutCase:
     tc_id: int
     requests: list[tuple[str, dict[str, Any]]]
     judge: Judge
+    variants: dict[str, Judge] = field(default_factory=dict)  # "key=value" -> judge of that variant's answer
 
 
 @dataclass(frozen=True)

@@ -313,14 +313,17 @@ def iut_cases(doc: dict[str, Any]) -> list[IutCase]:
                 cases.append(IutCase(t["tcId"], [("scale.to_raw", strict)], _judge_strict(field, t)))
             else:
                 reqs = [("scale.to_raw", args)] + [("scale.to_raw", {**args, "rounding": m}) for m in ROUNDING_MODES]
-                cases.append(IutCase(t["tcId"], reqs, _judge_rounding(field, t)))
+                variants = {f"rounding={m}": _judge_rounding(field, t, m) for m in ROUNDING_MODES
+                            if t["rawByRounding"][m] != t["raw"]}
+                cases.append(IutCase(t["tcId"], reqs, _judge_rounding(field, t), variants))
     return cases
 
 
-def _judge_rounding(field: str, t: dict[str, Any]) -> Callable[[list[Reply]], None]:
-    """The profile's own answer must match; each rounding override too, unless it is unsupported."""
+def _judge_rounding(field: str, t: dict[str, Any], declared: str | None = None) -> Callable[[list[Reply]], None]:
+    """The profile's own answer must match (or, with ``declared``, that rounding mode's answer: an
+    IUT declaring the variant); each rounding override too, unless it is unsupported."""
     def judge(r: list[Reply]) -> None:
-        expect_result(r[0], {field: t["raw"]})
+        expect_result(r[0], {field: t["raw"] if declared is None else t["rawByRounding"][declared]})
         for mode, reply in zip(ROUNDING_MODES, r[1:]):
             try:
                 expect_result(reply, {field: t["rawByRounding"][mode]})
