@@ -158,3 +158,26 @@ def test_not_a_capture_is_a_usage_error(tmp_path: Path) -> None:
     assert main(["capture", "validate", str(p)]) == 2
     assert main(["capture", "validate", str(tmp_path / "missing.jsonl")]) == 2
     assert main(["capture", "replay", str(p), "--iut", REF]) == 2
+
+
+def test_records_from_many_threads_are_written_in_timestamp_order(tmp_path):
+    # A DDS link records tx from the caller's thread and rx from its receive thread.
+    import threading
+
+    from conformance.adapters.capture import CaptureWriter
+
+    w = CaptureWriter(tmp_path / "c.jsonl", iut="x", adapter="test")
+
+    def spam(ch: str) -> None:
+        for i in range(2000):
+            w.bytes("tx", ch, bytes([i & 0xFF]) * 8)
+
+    threads = [threading.Thread(target=spam, args=(f"ch{k}",)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=30)
+    w.close()
+    lines = (tmp_path / "c.jsonl").read_text().splitlines()[1:]
+    stamps = [json.loads(line)["t"] for line in lines]
+    assert len(stamps) == 8000 and stamps == sorted(stamps)

@@ -34,19 +34,22 @@ class CaptureWriter:
         header = {"format": FORMAT, "format_version": FORMAT_VERSION, "harness_version": __version__,
                   "python": platform.python_version(), "iut": iut, "adapter": adapter,
                   "wall_time_ns": time.time_ns(), "t0": time.monotonic_ns(), **(extra or {})}
-        self._write(header)
+        self._write(header, stamp=False)
 
-    def _write(self, obj: dict[str, Any]) -> None:
-        line = json.dumps(obj, separators=(",", ":"))
+    def _write(self, obj: dict[str, Any], *, stamp: bool = True) -> None:
+        # The timestamp is taken under the lock, so records from several threads (a DDS receive
+        # thread and the sender, say) are written in timestamp order.
         with self._lock:
             if self._fh is None:
                 return  # closed: late records from a stopping thread are dropped, never raised
-            self._fh.write(line + "\n")
+            if stamp:
+                obj = {"t": time.monotonic_ns(), **obj}
+            self._fh.write(json.dumps(obj, separators=(",", ":")) + "\n")
             self.records += 1
 
     def bytes(self, direction: str, channel: str, data: bytes, **fields: Any) -> None:
         """A raw byte chunk (serial): ``{"t", "dir", "ch", "hex"}``."""
-        self._write({"t": time.monotonic_ns(), "dir": direction, "ch": channel, "hex": data.hex(), **fields})
+        self._write({"dir": direction, "ch": channel, "hex": data.hex(), **fields})
 
     def line(self, direction: str, channel: str, line: bytes | str) -> None:
         """One shim line as it crossed the pipe: ``"json"`` if it is a JSON object, else ``"text"``."""
@@ -56,7 +59,7 @@ class CaptureWriter:
             obj = json.loads(text)
         except ValueError:
             obj = None
-        rec: dict[str, Any] = {"t": time.monotonic_ns(), "dir": direction, "ch": channel}
+        rec: dict[str, Any] = {"dir": direction, "ch": channel}
         if isinstance(obj, dict):
             rec["json"] = obj
         else:
@@ -65,11 +68,11 @@ class CaptureWriter:
 
     def message(self, direction: str, channel: str, obj: dict[str, Any]) -> None:
         """A JSON-able message (an in-process shim request/reply, a DDS sample as JSON)."""
-        self._write({"t": time.monotonic_ns(), "dir": direction, "ch": channel, "json": obj})
+        self._write({"dir": direction, "ch": channel, "json": obj})
 
     def event(self, channel: str, event: str, **fields: Any) -> None:
         """Something that is not traffic: ``start``, ``restart``, ``failure``, ``close``..."""
-        self._write({"t": time.monotonic_ns(), "dir": "event", "ch": channel, "event": event, **fields})
+        self._write({"dir": "event", "ch": channel, "event": event, **fields})
         self.flush()  # events mark the places a reader of a crashed run most needs to see
 
     def flush(self) -> None:
