@@ -258,3 +258,29 @@ def test_no_shrink_reports_the_first_failing_case_as_found(tmp_path: Path) -> No
     code, report = run(tmp_path, "--iut", mutant, "--check", "SCALE-001", "--no-shrink", *FAST)
     f = by_id(report)["SCALE-001"]["failure"]
     assert code == 1 and not f["shrunk"] and "unshrunk" in by_id(report)["SCALE-001"]["message"]
+
+
+def test_hardware_needs_allow_hardware_and_without_it_nothing_starts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    from conformance.adapters import dds
+    from conformance.adapters.base import IutUnreachable
+
+    made: list[tuple[int, bool]] = []
+
+    class Recorder:  # stands in for the participant: nothing may reach domain 0 in a test
+        def __init__(self, target: object, *, allow_hardware: bool = False, **_: object) -> None:
+            made.append((target.domain, allow_hardware))  # type: ignore[attr-defined]
+            raise IutUnreachable("recorded, not started")
+
+    monkeypatch.setattr(dds, "DdsIut", Recorder)
+    marker = tmp_path / "started"
+    spec = f"dds:role=hand,side=left,domain=0,launch=touch {marker}"
+    assert main(["run", "--iut", spec, "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "network safety envelope" in err and "domain 0" in err and "--allow-hardware" in err
+    assert made == [] and not marker.exists()
+    # with the flag the opt-in reaches the adapter, and the command envelope is printed first
+    assert main(["run", "--iut", spec, "--allow-hardware", "--no-progress"]) == 3
+    assert made == [(0, True)] and "SAFETY ENVELOPE" in capsys.readouterr().err
+    # an IUT that reaches no hardware takes the flag as a no-op
+    assert main(["run", "--iut", REF, "--check", "MODE-001", "--allow-hardware", "--no-progress"]) == 0

@@ -14,6 +14,8 @@ from typing import Any
 
 from conformance.cli import EXIT_UNREACHABLE, EXIT_USAGE
 
+HARDWARE_SCHEMES = ("dds", "serial")  # the adapters that take allow_hardware (docs/dds.md, docs/adapters.md)
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="run the conformance suite (default: against the built-in simulated hand)",
@@ -22,6 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--iut", metavar="SPEC", help="implementation under test (default: sim); e.g. "
                    "python:MODULE:OBJECT, process:CMD, dds:role=hand,side=left,domain=N")
     p.add_argument("--iut-opt", action="append", default=None, metavar="KEY=VALUE", help="adapter option (repeatable)")
+    p.add_argument("--allow-hardware", action="store_true",
+                   help="let a dds: or serial: IUT leave the safety envelope (DDS domain 0, non-loopback networks, a "
+                        "real serial device); the harness's commands then stay inside conformance.safety's envelope")
     p.add_argument("--role", action="append", default=None, help="codec, bridge, controller, hand (repeatable or "
                    "comma-separated; default: what the IUT's adapter offers)")
     p.add_argument("--side", choices=["left", "right"], default=None, help="hand side (default left)")
@@ -93,11 +98,14 @@ def settings_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
 
     opts = dict(cfg.get("iut-options", {}))
     opts.update(parse_options(args.iut_opt or []))
+    iut = pick(args.iut, "iut", "sim")
+    if getattr(args, "allow_hardware", False) and iut.split(":", 1)[0] in HARDWARE_SCHEMES:
+        opts["allow_hardware"] = True  # the transport's own opt-in; the other schemes reach no hardware
     accepts = tuple(pick(args.accept, "accept", []))
     for a in accepts:
         parse_variant(a)
     settings = RunSettings(
-        iut=pick(args.iut, "iut", "sim"), iut_options=opts, profile=pick(args.profile, "profile", "dex3"),
+        iut=iut, iut_options=opts, profile=pick(args.profile, "profile", "dex3"),
         side=pick(args.side, "side", "left"), accepts=accepts, roles=tuple(_split(pick(args.role, "role", []))),
         max_examples=pick(args.max_examples, "max-examples", None), seed=pick(args.seed, "seed", None),
         case=args.case, vectors=pick(args.vectors, "vectors", None), shrink=not args.no_shrink)
@@ -128,6 +136,10 @@ def _run(args: argparse.Namespace) -> int:
     if settings.case is not None and len(extras["checks"]) != 1:
         return _fail("--case replays one case: give exactly one --check")
     ensure_sim_scheme()
+    if settings.iut_options.get("allow_hardware"):
+        from conformance.safety import ENVELOPE
+
+        print(ENVELOPE.describe(), file=sys.stderr)
     try:
         iut = open_iut(settings.iut, **settings.iut_options)
     except IutSpecError as exc:
