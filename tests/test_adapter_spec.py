@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import pytest
 
 from conformance.adapters import spec
@@ -149,3 +152,17 @@ def test_instance_object_is_kept_across_failures() -> None:
             iut.call("crash", {})
         with pytest.raises(IutUnreachable, match="gave up"):
             iut.call("echo", {})
+
+
+def test_python_modules_in_the_current_directory_are_importable(tmp_path):
+    # The console script does not put the CWD on sys.path; a user's own shim module must still load.
+    import subprocess
+
+    (tmp_path / "my_team_shim.py").write_text(
+        "from conformance.adapters.reference import ReferenceHandler\n"
+        "class Handler(ReferenceHandler):\n    name = 'my team'\n")
+    script = Path(sys.executable).with_name("dex3-conformance")
+    r = subprocess.run([str(script), "run", "--iut", "python:my_team_shim:Handler", "-k", "MODE", "--no-progress"],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "my team" in r.stdout

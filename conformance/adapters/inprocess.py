@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
+import sys
 import traceback
 from collections.abc import Callable
 from typing import Any
@@ -43,10 +45,17 @@ OPTIONS = ("json_roundtrip", "max_restarts", "capture")
 
 
 def load_object(target: str) -> Any:
-    """``"pkg.mod:Name.attr"`` -> that object; IutSpecError for bad syntax, IutUnreachable if absent."""
+    """``"pkg.mod:Name.attr"`` -> that object; IutSpecError for bad syntax, IutUnreachable if absent.
+
+    The current directory is importable, as with ``python -m``: a console script does not put
+    it on ``sys.path``, and a user naming ``python:my_pkg.shim:Handler`` from their checkout
+    means the package in front of them."""
     module_name, sep, attr_path = target.partition(":")
     if not sep or not module_name or not attr_path:
         raise IutSpecError(f"python IUT must be MODULE:OBJECT, not {target!r}")
+    cwd = os.getcwd()
+    if cwd not in sys.path and "" not in sys.path:
+        sys.path.append(cwd)  # appended, so nothing in the working tree shadows an installed module
     try:
         obj: Any = importlib.import_module(module_name)
     except Exception as exc:  # an IUT's import can fail any way at all
