@@ -182,6 +182,26 @@ def test_left_right_swap_is_diagnosed_from_the_limits() -> None:
     assert v.verdict == "failed" and "swapped" in v.diagnosis
     v = observation_impl("CMD-004")(_ctrl_obs([right], cmd_topic("left")), CTX)
     assert v.verdict == "failed" and "left/right swapped" in v.diagnosis
+    # the left hand's commands on the right hand's topic (the adapter records both topics)
+    left = [hold_command("left", f / 10) for f in range(1, 10)]
+    for check in ("CMD-007", "CMD-004"):
+        v = observation_impl(check)(_ctrl_obs(left, cmd_topic("right")), CTX)
+        assert v.verdict == "failed", check
+        assert "commands for the left hand published on rt/dex3/right/cmd" in v.diagnosis, check
+
+
+def test_a_two_hand_driver_is_no_swap_but_the_run_hand_needs_its_own_commands() -> None:
+    both = _ctrl_obs([hold_command("left", 0.5), hold_command("right", 0.5)] * 5)
+    both.samples = [Sample(s.t, cmd_topic("left" if k % 2 == 0 else "right"), s.msg) for k, s in enumerate(both.samples)]
+    for check in ("CMD-004", "CMD-007"):
+        assert observation_impl(check)(both, CTX).verdict == "passed", check
+    rate = observation_impl("CMD-008")(both, CTX).measurements
+    assert rate["topic"] == cmd_topic("left") and rate["samples"] == 5  # the run's hand's topic only
+    mid = [hold_command("right", 0.5)] * 3  # q = 0 everywhere fits both hands: not told from the limits
+    for m in mid:
+        m["motor_cmd"] = [dict(c, q=0.0) for c in m["motor_cmd"]]
+    v = observation_impl("CMD-007")(_ctrl_obs(mid, cmd_topic("right")), CTX)
+    assert v.verdict == "failed" and "no command on the left hand's topic" in v.detail and "--side right" in v.diagnosis
 
 
 def _typed(minimal: str | None, complete: str | None, name: str = "unitree_hg::msg::dds_::HandCmd_") -> Observation:

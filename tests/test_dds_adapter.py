@@ -160,7 +160,7 @@ def test_the_right_type_with_incompatible_qos_is_neither_mismatch_nor_silence(va
 def test_nobody_there_is_silence_within_the_bound():
     t0 = time.monotonic()
     with (open_iut(f"dds:role=controller,side=left,domain={free_domain()}", discovery_timeout=1.0) as iut,
-          pytest.raises(IutTimeout, match="silence")):
+          pytest.raises(IutTimeout, match="silence.*rt/dex3/right/cmd")):  # both hands' topics, no writer
         iut.observe(plan_for("controller", "left"))
     assert time.monotonic() - t0 < 5.0
 

@@ -100,8 +100,13 @@ def test_dds_mutants_are_caught_and_the_correct_driver_conforms(tmp_path: Path) 
         finally:
             proc.kill()
         assert out.exists(), f"{m['id']}: no report; stderr: {proc.stderr.read().decode()[-2000:] if proc.stderr else ''}"
-        verdicts = {r["id"]: r["verdict"] for r in json.loads(out.read_text())["results"]}
+        results = {r["id"]: r for r in json.loads(out.read_text())["results"]}
+        verdicts = {c: r["verdict"] for c, r in results.items()}
         if not m["killed_by"]:
             assert code == 0 and set(verdicts.values()) == {"passed"}, (m["id"], verdicts)
         else:
             assert code == 1 and all(verdicts[c] in FAILING for c in m["killed_by"]), (m["id"], verdicts)
+            for c in m["killed_by"]:
+                assert verdicts[c] == m.get("verdict", verdicts[c]), (m["id"], c, results[c]["message"])
+                said = (results[c]["failure"] or {}).get("diagnosis") or ""
+                assert m.get("diagnosis", "") in said, (m["id"], c, results[c]["failure"])

@@ -7,7 +7,10 @@ The spec body and the network safety envelope are in ``conformance.adapters.dds_
   controller: it writes HandCmd_ on ``rt/dex3/<side>/cmd`` and reads HandState_ on the selected
   state topic or on both (A10), recording which one the IUT used.
 - ``role=controller``: the IUT is a driver. The harness is the hand: it reads the IUT's HandCmd_
-  and publishes the simulated hand's HandState_ (``conformance.sim``) on the state topic(s).
+  and publishes the simulated hand's HandState_ (``conformance.sim``) on the state topic(s). It
+  reads HandCmd_ on both hands' command topics, so a driver that swaps the sides is observed
+  (and diagnosed by the checks from the joint limits) rather than reported as silence; only its
+  own side's commands drive the simulated hand.
 
 On both sides it also listens with the legacy (pre-2025) layout, so a legacy peer is recognised.
 
@@ -53,7 +56,7 @@ from conformance.adapters.dds_link import DdsLink, DdsSample, MatchedEndpoint
 from conformance.adapters.dds_types import IutTypeMismatch, TypeFinding, judge_announced
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import IutSpecError, reject_unknown
-from conformance.hand.model import cmd_topic
+from conformance.hand.model import SIDES, cmd_topic
 
 OPTIONS = ("allow_hardware", "capture", "launch", "env", "cwd", "discovery_timeout", "sim_rate", "time_constant",
            "press_sensors")
@@ -73,6 +76,7 @@ class Discovery:
     elapsed_s: float
     legacy_samples: int = 0
     notes: list[str] = field(default_factory=list)
+    cmd_topics_used: tuple[str, ...] = ()  # role controller: the command topics the IUT writes (both hands')
 
 
 class DdsIut:
@@ -88,6 +92,9 @@ class DdsIut:
         self.allow_hardware = allow_hardware
         self.discovery_timeout = float(discovery_timeout)
         self.cmd_topic = cmd_topic(target.side)
+        # the command topics the harness reads as the hand: its own first, then the other hand's
+        self.cmd_topics = ((self.cmd_topic, *(cmd_topic(s) for s in SIDES if s != target.side))
+                           if target.role == "controller" else (self.cmd_topic,))
         self.last_discovery: Discovery | None = None
         self._capture, self._own_capture = open_capture(capture, iut=self.label, adapter="dds",
                                                         extra={"domain": target.domain, "role": target.role})
@@ -120,8 +127,9 @@ class DdsIut:
         from conformance.sim.loop import HandSimulator, SimLoop
         from conformance.sim.model import SimParams
 
-        self.link.add_reader(self.cmd_topic, "HandCmd_", "current")
-        self.link.add_reader(self.cmd_topic, "HandCmd_", "legacy")
+        for topic in self.cmd_topics:
+            self.link.add_reader(topic, "HandCmd_", "current")
+            self.link.add_reader(topic, "HandCmd_", "legacy")
         for topic in t.state_topics:
             self.link.add_writer(topic, "HandState_")
         params = SimParams(side=t.side, time_constant_s=time_constant,
@@ -146,7 +154,7 @@ class DdsIut:
 
     # -- discovery ---------------------------------------------------------------------------
     def _expected(self) -> dict[str, str]:
-        out = {self.cmd_topic: "HandCmd_"}
+        out = dict.fromkeys(self.cmd_topics, "HandCmd_")
         out.update({t: "HandState_" for t in self.target.state_topics})
         return out
 
@@ -158,8 +166,11 @@ class DdsIut:
             cmd_reader = any(m.topic == self.cmd_topic and m.kind == "reader" for m in matched)
             state_writer = any(m.topic in states and m.kind == "writer" for m in matched)
             return cmd_reader and state_writer, states
-        cmd_writer = any(m.topic == self.cmd_topic and m.kind == "writer" and m.layout == "current" for m in matched)
-        return cmd_writer, states
+        return bool(self._cmd_topics_used(matched)), states
+
+    def _cmd_topics_used(self, matched: list[MatchedEndpoint]) -> tuple[str, ...]:
+        return tuple(t for t in self.cmd_topics
+                     if any(m.topic == t and m.kind == "writer" and m.layout == "current" for m in matched))
 
     def _check_peer(self, *, discovering: bool = False) -> None:
         """IutCrashed if the launched IUT died (non-zero status or a signal). A clean exit is a
@@ -187,7 +198,12 @@ class DdsIut:
             bad = [f for f in findings if f.mismatch]
             now = time.monotonic()
             if ok and not bad:
-                self.last_discovery = Discovery(matched, findings, states, now - start, self.link.legacy_rx)
+                self.last_discovery = Discovery(matched, findings, states, now - start, self.link.legacy_rx,
+                                                cmd_topics_used=self._cmd_topics_used(matched))
+                if self.target.role == "controller" and self.cmd_topic not in self.last_discovery.cmd_topics_used:
+                    self.last_discovery.notes.append(
+                        f"the IUT writes HandCmd_ on {', '.join(self.last_discovery.cmd_topics_used)}, not on the "
+                        f"{self.target.side} hand's {self.cmd_topic}")
                 return self.last_discovery
             if bad or self.link.legacy_rx:
                 # A wrong type name can still match (the minimal identifier has no name): a
@@ -203,7 +219,7 @@ class DdsIut:
             role_needs = (f"a HandCmd_ reader on {self.cmd_topic} and a HandState_ writer on "
                           f"{' or '.join(self.target.state_topics)}")
         else:
-            role_needs = f"a HandCmd_ writer on {self.cmd_topic}"
+            role_needs = f"a HandCmd_ writer on {' or '.join(self.cmd_topics)}"
         if findings:
             raise IutProtocolError(
                 f"{self.label}: the IUT announces {len(findings)} endpoint(s) of the reference type "

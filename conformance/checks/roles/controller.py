@@ -1,4 +1,9 @@
-"""CMD-*: what a hand driver (the IUT) publishes, over a bounded observation window."""
+"""CMD-*: what a hand driver (the IUT) publishes, over a bounded observation window.
+
+The observation holds the driver's commands on both hands' command topics (the DDS adapter reads
+both), so a left/right swap is seen and told from the joint limits: commands that fit the run's
+hand's limits but not those of the hand whose topic carries them are "commands for the left hand
+published on rt/dex3/right/cmd" (CMD-007, and CMD-004 for the limits themselves)."""
 
 from __future__ import annotations
 
@@ -79,6 +84,14 @@ def _side_of(topic: str) -> str | None:
     return next((side for side in SIDES if topic == cmd_topic(side)), None)
 
 
+def _other(side: str) -> str:
+    return next(s for s in SIDES if s != side)
+
+
+def _swapped(hand: str, topic: str) -> str:
+    return f"commands for the {hand} hand published on {topic}: left/right swapped"
+
+
 @observation_check("CMD-004")
 def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     tol = float(ctx.params.get("envelope", {}).get("q_tolerance", 0.01))
@@ -89,9 +102,8 @@ def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
         lo, hi = limits(side)
         for i, q in enumerate(qs[:HAND.motors]):
             if not lo[i] - tol <= q <= hi[i] + tol:
-                other = "right" if side == "left" else "left"
-                diag = (f"the command fits the {other} hand's limits: left/right swapped"
-                        if _fits(other, qs, tol) else None)
+                other = _other(side)
+                diag = _swapped(other, s.topic) if _fits(other, qs, tol) else None
                 return (f"motor_cmd[{i}].q = {q:.4f} outside {side} limits [{lo[i]}, {hi[i]}]", f"motor_cmd[{i}].q", diag)
         return None
     return _first(obs, test) or _ok(obs, "every q inside the joint limits")
@@ -129,29 +141,45 @@ def reserve_zero(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
 
 @observation_check("CMD-007")
 def right_topic(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    """Each command on a hand's topic fits that hand's limits; one that fits only the other hand's
+    is a swap. Commands for the other hand on its own topic (a two-hand driver) are fine; but the
+    run's hand must get commands on its own topic."""
     tol = float(ctx.params.get("envelope", {}).get("q_tolerance", 0.01))
     cmds = _commands(obs)
     if not cmds:
         return no_samples("HandCmd_")
+    topics = sorted({s.topic for s in cmds})
+    counts = {t: sum(s.topic == t for s in cmds) for t in topics}
     for k, s in enumerate(cmds):
         side = _side_of(s.topic)
         if side is None:
             return ObservationVerdict("failed", f"command {k} on unknown topic {s.topic!r}",
-                                      evidence=where(s, k))
+                                      evidence=where(s, k), measurements={"commands_by_topic": counts})
         qs = [num(m.get("q")) for m in s.msg.get("motor_cmd", [])]
-        other = "right" if side == "left" else "left"
+        other = _other(side)
         if not _fits(side, qs, tol) and _fits(other, qs, tol):
-            return ObservationVerdict("failed", f"command {k} on {s.topic} only fits the {other} hand's limits",
-                                      f"commands for the {other} hand published on the {side} topic: sides swapped",
-                                      evidence=where(s, k))
+            return ObservationVerdict(
+                "failed", f"command {k}: commands for the {other} hand published on {s.topic} (its q fits the "
+                f"{other} hand's joint limits, not the {side} hand's)", _swapped(other, s.topic),
+                evidence=where(s, k), measurements={"commands_by_topic": counts})
+    own = obs.plan.cmd_topic
+    if own not in counts:
+        return ObservationVerdict(
+            "failed", f"no command on the {obs.plan.side} hand's topic {own}; {len(cmds)} on {', '.join(topics)}",
+            f"the driver publishes on the {_other(obs.plan.side)} hand's topic only: if that is the hand it "
+            f"drives, run with --side {_other(obs.plan.side)}",
+            evidence=where(cmds[0], 0), measurements={"commands_by_topic": counts})
     return ObservationVerdict("passed", "commands on the topics of the hands they fit",
-                              measurements={"topics": sorted({s.topic for s in cmds})})
+                              measurements={"topics": topics, "commands_by_topic": counts})
 
 
 @observation_check("CMD-008")
 def cmd_rate(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    """The rate on the run's hand's topic (on the other hand's when the driver uses only that one:
+    a swap is CMD-007's to report)."""
     cmds = _commands(obs)
-    r = rate(cmds)
+    mine = [s for s in cmds if s.topic == obs.plan.cmd_topic]
+    r = {**rate(mine or cmds), "topic": obs.plan.cmd_topic if mine or not cmds else cmds[0].topic}
     floor = float(ctx.params.get("timing", {}).get("min_rate_hz", 1.0))
     if r["rate_hz"] < floor:
         return ObservationVerdict("failed", f"{r['samples']} commands, {r['rate_hz']} Hz (below {floor} Hz)",
