@@ -39,12 +39,14 @@ class Sample:
 @dataclass(frozen=True)
 class WireFrame:
     """Bytes the IUT wrote on the serial line at monotonic time ``t`` (one 20-byte frame when the
-    adapter's stream reader framed them, else the raw run), and the index of the harness command
+    adapter's stream reader framed them, else the raw run the reader discarded, with its
+    ``reason``: ``noise``, ``crc`` or ``truncated``), and the index of the harness command
     (``ObservationPlan.commands``) last sent before them."""
 
     t: float
     data: str  # hex
     after_command: int | None = None
+    reason: str | None = None  # None: a frame with a valid header and CRC
 
 
 @dataclass(frozen=True)
@@ -86,6 +88,8 @@ class Observation:
     samples: list[Sample] = field(default_factory=list)  # everything seen, both writers
     frames: list[WireFrame] = field(default_factory=list)
     announced: list[AnnouncedType] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)  # what the adapter saw go wrong (discarded runs, unsent commands)
+    unsent: tuple[int, ...] = ()  # plan commands the adapter did not send (safety envelope, allow_hardware)
 
     def from_iut(self, topic_prefix: str = "") -> list[Sample]:
         return [s for s in self.samples if s.writer == "iut" and s.topic.startswith(topic_prefix)]
@@ -129,10 +133,21 @@ def plan_for(name: str, side: str, *, rate_hz: float = 100.0) -> ObservationPlan
         cmds = [PlannedCommand(k * step, hold_command(side, 0.5, timeout=1)) for k in range(int(0.5 * rate_hz))]
         return ObservationPlan(name, side, 2.5, cmd_topic(side), topics, tuple(cmds))
     if name == "bridge":
+        # Valid commands (kp 1.5 and kd 0.1 saturate k_pos and k_spd under dex3, so their reference
+        # frames are the clamped ones, P-BRIDGE-2; the soft one is in range under the seed's
+        # factors, so a strict profile has a command to actuate too), and one invalid command of
+        # each kind P-BRIDGE-2 names; each is followed by 0.2 s of quiet so every frame is
+        # attributed to the command it answers. Which commands must actuate is the reference's
+        # call under the run's profile; ``valid`` is the dex3 reading.
         good = hold_command(side, 0.5)
         bad_count = dict(good, motor_cmd=good["motor_cmd"][:6])
         bad_nan = dict(good, motor_cmd=[dict(good["motor_cmd"][0], q="nan"), *good["motor_cmd"][1:]])
+        status6 = RisMode(5, 6, 0).byte  # A3: known but unnamed, never actuated
+        bad_mode = dict(good, motor_cmd=[*good["motor_cmd"][:5], dict(good["motor_cmd"][5], mode=status6),
+                                         good["motor_cmd"][6]])
         cmds = (PlannedCommand(0.0, good, True, "hold-mid"), PlannedCommand(0.2, bad_count, False, "6-motors"),
-                PlannedCommand(0.4, bad_nan, False, "nan-q"), PlannedCommand(0.6, hold_command(side, 0.3), True, "hold-0.3"))
-        return ObservationPlan(name, side, 1.0, cmd_topic(side), topics, cmds)
+                PlannedCommand(0.4, bad_nan, False, "nan-q"), PlannedCommand(0.6, bad_mode, False, "status-6"),
+                PlannedCommand(0.8, hold_command(side, 0.3), True, "hold-0.3"),
+                PlannedCommand(1.0, hold_command(side, 0.7, kp=0.02, kd=0.0002), True, "soft-0.7"))
+        return ObservationPlan(name, side, 1.3, cmd_topic(side), topics, cmds)
     raise ValueError(f"unknown observation plan {name!r}")
