@@ -28,6 +28,7 @@ _VERB_MODULES = [
     "conformance.vectors.cli",
     "conformance.adapters.cli",
     "conformance.sim.cli",
+    "conformance.sim.bridge_cli",
 ]
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import array
 import fcntl
 import os
+import stat
 import termios
 import tty
 from typing import Any
@@ -56,6 +57,16 @@ class PtyPair:
             self.slave.close()
         finally:
             os.close(self.master_fd)
+
+
+def is_pty_slave(path: str) -> bool:
+    """True if ``path`` (symlinks followed) is the slave end of a Unix98 pseudo-terminal (Linux
+    character devices of majors 136..143): not a real serial line. False if it cannot be seen."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return False
+    return stat.S_ISCHR(st.st_mode) and 136 <= os.major(st.st_rdev) <= 143
 
 
 def read_speed(fd: int) -> int:
