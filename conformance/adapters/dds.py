@@ -340,7 +340,14 @@ def _sleep_checked(until: float, check: Any) -> None:
 
 
 def open_dds(body: str, **options: Any) -> DdsIut:
-    """Factory for ``dds:...`` (options: see ``OPTIONS`` and docs/dds.md)."""
+    """Factory for ``dds:...`` (options: see ``OPTIONS`` and docs/dds.md); ``role=bridge`` is
+    ``conformance.adapters.bridge_role.open_bridge``'s."""
+    from conformance.adapters.dds_config import parse_body
+
+    if parse_body(body).get("role") == "bridge":
+        from conformance.adapters.bridge_role import open_bridge
+
+        return open_bridge(body, **options)  # type: ignore[return-value]
     reject_unknown("dds", options, OPTIONS)
     allow = bool(options.pop("allow_hardware", False))
     target = target_from_body(body, launch=options.pop("launch", None), allow_hardware=allow)

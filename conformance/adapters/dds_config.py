@@ -5,7 +5,9 @@ Spec body (``dds:BODY``), comma-separated ``key=value`` pairs::
     role=hand|controller,side=left|right,domain=N[,state_topic=T][,interface=lo][,peers=A+B][,launch=CMD]
 
 - ``role`` is the IUT's role: ``hand`` (the IUT publishes HandState_; the harness plays the
-  controller) or ``controller`` (the IUT publishes HandCmd_; the harness plays the hand).
+  controller), ``controller`` (the IUT publishes HandCmd_; the harness plays the hand) or
+  ``bridge`` (the IUT reads HandCmd_ and writes RS485 frames on a serial line; the harness
+  publishes and reads the line: ``conformance.adapters.bridge_role``).
 - ``state_topic``: one of the two names of dex3-facts.md (A10), or ``both`` (the default: the
   harness listens/publishes on both and reports which one the IUT used).
 - ``peers``: unicast discovery peers, ``+``-separated (default ``127.0.0.1``).
@@ -26,7 +28,7 @@ from conformance.adapters.spec import IutSpecError
 from conformance.hand.model import SIDES, state_topics
 from conformance.idl.cyclone_config import loopback_config
 
-ROLES = ("hand", "controller")
+ROLES = ("hand", "controller", "bridge")  # bridge: conformance.adapters.bridge_role
 KEYS = ("role", "side", "domain", "state_topic", "interface", "peers", "launch")
 LOOPBACK_INTERFACES = ("lo", "127.0.0.1")
 MAX_DOMAIN = 232  # Cyclone's port mapping (7400 + 250 * domain) runs out of ports above this

@@ -84,6 +84,12 @@ def _checks(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bridge_program(iut: str) -> bool:
+    """A bridge program the adapter launches with ``{profile}`` (``sim:bridge``, ``dds:role=bridge``)."""
+    scheme, _, body = iut.partition(":")
+    return (scheme == "sim" and body == "bridge") or (scheme == "dds" and "role=bridge" in body.split(",launch=")[0])
+
+
 def settings_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     """Merge CLI options over [tool.dex3-conformance]; returns (RunSettings, extras)."""
     from conformance.adapters.spec import parse_options
@@ -104,8 +110,11 @@ def settings_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     accepts = tuple(pick(args.accept, "accept", []))
     for a in accepts:
         parse_variant(a)
+    profile = pick(args.profile, "profile", "dex3")
+    if profile != "dex3" and "profile" not in opts and _bridge_program(iut):
+        opts["profile"] = profile  # the launched bridge's {profile}: the one the checks judge it by
     settings = RunSettings(
-        iut=iut, iut_options=opts, profile=pick(args.profile, "profile", "dex3"),
+        iut=iut, iut_options=opts, profile=profile,
         side=pick(args.side, "side", "left"), accepts=accepts, roles=tuple(_split(pick(args.role, "role", []))),
         max_examples=pick(args.max_examples, "max-examples", None), seed=pick(args.seed, "seed", None),
         case=args.case, vectors=pick(args.vectors, "vectors", None), shrink=not args.no_shrink)

@@ -11,6 +11,11 @@ a free non-zero DDS domain with the loopback config, and returns a :class:`SimIu
 ``sim:process`` runs the simulator as a child process instead (``python -m conformance sim``),
 so its DDS traffic crosses process boundaries; everything else is the same.
 
+``sim:bridge`` is the reference firmware bridge instead (``dex3-conformance bridge`` in a child
+process, reached by ``conformance.adapters.bridge_role`` over DDS and a pty; ``roles ==
+{"bridge"}``, no codec ops). Options: ``domain``, ``profile`` (``dex3-conformance run`` sets it
+to its ``--profile``), ``discovery_timeout``, ``capture``, ``baud``, ``frame_timeout``.
+
 Options: ``rate`` (state rate, Hz, default 500), ``state_topic`` (``seed``/``sdk``/``both``,
 default ``seed``), ``time_constant`` (s, 0.05), ``press_sensors`` (9), ``domain`` (default: a free
 one in 100..230), ``discovery_timeout`` (s, 10), ``capture``, ``json_roundtrip``, ``max_restarts``.
@@ -20,7 +25,7 @@ from __future__ import annotations
 
 import shlex
 import sys
-from typing import Any
+from typing import Any, Self
 
 from conformance.adapters.base import Hello, IutCrashed, IutUnreachable, Reply
 from conformance.adapters.capture import open_capture
@@ -119,11 +124,68 @@ class SimIut(AdapterBase):
             self._capture.close()
 
 
-def open_sim(body: str, **options: Any) -> SimIut:
-    """Factory for ``sim`` and ``sim:process`` (options: see the module docstring)."""
+BRIDGE_OPTIONS = ("domain", "profile", "discovery_timeout", "capture", "baud", "frame_timeout")
+
+
+class SimBridgeIut:
+    """``sim:bridge``: the reference firmware bridge (``dex3-conformance bridge``) as a child
+    process on a free domain, one per side asked for, each reached through ``dds:role=bridge``
+    with a pty the harness makes (``conformance.adapters.bridge_role``)."""
+
+    roles = frozenset({"bridge"})
+
+    def __init__(self, *, domain: int | None = None, **options: Any) -> None:
+        self.domain = domain if domain is not None else free_domain()
+        self.label = f"sim:bridge (DDS domain {self.domain})"
+        self._options = options
+        self._bridges: dict[str, Any] = {}
+        self._closed = False
+
+    def bridge(self, side: str) -> Any:
+        """The adapter of the ``side`` bridge (started on first use)."""
+        from conformance.adapters.bridge_role import open_bridge
+
+        if self._closed:
+            raise IutUnreachable(f"{self.label}: adapter is closed")
+        if side not in self._bridges:
+            launch = (f"{shlex.quote(sys.executable)} -m conformance bridge --domain {{domain}} --side {{side}} "
+                      "--tty {tty} --profile {profile} --baud {baud}")
+            self._bridges[side] = open_bridge(f"role=bridge,side={side},domain={self.domain},launch={launch}",
+                                              **self._options)
+        return self._bridges[side]
+
+    def observe(self, plan: Any) -> Any:
+        return self.bridge(plan.side).observe(plan)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        for b in self._bridges.values():
+            b.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def open_sim_bridge(**options: Any) -> SimBridgeIut:
+    reject_unknown("sim:bridge", options, BRIDGE_OPTIONS)
+    domain = options.get("domain")
+    if domain is not None and (isinstance(domain, bool) or not isinstance(domain, int) or not 1 <= domain <= 232):
+        raise IutSpecError(f"sim: domain must be an integer in 1..232 (never 0, the robot's), not {domain!r}")
+    return SimBridgeIut(**options)
+
+
+def open_sim(body: str, **options: Any) -> Any:
+    """Factory for ``sim``, ``sim:process`` and ``sim:bridge`` (options: see the module docstring)."""
+    if body == "bridge":
+        return open_sim_bridge(**options)
     reject_unknown("sim", options, OPTIONS)
     if body not in ("", "process", "inprocess"):
-        raise IutSpecError(f"sim takes no body or 'process', not {body!r}")
+        raise IutSpecError(f"sim takes no body, 'process' or 'bridge', not {body!r}")
     topic = options.get("state_topic", "seed")
     if topic not in STATE_TOPIC_CHOICES and "{side}" not in str(topic):
         raise IutSpecError(f"sim: state_topic must be one of {', '.join(STATE_TOPIC_CHOICES)} or a template with {{side}}")
