@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -70,4 +71,6 @@ def test_docs_checks_md_is_generated_from_the_catalogue() -> None:
     assert have == want, "docs/checks.md is stale: run `python -m conformance.checks.docs`"
     for c in CATALOGUE:
         assert f"| {c.id} |" in have
-    assert "Mutation score: 21/21 killed" in have
+    table = tomllib.loads((ROOT / "fixtures" / "mutants" / "mutants.toml").read_text("utf-8"))
+    n = len(table["mutant"]) + len(table["dds_mutant"])
+    assert n >= 25 and f"Mutation score: {n}/{n} killed" in have

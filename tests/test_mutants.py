@@ -88,11 +88,14 @@ def _dds_run(mutant: dict, tmp_path: Path) -> tuple[subprocess.Popen[bytes], Pat
 
 @pytest.mark.slow
 @pytest.mark.dds
-def test_dds_mutants_are_caught_and_the_correct_driver_conforms(tmp_path: Path) -> None:
+def test_dds_mutants_are_caught_and_the_correct_driver_and_bridge_conform(tmp_path: Path) -> None:
     """All DDS runs at once (each on its own free domain): they mostly wait on the network."""
     control = {"id": "driver_correct", "iut": "dds:role=controller,side=left,domain={domain}",
                "launch": "{python} -m fixtures.mutants.driver_correct --domain {domain} --side {side}", "killed_by": []}
-    runs = [*DDS_MUTANTS, control]
+    bridge = {"id": "bridge_reference", "iut": "dds:role=bridge,side=left,domain={domain}",
+              "launch": "{python} -m conformance bridge --domain {domain} --side {side} --tty {tty} --profile {profile}",
+              "killed_by": []}
+    runs = [*DDS_MUTANTS, control, bridge]
     started = [(m, *_dds_run(m, tmp_path)) for m in runs]
     for m, proc, out in started:
         try:
