@@ -89,14 +89,21 @@ def _dds_run(mutant: dict, tmp_path: Path) -> tuple[subprocess.Popen[bytes], Pat
 @pytest.mark.slow
 @pytest.mark.dds
 def test_dds_mutants_are_caught_and_the_correct_driver_and_bridge_conform(tmp_path: Path) -> None:
-    """All DDS runs at once (each on its own free domain): they mostly wait on the network."""
+    """The DDS runs in parallel (each on its own free domain: they mostly wait on the network), in
+    two waves: the bridge runs (two processes each) start when the hand and driver runs are done,
+    so they do not double the load those runs' timing-sensitive checks see on a 2-core machine."""
     control = {"id": "driver_correct", "iut": "dds:role=controller,side=left,domain={domain}",
                "launch": "{python} -m fixtures.mutants.driver_correct --domain {domain} --side {side}", "killed_by": []}
     bridge = {"id": "bridge_reference", "iut": "dds:role=bridge,side=left,domain={domain}",
               "launch": "{python} -m conformance bridge --domain {domain} --side {side} --tty {tty} --profile {profile}",
-              "killed_by": []}
+              "role": "bridge", "killed_by": []}
     runs = [*DDS_MUTANTS, control, bridge]
-    started = [(m, *_dds_run(m, tmp_path)) for m in runs]
+    waves = [[m for m in runs if m.get("role") != "bridge"], [m for m in runs if m.get("role") == "bridge"]]
+    for wave in waves:
+        _judge_wave([(m, *_dds_run(m, tmp_path)) for m in wave])
+
+
+def _judge_wave(started: list[tuple[dict, subprocess.Popen[bytes], Path]]) -> None:
     for m, proc, out in started:
         try:
             code = proc.wait(timeout=90)
