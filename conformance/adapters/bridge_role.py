@@ -145,7 +145,7 @@ class BridgeIut:
             bad = [f for f in findings if f.mismatch]
             now = time.monotonic()
             if matched and not bad:
-                return Discovery(matched, findings, (), now - start)
+                return Discovery(matched=matched, findings=findings, state_topics_used=(), elapsed_s=now - start)
             if bad:
                 first_bad = first_bad or now
                 if matched or now - first_bad >= _MISMATCH_SETTLE_S or now >= deadline:
