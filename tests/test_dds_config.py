@@ -72,3 +72,10 @@ def test_free_domain_is_never_zero_and_unused():
     assert 100 <= d <= 230 and not domain_in_use(d)
     with pytest.raises(ValueError):
         free_domain(0, 10)
+
+
+def test_free_domains_handed_out_back_to_back_are_distinct():
+    # Runs started together, before any binds its ports, must not share a domain (they would see
+    # each other's endpoints: a mutant driver's run met the correct driver's writer that way).
+    picked = [free_domain() for _ in range(20)]
+    assert len(set(picked)) == 20 and all(100 <= d <= 230 for d in picked)

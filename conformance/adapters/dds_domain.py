@@ -12,7 +12,6 @@ for participant index 0 can be bound), for ``sim`` and tests that need a private
 
 from __future__ import annotations
 
-import os
 import random
 import socket
 import threading
@@ -86,13 +85,26 @@ def domain_in_use(domain_id: int) -> bool:
     return not all(_port_free(base + _PG * i) for i in range(0, _MAX_INDEX + 1, 5))
 
 
+_RNG = random.Random()  # seeded from the OS: separate processes pick independently
+_HANDED_OUT: set[int] = set()
+_HANDED_LOCK = threading.Lock()
+
+
 def free_domain(lo: int = 100, hi: int = 230, *, rng: random.Random | None = None) -> int:
-    """A domain id in ``lo..hi`` (never 0) that looks unused on this host; RuntimeError if none."""
+    """A domain id in ``lo..hi`` (never 0) that looks unused on this host; RuntimeError if none.
+
+    An id is handed out once per process: several runs started back to back, before any has
+    bound its ports, must not land on one domain (they would see each other's endpoints)."""
     if lo < 1 or hi > 232 or lo > hi:
         raise ValueError(f"domain range {lo}..{hi} must lie within 1..232")
     ids = list(range(lo, hi + 1))
-    (rng or random.Random(os.getpid() ^ id(ids))).shuffle(ids)
-    for d in ids:
-        if not domain_in_use(d):
-            return d
+    (rng or _RNG).shuffle(ids)
+    with _HANDED_LOCK:
+        for d in ids:
+            if d not in _HANDED_OUT and not domain_in_use(d):
+                _HANDED_OUT.add(d)
+                return d
+        for d in ids:  # every id handed out once already (a long-lived process): reuse idle ones
+            if not domain_in_use(d):
+                return d
     raise RuntimeError(f"no free DDS domain in {lo}..{hi}")
