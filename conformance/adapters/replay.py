@@ -9,10 +9,17 @@
   the tx chunks up to the next rx; each turn's bytes are written, and the frames and discarded
   runs read back are compared with what the turn's rx chunks frame to. Replay does not keep the
   recorded pacing: turns follow each other as fast as the IUT answers.
+- DDS channels (the IUT must be a ``dds:`` adapter whose harness side writes the capture's tx
+  topics, e.g. a capture of the harness as controller replayed to ``dds:role=hand,...``): every tx
+  sample is written again, as recorded bytes, at its recorded offset from the first one; samples
+  are received meanwhile and for a short tail. A stream of state samples depends on timing, so
+  they are not compared one by one: a topic the capture saw samples on must receive samples
+  again, every one of which must decode strictly as the current layout.
 """
 
 from __future__ import annotations
 
+import time
 from collections import Counter, deque
 from dataclasses import dataclass, field
 from typing import Any
@@ -166,17 +173,68 @@ def replay_serial(records: list[Record], iut: Any, report: ReplayReport, channel
                                                  {"frames": frames, "discarded": runs}))
 
 
+def replay_dds(records: list[Record], iut: Any, report: ReplayReport, *, tail_s: float = 0.5) -> None:
+    """Replay the DDS channels into ``report`` (see the module docstring)."""
+    writable = set(iut.link.writer_topics)
+    tx = [(r.t, r.ch.partition(":")[2], r.data, r.line) for r in records
+          if r.ch.startswith("dds:") and r.dir == "tx" and r.data is not None]
+    sendable = [x for x in tx if x[1] in writable]
+    for _, topic, _, _ in tx:
+        if topic not in writable:
+            report.counts[f"skipped_channel:dds:{topic}"] += 1
+    recorded_rx = Counter(r.ch.partition(":")[2] for r in records
+                          if r.ch.startswith("dds:") and r.dir == "rx" and r.data is not None)
+    if not sendable:
+        return
+    iut.discover()
+    iut.link.start_recording()
+    try:
+        t0, start = sendable[0][0], time.monotonic()
+        for t, topic, data, _ in sendable:
+            delay = start + (t - t0) / 1e9 - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            iut.publish(data, topic=topic)
+            report.counts["dds_tx_replayed"] += 1
+        time.sleep(tail_s)
+    finally:
+        samples = iut.link.stop_recording()
+    got = Counter(s.topic for s in samples if s.direction == "rx")
+    for topic in sorted(recorded_rx):
+        report.counts[f"dds_rx_recorded:{topic}"] += recorded_rx[topic]
+        report.counts[f"dds_rx_replayed:{topic}"] += got.get(topic, 0)
+        if not got.get(topic):
+            report.differences.append(Difference(sendable[0][3], f"dds:{topic}", {"tx_samples": len(sendable)},
+                                                 f"{recorded_rx[topic]} samples", "no sample"))
+    for s in samples:
+        if s.direction != "rx":
+            continue
+        try:
+            s.decode()
+            ok = s.layout == "current"
+        except ValueError:
+            ok = False
+        if not ok:
+            report.differences.append(Difference(sendable[0][3], f"dds:{s.topic}", {"rx_sample": s.cdr.hex()[:80]},
+                                                 "a sample of the current layout", f"{s.layout} / undecodable"))
+            break
+
+
 def replay_capture(records: list[Record], iut: Any) -> ReplayReport:
-    """Replay every channel this IUT can take: serial channels to a serial adapter, shim ones otherwise."""
+    """Replay every channel this IUT can take: serial channels to a serial adapter, DDS channels
+    to a DDS adapter, shim ones otherwise."""
     report = ReplayReport()
     channels = list(dict.fromkeys(r.ch for r in records))
     serial_iut = hasattr(iut, "expect_frames")
+    dds_iut = hasattr(iut, "publish") and hasattr(iut, "link")
     for ch in channels:
         family = ch.partition(":")[0]
         if family == "serial" and serial_iut:
             replay_serial(records, iut, report, ch)
-        elif family == "shim" and not serial_iut:
+        elif family == "shim" and not serial_iut and not dds_iut:
             replay_shim(records, iut, report, ch)
-        else:
+        elif family != "dds" or not dds_iut:
             report.counts[f"skipped_channel:{ch}"] += 1
+    if dds_iut:
+        replay_dds(records, iut, report)
     return report
