@@ -32,7 +32,7 @@ from conformance.fuzz.profiles import profile as settings_profile
 from conformance.fuzz.strategies import target_requests
 from conformance.fuzz.targets import CodecTarget, Observation, ReaderTarget
 
-TARGETS = ("codec", "bridge", "reader")
+TARGETS = ("codec", "bridge", "reader", "hand")
 DEFAULT_IUT = "python:conformance.adapters.reference:ReferenceHandler"
 DEFAULT_CASES = 20_000  # when neither a time nor a case budget is given
 CI_EXAMPLES_PER_RUN = 20
@@ -56,7 +56,9 @@ class CampaignConfig:
     progress: bool | None = None  # None: when stderr is a terminal
     save: bool = True
     hardware: bool = False  # real motors: every command is kept inside conformance.safety.ENVELOPE
-    side: str = "left"  # the hand whose joint limits bound q on hardware
+    side: str = "left"  # the hand whose joint limits bound q on hardware (and the hand --target hand drives)
+    steps: int | None = None  # --target hand: steps per example (default hand_campaign.DEFAULT_STEPS)
+    shrink_s: float = 30.0  # --target hand: time for deleting steps from a finding's program (0: none)
 
 
 @dataclass
@@ -239,6 +241,8 @@ class Campaign:
     # -- the campaign -----------------------------------------------------------------------
     def run(self) -> CampaignResult:
         self._t0 = time.monotonic()
+        if self.cfg.target == "hand":
+            return self._run_hand()
         self.open()
         runs, examples = 0, CI_EXAMPLES_PER_RUN
         try:
@@ -272,6 +276,19 @@ class Campaign:
             self.progress.done()
         return CampaignResult(self.cases, time.monotonic() - self._t0, runs, self.findings, len(self.behaviours))
 
+    def _run_hand(self) -> CampaignResult:
+        from conformance.fuzz.hand_campaign import HandCampaign
+
+        hc = HandCampaign(self)
+        try:
+            self.cases = hc.run()
+        finally:
+            self.close()
+            self.progress.show(self.cases, time.monotonic() - self._t0, len(self.findings), len(hc.behaviours),
+                               self._budget_text(), force=True)
+            self.progress.done()
+        return CampaignResult(self.cases, time.monotonic() - self._t0, 1, self.findings, len(hc.behaviours))
+
     def _collect(self, run: int) -> None:
         for sig, (obs, _s) in sorted(self._pending.items()):
             self.known.add(sig)
@@ -294,6 +311,10 @@ def _jsonable(opts: dict[str, Any]) -> dict[str, Any]:
 
 def replay(finding: Finding, iut: str | None = None) -> Observation:
     """Run the finding's case again over the same transport (or ``iut``); the new observation."""
+    if finding.target == "hand":
+        from conformance.fuzz.hand_campaign import replay_program
+
+        return Observation(Case.from_json(finding.case), replay_program(finding, iut), "hand.program")
     cfg = CampaignConfig(iut=iut or finding.iut, iut_options=dict(finding.iut_options), target=finding.target,
                          profile=finding.profile, save=False, progress=False)
     c = Campaign(cfg)

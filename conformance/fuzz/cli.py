@@ -27,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Fuzz an IUT. Findings are saved with a one-line replay command.")
     p.add_argument("--iut", default=None, help="IUT spec (default: the in-process reference handler)")
     p.add_argument("--iut-opt", action="append", default=[], metavar="KEY=VALUE", help="adapter option")
-    p.add_argument("--target", choices=["codec", "bridge", "reader"], default="codec")
+    p.add_argument("--target", choices=["codec", "bridge", "reader", "hand"], default="codec",
+                   help="hand: the stateful hand model against a hand over DDS (default IUT: sim)")
     p.add_argument("--engine", choices=["hypothesis", "atheris"], default="hypothesis")
     p.add_argument("--budget", type=parse_budget, default=None, help="time budget: 30s, 5m, 2h")
     p.add_argument("--cases", type=int, default=None, help="case budget")
@@ -42,7 +43,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--replay-db", action="store_true", help="only replay the example database (no generation)")
     p.add_argument("--allow-hardware", action="store_true",
                    help="the IUT drives real motors: keep every command inside the safety envelope")
-    p.add_argument("--side", choices=["left", "right"], default="left", help="hand side (hardware envelope)")
+    p.add_argument("--side", choices=["left", "right"], default="left",
+                   help="hand side (hardware envelope; the hand --target hand drives)")
+    p.add_argument("--steps", type=int, default=None, help="--target hand: steps per example (default 8)")
+    p.add_argument("--shrink-budget", type=parse_budget, default=30.0,
+                   help="--target hand: time to shrink a finding's program by deleting steps (default 30s; 0 none)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=_campaign)
     fsub = p.add_subparsers(dest="fuzz_verb", metavar="ACTION")
@@ -64,7 +69,7 @@ def _campaign(args: argparse.Namespace) -> int:
     except IutSpecError as exc:
         print(f"dex3-conformance fuzz: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    iut = args.iut or (DEFAULT_IUT if args.target != "reader" else "python:conformance.codec.reader:FrameReader")
+    iut = args.iut or {"reader": "python:conformance.codec.reader:FrameReader", "hand": "sim"}.get(args.target, DEFAULT_IUT)
     if args.engine == "atheris":
         from conformance.fuzz.engine_atheris import run_atheris
 
@@ -80,7 +85,7 @@ def _campaign(args: argparse.Namespace) -> int:
                          seed=args.seed, mode=args.mode, findings=args.findings, database=args.db,
                          profile=args.profile, batch=args.batch, timeout=args.timeout,
                          replay_database_only=args.replay_db, hardware=args.allow_hardware,
-                         side=args.side)
+                         side=args.side, steps=args.steps, shrink_s=args.shrink_budget)
     try:
         camp = Campaign(cfg)
     except ValueError as exc:

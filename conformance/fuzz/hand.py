@@ -1,0 +1,264 @@
+"""What a Dex3-1 hand must report after a sequence of commands, judged from the HandState_ samples
+it publishes and their timestamps. Pure: times are integers (ns of one monotonic clock), passed in.
+
+:class:`HandJudge` is fed, in the order they happened, the commands the harness sent (with the
+time just before the write) and the states it received (with the time they were taken). It keeps
+a model of each motor (docs/dds.md, "The simulated hand"; docs/protocol.md P-BRIDGE-2, P-STATE-3,
+P-MODE-4, P-TIMEOUT-1, A13) and returns a :class:`Violation` for the first state that contradicts
+it. Command acceptance is the reference hand's rule (``conformance.sim.model.command_problem``: 7
+motors, id == index, status LOCK/FOC, finite floats, kp, kd >= 0); a rejected command changes the
+model in nothing, not even the timeout timers.
+
+Per motor, after an accepted command (its status, timeout bit, target q clamped into the limits):
+
+- the reported mode byte has id == index and the status of the last accepted command;
+- timeout: with the bit set, bit 7 of the reported mode must not appear before ``timeout_s``
+  (1.0 s) after that command and must have appeared by ``timeout_s + tolerance_s`` (1.25 s); once
+  reported it stays until a command with bit 0 clears it (a command with bit 1 is ignored by a
+  timed-out motor); with the bit clear (or before any command) it must never appear;
+- motion (``motion=True``, the first-order reading of docs/dds.md): a driven joint (FOC, kp > 0)
+  never moves away from its target; a held one (LOCK, kp == 0, or timed out) does not move;
+- every state decodes, has 7 motor states, and every q is finite and inside the joint limits
+  (P-STATE-3, with the catalogue's ``q_tolerance``).
+
+States taken less than ``settle_s`` after an accepted command are checked for the last point only
+(the hand may not have applied the command yet): the delivery latency is assumed below it. A state
+taken before an event already judged (the receiving thread stamps a batch before handing it over)
+is skipped. Timing that cannot be judged unambiguously is avoided by the driver, not guessed: a
+command with the timeout bit for a motor whose timeout is due within ``guard`` of now is held back
+until the timeout must have been reported (:meth:`HandJudge.hold_until`).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from typing import Any
+
+from conformance.hand.model import HAND, limits
+
+NS = 1_000_000_000
+STATUS_LOCK, STATUS_FOC = 0, 1
+
+
+def _catalogue_params() -> dict[str, Any]:
+    try:
+        text = resources.files("conformance.data").joinpath("checks.toml").read_text("utf-8")
+        return dict(tomllib.loads(text).get("params", {}))
+    except (OSError, tomllib.TOMLDecodeError):
+        return {}
+
+
+_PARAMS = _catalogue_params()
+TIMEOUT_S = float(_PARAMS.get("timing", {}).get("timeout_s", 1.0))  # seed: "Default 1s timeout"
+TOLERANCE_S = float(_PARAMS.get("timing", {}).get("timeout_tolerance_s", 0.25))  # A13: report within 1.25 s
+Q_TOLERANCE = float(_PARAMS.get("envelope", {}).get("q_tolerance", 0.01))
+SETTLE_S = 0.1  # assumed bound on delivering and applying a command (loopback, a loaded 2-core machine)
+GUARD_BEFORE_S = 0.1  # a timeout-bit command this close before a due timeout is held back ...
+GUARD_AFTER_S = 0.3  # ... until this long after it (past the 1.25 s limit, so the report is due)
+SILENCE_LIMIT_S = 1.0  # no state for this long while the judge is asked: the hand went silent
+MOTION_TOL = 1e-5  # rad: float32 rounding of a clamped target
+
+
+@dataclass(frozen=True)
+class Violation:
+    """The first state (or silence) that contradicts the model."""
+
+    what: str  # short, stable: the finding's signature ends with it
+    cls: str  # a conformance.fuzz.oracles.FindingClass value
+    detail: str
+    evidence: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def signature(self) -> str:
+        return f"{self.cls}:hand:{self.what}"
+
+
+@dataclass
+class MotorModel:
+    status: int = STATUS_LOCK
+    driven: bool = False
+    target: float | None = None
+    armed: bool = False
+    armed_at: int | None = None  # tx time of the accepted command that set the timeout bit
+    seen_at: int | None = None  # first state showing the timeout since then
+    held_q: float | None = None  # q a held joint must keep
+    last_dist: float | None = None  # distance to the target in the previous judged state
+
+
+def command_problem(cmd: Any) -> str | None:
+    """Why the hand must refuse HandCmd_ ``cmd`` (reference dataclass), or None."""
+    from conformance.sim.model import command_problem as reference_rule
+
+    return reference_rule(cmd)
+
+
+class HandJudge:
+    """The model of one hand (``side``); see the module docstring."""
+
+    def __init__(self, side: str = "left", *, settle_s: float = SETTLE_S, timeout_s: float = TIMEOUT_S,
+                 tolerance_s: float = TOLERANCE_S, q_tolerance: float = Q_TOLERANCE, motion: bool = True,
+                 start_ns: int = 0) -> None:
+        self.side = side
+        self.lo, self.hi = limits(side)
+        self.settle = round(settle_s * NS)
+        self.timeout = round(timeout_s * NS)
+        self.tolerance = round(tolerance_s * NS)
+        self.q_tol = q_tolerance
+        self.motion = motion
+        self.motors = [MotorModel() for _ in range(HAND.motors)]
+        self.start = start_ns
+        self.frontier = start_ns  # time of the last event judged
+        self.last_accepted: int | None = None
+        self.invalid_since_valid = 0
+        self.last_state: int | None = None
+        self.states = 0
+        self.skipped_late = 0
+        self.accepted = 0
+        self.rejected = 0
+        self.reports: list[float] = []  # seconds from an armed command to its timeout report
+
+    # -- commands --------------------------------------------------------------------------
+    def hold_until(self, cmd: Any, now: int) -> int | None:
+        """When ``cmd`` may be sent unambiguously, if not now: a motor the command arms whose
+        timeout is due within [now - GUARD_AFTER, now + GUARD_BEFORE] (would the hand see it before
+        or after its timeout?) holds it until GUARD_AFTER past the due time."""
+        if command_problem(cmd) is not None:
+            return None
+        until = None
+        for m, c in zip(self.motors, cmd.motor_cmd):
+            if not (int(c.mode) & 0x80 and m.armed and m.armed_at is not None):
+                continue
+            due = m.armed_at + self.timeout
+            if due - round(GUARD_BEFORE_S * NS) <= now < due + round(GUARD_AFTER_S * NS):
+                until = max(until or 0, due + round(GUARD_AFTER_S * NS))
+        return until
+
+    def pending_until(self, now: int) -> int | None:
+        """When every timeout still to be reported must have been (GUARD_AFTER past the latest due
+        time of an armed motor whose report has not been seen), if that is after ``now``."""
+        dues = [m.armed_at + self.timeout + round(GUARD_AFTER_S * NS) for m in self.motors
+                if m.armed and m.armed_at is not None and m.seen_at is None]
+        until = max(dues, default=None)
+        return until if until is not None and until > now else None
+
+    def command(self, t: int, cmd: Any) -> str | None:
+        """The harness sent HandCmd_ ``cmd`` at ``t``; returns why the hand must refuse it, or None."""
+        problem = command_problem(cmd)
+        self.frontier = max(self.frontier, t)
+        if problem is not None:
+            self.rejected += 1
+            self.invalid_since_valid += 1
+            return problem
+        self.accepted += 1
+        self.invalid_since_valid = 0
+        self.last_accepted = t
+        for i, (m, c) in enumerate(zip(self.motors, cmd.motor_cmd)):
+            mode = int(c.mode) & 0xFF
+            bit, status = bool(mode & 0x80), (mode >> 4) & 0x07
+            timed_out = m.armed and m.armed_at is not None and t >= m.armed_at + self.timeout
+            if timed_out and bit:
+                continue  # "needs control bit 0 to clear": still timed out, not driven
+            driven = status == STATUS_FOC and c.kp > 0
+            target = min(max(float(c.q), self.lo[i]), self.hi[i]) if driven else None
+            self.motors[i] = MotorModel(status=status, driven=driven, target=target, armed=bit,
+                                        armed_at=t if bit else None)
+        return None
+
+    # -- states ----------------------------------------------------------------------------
+    def state(self, t: int, msg: Any) -> Violation | None:
+        """A HandState_ (reference dataclass; or an exception from decoding it) taken at ``t``."""
+        if t < self.frontier:
+            self.skipped_late += 1  # stamped before an event already judged: out of order, skip
+            return None
+        self.frontier = t
+        self.states += 1
+        self.last_state = t
+        ev = {"t_s": round((t - self.start) / NS, 6)}
+        if isinstance(msg, Exception):
+            return Violation("malformed-state", "protocol-error", f"a HandState_ that does not decode: {msg}", ev)
+        ms = msg.motor_state
+        if len(ms) != HAND.motors:
+            return Violation("motor-count", "differential", f"{len(ms)} motor states, not {HAND.motors}", ev)
+        for i, s in enumerate(ms):
+            if not (math.isfinite(s.q) and self.lo[i] - self.q_tol <= s.q <= self.hi[i] + self.q_tol):
+                return Violation("q-outside-limits", "differential",
+                                 f"motor_state[{i}].q = {s.q!r} outside the {self.side} limits "
+                                 f"[{self.lo[i]}, {self.hi[i]}] (P-STATE-3)", {**ev, "motor": i, "q": s.q})
+        if self.last_accepted is None or t < self.last_accepted + self.settle:
+            return None  # the hand may not have applied the last command yet
+        for i, s in enumerate(ms):
+            v = self._motor(i, s, t, ev)
+            if v is not None:
+                if self.invalid_since_valid and v.what not in ("timeout-early",):
+                    v = Violation(v.what + "-after-invalid", "actuation-on-invalid",
+                                  f"after {self.invalid_since_valid} invalid command(s) the hand must go on as "
+                                  f"before: {v.detail}", v.evidence)
+                return v
+        return None
+
+    def _motor(self, i: int, s: Any, t: int, ev: dict[str, Any]) -> Violation | None:
+        m = self.motors[i]
+        mode = int(s.mode) & 0xFF
+        ev = {**ev, "motor": i, "mode": f"0x{mode:02x}", "q": s.q}
+        if mode & 0x0F != i:
+            return Violation("mode-id", "differential", f"motor_state[{i}].mode 0x{mode:02x} has id {mode & 0x0F}", ev)
+        status = (mode >> 4) & 0x07
+        if status != m.status:
+            return Violation("mode-status", "differential",
+                             f"motor_state[{i}].mode 0x{mode:02x} reports status {status}; the last accepted "
+                             f"command gave status {m.status}", ev)
+        bit = bool(mode & 0x80)
+        if not m.armed:
+            if bit:
+                return Violation("timeout-unarmed", "differential",
+                                 f"motor {i} reports a timeout (mode 0x{mode:02x}) though its last accepted command "
+                                 "had the timeout bit clear (or there was none)", ev)
+        else:
+            assert m.armed_at is not None
+            dt = (t - m.armed_at) / NS
+            ev = {**ev, "since_armed_s": round(dt, 6)}
+            if bit and m.seen_at is None:
+                if t < m.armed_at + self.timeout:
+                    return Violation("timeout-early", "differential",
+                                     f"motor {i} reported the timeout {dt:.3f} s after the last command with the "
+                                     f"timeout bit, before {self.timeout / NS:g} s (P-TIMEOUT-1, A13)", ev)
+                m.seen_at = t
+                m.held_q = s.q
+                self.reports.append(dt)
+            elif not bit and m.seen_at is not None:
+                return Violation("timeout-cleared", "differential",
+                                 f"motor {i} stopped reporting its timeout {dt:.3f} s after the last armed command, "
+                                 "with no command with the timeout bit clear", ev)
+            elif not bit and t > m.armed_at + self.timeout + self.tolerance:
+                return Violation("timeout-late", "differential",
+                                 f"motor {i}: no timeout reported {dt:.3f} s after the last command with the timeout "
+                                 f"bit (limit {(self.timeout + self.tolerance) / NS:g} s; P-TIMEOUT-1, A13)", ev)
+        if not self.motion:
+            return None
+        if m.seen_at is not None or not m.driven:
+            if m.held_q is None:
+                m.held_q = s.q
+            elif abs(s.q - m.held_q) > MOTION_TOL:
+                why = "timed out" if m.seen_at is not None else "held (LOCK or kp = 0)"
+                return Violation("moved-while-held", "differential",
+                                 f"motor {i} is {why} but moved from {m.held_q!r} to {s.q!r}", ev)
+            return None
+        assert m.target is not None
+        dist = abs(s.q - m.target)
+        if m.last_dist is not None and dist > m.last_dist + MOTION_TOL:
+            return Violation("moved-away", "differential",
+                             f"motor {i} moved away from its target {m.target!r}: distance {m.last_dist:.6f} -> "
+                             f"{dist:.6f} rad", ev)
+        m.last_dist = dist
+        return None
+
+    def silent(self, now: int) -> Violation | None:
+        """A violation if no state has been taken for SILENCE_LIMIT_S (once the judge is that old)."""
+        limit = round(SILENCE_LIMIT_S * NS)
+        last = self.last_state if self.last_state is not None else self.start
+        if now - last > limit:
+            return Violation("silent", "hang", f"no HandState_ for {(now - last) / NS:.2f} s", {})
+        return None
