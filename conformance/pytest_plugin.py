@@ -15,6 +15,8 @@ from typing import Any
 import pytest
 
 _STATE: dict[str, Any] = {}
+# ``pytest --dex3-fuzz TARGET ...``: fuzz campaign shards as items (conformance/fuzz/pytest_fuzz.py).
+pytest_plugins = ["conformance.fuzz.pytest_fuzz"]
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:

@@ -15,13 +15,16 @@ from hypothesis.database import DirectoryBasedExampleDatabase, ExampleDatabase
 
 
 class KeepingDatabase(ExampleDatabase):
-    """Delegates saves and fetches; ignores deletes (a move becomes a save)."""
+    """Delegates saves and fetches; ignores deletes (a move becomes a save). ``saves`` counts what
+    this campaign stored (so a parallel run can show which worker contributed)."""
 
     def __init__(self, inner: ExampleDatabase) -> None:
         super().__init__()
         self.inner = inner
+        self.saves = 0
 
     def save(self, key: bytes, value: bytes) -> None:
+        self.saves += 1
         self.inner.save(key, value)
 
     def fetch(self, key: bytes) -> Iterable[bytes]:
@@ -31,6 +34,7 @@ class KeepingDatabase(ExampleDatabase):
         pass
 
     def move(self, src: bytes, dest: bytes, value: bytes) -> None:
+        self.saves += 1
         self.inner.save(dest, value)
 
     def __repr__(self) -> str:
