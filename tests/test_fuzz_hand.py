@@ -6,6 +6,7 @@ keeps every invariant over random programs; one-bug hands break the invariant na
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 
@@ -139,8 +140,8 @@ def test_an_invalid_command_that_actuates_is_caught():
 def test_a_timed_out_motor_is_cleared_by_bit_zero_only():
     def bit_one_clears(state, cmd, t, params):  # a hand that lets any command clear the timeout
         state = M.advance(state, t, params)
-        cleared = dataclasses.replace(state, motors=tuple(m._replace(timed_out=False, armed=False) for m in state.motors))
-        return M.apply_command(cleared, cmd, t, params)
+        fresh = tuple(m._replace(timed_out=False, armed=False) for m in state.motors)
+        return M.apply_command(dataclasses.replace(state, motors=fresh), cmd, t, params)
 
     steps = [("cmd", STOP), ("wait", 1.4), ("cmd", STOP), ("wait", 0.3)]
     assert Played().play(steps) is None
@@ -173,6 +174,16 @@ def test_q_outside_the_limits_and_broken_states():
     hand.motor_state[2].q = math.nan
     assert j.state(MS, hand).what == "q-outside-limits"
     assert j.state(2 * MS, ValueError("truncated")).cls == "protocol-error"
+
+
+def test_a_pressure_value_out_of_spec_is_caught():
+    j = HandJudge("left", start_ns=0)
+    hand = M.hand_state(M.initial_state(M.SimParams()), M.SimParams())
+    assert j.state(MS, hand) is None  # readings >= 100000 and exact 30000 markers
+    hand = copy.deepcopy(hand)  # a new state (identical states share one decoded object, checked once)
+    hand.press_sensor_state[1].pressure[4] = 3.0  # the marker scaled like a reading
+    v = j.state(2 * MS, hand)
+    assert v.what == "pressure-out-of-spec" and v.evidence["sensor"] == 1 and v.evidence["cell"] == 4
 
 
 def _program():

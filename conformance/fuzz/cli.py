@@ -69,7 +69,8 @@ def _campaign(args: argparse.Namespace) -> int:
     except IutSpecError as exc:
         print(f"dex3-conformance fuzz: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    iut = args.iut or {"reader": "python:conformance.codec.reader:FrameReader", "hand": "sim"}.get(args.target, DEFAULT_IUT)
+    defaults = {"reader": "python:conformance.codec.reader:FrameReader", "hand": "sim"}
+    iut = args.iut or defaults.get(args.target, DEFAULT_IUT)
     if args.engine == "atheris":
         from conformance.fuzz.engine_atheris import run_atheris
 

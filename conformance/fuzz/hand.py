@@ -18,8 +18,9 @@ Per motor, after an accepted command (its status, timeout bit, target q clamped 
   timed-out motor); with the bit clear (or before any command) it must never appear;
 - motion (``motion=True``, the first-order reading of docs/dds.md): a driven joint (FOC, kp > 0)
   never moves away from its target; a held one (LOCK, kp == 0, or timed out) does not move;
-- every state decodes, has 7 motor states, and every q is finite and inside the joint limits
-  (P-STATE-3, with the catalogue's ``q_tolerance``).
+- every state decodes, has 7 motor states, every q is finite and inside the joint limits
+  (P-STATE-3, with the catalogue's ``q_tolerance``), and every pressure value is a reading
+  (>= 100000) or exactly the no-value marker 30000 (P-PRESS-1).
 
 States taken less than ``settle_s`` after an accepted command are checked for the last point only
 (the hand may not have applied the command yet): the delivery latency is assumed below it. A state
@@ -37,7 +38,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from typing import Any
 
-from conformance.hand.model import HAND, limits
+from conformance.hand.model import HAND, PressureClass, classify_pressure, limits
 
 NS = 1_000_000_000
 STATUS_LOCK, STATUS_FOC = 0, 1
@@ -119,6 +120,7 @@ class HandJudge:
         self.accepted = 0
         self.rejected = 0
         self.reports: list[float] = []  # seconds from an armed command to its timeout report
+        self._pressure_ok: Any = None
 
     # -- commands --------------------------------------------------------------------------
     def hold_until(self, cmd: Any, now: int) -> int | None:
@@ -128,7 +130,7 @@ class HandJudge:
         if command_problem(cmd) is not None:
             return None
         until = None
-        for m, c in zip(self.motors, cmd.motor_cmd):
+        for m, c in zip(self.motors, cmd.motor_cmd, strict=True):
             if not (int(c.mode) & 0x80 and m.armed and m.armed_at is not None):
                 continue
             due = m.armed_at + self.timeout
@@ -155,7 +157,7 @@ class HandJudge:
         self.accepted += 1
         self.invalid_since_valid = 0
         self.last_accepted = t
-        for i, (m, c) in enumerate(zip(self.motors, cmd.motor_cmd)):
+        for i, (m, c) in enumerate(zip(self.motors, cmd.motor_cmd, strict=True)):
             mode = int(c.mode) & 0xFF
             bit, status = bool(mode & 0x80), (mode >> 4) & 0x07
             timed_out = m.armed and m.armed_at is not None and t >= m.armed_at + self.timeout
@@ -182,6 +184,15 @@ class HandJudge:
         ms = msg.motor_state
         if len(ms) != HAND.motors:
             return Violation("motor-count", "differential", f"{len(ms)} motor states, not {HAND.motors}", ev)
+        if msg is not self._pressure_ok:  # identical states share one decoded object: check each once
+            for j, p in enumerate(msg.press_sensor_state):
+                for n, raw in enumerate(p.pressure):
+                    if classify_pressure(raw).kind is PressureClass.OUT_OF_SPEC:
+                        return Violation("pressure-out-of-spec", "differential",
+                                         f"press_sensor_state[{j}].pressure[{n}] = {raw!r} is neither a reading "
+                                         "(>= 100000) nor the no-value marker 30000 (P-PRESS-1)",
+                                         {**ev, "sensor": j, "cell": n, "raw": raw})
+            self._pressure_ok = msg
         for i, s in enumerate(ms):
             if not (math.isfinite(s.q) and self.lo[i] - self.q_tol <= s.q <= self.hi[i] + self.q_tol):
                 return Violation("q-outside-limits", "differential",

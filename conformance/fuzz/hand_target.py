@@ -91,6 +91,7 @@ class HandTarget:
         self._next = len(self._buf)  # what came before belongs to the previous program
         self.judge = HandJudge(self.side, settle_s=self.settle_s, motion=self.motion, start_ns=time.monotonic_ns())
         self.steps, self.violation = [], None
+        self.step_count += 1  # the reset is a command sent like any other: a case of the budget
         self._command(reset_command())
         self._settle()
 
