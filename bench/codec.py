@@ -59,7 +59,7 @@ def main() -> None:
     def dec_base() -> int:
         for b in base_blobs:
             t = FMT.unpack(b)
-            t[-1] == zlib.crc32(b[:16])
+            _ = t[-1] == zlib.crc32(b[:16])
         return len(blobs)
 
     def reader() -> int:

@@ -17,9 +17,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from conformance.adapters.spec import open_iut
-from conformance.checks.catalogue import select
-from conformance.suite.runner import RunSettings, run_suite
+from conformance.adapters.spec import open_iut  # noqa: E402 - after the sys.path line, run as a script
+from conformance.checks.catalogue import select  # noqa: E402
+from conformance.suite.runner import RunSettings, run_suite  # noqa: E402
 
 TARGETS = {"in-process": 10.0, "python-shim": 30.0, "c-shim": 30.0}
 

@@ -149,7 +149,8 @@ def test_validate_shim_order_and_unanswered(tmp_path: Path) -> None:
     w.close()
     problems = [p.message for p in validate(tmp_path / "s.jsonl").problems]
     assert len(problems) == 2, problems
-    assert "id 2 where 1 was expected" in problems[0] and "1 earlier" in problems[0] and "crc32 (id 3) was never answered" in problems[1]
+    assert "id 2 where 1 was expected" in problems[0] and "1 earlier" in problems[0]
+    assert "crc32 (id 3) was never answered" in problems[1]
 
 
 def test_not_a_capture_is_a_usage_error(tmp_path: Path) -> None:

@@ -145,7 +145,8 @@ def test_reserved_byte_is_a_flag_or_an_error_at_the_callers_choice():
     assert e.value.found == 0x5A
 
 
-@given(st.binary(max_size=48) | st.binary(min_size=20, max_size=20) | st.binary(min_size=18, max_size=18).map(lambda b: b"\xfe\xee" + b))
+@given(st.binary(max_size=48) | st.binary(min_size=20, max_size=20)
+       | st.binary(min_size=18, max_size=18).map(lambda b: b"\xfe\xee" + b))
 def test_arbitrary_bytes_raise_only_documented_errors(data):
     try:
         decode_frame(data)

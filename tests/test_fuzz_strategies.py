@@ -65,7 +65,7 @@ def test_nan_payloads_include_signalling_and_negative_nans():
     assert f32_bits(find(S.nan_payloads(), lambda x: f32_bits(x) >> 31)) >> 31
 
 
-import conformance.idl as _idl
+import conformance.idl as _idl  # noqa: E402 - kept beside the tests that use it
 
 # The bridge op goes through conformance.idl's package exports (being written alongside).
 _OPS = S.TARGET_OPS["codec"] + (S.TARGET_OPS["bridge"] if hasattr(_idl, "hand_cmd_from_json") else ())

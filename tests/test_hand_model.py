@@ -71,9 +71,11 @@ def test_topics():
 
 @pytest.mark.parametrize(
     "raw, kind, value",
-    [(100000.0, PressureClass.VALID, 10.0), (123456.0, PressureClass.VALID, 12.3456), (30000.0, PressureClass.NO_VALUE, None),
-     (99999.0, PressureClass.OUT_OF_SPEC, None), (30000.5, PressureClass.OUT_OF_SPEC, None), (0.0, PressureClass.OUT_OF_SPEC, None),
-     (math.nan, PressureClass.OUT_OF_SPEC, None), (math.inf, PressureClass.OUT_OF_SPEC, None), (-100000.0, PressureClass.OUT_OF_SPEC, None)],
+    [(100000.0, PressureClass.VALID, 10.0), (123456.0, PressureClass.VALID, 12.3456),
+     (30000.0, PressureClass.NO_VALUE, None), (99999.0, PressureClass.OUT_OF_SPEC, None),
+     (30000.5, PressureClass.OUT_OF_SPEC, None), (0.0, PressureClass.OUT_OF_SPEC, None),
+     (math.nan, PressureClass.OUT_OF_SPEC, None), (math.inf, PressureClass.OUT_OF_SPEC, None),
+     (-100000.0, PressureClass.OUT_OF_SPEC, None)],
 )
 def test_pressure_rules(raw, kind, value):
     r = classify_pressure(raw)

@@ -1,6 +1,7 @@
-"""Real Cyclone DDS on loopback (domains 23..29, one per test so parallel runs never cross): a HandCmd_ crosses between two processes
-bit-exact, discovery reports the announced type names and identifiers, and both layouts of the
-same type name live side by side in one participant. Every wait is bounded."""
+"""Real Cyclone DDS on loopback (domains 23..29, one per test so parallel runs never cross): a
+HandCmd_ crosses between two processes bit-exact, discovery reports the announced type names and
+identifiers, and both layouts of the same type name live side by side in one participant. Every
+wait is bounded."""
 
 import json
 import os

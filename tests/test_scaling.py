@@ -156,8 +156,10 @@ def test_profiles_are_files_a_user_can_copy_and_edit(tmp_path):
 
 @pytest.mark.parametrize(
     "edit, message",
-    [(('rounding = "truncate"', 'rounding = "banker"'), "rounding"), (("counts_per_unit = 256000.0", "counts_per_unit = -1.0"), "counts_per_unit"),
-     (('saturation = "clamp"', 'saturation = "wrap"'), "saturation"), (("[fields.k_spd]", "[fields.k_spdx]"), "unknown raw fields"),
+    [(('rounding = "truncate"', 'rounding = "banker"'), "rounding"),
+     (("counts_per_unit = 256000.0", "counts_per_unit = -1.0"), "counts_per_unit"),
+     (('saturation = "clamp"', 'saturation = "wrap"'), "saturation"),
+     (("[fields.k_spd]", "[fields.k_spdx]"), "unknown raw fields"),
      (('side = "joint"', 'side = "left"'), "side")],
 )
 def test_bad_profiles_are_refused_with_a_clear_error(tmp_path, edit, message):

@@ -413,7 +413,8 @@ def _requests(op: str, profile: ScalingProfile) -> SearchStrategy[Case]:
         return case(hand_states().map(lambda m: {"cdr": encode_hand_state(hand_state_from_json(m)).hex()}))
     if op == "bridge.cmd_to_frames":
         return (case(hand_cmds(profile).map(lambda c: {"profile": profile_arg(profile), "hand_cmd": c}))
-                | case(hand_cmds(profile, value=physical_boundary).map(lambda c: {"profile": profile_arg(profile), "hand_cmd": c}), "boundary")
+                | case(hand_cmds(profile, value=physical_boundary).map(
+                    lambda c: {"profile": profile_arg(profile), "hand_cmd": c}), "boundary")
                 | hand_cmds_invalid(profile).map(lambda t: Case(op, {"profile": profile_arg(profile), "hand_cmd": t[0]},
                                                                ("invalid:" + t[1],))))
     raise ValueError(f"no request strategy for op {op!r}")

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import typing
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import Union
+from functools import cache
 
 from cyclonedds.idl import IdlStruct
 from cyclonedds.idl import types as idl_types
@@ -35,23 +34,23 @@ class Prim:
 
 @dataclass(frozen=True)
 class Array:
-    elem: "Node"
+    elem: Node
     length: int
 
 
 @dataclass(frozen=True)
 class Seq:
-    elem: "Node"
+    elem: Node
     max_length: int | None
 
 
 @dataclass(frozen=True)
 class Struct:
     cls: type
-    fields: tuple[tuple[str, "Node"], ...]
+    fields: tuple[tuple[str, Node], ...]
 
 
-Node = Union[Prim, Array, Seq, Struct]
+Node = Prim | Array | Seq | Struct
 
 PRIMS: dict[str, Prim] = {
     p.name: p
@@ -85,7 +84,7 @@ def _node(hint: object, where: str) -> Node:
     raise TypeError(f"{where}: unsupported IDL type {hint!r}")
 
 
-@lru_cache(maxsize=None)
+@cache
 def layout_of(cls: type) -> Struct:
     """The layout of an ``IdlStruct`` subclass (fields in declaration order)."""
     if not (isinstance(cls, type) and issubclass(cls, IdlStruct)):

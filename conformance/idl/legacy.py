@@ -19,12 +19,11 @@ so each reader only matches writers of its own layout (``tests/test_idl_dds.py``
 once to tell which one a peer speaks.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
-from cyclonedds.idl import IdlStruct
+from cyclonedds.idl import IdlStruct, types
 from cyclonedds.idl import annotations as annotate
-from cyclonedds.idl import types
 
 from conformance.idl.f32 import to_f32
 from conformance.idl.types import (

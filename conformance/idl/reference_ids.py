@@ -115,7 +115,7 @@ class _X2:
         self.align(4)
         return struct.unpack("<i", self.take(4))[0]
 
-    def sub(self, size: int) -> "_X2":
+    def sub(self, size: int) -> _X2:
         if self.pos + size > self.end:
             raise TypeInfoParseError(f"length {size} at byte {self.pos} runs past the end")
         r = _X2(self.data, self.pos, self.pos + size)

@@ -44,7 +44,7 @@ class TypeIds:
         }
 
     @classmethod
-    def from_dict(cls, type_name: str, d: dict[str, Any]) -> "TypeIds":
+    def from_dict(cls, type_name: str, d: dict[str, Any]) -> TypeIds:
         return cls(type_name, d["minimal"], d["complete"],
                    tuple(d.get("minimal_dependencies", ())), tuple(d.get("complete_dependencies", ())))
 

@@ -12,12 +12,11 @@ Callers may rely on:
 The pre-2025 layouts live in ``conformance.idl.legacy``; they reuse these type names on purpose.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
-from cyclonedds.idl import IdlStruct
+from cyclonedds.idl import IdlStruct, types
 from cyclonedds.idl import annotations as annotate
-from cyclonedds.idl import types
 
 from conformance.idl.f32 import to_f32
 

@@ -17,9 +17,8 @@ Never use these to talk to a real hand.
 
 from dataclasses import dataclass
 
-from cyclonedds.idl import IdlStruct
+from cyclonedds.idl import IdlStruct, types
 from cyclonedds.idl import annotations as annotate
-from cyclonedds.idl import types
 
 from conformance.idl.types import TYPENAME_PREFIX
 

@@ -64,7 +64,8 @@ def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
             if d1 > 0.02 and d1 >= d0:
                 return ObservationVerdict("failed", f"joint {i} ({HAND.joints[i]}): target {tq:.3f}, distance "
                                           f"{d0:.3f} -> {d1:.3f} over {end - start:.2f} s", "the joint does not "
-                                          "move toward the commanded position", evidence=where(inside[-1], 0, f"motor_state[{i}].q"))
+                                          "move toward the commanded position",
+                                          evidence=where(inside[-1], 0, f"motor_state[{i}].q"))
     return ObservationVerdict("passed", f"every joint approached its target in {len(phases)} phases",
                               measurements={"phases": len(phases)})
 
