@@ -1,9 +1,12 @@
 """Fuzz throughput per adapter and time to first finding per mutant (issue 6).
 
-    .venv/bin/python bench/fuzz.py [--seconds 3]
+    .venv/bin/python bench/fuzz.py [--seconds 3] [--skip-mutants]
 
 Targets on this 2-core machine: >= 5 000 cases/s in-process, >= 2 000 cases/s over a pipelined
-shim. DDS and pty adapters are measured once they exist (they are skipped with a note otherwise).
+shim. Also measured: the stream reader through a real pty pair (streams/s), and a hand over DDS
+(``--target hand`` against the simulator: stateful steps/s with its real silences, and HandCmd_
+cases/s in bursts, each judged from the HandState_ samples received), in-process and as a child
+process (``sim:process``). DDS hand mutants are timed with ``--target hand``.
 """
 
 from __future__ import annotations
@@ -44,9 +47,78 @@ def first_finding(iut: str, target: str, profile: str, limit_s: float) -> tuple[
     return (hit[0] if hit else None), r.cases
 
 
+def hand_steps(iut: str, seconds: float) -> tuple[float, float]:
+    """(steps/s, HandCmd_ sent/s) of a --target hand campaign (real silences of up to 1.3 s)."""
+    from conformance.fuzz import hand_target
+
+    sent: list[int] = []
+    close = hand_target.HandTarget.close
+
+    def counting(self: hand_target.HandTarget) -> None:
+        sent.append(self.commands)
+        close(self)
+    hand_target.HandTarget.close = counting  # type: ignore[method-assign]
+    try:
+        r = Campaign(CampaignConfig(iut=iut, target="hand", budget_s=seconds, seed=0, findings="/tmp/dex3-bench-f",
+                                    progress=False, save=False)).run()
+    finally:
+        hand_target.HandTarget.close = close  # type: ignore[method-assign]
+    return r.cases_per_s, sum(sent) / r.seconds
+
+
+def hand_bursts(iut: str, seconds: float, size: int = 256) -> float:
+    """HandCmd_ cases/s: programs of one burst of ``size`` generated commands (valid, invalid, stop),
+    100 us apart, each judged (the states after it, by the hand model)."""
+    from hypothesis import strategies as st
+
+    from conformance.fuzz.hand_target import HandTarget
+    from conformance.fuzz.stateful import hand_commands, hand_commands_invalid
+
+    pool: list[dict] = []
+    while len(pool) < size:  # one Hypothesis example cannot hold 256 commands: draw them 16 at a time
+        pool += st.lists(hand_commands() | hand_commands_invalid(), min_size=16, max_size=16).example()
+    pool = pool[:size]
+    with HandTarget(iut) as t:
+        t0, n = time.monotonic(), 0
+        while time.monotonic() - t0 < seconds:
+            v = t.run([{"do": "burst", "cmds": pool}])
+            if v is not None:
+                raise SystemExit(f"{iut}: {v.signature}: {v.detail}")
+            n += size
+        return n / (time.monotonic() - t0)
+
+
+def first_hand_finding(mutant: dict, limit_s: float) -> tuple[float | None, int]:
+    from conformance.adapters.dds_domain import free_domain
+    from conformance.fuzz import hand_campaign
+
+    spec = mutant["iut"].replace("{domain}", str(free_domain()))
+    launch = mutant["launch"].replace("{python}", sys.executable)
+    t0, hit = time.monotonic(), []
+    found = hand_campaign.HandCampaign._found
+
+    def timed(self: hand_campaign.HandCampaign, *a: object) -> bool:
+        if not hit:
+            hit.append(time.monotonic() - t0)
+        self.cfg.budget_s = 0.0  # stop at the first finding
+        return found(self, *a)  # type: ignore[arg-type]
+    hand_campaign.HandCampaign._found = timed  # type: ignore[method-assign]
+    try:
+        r = Campaign(CampaignConfig(iut=spec, iut_options={"launch": launch}, target="hand", budget_s=limit_s, seed=0,
+                                    shrink_s=0, findings="/tmp/dex3-bench-f", progress=False, save=False)).run()
+    finally:
+        hand_campaign.HandCampaign._found = found  # type: ignore[method-assign]
+    return (hit[0] if hit else None), r.cases
+
+
+def _took(t: float | None) -> str:
+    return f"{t:.2f} s" if t is not None else "not found"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--skip-mutants", action="store_true")
     a = ap.parse_args()
     warnings.simplefilter("ignore")
     py = sys.executable
@@ -56,9 +128,19 @@ def main() -> int:
     print(f"{'adapter':36} {'codec cases/s':>14} {'bridge cases/s':>15}")
     for name, iut in adapters.items():
         print(f"{name:36} {rate(iut, 'codec', a.seconds):14,.0f} {rate(iut, 'bridge', a.seconds):15,.0f}")
-    print(f"{'reader (in-process)':36} {rate('python:conformance.codec.reader:FrameReader', 'reader', a.seconds):14,.0f}")
-    print("DDS and pty adapters: not measured (no fuzz transport for them yet)")
+    reader = rate("python:conformance.codec.reader:FrameReader", "reader", a.seconds)
+    print(f"{'reader (in-process)':36} {reader:14,.0f}  (streams/s)")
+    print(f"{'reader through a pty pair':36} "
+          f"{rate('python:conformance.fuzz.pty_reader:PtyFrameReader', 'reader', a.seconds):14,.0f}  (streams/s)")
     print()
+    stateful_s = max(a.seconds, 8.0)  # silences of 1.1-1.3 s: a few seconds say nothing
+    print(f"{'hand over DDS':36} {'stateful steps/s':>16} {'commands/s':>11} {'burst cases/s':>14}")
+    for name, iut in (("sim (in-process, DDS loopback)", "sim"), ("sim:process (child process)", "sim:process")):
+        steps, cmds = hand_steps(iut, stateful_s)
+        print(f"{name:36} {steps:16.1f} {cmds:11.1f} {hand_bursts(iut, a.seconds):14,.0f}")
+    print()
+    if a.skip_mutants:
+        return 0
     print(f"{'mutant':34} {'target':7} {'first finding':>13} {'cases':>7}")
     muts = tomllib.loads((ROOT / "fixtures/mutants/mutants.toml").read_text())["mutant"]
     muts += [{"id": p.stem} for p in sorted((ROOT / "fixtures/mutants").glob("fuzz_*.py"))]
@@ -68,7 +150,11 @@ def main() -> int:
         target = "reader" if "reader" in m["id"] else "bridge" if "bridge" in m["id"] else "codec"
         obj = "Reader" if target == "reader" else "Handler"
         t, n = first_finding(f"python:fixtures.mutants.{m['id']}:{obj}", target, profile, 30.0)
-        print(f"{m['id']:34} {target:7} {('%.2f s' % t) if t is not None else 'not found':>13} {n:7}")
+        print(f"{m['id']:34} {target:7} {_took(t):>13} {n:7}")
+    dds = tomllib.loads((ROOT / "fixtures/mutants/mutants.toml").read_text()).get("dds_mutant", [])
+    for m in [m for m in dds if m.get("role") == "hand"]:
+        t, n = first_hand_finding(m, 30.0)
+        print(f"{m['id']:34} {'hand':7} {_took(t):>13} {n:7}")
     return 0
 
 
