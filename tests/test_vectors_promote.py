@@ -172,6 +172,9 @@ def test_unknown_ids_and_unsupported_findings_exit_2_and_write_nothing(vectors, 
     assert "bridge.cmd_to_frames: there is no bridge vector file" in capsys.readouterr().err
     assert _promote(unpack.id, root, vectors) == 2
     assert "mode.json has no test type for a mode.unpack that must fail" in capsys.readouterr().err
+    program = _synthetic(root, "hand.program", {"side": "left", "steps": [{"do": "silence", "s": 1.2}]}, {})
+    assert _promote(program.id, root, vectors) == 2
+    assert "hand.program: a timed program" in capsys.readouterr().err
     assert main(["vectors", "promote", "--findings", str(root), "--vectors", str(vectors)]) == 2
     assert _snapshot(vectors) == before
 

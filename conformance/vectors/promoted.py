@@ -142,6 +142,9 @@ def vector_for(entry: dict[str, Any]) -> PromotedVector:
         if op == "bridge.cmd_to_frames":
             raise Unsupported("bridge.cmd_to_frames: there is no bridge vector file (no test type maps a HandCmd_ "
                               "to motor frames); the finding stays replayable with 'fuzz replay'")
+        if op == "hand.program":
+            raise Unsupported("hand.program: a timed program of commands and silences sent to a hand over DDS "
+                              "(--target hand) is no golden vector; the finding stays replayable with 'fuzz replay'")
         raise Unsupported(f"op {op!r} has no vector file")
     pv = builder(op, args, entry, comment)
     pv.test = _flags(pv.test)
