@@ -85,3 +85,20 @@ def test_a_hand_campaign_finding_is_shrunk_saved_and_replayed(tmp_path, monkeypa
     assert done.returncode == 1 and "reproduces: [differential] differential:hand:timeout-early" in done.stdout, done
     assert replay(f, "sim").flag is None  # the correct simulator: does not reproduce
     assert time.monotonic() - t0 < 20
+
+
+def test_the_hand_target_needs_a_hand_over_dds():
+    from conformance.cli import main
+
+    assert main(["fuzz", "--target", "hand", "--iut", "python:conformance.adapters.reference:ReferenceHandler",
+                 "--cases", "2"]) == 2
+    assert main(["fuzz", "--target", "hand", "--allow-hardware", "--cases", "2"]) == 2  # hardware: bridge only
+
+
+@pytest.mark.dds
+def test_a_silent_hand_is_unreachable(capsys):
+    from conformance.cli import main
+
+    code = main(["fuzz", "--target", "hand", "--iut", f"dds:role=hand,side=left,domain={free_domain()}",
+                 "--iut-opt", "discovery_timeout=1", "--cases", "2"])
+    assert code == 3 and "silence" in capsys.readouterr().err

@@ -23,13 +23,12 @@ from __future__ import annotations
 import time
 from typing import Any, Self
 
-from conformance.adapters.base import IutUnreachable
+from conformance.adapters.base import IutFailure, IutUnreachable
 from conformance.adapters.spec import IutSpecError, open_iut
 from conformance.fuzz.hand import NS, SETTLE_S, HandJudge, Violation
 
 BURST_GAP_S = 0.0001  # the seed's rotate demo publishes every 100 us
 AFTER_STEP_S = 0.02  # after the settle time: a few more states (500 Hz: 10) to judge
-_POLL_S = 0.01
 _CACHE_MAX = 4096
 
 
@@ -67,6 +66,11 @@ class HandTarget:
             self.dds = hand_endpoint(self.iut, side)
             disc = self.dds.discover()
             self.topic = disc.state_topics_used[0]
+        except IutFailure as exc:  # silence, a wrong type, a dead launch: nothing to fuzz (exit 3)
+            self.iut.close()
+            if isinstance(exc, IutUnreachable):
+                raise
+            raise IutUnreachable(f"{spec}: {exc.verdict}: {exc}") from exc
         except BaseException:
             self.iut.close()
             raise
@@ -219,11 +223,3 @@ class HandTarget:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-
-def check_reachable(target: HandTarget) -> None:
-    """IutUnreachable if the hand publishes nothing at all (nothing to judge)."""
-    deadline = time.monotonic() + 2.0
-    while not target._buf:
-        if time.monotonic() > deadline:
-            raise IutUnreachable(f"{target.spec}: no HandState_ on {target.topic} within 2 s")
-        time.sleep(_POLL_S)
