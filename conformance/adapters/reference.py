@@ -8,7 +8,6 @@ differential checks compare an IUT with. No I/O.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any
 
@@ -20,35 +19,30 @@ from conformance.codec.frame import MotorCmdFrame, decode_frame
 from conformance.codec.layout import RAW_FIELDS
 from conformance.codec.mode import RisMode
 from conformance.codec.scaling import ROUNDING_MODES, SATURATION_POLICIES, ScalingProfile, load_profile
-
-_SPECIAL = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
+from conformance.vectors.fmt import f64_from_json, f64_json
 
 
 def float_from_json(value: Any, name: str) -> float:
     """A shim float: a JSON number, or "nan" / "inf" / "-inf" / "f32:XXXXXXXX"."""
     if isinstance(value, bool):
         raise IutError("invalid", f"{name} must be a number, not a boolean")
-    if isinstance(value, (int, float)):
-        return float(value)
-    if isinstance(value, str):
-        if value in _SPECIAL:
-            return _SPECIAL[value]
-        if value.startswith("f32:") and len(value) == 12:
-            import struct
+    if isinstance(value, str) and value.startswith("f32:") and len(value) == 12:
+        import struct
 
-            try:
-                return struct.unpack("<f", bytes.fromhex(value[4:])[::-1])[0]
-            except ValueError:
-                pass
+        try:
+            return struct.unpack("<f", bytes.fromhex(value[4:])[::-1])[0]
+        except ValueError:
+            pass
+    else:
+        try:
+            return f64_from_json(value)
+        except ValueError:
+            pass
     raise IutError("invalid", f"{name} must be a number, 'nan', 'inf', '-inf' or 'f32:XXXXXXXX', not {value!r}")
 
 
-def float_to_json(x: float) -> float | str:
-    if math.isnan(x):
-        return "nan"
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return x
+# A shim double on output: one convention, kept in conformance.vectors.fmt.
+float_to_json = f64_json
 
 
 def _int(args: dict[str, Any], name: str) -> int:
