@@ -47,7 +47,7 @@ def _reply_json(reply: Any) -> Any:
 
 
 def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -> CheckResult:
-    from conformance.vectors.cases import Mismatch, Skipped
+    from conformance.vectors.cases import Mismatch, Skipped, replies_by_case
     from conformance.vectors.kinds import BY_ALGORITHM
 
     if spec.profile and settings.profile != spec.profile:
@@ -71,44 +71,38 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
     variant_handlers: dict[str, Any] = {}
     accepted: dict[str, int] = {}
     tests = _tests_by_id(doc)
-    for start in range(0, len(runnable), CHUNK):
-        chunk = runnable[start:start + CHUNK]
-        replies = iut.call_many([r for c in chunk for r in c.requests])
-        i = 0
-        for c in chunk:
-            mine = replies[i:i + len(c.requests)]
-            i += len(c.requests)
-            broken = next((r.error for r in mine if isinstance(r.error, IutFailure)), None)
-            if isinstance(broken, IutUnreachable):
-                raise broken
-            this, detail = Verdict.PASSED, ""
-            if broken is not None:
-                this, detail = Verdict(broken.verdict), str(broken)
-            else:
-                try:
-                    c.judge(mine)
-                except Skipped:
-                    skipped += 1
+    for c, mine in replies_by_case(iut, runnable, CHUNK):
+        broken = next((r.error for r in mine if isinstance(r.error, IutFailure)), None)
+        if isinstance(broken, IutUnreachable):
+            raise broken
+        this, detail = Verdict.PASSED, ""
+        if broken is not None:
+            this, detail = Verdict(broken.verdict), str(broken)
+        else:
+            try:
+                c.judge(mine)
+            except Skipped:
+                skipped += 1
+                continue
+            except Mismatch as exc:
+                variant = _accepted_variant(c, mine, declared, variant_handlers)
+                if variant is not None:
+                    accepted[variant] = accepted.get(variant, 0) + 1
+                    verdict = worse(verdict, Verdict.ACCEPTABLE)
                     continue
-                except Mismatch as exc:
-                    variant = _accepted_variant(c, mine, declared, variant_handlers)
-                    if variant is not None:
-                        accepted[variant] = accepted.get(variant, 0) + 1
-                        verdict = worse(verdict, Verdict.ACCEPTABLE)
-                        continue
-                    this, detail = Verdict.FAILED, str(exc)
-            if this.failing:
-                failed += 1
-                if failure is None or worse(verdict, this) is not verdict:
-                    token = f"tc{c.tc_id}"
-                    t = tests.get(c.tc_id, {})
-                    failure = CaseFailure(
-                        case=token, op=c.requests[0][0], input=[{"op": op, "args": a} for op, a in c.requests],
-                        expected={k: v for k, v in t.items() if k not in ("tcId",)},
-                        got=[_reply_json(r) for r in mine], detail=f"{spec.vectors} tcId {c.tc_id}: {detail}",
-                        replay=settings.replay_command(spec.id, token),
-                        last_request=getattr(broken, "last_request", None))
-                verdict = worse(verdict, this)
+                this, detail = Verdict.FAILED, str(exc)
+        if this.failing:
+            failed += 1
+            if failure is None or worse(verdict, this) is not verdict:
+                token = f"tc{c.tc_id}"
+                t = tests.get(c.tc_id, {})
+                failure = CaseFailure(
+                    case=token, op=c.requests[0][0], input=[{"op": op, "args": a} for op, a in c.requests],
+                    expected={k: v for k, v in t.items() if k not in ("tcId",)},
+                    got=[_reply_json(r) for r in mine], detail=f"{spec.vectors} tcId {c.tc_id}: {detail}",
+                    replay=settings.replay_command(spec.id, token),
+                    last_request=getattr(broken, "last_request", None))
+            verdict = worse(verdict, this)
     ran = len(runnable) - (skipped - (len(cases) - len(runnable)))
     if ran == 0:
         return CheckResult(spec.id, Verdict.SKIPPED, f"none of the {len(cases)} vectors of {spec.vectors} could run "

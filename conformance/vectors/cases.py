@@ -12,7 +12,7 @@ the main one raised :class:`Mismatch`, and a pass there makes the vector *accept
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,6 +37,19 @@ class IutCase:
     requests: list[tuple[str, dict[str, Any]]]
     judge: Judge
     variants: dict[str, Judge] = field(default_factory=dict)  # "key=value" -> judge of that variant's answer
+
+
+def replies_by_case(iut: Any, cases: list[IutCase], chunk: int) -> Iterator[tuple[IutCase, list[Reply]]]:
+    """Each case with its replies, the requests pipelined ``chunk`` cases per ``iut.call_many``.
+
+    Lazy: a chunk is sent only when the caller has consumed the previous one."""
+    for start in range(0, len(cases), chunk):
+        part = cases[start:start + chunk]
+        replies = iut.call_many([r for c in part for r in c.requests])
+        i = 0
+        for c in part:
+            yield c, replies[i:i + len(c.requests)]
+            i += len(c.requests)
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from jsonschema import Draft202012Validator
 from jsonschema.exceptions import SchemaError
 
 from conformance.adapters.base import CodecIut
-from conformance.vectors.cases import IutCase, Mismatch, Problem, Skipped
+from conformance.vectors.cases import IutCase, Mismatch, Problem, Skipped, replies_by_case
 from conformance.vectors.generate import SCHEMA_DIR
 from conformance.vectors.kinds import BY_ALGORITHM
 
@@ -156,20 +156,14 @@ def verify_iut(path: Path, iut: CodecIut, ops: frozenset[str] | None = None) -> 
         return report
     runnable = [c for c in cases if ops is None or all(op in ops for op, _ in c.requests)]
     report.skipped = len(cases) - len(runnable)
-    for start in range(0, len(runnable), CHUNK):
-        chunk = runnable[start:start + CHUNK]
-        replies = iut.call_many([r for c in chunk for r in c.requests])
-        i = 0
-        for c in chunk:
-            mine = replies[i:i + len(c.requests)]
-            i += len(c.requests)
-            try:
-                c.judge(mine)
-            except Skipped:
-                report.skipped += 1
-            except Mismatch as exc:
-                report.failed += 1
-                report.problems.append(Problem(path.name, c.tc_id, str(exc)))
+    for c, mine in replies_by_case(iut, runnable, CHUNK):
+        try:
+            c.judge(mine)
+        except Skipped:
+            report.skipped += 1
+        except Mismatch as exc:
+            report.failed += 1
+            report.problems.append(Problem(path.name, c.tc_id, str(exc)))
     if report.skipped:
         report.note = f"{report.skipped} skipped (op unsupported)"
     return report
