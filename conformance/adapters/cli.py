@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_UNREACHABLE, EXIT_USAGE
+from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_USAGE
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -66,7 +66,7 @@ def _validate(args: argparse.Namespace) -> int:
 def _replay(args: argparse.Namespace) -> int:
     from conformance.adapters.base import IutFailure, IutUnreachable
     from conformance.adapters.replay import replay_capture
-    from conformance.adapters.spec import IutSpecError, open_iut_from_args
+    from conformance.adapters.spec import IutSpecError, iut_error_exit, open_iut_from_args
 
     loaded = _load(args.file)
     if loaded is None:
@@ -76,12 +76,8 @@ def _replay(args: argparse.Namespace) -> int:
         print(f"capture: {len(malformed)} malformed lines skipped (run 'capture validate')", file=sys.stderr)
     try:
         iut = open_iut_from_args(args)
-    except IutSpecError as exc:
-        print(f"capture replay: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except IutUnreachable as exc:
-        print(f"capture replay: IUT unreachable: {exc}", file=sys.stderr)
-        return EXIT_UNREACHABLE
+    except (IutSpecError, IutUnreachable) as exc:
+        return iut_error_exit(exc, "capture replay")
     try:
         report = replay_capture(records, iut)
     except IutFailure as exc:

@@ -22,10 +22,11 @@ registry costs nothing for adapters that are not used). A factory is called as
 from __future__ import annotations
 
 import importlib
+import sys
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from conformance.adapters.base import CodecIut
+from conformance.adapters.base import CodecIut, IutUnreachable
 
 Factory = Callable[..., Any]
 
@@ -158,3 +159,16 @@ def open_iut_from_args(args: Any, **extra: Any) -> CodecIut:
         options["allow_hardware"] = True
     options.update(extra)
     return open_iut(args.iut, **options)
+
+
+def iut_error_exit(exc: Exception, prefix: str) -> int:
+    """What a verb does when its IUT cannot be opened or reached: print ``PREFIX: IUT unreachable:
+    ...`` and return 3 for an :class:`~conformance.adapters.base.IutUnreachable`, else (an
+    :class:`IutSpecError`) print ``PREFIX: ...`` and return 2 (the usage exit code)."""
+    from conformance.cli import EXIT_UNREACHABLE, EXIT_USAGE
+
+    if isinstance(exc, IutUnreachable):
+        print(f"{prefix}: IUT unreachable: {exc}", file=sys.stderr)
+        return EXIT_UNREACHABLE
+    print(f"{prefix}: {exc}", file=sys.stderr)
+    return EXIT_USAGE

@@ -12,7 +12,7 @@ import json
 import sys
 from typing import Any
 
-from conformance.cli import EXIT_UNREACHABLE, EXIT_USAGE
+from conformance.cli import EXIT_USAGE
 
 HARDWARE_SCHEMES = ("dds", "serial")  # the adapters that take allow_hardware (docs/dds.md, docs/adapters.md)
 
@@ -128,7 +128,7 @@ def settings_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
 
 def _run(args: argparse.Namespace) -> int:
     from conformance.adapters.base import IutUnreachable
-    from conformance.adapters.spec import IutSpecError, open_iut
+    from conformance.adapters.spec import IutSpecError, iut_error_exit, open_iut
     from conformance.checks.catalogue import CatalogueError
     from conformance.suite.cases import CaseTokenError
     from conformance.suite.config import ConfigError
@@ -151,10 +151,8 @@ def _run(args: argparse.Namespace) -> int:
         print(ENVELOPE.describe(), file=sys.stderr)
     try:
         iut = open_iut(settings.iut, **settings.iut_options)
-    except IutSpecError as exc:
-        return _fail(str(exc))
-    except IutUnreachable as exc:
-        return _fail(f"IUT unreachable: {exc}", EXIT_UNREACHABLE)
+    except (IutSpecError, IutUnreachable) as exc:
+        return iut_error_exit(exc, "dex3-conformance")
     try:
         try:
             specs = choose_checks(iut, settings, extras["checks"], extras["keyword"])
@@ -164,7 +162,7 @@ def _run(args: argparse.Namespace) -> int:
     except (CaseTokenError, SuiteUsageError) as exc:
         return _fail(str(exc))
     except IutUnreachable as exc:
-        return _fail(f"IUT unreachable: {exc}", EXIT_UNREACHABLE)
+        return iut_error_exit(exc, "dex3-conformance")
     finally:
         iut.close()
 

@@ -11,7 +11,7 @@ import json
 import re
 import sys
 
-from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_UNREACHABLE, EXIT_USAGE
+from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_USAGE
 
 
 def parse_budget(text: str) -> float:
@@ -61,14 +61,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _campaign(args: argparse.Namespace) -> int:
     from conformance.adapters.base import IutUnreachable
-    from conformance.adapters.spec import IutSpecError, parse_options
+    from conformance.adapters.spec import IutSpecError, iut_error_exit, parse_options
     from conformance.fuzz.campaign import DEFAULT_IUT, Campaign, CampaignConfig
 
     try:
         opts = parse_options(args.iut_opt)
     except IutSpecError as exc:
-        print(f"dex3-conformance fuzz: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return iut_error_exit(exc, "dex3-conformance fuzz")
     defaults = {"reader": "python:conformance.codec.reader:FrameReader", "hand": "sim"}
     iut = args.iut or defaults.get(args.target, DEFAULT_IUT)
     if args.engine == "atheris":
@@ -94,12 +93,8 @@ def _campaign(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     try:
         result = camp.run()
-    except IutSpecError as exc:
-        print(f"dex3-conformance fuzz: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except IutUnreachable as exc:
-        print(f"dex3-conformance fuzz: IUT unreachable: {exc}", file=sys.stderr)
-        return EXIT_UNREACHABLE
+    except (IutSpecError, IutUnreachable) as exc:
+        return iut_error_exit(exc, "dex3-conformance fuzz")
     if args.json:
         print(json.dumps({"cases": result.cases, "seconds": round(result.seconds, 3),
                           "cases_per_s": round(result.cases_per_s), "runs": result.runs,
@@ -117,6 +112,7 @@ def _campaign(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     from conformance.adapters.base import IutUnreachable
+    from conformance.adapters.spec import iut_error_exit
     from conformance.fuzz.campaign import replay
     from conformance.fuzz.findings import FindingStore
 
@@ -129,8 +125,7 @@ def _replay(args: argparse.Namespace) -> int:
     try:
         obs = replay(finding, args.iut_override)
     except IutUnreachable as exc:
-        print(f"dex3-conformance fuzz replay: IUT unreachable: {exc}", file=sys.stderr)
-        return EXIT_UNREACHABLE
+        return iut_error_exit(exc, "dex3-conformance fuzz replay")
     print(finding.summary())
     if obs.flag is None:
         print(f"does not reproduce on {args.iut_override or finding.iut}: the IUT now agrees with the reference")

@@ -82,16 +82,12 @@ def _verify(args: argparse.Namespace) -> int:
         reports = [verify_reference(p) for p in files]
     else:
         from conformance.adapters.base import IutFailure, IutUnreachable
-        from conformance.adapters.spec import IutSpecError, open_iut, parse_options
+        from conformance.adapters.spec import IutSpecError, iut_error_exit, open_iut, parse_options
 
         try:
             iut = open_iut(args.iut, **parse_options(args.iut_opt))
-        except IutSpecError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return EXIT_USAGE
-        except IutUnreachable as exc:
-            print(f"error: IUT unreachable: {exc}", file=sys.stderr)
-            return EXIT_UNREACHABLE
+        except (IutSpecError, IutUnreachable) as exc:
+            return iut_error_exit(exc, "error")
         try:
             try:
                 ops = iut.hello().ops
