@@ -32,10 +32,8 @@ noted in ``problems`` and its ``after_command`` slot stays empty (the checks say
 
 from __future__ import annotations
 
-import os
 import tempfile
 import time
-from pathlib import Path
 from typing import Any, Self
 
 from conformance.adapters.base import (
@@ -47,6 +45,7 @@ from conformance.adapters.base import (
 from conformance.adapters.capture import open_capture
 from conformance.adapters.dds_config import DdsTarget, target_from_body
 from conformance.adapters.dds_link import DdsLink, DdsSample
+from conformance.adapters.dds_peer import LaunchesPeer, check_discovery_timeout, check_envelope, construct
 from conformance.adapters.dds_types import IutTypeMismatch, judge_announced
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import IutSpecError, reject_unknown
@@ -60,7 +59,7 @@ _READ_SLICE_S = 0.01  # a frame's timestamp is at most this late
 _MISMATCH_SETTLE_S = 0.3
 
 
-class BridgeIut:
+class BridgeIut(LaunchesPeer):
     """The bridge behind one ``dds:role=bridge`` spec (see the module docstring)."""
 
     roles = frozenset({"bridge"})
@@ -100,19 +99,8 @@ class BridgeIut:
             raise
 
     def _launch(self, cmd: str, env: dict[str, str] | None, cwd: str | None, baud: int) -> None:
-        self._config_dir = tempfile.TemporaryDirectory(prefix="dex3-bridge-")
-        config = Path(self._config_dir.name) / "cyclonedds.xml"
-        config.write_text(self.target.cyclone_xml(), encoding="utf-8")
-        child_env = dict(os.environ if env is None else env, CYCLONEDDS_URI=f"file://{config}")
-        self._peer = LaunchedPeer(cmd, env=child_env, cwd=cwd, domain=self.target.domain, side=self.target.side,
-                                  config=str(config), tty=self.serial.peer_path, baud=baud, profile=self.profile,
-                                  cmd_topic=self.cmd_topic)
-        if self._capture is not None:
-            self._capture.event("dds", "start", argv=self._peer.argv, pid=self._peer.proc.pid)
-
-    @property
-    def peer(self) -> LaunchedPeer | None:
-        return self._peer
+        self._launch_peer(cmd, env, cwd, prefix="dex3-bridge-", tty=self.serial.peer_path, baud=baud,
+                          profile=self.profile, cmd_topic=self.cmd_topic)
 
     @property
     def tty(self) -> str | None:
@@ -171,12 +159,7 @@ class BridgeIut:
         if isinstance(msg, dict):
             msg = jsonmap.hand_cmd_from_json(msg)
         if self.allow_hardware:
-            from conformance.safety import ENVELOPE
-
-            problems = ENVELOPE.violations(jsonmap.hand_cmd_to_json(msg), self.target.side)
-            if problems:
-                raise ValueError("refused: a command outside the safety envelope towards real hardware: "
-                                 + "; ".join(problems[:3]))
+            check_envelope(jsonmap.hand_cmd_to_json(msg), self.target.side)
         return self.link.write(self.cmd_topic, cdr.encode(msg))
 
     def observe(self, plan: Any) -> Any:
@@ -241,19 +224,12 @@ class BridgeIut:
         if self._closed:
             return
         self._closed = True
-        if self._peer is not None:
-            self._peer.stop()
-            if self._capture is not None:
-                self._capture.event("dds", "close", exit=self._peer.describe_exit())
-            self._peer.close()
+        self._stop_peer()
         if self.link is not None:
             self.link.close()
         if self.serial is not None:
             self.serial.close()
-        if self._config_dir is not None:
-            self._config_dir.cleanup()
-        if self._capture is not None and self._own_capture:
-            self._capture.close()
+        self._release()
 
     def __enter__(self) -> Self:
         return self
@@ -276,16 +252,7 @@ def open_bridge(body: str, **options: Any) -> BridgeIut:
                            "as {tty}, e.g. launch=dex3-conformance bridge --domain {domain} --side {side} --tty {tty}) "
                            "or, for a bridge started elsewhere, the serial line to read: --iut-opt tty=PATH "
                            "(with --iut-opt allow_hardware=true, since the harness did not create it)")
-    timeout = options.get("discovery_timeout", DEFAULT_DISCOVERY_TIMEOUT)
-    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not 0 < timeout <= 600:
-        raise IutSpecError(f"dds: discovery_timeout must be a number of seconds in (0, 600], not {timeout!r}")
+    check_discovery_timeout(options, DEFAULT_DISCOVERY_TIMEOUT)
     if target.state_topic is not None:
         raise IutSpecError("dds:role=bridge: state_topic does not apply (the bridge's output is the serial line)")
-    try:
-        return BridgeIut(target, allow_hardware=allow, **options)
-    except (IutSpecError, IutUnreachable):
-        raise
-    except ValueError as exc:
-        raise IutSpecError(f"dds: {exc}") from None
-    except Exception as exc:  # Cyclone refused the domain/config: nothing reachable
-        raise IutUnreachable(f"{target.spec()}: cannot create the DDS participant: {type(exc).__name__}: {exc}") from exc
+    return construct(BridgeIut, target, allow, options)

@@ -37,11 +37,9 @@ What callers may rely on:
 
 from __future__ import annotations
 
-import os
 import tempfile
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Self
 
 from conformance.adapters.base import (
@@ -53,9 +51,10 @@ from conformance.adapters.base import (
 from conformance.adapters.capture import open_capture
 from conformance.adapters.dds_config import DdsTarget, target_from_body
 from conformance.adapters.dds_link import DdsLink, DdsSample, MatchedEndpoint
+from conformance.adapters.dds_peer import LaunchesPeer, check_discovery_timeout, check_envelope, construct
 from conformance.adapters.dds_types import IutTypeMismatch, TypeFinding, judge_announced
 from conformance.adapters.launch import LaunchedPeer
-from conformance.adapters.spec import IutSpecError, reject_unknown
+from conformance.adapters.spec import reject_unknown
 from conformance.hand.model import SIDES, cmd_topic
 
 OPTIONS = ("allow_hardware", "capture", "launch", "env", "cwd", "discovery_timeout", "sim_rate", "time_constant",
@@ -79,7 +78,7 @@ class Discovery:
     cmd_topics_used: tuple[str, ...] = ()  # role controller: the command topics the IUT writes (both hands')
 
 
-class DdsIut:
+class DdsIut(LaunchesPeer):
     """The IUT behind one ``dds:`` spec (see the module docstring)."""
 
     def __init__(self, target: DdsTarget, *, allow_hardware: bool = False, capture: Any = None,
@@ -137,20 +136,8 @@ class DdsIut:
         self._sim = SimLoop(self.link, [HandSimulator(params, t.state_topics)], sim_rate)
 
     def _launch(self, cmd: str, env: dict[str, str] | None, cwd: str | None) -> None:
-        self._config_dir = tempfile.TemporaryDirectory(prefix="dex3-dds-")
-        config = Path(self._config_dir.name) / "cyclonedds.xml"
-        config.write_text(self.target.cyclone_xml(), encoding="utf-8")
-        child_env = dict(os.environ if env is None else env, CYCLONEDDS_URI=f"file://{config}")
-        self._peer = LaunchedPeer(cmd, env=child_env, cwd=cwd, domain=self.target.domain, side=self.target.side,
-                                  config=str(config), cmd_topic=self.cmd_topic,
-                                  state_topic=self.target.state_topics[0])
-        if self._capture is not None:
-            self._capture.event("dds", "start", argv=self._peer.argv, pid=self._peer.proc.pid)
-
-    @property
-    def peer(self) -> LaunchedPeer | None:
-        """The launched IUT process, if the spec had ``launch=``."""
-        return self._peer
+        self._launch_peer(cmd, env, cwd, prefix="dex3-dds-", cmd_topic=self.cmd_topic,
+                          state_topic=self.target.state_topics[0])
 
     # -- discovery ---------------------------------------------------------------------------
     def _expected(self) -> dict[str, str]:
@@ -267,12 +254,7 @@ class DdsIut:
         return self.link.write(topic, cdr.encode(msg))
 
     def _check_envelope(self, cmd_json: dict[str, Any]) -> None:
-        from conformance.safety import ENVELOPE
-
-        problems = ENVELOPE.violations(cmd_json, self.target.side)
-        if problems:
-            raise ValueError("refused: a command outside the safety envelope towards real hardware: "
-                             + "; ".join(problems[:3]))
+        check_envelope(cmd_json, self.target.side)
 
     def record(self, duration_s: float) -> list[DdsSample]:
         """Every sample sent or received during the next ``duration_s`` seconds (bounded)."""
@@ -310,18 +292,11 @@ class DdsIut:
         self._closed = True
         if self._sim is not None:
             self._sim.stop()
-        if self._peer is not None:
-            self._peer.stop()
-            if self._capture is not None:
-                self._capture.event("dds", "close", exit=self._peer.describe_exit())
-            self._peer.close()
+        self._stop_peer()
         link = getattr(self, "link", None)
         if link is not None:
             link.close()
-        if self._config_dir is not None:
-            self._config_dir.cleanup()
-        if self._capture is not None and self._own_capture:
-            self._capture.close()
+        self._release()
 
     def __enter__(self) -> Self:
         return self
@@ -351,14 +326,5 @@ def open_dds(body: str, **options: Any) -> DdsIut:
     reject_unknown("dds", options, OPTIONS)
     allow = bool(options.pop("allow_hardware", False))
     target = target_from_body(body, launch=options.pop("launch", None), allow_hardware=allow)
-    timeout = options.get("discovery_timeout", DEFAULT_DISCOVERY_TIMEOUT)
-    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not 0 < timeout <= 600:
-        raise IutSpecError(f"dds: discovery_timeout must be a number of seconds in (0, 600], not {timeout!r}")
-    try:
-        return DdsIut(target, allow_hardware=allow, **options)
-    except (IutSpecError, IutUnreachable):
-        raise
-    except ValueError as exc:
-        raise IutSpecError(f"dds: {exc}") from None
-    except Exception as exc:  # Cyclone refused the domain/config: nothing reachable
-        raise IutUnreachable(f"{target.spec()}: cannot create the DDS participant: {type(exc).__name__}: {exc}") from exc
+    check_discovery_timeout(options, DEFAULT_DISCOVERY_TIMEOUT)
+    return construct(DdsIut, target, allow, options)

@@ -1,0 +1,94 @@
+"""What the two DDS adapters (``dds.DdsIut`` and ``bridge_role.BridgeIut``) share.
+
+- :class:`LaunchesPeer`: launching the IUT with the adapter's generated Cyclone config (a file in
+  a private temporary folder, also named by ``CYCLONEDDS_URI``), stopping it and releasing the
+  folder and an own capture on close. The adapter sets ``target``, ``_capture``, ``_own_capture``,
+  ``_peer`` (None) and ``_config_dir`` (None) first.
+- :func:`check_envelope`: with ``allow_hardware``, a command outside the safety envelope is
+  refused with ValueError before any byte goes out.
+- :func:`check_discovery_timeout` and :func:`construct`: the factory's option check and its
+  mapping of what the constructor raises (bad values: IutSpecError; Cyclone refusing the
+  domain or config: IutUnreachable).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from conformance.adapters.base import IutUnreachable
+from conformance.adapters.dds_config import DdsTarget
+from conformance.adapters.launch import LaunchedPeer
+from conformance.adapters.spec import IutSpecError
+
+
+class LaunchesPeer:
+    """The launched-IUT half of a DDS adapter (see the module docstring)."""
+
+    target: DdsTarget
+    _capture: Any
+    _own_capture: bool
+    _peer: LaunchedPeer | None
+    _config_dir: tempfile.TemporaryDirectory[str] | None
+
+    @property
+    def peer(self) -> LaunchedPeer | None:
+        """The launched IUT process, if the spec had ``launch=``."""
+        return self._peer
+
+    def _launch_peer(self, cmd: str, env: dict[str, str] | None, cwd: str | None, *, prefix: str,
+                     **placeholders: Any) -> None:
+        """Start ``cmd`` with ``{domain}``, ``{side}``, ``{config}`` and ``placeholders`` filled in."""
+        self._config_dir = tempfile.TemporaryDirectory(prefix=prefix)
+        config = Path(self._config_dir.name) / "cyclonedds.xml"
+        config.write_text(self.target.cyclone_xml(), encoding="utf-8")
+        child_env = dict(os.environ if env is None else env, CYCLONEDDS_URI=f"file://{config}")
+        self._peer = LaunchedPeer(cmd, env=child_env, cwd=cwd, domain=self.target.domain, side=self.target.side,
+                                  config=str(config), **placeholders)
+        if self._capture is not None:
+            self._capture.event("dds", "start", argv=self._peer.argv, pid=self._peer.proc.pid)
+
+    def _stop_peer(self) -> None:
+        """Stop the launched IUT (its whole process group), noting how it ended in the capture."""
+        if self._peer is not None:
+            self._peer.stop()
+            if self._capture is not None:
+                self._capture.event("dds", "close", exit=self._peer.describe_exit())
+            self._peer.close()
+
+    def _release(self) -> None:
+        """Remove the generated config and close the capture if the adapter opened it."""
+        if self._config_dir is not None:
+            self._config_dir.cleanup()
+        if self._capture is not None and self._own_capture:
+            self._capture.close()
+
+
+def check_envelope(cmd_json: dict[str, Any], side: str) -> None:
+    """ValueError if the command (JSON mapping) lies outside ``conformance.safety.ENVELOPE``."""
+    from conformance.safety import ENVELOPE
+
+    problems = ENVELOPE.violations(cmd_json, side)
+    if problems:
+        raise ValueError("refused: a command outside the safety envelope towards real hardware: "
+                         + "; ".join(problems[:3]))
+
+
+def check_discovery_timeout(options: dict[str, Any], default: float) -> None:
+    timeout = options.get("discovery_timeout", default)
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not 0 < timeout <= 600:
+        raise IutSpecError(f"dds: discovery_timeout must be a number of seconds in (0, 600], not {timeout!r}")
+
+
+def construct(cls: Any, target: DdsTarget, allow: bool, options: dict[str, Any]) -> Any:
+    """``cls(target, allow_hardware=allow, **options)``, its failures as spec or reachability errors."""
+    try:
+        return cls(target, allow_hardware=allow, **options)
+    except (IutSpecError, IutUnreachable):
+        raise
+    except ValueError as exc:
+        raise IutSpecError(f"dds: {exc}") from None
+    except Exception as exc:  # Cyclone refused the domain/config: nothing reachable
+        raise IutUnreachable(f"{target.spec()}: cannot create the DDS participant: {type(exc).__name__}: {exc}") from exc
