@@ -13,14 +13,11 @@ configuration.
 from __future__ import annotations
 
 import argparse
-import json
-import signal
 import sys
-import threading
 from collections.abc import Callable
 from typing import Any
 
-from conformance.cli import EXIT_OK, EXIT_UNREACHABLE, EXIT_USAGE
+from conformance.cli import EXIT_UNREACHABLE, EXIT_USAGE
 
 # profile (name or path) -> frames function (conformance.sim.bridge.Frames); imported lazily so
 # the CLI does not load Cyclone DDS for other verbs
@@ -51,6 +48,7 @@ def _run(args: argparse.Namespace, make_frames: MakeFrames | None = None, name: 
 
     from conformance.adapters.spec import IutSpecError
     from conformance.sim.bridge import BridgeNode
+    from conformance.sim.cli import serve_until_stopped
 
     try:
         frames = make_frames(args.profile) if make_frames is not None else None
@@ -62,18 +60,8 @@ def _run(args: argparse.Namespace, make_frames: MakeFrames | None = None, name: 
     except (OSError, serial.SerialException) as exc:
         print(f"dex3-conformance bridge: cannot open {args.tty}: {exc}", file=sys.stderr)
         return EXIT_UNREACHABLE
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
-    try:
-        print(json.dumps({"event": "ready", "bridge": name, "domain": args.domain, "side": args.side,
-                          "tty": args.tty, "profile": args.profile}), flush=True)
-        stop.wait(args.duration)
-    finally:
-        stats = node.stats()
-        node.close()
-    print(json.dumps({"event": "stopped", **stats}), flush=True)
-    return EXIT_OK
+    return serve_until_stopped(node, lambda: {"bridge": name, "domain": args.domain, "side": args.side,
+                                              "tty": args.tty, "profile": args.profile}, args.duration)
 
 
 def main(argv: list[str] | None = None, make_frames: MakeFrames | None = None, name: str = "reference") -> int:

@@ -15,6 +15,8 @@ import json
 import signal
 import sys
 import threading
+from collections.abc import Callable
+from typing import Any
 
 from conformance.cli import EXIT_OK, EXIT_USAGE
 
@@ -48,14 +50,21 @@ def _run(args: argparse.Namespace) -> int:
     except (IutSpecError, ValueError) as exc:
         print(f"dex3-conformance sim: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    return serve_until_stopped(node, lambda: {"domain": args.domain, "rate_hz": args.rate,
+                                              "hands": {h.params.side: {"cmd": h.cmd_topic,
+                                                                        "state": list(h.state_topics)}
+                                                        for h in node.hands}}, args.duration)
+
+
+def serve_until_stopped(node: Any, ready: Callable[[], dict[str, Any]], duration: float | None) -> int:
+    """Print ``{"event": "ready", **ready()}``, run until SIGTERM, SIGINT or ``duration`` seconds,
+    then close ``node`` and print ``{"event": "stopped", **node.stats()}`` (the sim and bridge verbs)."""
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     try:
-        print(json.dumps({"event": "ready", "domain": args.domain, "rate_hz": args.rate,
-                          "hands": {h.params.side: {"cmd": h.cmd_topic, "state": list(h.state_topics)}
-                                    for h in node.hands}}), flush=True)
-        stop.wait(args.duration)
+        print(json.dumps({"event": "ready", **ready()}), flush=True)
+        stop.wait(duration)
     finally:
         stats = node.stats()
         node.close()
