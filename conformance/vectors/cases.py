@@ -39,6 +39,33 @@ class IutCase:
     variants: dict[str, Judge] = field(default_factory=dict)  # "key=value" -> judge of that variant's answer
 
 
+def problems_per_test(doc: dict[str, Any], file: str, judge: Callable[[dict[str, Any], dict[str, Any]], None],
+                      catch: tuple[type[Exception], ...] = (Mismatch,)) -> list[Problem]:
+    """``judge(group, test)`` for every test of ``doc``; an exception of a ``catch`` type becomes a
+    Problem of that test (of ``file``), anything else propagates."""
+    out: list[Problem] = []
+    for g in doc["testGroups"]:
+        for t in g["tests"]:
+            try:
+                judge(g, t)
+            except catch as exc:
+                out.append(Problem(file, t["tcId"], str(exc)))
+    return out
+
+
+def expect_reference_error(call: Callable[[], Any], error: type[Exception], kind: str,
+                           otherwise: str | Callable[[Any], str]) -> None:
+    """Mismatch unless ``call()`` raises ``error`` with this ``kind``; if it returns instead, the
+    Mismatch says ``otherwise`` (or ``otherwise(result)``)."""
+    try:
+        result = call()
+    except error as exc:
+        if exc.kind != kind:  # type: ignore[attr-defined]
+            raise Mismatch(f"reference error kind is {exc.kind!r}") from None  # type: ignore[attr-defined]
+        return
+    raise Mismatch(otherwise if isinstance(otherwise, str) else otherwise(result))
+
+
 def replies_by_case(iut: Any, cases: list[IutCase], chunk: int) -> Iterator[tuple[IutCase, list[Reply]]]:
     """Each case with its replies, the requests pipelined ``chunk`` cases per ``iut.call_many``.
 

@@ -24,7 +24,9 @@ from conformance.vectors.cases import (
     Mismatch,
     Problem,
     expect_error,
+    expect_reference_error,
     expect_result,
+    problems_per_test,
 )
 from conformance.vectors.fmt import u32_hex
 from conformance.vectors.spec import FileSpec, GroupSpec, Note, TestSpec
@@ -117,30 +119,22 @@ def schema() -> dict[str, Any]:
 
 
 def check(doc: dict[str, Any]) -> list[Problem]:
-    out: list[Problem] = []
-    for g in doc["testGroups"]:
-        for t in g["tests"]:
-            data = bytes.fromhex(t["data"])
-            try:
-                if g["type"] == "CrcTest":
-                    want = _valid("", data, "", [])
-                    if {k: t[k] for k in want.data} != want.data:
-                        raise Mismatch(f"reference gives {want.data}")
-                    if crc32_core(int(w, 16) for w in t["words"]) != int(t["crc"], 16):
-                        raise Mismatch("crc32_core over 'words' disagrees with 'crc'")
-                    if ("WordOrderBlind" in t["flags"]) != ("WordOrderBlind" in want.flags):
-                        raise Mismatch("WordOrderBlind flag is wrong")
-                else:
-                    try:
-                        crc32_bytes(data)
-                    except CrcLengthError as exc:
-                        if exc.kind != t["error"]:
-                            raise Mismatch(f"reference error kind is {exc.kind!r}") from None
-                        continue
-                    raise Mismatch("reference computes a CRC for it")
-            except Mismatch as exc:
-                out.append(Problem(NAME, t["tcId"], str(exc)))
-    return out
+    return problems_per_test(doc, NAME, _check_test)
+
+
+def _check_test(g: dict[str, Any], t: dict[str, Any]) -> None:
+    data = bytes.fromhex(t["data"])
+    if g["type"] == "CrcTest":
+        want = _valid("", data, "", [])
+        if {k: t[k] for k in want.data} != want.data:
+            raise Mismatch(f"reference gives {want.data}")
+        if crc32_core(int(w, 16) for w in t["words"]) != int(t["crc"], 16):
+            raise Mismatch("crc32_core over 'words' disagrees with 'crc'")
+        if ("WordOrderBlind" in t["flags"]) != ("WordOrderBlind" in want.flags):
+            raise Mismatch("WordOrderBlind flag is wrong")
+    else:
+        expect_reference_error(lambda: crc32_bytes(data), CrcLengthError, t["error"],
+                               "reference computes a CRC for it")
 
 
 def iut_cases(doc: dict[str, Any]) -> list[IutCase]:

@@ -17,7 +17,9 @@ from conformance.vectors.cases import (
     Mismatch,
     Problem,
     expect_error,
+    expect_reference_error,
     expect_result,
+    problems_per_test,
     result_of,
 )
 from conformance.vectors.spec import FileSpec, GroupSpec, Note, TestSpec
@@ -210,35 +212,27 @@ def schema() -> dict[str, Any]:
 
 
 def check(doc: dict[str, Any]) -> list[Problem]:
-    out: list[Problem] = []
-    for g in doc["testGroups"]:
-        for t in g["tests"]:
-            data = bytes.fromhex(t["frame"])
+    return problems_per_test(doc, NAME, _check_test, (Mismatch, FrameError))
+
+
+def _check_test(g: dict[str, Any], t: dict[str, Any]) -> None:
+    data = bytes.fromhex(t["frame"])
+    if g["type"] == "FrameTest":
+        f = decode_frame(data)
+        if f.to_dict() != t["fields"]:
+            raise Mismatch(f"decodes to {f.to_dict()}")
+        if MotorCmdFrame.from_dict(t["fields"]).encode() != data:
+            raise Mismatch("encoding 'fields' does not give 'frame'")
+        if t["result"] != ("acceptable" if f.res else "valid"):
+            raise Mismatch("result must be acceptable exactly when res != 0")
+        if f.res:
             try:
-                if g["type"] == "FrameTest":
-                    f = decode_frame(data)
-                    if f.to_dict() != t["fields"]:
-                        raise Mismatch(f"decodes to {f.to_dict()}")
-                    if MotorCmdFrame.from_dict(t["fields"]).encode() != data:
-                        raise Mismatch("encoding 'fields' does not give 'frame'")
-                    if t["result"] != ("acceptable" if f.res else "valid"):
-                        raise Mismatch("result must be acceptable exactly when res != 0")
-                    if f.res:
-                        try:
-                            decode_frame(data, reserved="error")
-                            raise Mismatch("strict reserved-byte decoding accepts it")
-                        except ReservedByteError:
-                            pass
-                else:
-                    try:
-                        decode_frame(data)
-                        raise Mismatch("reference decodes it")
-                    except FrameError as exc:
-                        if exc.kind != t["error"]:
-                            raise Mismatch(f"reference error kind is {exc.kind!r}") from None
-            except (Mismatch, FrameError) as exc:
-                out.append(Problem(NAME, t["tcId"], str(exc)))
-    return out
+                decode_frame(data, reserved="error")
+                raise Mismatch("strict reserved-byte decoding accepts it")
+            except ReservedByteError:
+                pass
+    else:
+        expect_reference_error(lambda: decode_frame(data), FrameError, t["error"], "reference decodes it")
 
 
 def iut_cases(doc: dict[str, Any]) -> list[IutCase]:

@@ -15,7 +15,7 @@ from conformance.hand.model import (
     normalise,
 )
 from conformance.vectors import schemas as S
-from conformance.vectors.cases import IutCase, Mismatch, Problem
+from conformance.vectors.cases import IutCase, Mismatch, Problem, problems_per_test
 from conformance.vectors.fmt import f64_bits, f64_from_bits, f64_from_json, f64_json
 from conformance.vectors.spec import FileSpec, GroupSpec, Note, TestSpec
 
@@ -160,29 +160,26 @@ def _bits_value(shown: Any, bits: str) -> float:
 
 
 def check(doc: dict[str, Any]) -> list[Problem]:
-    out: list[Problem] = []
-    for g in doc["testGroups"]:
-        for t in g["tests"]:
-            try:
-                if g["type"] == "JointMapTest":
-                    urdf = idl_to_urdf(g["side"])
-                    if HAND.joints[t["idlIndex"]] != t["joint"] or urdf[t["idlIndex"]] != t["urdf"]:
-                        raise Mismatch(f"reference maps {t['idlIndex']} to {HAND.joints[t['idlIndex']]}, "
-                                       f"{urdf[t['idlIndex']]}")
-                    continue
-                if g["type"] == "NormaliseTest":
-                    lo, hi = limits(g["side"])
-                    if (list(lo), list(hi)) != (g["qMin"], g["qMax"]):
-                        raise Mismatch("group limits differ from the hand model")
-                    want = normalise_test(g["side"], t["idlIndex"], _bits_value(t["q"], t["qBits"]), "", [])
-                else:
-                    want = pressure_test(_bits_value(t["raw"], t["rawBits"]), "", [])
-                got = {k: t.get(k) for k in want.data}
-                if got != want.data or t["result"] != want.result:
-                    raise Mismatch(f"reference gives {want.data} ({want.result})")
-            except Mismatch as exc:
-                out.append(Problem(NAME, t["tcId"], str(exc)))
-    return out
+    return problems_per_test(doc, NAME, _check_test)
+
+
+def _check_test(g: dict[str, Any], t: dict[str, Any]) -> None:
+    if g["type"] == "JointMapTest":
+        urdf = idl_to_urdf(g["side"])
+        if HAND.joints[t["idlIndex"]] != t["joint"] or urdf[t["idlIndex"]] != t["urdf"]:
+            raise Mismatch(f"reference maps {t['idlIndex']} to {HAND.joints[t['idlIndex']]}, "
+                           f"{urdf[t['idlIndex']]}")
+        return
+    if g["type"] == "NormaliseTest":
+        lo, hi = limits(g["side"])
+        if (list(lo), list(hi)) != (g["qMin"], g["qMax"]):
+            raise Mismatch("group limits differ from the hand model")
+        want = normalise_test(g["side"], t["idlIndex"], _bits_value(t["q"], t["qBits"]), "", [])
+    else:
+        want = pressure_test(_bits_value(t["raw"], t["rawBits"]), "", [])
+    got = {k: t.get(k) for k in want.data}
+    if got != want.data or t["result"] != want.result:
+        raise Mismatch(f"reference gives {want.data} ({want.result})")
 
 
 def iut_cases(doc: dict[str, Any]) -> list[IutCase]:

@@ -14,7 +14,9 @@ from conformance.vectors.cases import (
     Mismatch,
     Problem,
     expect_error,
+    expect_reference_error,
     expect_result,
+    problems_per_test,
 )
 from conformance.vectors.spec import FileSpec, GroupSpec, Note, TestSpec
 
@@ -96,28 +98,20 @@ def schema() -> dict[str, Any]:
 
 def check(doc: dict[str, Any]) -> list[Problem]:
     """Recompute every test with the reference codec."""
-    out: list[Problem] = []
-    for g in doc["testGroups"]:
-        for t in g["tests"]:
-            try:
-                if g["type"] == "RisModeUnpackTest":
-                    want = _mode_test(int(t["mode"], 16))
-                    got = {k: t[k] for k in want.data}
-                    if got != want.data or t["result"] != want.result:
-                        raise Mismatch(f"reference gives {want.data} ({want.result})")
-                    if pack_mode(t["motorId"], t["status"], t["timeout"]) != int(t["mode"], 16):
-                        raise Mismatch("pack does not give the byte back")
-                else:
-                    try:
-                        pack_mode(t["motorId"], t["status"], t["timeout"])
-                    except FieldRangeError as exc:
-                        if exc.kind != t["error"]:
-                            raise Mismatch(f"reference error kind is {exc.kind!r}") from None
-                        continue
-                    raise Mismatch("reference packs it")
-            except Mismatch as exc:
-                out.append(Problem(NAME, t["tcId"], str(exc)))
-    return out
+    return problems_per_test(doc, NAME, _check_test)
+
+
+def _check_test(g: dict[str, Any], t: dict[str, Any]) -> None:
+    if g["type"] == "RisModeUnpackTest":
+        want = _mode_test(int(t["mode"], 16))
+        got = {k: t[k] for k in want.data}
+        if got != want.data or t["result"] != want.result:
+            raise Mismatch(f"reference gives {want.data} ({want.result})")
+        if pack_mode(t["motorId"], t["status"], t["timeout"]) != int(t["mode"], 16):
+            raise Mismatch("pack does not give the byte back")
+    else:
+        expect_reference_error(lambda: pack_mode(t["motorId"], t["status"], t["timeout"]), FieldRangeError,
+                               t["error"], "reference packs it")
 
 
 def iut_cases(doc: dict[str, Any]) -> list[IutCase]:

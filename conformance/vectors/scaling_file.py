@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 from conformance.adapters.base import Reply
@@ -25,6 +26,7 @@ from conformance.vectors.cases import (
     Skipped,
     expect_error,
     expect_f64,
+    expect_reference_error,
     expect_result,
     result_of,
 )
@@ -275,12 +277,8 @@ def check(doc: dict[str, Any]) -> list[Problem]:
                         raise Mismatch(f"reference gives {want.data} ({want.result})")
                     continue
                 if g["type"] == "ScaleToRawInvalidTest":
-                    try:
-                        raw = p.field_to_raw(field, x)
-                        raise Mismatch(f"reference gives raw {raw}")
-                    except NonFiniteError as exc:
-                        if exc.kind != t["error"]:
-                            raise Mismatch(f"reference error kind is {exc.kind!r}") from None
+                    expect_reference_error(partial(p.field_to_raw, field, x), NonFiniteError, t["error"],
+                                           lambda raw: f"reference gives raw {raw}")
                     continue
                 by_mode = {m: p.field_to_raw(field, x, rounding=m) for m in ROUNDING_MODES}
                 if by_mode != t["rawByRounding"] or t["raw"] != by_mode[p.rounding]:
