@@ -49,10 +49,11 @@ class CodecCheck:
     batch: int = 8  # most inputs drawn into one pipelined batch (one Hypothesis example)
 
     def cases(self, ctx: CheckContext) -> list[Case]:
-        raise NotImplementedError
+        # A catalogue entry of kind "cases" needs this; the runner never calls it otherwise.
+        raise TypeError(f"{type(self).__name__} enumerates no cases: its catalogue kind must be 'property'")
 
     def strategy(self, ctx: CheckContext) -> Any:
-        raise NotImplementedError
+        raise TypeError(f"{type(self).__name__} has no Hypothesis strategy: its catalogue kind must be 'cases'")
 
     def judge(self, args: dict[str, Any], expected: Outcome, got: Outcome,
               variants: dict[str, Outcome], ctx: CheckContext) -> Judgement:

@@ -40,7 +40,8 @@ class _Encode(CodecCheck):
     msg_key = ""
 
     def legacy(self, msg: dict[str, Any]) -> str | None:
-        raise NotImplementedError
+        """The message in the legacy layout (hex), for diagnosis; each encode check defines it."""
+        raise TypeError(f"{type(self).__name__} must say how its message looks in the legacy layout")
 
     def judge(self, args: dict[str, Any], expected: Outcome, got: Outcome,
               variants: dict[str, Outcome], ctx: CheckContext) -> Judgement:
