@@ -4,7 +4,7 @@ with every field exact (floats compared bit for bit, signalling NaN payloads inc
 same program built from a wrong IDL (MotorCmd_ q/dq swapped) is reported as a type mismatch, not
 as silence (P-DDS-1, P-DDS-2). Domains 30..32; every wait is bounded.
 
-The C peer prints every message as JSON lines with each float as "f32:XXXXXXXX" (its bits), so the
+The C peer prints every message as JSON lines with each float as "f32:HHHHHHHH" (its bits), so the
 comparison never goes through a decimal conversion. If the peer cannot be built the tests FAIL
 with the build output (cyclonedds-dev, cyclonedds-tools and libcjson-dev are bootstrap deps).
 """

@@ -23,7 +23,7 @@ from conformance.vectors.fmt import f64_from_json, f64_json
 
 
 def float_from_json(value: Any, name: str) -> float:
-    """A shim float: a JSON number, or "nan" / "inf" / "-inf" / "f32:XXXXXXXX"."""
+    """A shim float: a JSON number, or "nan" / "inf" / "-inf" / "f32:HHHHHHHH"."""
     if isinstance(value, bool):
         raise IutError("invalid", f"{name} must be a number, not a boolean")
     if isinstance(value, str) and value.startswith("f32:") and len(value) == 12:
@@ -38,7 +38,7 @@ def float_from_json(value: Any, name: str) -> float:
             return f64_from_json(value)
         except ValueError:
             pass
-    raise IutError("invalid", f"{name} must be a number, 'nan', 'inf', '-inf' or 'f32:XXXXXXXX', not {value!r}")
+    raise IutError("invalid", f"{name} must be a number, 'nan', 'inf', '-inf' or 'f32:HHHHHHHH', not {value!r}")
 
 
 # A shim double on output: one convention, kept in conformance.vectors.fmt.

@@ -11,7 +11,7 @@ Floats compare by the ``floats`` rule the caller names:
   scale or multiply by its inverse).
 
 Float fields may also arrive as the shim's strings ``"nan"``, ``"inf"``, ``"-inf"``,
-``"f32:XXXXXXXX"``; NaNs are equal to NaNs of any payload except under ``"exact"`` with ``f32:``
+``"f32:HHHHHHHH"``; NaNs are equal to NaNs of any payload except under ``"exact"`` with ``f32:``
 strings on both sides (then the bits must agree; also under ``"f32"``).
 """
 

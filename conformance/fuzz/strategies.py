@@ -42,7 +42,7 @@ F32_NORMAL_MIN = f32_from_bits(0x00800000)
 
 # -- JSON floats (shim protocol) ----------------------------------------------------------------
 def json_float(x: float) -> float | str:
-    """A float as the shim carries it: a number, ``"inf"``/``"-inf"``, or ``"f32:XXXXXXXX"`` for NaN."""
+    """A float as the shim carries it: a number, ``"inf"``/``"-inf"``, or ``"f32:HHHHHHHH"`` for NaN."""
     if math.isnan(x):
         return f"f32:{f32_bits(x):08x}"
     if math.isinf(x):

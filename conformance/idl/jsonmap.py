@@ -5,7 +5,7 @@ Mapping (callers may rely on it):
 - arrays and sequences are JSON arrays (arrays of exactly their length);
 - integers are JSON integers in the IDL type's range (``mode`` is a number 0..255);
 - float32 values are a JSON number, or one of the strings ``"nan"`` (quiet NaN 0x7fc00000),
-  ``"inf"``, ``"-inf"``, or ``"f32:XXXXXXXX"`` (8 lowercase hex digits: the exact IEEE-754
+  ``"inf"``, ``"-inf"``, or ``"f32:HHHHHHHH"`` (8 lowercase hex digits: the exact IEEE-754
   binary32 bits). Output uses ``"f32:..."`` for every NaN (payloads survive), ``"inf"``/``"-inf"``
   for infinities, and a plain number otherwise (``-0.0`` stays the number ``-0.0``). Numbers on
   input are rounded to the nearest float32.
@@ -66,7 +66,7 @@ def float_from_json(value: Any) -> float:
         raise JsonMappingError("expected a float (number or string), got a boolean")
     if isinstance(value, (int, float)):
         if isinstance(value, float) and not math.isfinite(value):
-            raise JsonMappingError('non-finite numbers are not JSON: use "nan", "inf", "-inf" or "f32:XXXXXXXX"')
+            raise JsonMappingError('non-finite numbers are not JSON: use "nan", "inf", "-inf" or "f32:HHHHHHHH"')
         try:
             return f32_from_bits(f32_bits(float(value)))
         except OverflowError:
