@@ -33,17 +33,37 @@ _VERB_MODULES = [
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from conformance import __version__
-
     parser = argparse.ArgumentParser(
         prog="dex3-conformance",
         description="Conformance, fuzzing and golden vectors for the Unitree Dex3-1 hand.",
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("--version", action=_Version, nargs=0,
+                        help="print the harness version and the versions of its golden vector files, then exit")
     sub = parser.add_subparsers(dest="verb", metavar="VERB")
     for name in _VERB_MODULES:
         importlib.import_module(name).register(sub)
     return parser
+
+
+class _Version(argparse.Action):
+    """``--version``: the harness and, per shipped vector file, its algorithm, test count and
+    content digest (two installations judge alike only when these lines are equal)."""
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> None:
+        from conformance import __version__
+        from conformance.vectors.location import VectorsMissing, builtin_vector_dir, file_versions
+
+        lines = [f"dex3-conformance {__version__}"]
+        try:
+            folder = builtin_vector_dir()
+        except VectorsMissing as exc:
+            lines.append(f"golden vectors: none ({exc})")
+        else:
+            lines.append(f"golden vectors ({folder}):")
+            lines += [f"  {v['file']:<18} {v['algorithm']:<26} {v['tests']:>4} tests  sha256 {v['sha256']}"
+                      for v in file_versions(folder)]
+        print("\n".join(lines))
+        parser.exit(0)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,8 +1,11 @@
 """Vector checks (catalogue kind ``vectors``): every test of one golden vector file, judged by
 the vectors package's own judge against the file's expected result.
 
-The vector directory is ``RunSettings.vectors`` (``--vectors DIR``), else ``./vectors``, else
-the ``vectors/`` beside the installed package (a source checkout). A case's --case token is
+The vector directory is ``RunSettings.vectors`` (``--vectors DIR``), else the vectors shipped
+with the harness (:mod:`conformance.vectors.location`; never a folder that happens to be in the
+working directory). A vector file the directory lacks, or vectors for another profile, make the
+check ``skipped`` with ``missing`` set: the harness's own data is missing, so a MUST check so
+skipped makes the run an installation error (exit 2), never CONFORMANT. A case's --case token is
 ``tcN``; a vector whose op the IUT does not list, or that the IUT answers ``unsupported``, is
 counted as skipped, and a file with nothing runnable makes the check ``skipped``.
 
@@ -17,7 +20,6 @@ rounding), and then only where the variant changes the reference's answer.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 from typing import Any
 
 from conformance.adapters.base import IutError, IutFailure, IutUnreachable
@@ -25,12 +27,6 @@ from conformance.checks.catalogue import CheckSpec
 from conformance.checks.verdict import CaseFailure, CheckResult, Verdict, worse
 
 CHUNK = 512
-
-
-def vector_dir(explicit: str | None) -> Path | None:
-    candidates = [Path(explicit)] if explicit else [Path.cwd() / "vectors",
-                                                    Path(__file__).resolve().parents[2] / "vectors"]
-    return next((p for p in candidates if p.is_dir()), None)
 
 
 def _tests_by_id(doc: dict[str, Any]) -> dict[int, dict[str, Any]]:
@@ -49,14 +45,23 @@ def _reply_json(reply: Any) -> Any:
 def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -> CheckResult:
     from conformance.vectors.cases import Mismatch, Skipped, replies_by_case
     from conformance.vectors.kinds import BY_ALGORITHM
+    from conformance.vectors.location import VectorDirError, VectorsMissing, vector_dir
 
     if spec.profile and settings.profile != spec.profile:
-        return CheckResult(spec.id, Verdict.SKIPPED, f"the vectors are for profile {spec.profile!r}; "
-                           f"this run uses {settings.profile!r}")
-    folder = vector_dir(getattr(settings, "vectors", None))
-    path = folder / spec.vectors if folder else None
-    if path is None or not path.is_file():
-        return CheckResult(spec.id, Verdict.SKIPPED, f"no golden vector file {spec.vectors} (give --vectors DIR)")
+        why = (f"the vectors are for profile {spec.profile!r}; this run uses {settings.profile!r} "
+               "(give --vectors DIR holding vectors for that profile)")
+        return CheckResult(spec.id, Verdict.SKIPPED, why, missing=why)
+    try:
+        folder = vector_dir(getattr(settings, "vectors", None))
+    except VectorDirError as exc:
+        from conformance.suite.runner import SuiteUsageError
+        raise SuiteUsageError(str(exc)) from None
+    except VectorsMissing as exc:
+        return CheckResult(spec.id, Verdict.SKIPPED, str(exc), missing=str(exc))
+    path = folder / spec.vectors
+    if not path.is_file():
+        why = f"no golden vector file {spec.vectors} in {folder}"
+        return CheckResult(spec.id, Verdict.SKIPPED, why, missing=why)
     doc = json.loads(path.read_text("utf-8"))
     cases = BY_ALGORITHM[doc["algorithm"]].iut_cases(doc)
     if settings.case is not None:

@@ -24,7 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     v = vsub.add_parser("verify", help="check vector files against their schemas and the reference codec, "
                                        "or run them against an IUT")
     v.add_argument("files", nargs="*", type=Path, help="vector files (default: every vector file in --dir)")
-    v.add_argument("--dir", type=Path, default=Path("vectors"), help="vector directory (default: vectors)")
+    v.add_argument("--dir", type=Path, default=None,
+                   help="vector directory (default: the vectors shipped with the harness)")
     v.add_argument("--iut", metavar="SPEC", help="run the vectors against this implementation under test "
                                                  "(e.g. python:MODULE:OBJECT, process:CMD)")
     v.add_argument("--iut-opt", action="append", default=[], metavar="KEY=VALUE", help="adapter option")
@@ -60,12 +61,15 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _files(args: argparse.Namespace) -> list[Path] | None:
+    from conformance.vectors.location import VectorDirError, vector_dir
     from conformance.vectors.verify import vector_files
 
     if args.files:
         return list(args.files)
-    if not args.dir.is_dir():
-        print(f"error: no vector directory {args.dir}", file=sys.stderr)
+    try:
+        args.dir = vector_dir(args.dir)
+    except VectorDirError as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return None
     return vector_files(args.dir)
 
