@@ -1,10 +1,13 @@
 """pytest plugin (entry point ``pytest11``): ``pytest --dex3-iut SPEC`` turns the catalogue into
-test items, one per check, so ``--junitxml``, ``-k``, ``-x`` and xdist work as usual.
+test items, one per check, so ``--junitxml``, ``-k``, ``-x`` and xdist work as usual. The items
+are the checks ``dex3-conformance run`` would select: without ``--dex3-role``, those the IUT's
+adapter can reach (so the IUT is opened at collection); with it, every check of those roles.
 
 Items are named ``dex3::CHECK-ID`` (node id ``dex3-conformance::CHECK-ID``) and carry the
 markers ``dex3_<role>`` and ``dex3_<level>``. A failing verdict fails the item with the check's
-report (input, expected, got, replay command); ``skipped`` skips it with the reason;
-``acceptable`` passes. Without ``--dex3-iut`` the plugin adds nothing. Each pytest process
+report (input, expected, got, replay command); ``skipped`` skips it with the reason, except
+a MUST check skipped for want of the harness's own data (no golden vector file: an incomplete
+installation), which fails; ``acceptable`` passes. Without ``--dex3-iut`` the plugin adds nothing. Each pytest process
 (each xdist worker) opens the IUT once, on first use, and closes it at the end of the session.
 """
 
@@ -28,6 +31,8 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     g.addoption("--dex3-role", action="append", default=[], help="only checks of this role (repeatable)")
     g.addoption("--dex3-max-examples", type=int, default=None)
     g.addoption("--dex3-iut-opt", action="append", default=[], metavar="KEY=VALUE")
+    g.addoption("--dex3-vectors", default=None, metavar="DIR",
+                help="golden vector directory (default: the vectors shipped with the harness)")
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -54,6 +59,8 @@ class CheckItem(pytest.Item):
         iut, settings = _iut(self.config)
         result = run_suite(iut, [self.spec], settings).results[0]
         self.user_properties.append(("verdict", result.verdict.value))
+        if result.missing and self.spec.level == "MUST":
+            raise Dex3Failure(f"INCOMPLETE INSTALLATION {self.spec.id} [MUST]: {result.missing}")
         if result.verdict.value == "skipped":
             pytest.skip(result.message)
         if result.failing:
@@ -82,9 +89,14 @@ def _describe(spec: Any, r: Any) -> str:
 class CatalogueCollector(pytest.Collector):
     def collect(self) -> list[pytest.Item]:
         from conformance.checks.catalogue import select
+        from conformance.suite.select import reachable
 
         roles = self.config.getoption("dex3_role")
-        return [CheckItem.from_parent(self, name=s.id, spec=s) for s in select(roles=roles)]
+        specs = select(roles=roles)
+        if not roles:  # as `run` selects: what the IUT's adapter can reach (explicit roles: all of them)
+            iut, _ = _iut(self.config)
+            specs = [s for s in specs if reachable(s, iut)]
+        return [CheckItem.from_parent(self, name=s.id, spec=s) for s in specs]
 
 
 @pytest.hookimpl(tryfirst=True)
@@ -105,6 +117,7 @@ def _iut(config: pytest.Config) -> tuple[Any, Any]:
         settings = RunSettings(iut=config.getoption("dex3_iut"), profile=config.getoption("dex3_profile"),
                                side=config.getoption("dex3_side"), accepts=tuple(config.getoption("dex3_accept")),
                                max_examples=config.getoption("dex3_max_examples"),
+                               vectors=config.getoption("dex3_vectors"),
                                iut_options=parse_options(config.getoption("dex3_iut_opt")))
         ensure_sim_scheme()
         _STATE["iut"] = open_iut(settings.iut, **settings.iut_options)

@@ -41,9 +41,19 @@ def test_failures_report_the_check_and_x_stops_at_the_first(tmp_path: Path) -> N
 
 @pytest.mark.slow
 def test_xdist_and_skips(tmp_path: Path) -> None:
-    done = pytest_run(tmp_path, "--dex3-iut", REF, "-n", "2", "-k", "MODE or STATE")
+    # an explicit role selects every check of it: the hand role's are skipped (python: has no DDS)
+    done = pytest_run(tmp_path, "--dex3-iut", REF, "-n", "2", "-k", "MODE or STATE",
+                      "--dex3-role", "codec", "--dex3-role", "hand")
     assert done.returncode == 0, done.stdout[-3000:]
-    assert "4 passed" in done.stdout and "6 skipped" in done.stdout  # hand role: python: has no DDS
+    assert "4 passed" in done.stdout and "6 skipped" in done.stdout
+
+
+def test_items_are_the_checks_run_selects(tmp_path: Path) -> None:
+    """Without --dex3-role the items are what `run` selects for the IUT: a shim gets no hand-role
+    item (instead of one skipped item per check it cannot reach)."""
+    done = pytest_run(tmp_path, "--dex3-iut", REF, "-k", "MODE or STATE", "--collect-only", "-q")
+    assert done.returncode == 0, done.stdout[-3000:]
+    assert "MODE-001" in done.stdout and "STATE-001" not in done.stdout
 
 
 def test_without_the_option_the_plugin_adds_nothing(tmp_path: Path) -> None:

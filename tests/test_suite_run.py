@@ -230,8 +230,13 @@ def test_golden_vectors_run_and_replay_by_tcid(tmp_path: Path) -> None:
     assert f["case"].startswith("tc") and "crc.json tcId" in f["detail"] and f["expected"]["result"]
     assert main([*_replay(f["replay"]), "--no-progress"]) == 1
     assert main(["run", "--iut", REF, "--check", "VEC-002", "--case", f["case"], "--no-progress"]) == 0
-    code, report = run(tmp_path, "--iut", REF, "-k", "VEC", "--vectors", str(tmp_path / "none"), *FAST)
-    assert code == 1 and {x["verdict"] for x in report["results"]} == {"skipped"}
+    # a --vectors directory that does not exist is the user's mistake, said at once
+    assert main(["run", "--iut", REF, "-k", "VEC", "--vectors", str(tmp_path / "none"), "--no-progress"]) == 2
+    # one without the vector files: the VEC checks cannot run, an incomplete installation (exit 2), not a pass
+    (tmp_path / "empty").mkdir()
+    code, report = run(tmp_path, "--iut", REF, "-k", "VEC", "--vectors", str(tmp_path / "empty"), *FAST)
+    assert code == 2 and {x["verdict"] for x in report["results"]} == {"skipped"}
+    assert all("no golden vector file" in x["missing"] for x in report["results"]) and not report["conformant"]
 
 
 def test_default_run_is_the_simulator_and_it_conforms(tmp_path: Path) -> None:

@@ -112,6 +112,9 @@ class CheckResult:
     variant: str | None = None  # for acceptable: the declared variant that matched
     measurements: dict[str, Any] = field(default_factory=dict)
     duration_s: float = 0.0
+    # skipped for want of the harness's own data (no golden vector file, ...): the installation is
+    # incomplete, and a MUST check so skipped makes the run exit 2, never CONFORMANT
+    missing: str = ""
 
     @property
     def failing(self) -> bool:

@@ -1,5 +1,7 @@
 """JUnit XML: one <testcase> per check (classname ``dex3.AREA``, name the check id), failing
-verdicts as <failure type=VERDICT>, skipped as <skipped>, clause and level as properties."""
+verdicts as <failure type=VERDICT>, skipped as <skipped>, a MUST check skipped for want of the
+harness's own data (an incomplete installation) as <error type="missing">, clause and level as
+properties."""
 
 from __future__ import annotations
 
@@ -13,8 +15,10 @@ from conformance.suite.runner import SuiteReport
 def to_xml(report: SuiteReport) -> str:
     counts = report.counts()
     failures = sum(counts[v] for v in ("failed", "type-mismatch", "protocol-error", "timeout", "crashed"))
+    missing = {r.check_id for r in report.installation_problems}
     suite = ET.Element("testsuite", name="dex3-conformance", tests=str(len(report.results)),
-                       failures=str(failures), errors="0", skipped=str(counts["skipped"]),
+                       failures=str(failures), errors=str(len(missing)),
+                       skipped=str(counts["skipped"] - len(missing)),
                        time=f"{report.duration_s:.3f}", timestamp=report.started)
     props = ET.SubElement(suite, "properties")
     for k, v in (("iut", report.settings.iut), ("profile", report.settings.profile),
@@ -39,6 +43,8 @@ def to_xml(report: SuiteReport) -> str:
                     body.append(f"diagnosis: {f.diagnosis}")
                 body.append(f"replay: {f.replay}")
             el.text = "\n".join(body)
+        elif r.check_id in missing:
+            ET.SubElement(case, "error", type="missing", message=r.message[:500]).text = r.missing
         elif r.verdict.value == "skipped":
             ET.SubElement(case, "skipped", message=r.message)
         elif r.verdict.value == "acceptable":

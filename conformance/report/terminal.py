@@ -130,8 +130,12 @@ def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> 
     counts_all = report.counts()
     total = ", ".join(paint.verdict(Verdict(k), f"{n} {k}") for k, n in counts_all.items() if n)
     lines += ["", f"{len(report.results)} checks: {total} in {report.duration_s:.2f} s"]
+    missing = report.installation_problems
     if report.conformant:
         lines.append(paint("CONFORMANT", "32;1") + (" (SHOULD failures reported above)" if failing else ""))
+    elif missing and not report.must_failures:
+        lines.append(paint(f"INCOMPLETE INSTALLATION: {len(missing)} MUST check(s) could not run for want of the "
+                           f"harness's own data ({', '.join(r.check_id for r in missing)}); no verdict", "33;1"))
     else:
         why = "a MUST check failed" if report.must_failures else "no check could run"
         lines.append(paint(f"NOT CONFORMANT ({why})", "31;1"))

@@ -59,7 +59,7 @@ class RunSettings:
     max_examples: int | None = None
     seed: int | None = None
     case: str | None = None
-    vectors: str | None = None  # golden vector directory (None: ./vectors or the checkout's)
+    vectors: str | None = None  # golden vector directory (None: the ones shipped with the harness)
     shrink: bool = True  # False: report a property check's first failing case as found (quick triage)
 
     def context(self) -> CheckContext:
@@ -110,9 +110,21 @@ class SuiteReport:
     @property
     def conformant(self) -> bool:
         ran = any(r.verdict in (Verdict.PASSED, Verdict.ACCEPTABLE) for r in self.results)
-        return ran and not self.must_failures
+        return ran and not self.must_failures and not self.installation_problems
+
+    @property
+    def installation_problems(self) -> list[CheckResult]:
+        """MUST checks skipped because the harness lacks its own data (never the IUT's fault)."""
+        return [r for r in self.results
+                if r.verdict is Verdict.SKIPPED and r.missing and self.specs[r.check_id].level == "MUST"]
 
     def exit_code(self) -> int:
+        """1 when a MUST check failed (whatever else happened), 2 when a MUST check could not run
+        for want of the harness's own data (an incomplete installation), 0 when conformant."""
+        if self.must_failures:
+            return 1
+        if self.installation_problems:
+            return 2
         return 0 if self.conformant else 1
 
 
