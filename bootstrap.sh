@@ -32,6 +32,13 @@ have idlc || missing+=(cyclonedds-tools)
 if [ "$job" = test ]; then
   have redis-server || missing+=(redis-server)
   have chromium || missing+=(chromium)
+  # Unitree's Python SDK peers (fixtures/sdk): cyclonedds 0.10.2 builds from source (Python headers),
+  # and the SDK-without-an-interface test makes a network namespace of its own (unshare, ip).
+  if [ -z "$PY" ] || ! "$PY" -c 'import os, sys, sysconfig; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))'; then
+    missing+=(python3-dev)
+  fi
+  have unshare || missing+=(util-linux)
+  have ip || missing+=(iproute2)
 fi
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" != 0 ]; then
@@ -61,6 +68,13 @@ fi
 # --- the C fixtures (independent codec, shim, DDS peer) ---------------------------------------
 if [ -f fixtures/c/Makefile ]; then
   make -s -C fixtures/c
+fi
+
+# --- Unitree's Python SDK in its own cached venv (.venv-sdk), for the SDK peer tests ---------------
+# A failure here does not stop the run: tests/test_dds_sdk.py reruns the script and fails with its
+# output, so CI reports exactly why the SDK could not be installed.
+if [ "$job" = test ]; then
+  fixtures/sdk/venv.sh >/dev/null || say "Unitree's Python SDK environment (.venv-sdk) could not be built: the SDK peer tests will fail"
 fi
 
 # --- the job -----------------------------------------------------------------------------------
