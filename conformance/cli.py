@@ -72,7 +72,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return EXIT_USAGE
+    from conformance.adapters import sandbox
+
+    before = sandbox.policy()
+    sandbox.set_policy(sandbox.policy_from_args(args))
+    if getattr(args, "no_sandbox", False):
+        print("dex3-conformance: --no-sandbox: launched IUT programs share this machine's network", file=sys.stderr)
     try:
         return int(args.func(args))
     except KeyboardInterrupt:
         return 130
+    finally:
+        sandbox.set_policy(before)  # in-process callers (tests, the plugin) keep their own policy

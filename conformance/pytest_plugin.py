@@ -31,6 +31,8 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     g.addoption("--dex3-role", action="append", default=[], help="only checks of this role (repeatable)")
     g.addoption("--dex3-max-examples", type=int, default=None)
     g.addoption("--dex3-iut-opt", action="append", default=[], metavar="KEY=VALUE")
+    g.addoption("--dex3-no-sandbox", action="store_true", default=False,
+                help="launch IUT programs on this machine's own network (default: a private network namespace)")
     g.addoption("--dex3-vectors", default=None, metavar="DIR",
                 help="golden vector directory (default: the vectors shipped with the harness)")
 
@@ -119,7 +121,10 @@ def _iut(config: pytest.Config) -> tuple[Any, Any]:
                                max_examples=config.getoption("dex3_max_examples"),
                                vectors=config.getoption("dex3_vectors"),
                                iut_options=parse_options(config.getoption("dex3_iut_opt")))
+        from conformance.adapters import sandbox
+
         ensure_sim_scheme()
+        sandbox.set_policy("off" if config.getoption("dex3_no_sandbox") else "on")
         _STATE["iut"] = open_iut(settings.iut, **settings.iut_options)
         _STATE["settings"] = settings
     return _STATE["iut"], _STATE["settings"]

@@ -92,10 +92,14 @@ def test_register_scheme_adds_one_entry() -> None:
 
 
 def test_parse_options() -> None:
-    assert parse_options(["baud=115200", "allow-hardware=true", "timeout=0.5", "capture=a.jsonl"]) == {
-        "baud": 115200, "allow_hardware": True, "timeout": 0.5, "capture": "a.jsonl"}
+    assert parse_options(["baud=115200", "timeout=0.5", "capture=a.jsonl", "strict=true"]) == {
+        "baud": 115200, "timeout": 0.5, "capture": "a.jsonl", "strict": True}
     with pytest.raises(IutSpecError):
         parse_options(["novalue"])
+    # only the --allow-hardware flag aims at hardware, never an option spelled in any other way
+    for pair in ("allow-hardware=true", "allow_hardware=1"):
+        with pytest.raises(IutSpecError, match="--allow-hardware on the command line"):
+            parse_options([pair])
 
 
 def test_reference_handler_in_process() -> None:

@@ -89,7 +89,8 @@ class BridgeIut(LaunchesPeer):
                 self.serial = open_serial(tty, allow_hardware=allow_hardware, **line)
             else:
                 self.serial = open_serial("pty", **line)
-            self.link = DdsLink(target.domain, target.cyclone_xml(), capture=self._capture)
+            self._choose_sandbox(bool(target.launch))
+            self.link = DdsLink(target.domain, target.cyclone_xml(), capture=self._capture, sandbox=self.sandbox)
             self.link.add_writer(self.cmd_topic, "HandCmd_")
             self.link.start()
             if target.launch:

@@ -84,7 +84,7 @@ class DdsIut(LaunchesPeer):
     def __init__(self, target: DdsTarget, *, allow_hardware: bool = False, capture: Any = None,
                  discovery_timeout: float = DEFAULT_DISCOVERY_TIMEOUT, env: dict[str, str] | None = None,
                  cwd: str | None = None, sim_rate: float = 500.0, time_constant: float = 0.05,
-                 press_sensors: int | None = None, link: DdsLink | None = None) -> None:
+                 press_sensors: int | None = None, link: DdsLink | None = None, sandbox: Any = None) -> None:
         self.target = target
         self.label = target.spec()
         self.roles = frozenset({target.role})
@@ -101,7 +101,8 @@ class DdsIut(LaunchesPeer):
         self._peer: LaunchedPeer | None = None
         self._config_dir: tempfile.TemporaryDirectory[str] | None = None
         self._sim: Any = None
-        self.link = link or DdsLink(target.domain, target.cyclone_xml(), capture=self._capture)
+        self._choose_sandbox(bool(target.launch), sandbox)
+        self.link = link or DdsLink(target.domain, target.cyclone_xml(), capture=self._capture, sandbox=self.sandbox)
         try:
             self._setup_endpoints(sim_rate, time_constant, press_sensors)
             self.link.start()

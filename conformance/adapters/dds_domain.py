@@ -16,6 +16,7 @@ import random
 import socket
 import threading
 from dataclasses import dataclass
+from typing import Any
 
 from cyclonedds.domain import Domain
 
@@ -24,7 +25,7 @@ _PB, _DG, _PG, _D1 = 7400, 250, 2, 10
 _MAX_INDEX = 20  # conformance.idl.cyclone_config.DEFAULT_MAX_PARTICIPANT_INDEX
 
 _lock = threading.Lock()
-_domains: dict[int, tuple[Domain, str, int]] = {}  # id -> (Domain, xml, leases)
+_domains: dict[int, tuple[Domain, str, int, Any]] = {}  # id -> (Domain, xml, leases, sandbox or None)
 
 
 class DomainConfigConflict(RuntimeError):
@@ -43,26 +44,31 @@ class DomainLease:
             return
         self._released = True
         with _lock:
-            dom, xml, n = _domains[self.domain_id]
+            dom, xml, n, sandbox = _domains[self.domain_id]
             if n > 1:
-                _domains[self.domain_id] = (dom, xml, n - 1)
+                _domains[self.domain_id] = (dom, xml, n - 1, sandbox)
                 return
             del _domains[self.domain_id]
         dom.__del__()  # cyclonedds-python's dds_delete (idempotent); now, not at garbage collection
 
 
-def acquire_domain(domain_id: int, xml: str) -> DomainLease:
+def acquire_domain(domain_id: int, xml: str, sandbox: Any = None) -> DomainLease:
     """A lease on ``domain_id`` configured with ``xml``; DomainConfigConflict if it is already in
-    use here with different XML."""
+    use here with different XML, or on the other side of the network sandbox. With ``sandbox``
+    (conformance.adapters.sandbox.NetSandbox) the domain's sockets and threads live in it."""
     with _lock:
         if domain_id in _domains:
-            dom, have, n = _domains[domain_id]
+            dom, have, n, where = _domains[domain_id]
             if have != xml:
                 raise DomainConfigConflict(f"DDS domain {domain_id} is already open in this process with another "
                                            "Cyclone configuration")
-            _domains[domain_id] = (dom, have, n + 1)
+            if where is not sandbox:
+                raise DomainConfigConflict(f"DDS domain {domain_id} is already open in this process "
+                                           f"{'outside' if sandbox is not None else 'inside'} the network sandbox")
+            _domains[domain_id] = (dom, have, n + 1, where)
         else:
-            _domains[domain_id] = (Domain(domain_id, xml), xml, 1)
+            make = lambda: Domain(domain_id, xml)  # noqa: E731
+            _domains[domain_id] = (sandbox.run(make) if sandbox is not None else make(), xml, 1, sandbox)
     return DomainLease(domain_id)
 
 

@@ -123,11 +123,13 @@ class MatchedEndpoint:
 class DdsLink:
     """A participant on ``domain_id`` configured by ``xml``; add endpoints, then :meth:`start`."""
 
-    def __init__(self, domain_id: int, xml: str, *, capture: CaptureWriter | None = None) -> None:
+    def __init__(self, domain_id: int, xml: str, *, capture: CaptureWriter | None = None,
+                 sandbox: Any = None) -> None:
         self.domain_id = domain_id
-        self._lease: DomainLease | None = acquire_domain(domain_id, xml)
+        self._lease: DomainLease | None = acquire_domain(domain_id, xml, sandbox)
         try:
-            self.participant = DomainParticipant(domain_id)
+            make = lambda: DomainParticipant(domain_id)  # noqa: E731
+            self.participant = sandbox.run(make) if sandbox is not None else make()
         except Exception:
             self._lease.release()
             raise

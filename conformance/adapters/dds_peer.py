@@ -1,7 +1,8 @@
 """What the two DDS adapters (``dds.DdsIut`` and ``bridge_role.BridgeIut``) share.
 
 - :class:`LaunchesPeer`: launching the IUT with the adapter's generated Cyclone config (a file in
-  a private temporary folder, also named by ``CYCLONEDDS_URI``), stopping it and releasing the
+  a private temporary folder, also named by ``CYCLONEDDS_URI``), inside the network sandbox the
+  adapter chose (:meth:`LaunchesPeer._choose_sandbox`), stopping it and releasing the
   folder and an own capture on close. The adapter sets ``target``, ``_capture``, ``_own_capture``,
   ``_peer`` (None) and ``_config_dir`` (None) first.
 - :func:`check_envelope`: with ``allow_hardware``, a command outside the safety envelope is
@@ -28,15 +29,27 @@ class LaunchesPeer:
     """The launched-IUT half of a DDS adapter (see the module docstring)."""
 
     target: DdsTarget
+    allow_hardware: bool
     _capture: Any
     _own_capture: bool
     _peer: LaunchedPeer | None
     _config_dir: tempfile.TemporaryDirectory[str] | None
+    sandbox: Any = None  # the NetSandbox the launched IUT and our participant share (None: host network)
 
     @property
     def peer(self) -> LaunchedPeer | None:
         """The launched IUT process, if the spec had ``launch=``."""
         return self._peer
+
+    def _choose_sandbox(self, launches: bool, given: Any = None) -> Any:
+        """The sandbox for this adapter: ``given`` (an adapter that launched the IUT itself), else
+        the process's one when it launches the IUT (None without launch, on hardware, or with the
+        policy off); set before the participant exists, which must live in the same namespace."""
+        from conformance.adapters.sandbox import sandbox_for_launch
+
+        self.sandbox = given if given is not None else (
+            sandbox_for_launch(self.allow_hardware) if launches else None)
+        return self.sandbox
 
     def _launch_peer(self, cmd: str, env: dict[str, str] | None, cwd: str | None, *, prefix: str,
                      **placeholders: Any) -> None:
@@ -45,8 +58,8 @@ class LaunchesPeer:
         config = Path(self._config_dir.name) / "cyclonedds.xml"
         config.write_text(self.target.cyclone_xml(), encoding="utf-8")
         child_env = dict(os.environ if env is None else env, CYCLONEDDS_URI=f"file://{config}")
-        self._peer = LaunchedPeer(cmd, env=child_env, cwd=cwd, domain=self.target.domain, side=self.target.side,
-                                  config=str(config), **placeholders)
+        self._peer = LaunchedPeer(cmd, env=child_env, cwd=cwd, sandbox=self.sandbox, domain=self.target.domain,
+                                  side=self.target.side, config=str(config), **placeholders)
         if self._capture is not None:
             self._capture.event("dds", "start", argv=self._peer.argv, pid=self._peer.proc.pid)
 

@@ -4,7 +4,8 @@
 command with :func:`shlex.split` (no shell), fills ``{name}`` placeholders in each argument from
 the keyword arguments, and starts it in its own process group with stdin closed, stdout and
 stderr to a temporary file (so a chatty peer can never block on a full pipe). :meth:`stop` is
-idempotent and bounded (about 1 s): SIGTERM, then SIGKILL to the whole group, then reap.
+idempotent and bounded (about 1 s): SIGTERM, then SIGKILL to the whole group, then reap. With a
+``sandbox`` (conformance.adapters.sandbox) the program runs in that private network namespace.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import tempfile
 from typing import Any
 
 from conformance.adapters.base import IutUnreachable
+from conformance.adapters.sandbox import NetSandbox
 from conformance.adapters.spec import IutSpecError
 
 _TAIL = 4096
@@ -41,11 +43,13 @@ class LaunchedPeer:
     """A running peer program; ``proc`` is its Popen, ``argv`` what was run."""
 
     def __init__(self, cmd: str, *, env: dict[str, str] | None = None, cwd: str | None = None,
-                 **placeholders: Any) -> None:
+                 sandbox: NetSandbox | None = None, **placeholders: Any) -> None:
         self.argv = fill_placeholders(cmd, **placeholders)
+        self.sandbox = sandbox
         self._log = tempfile.TemporaryFile()  # noqa: SIM115 (lives as long as the peer)
         try:
-            self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT,
+            argv = sandbox.wrap(self.argv) if sandbox is not None else self.argv
+            self.proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT,
                                          env=env, cwd=cwd, start_new_session=True)
         except OSError as exc:
             self._log.close()

@@ -54,6 +54,7 @@ from conformance.adapters.base import (
 )
 from conformance.adapters.capture import CaptureWriter, failure_fields, open_capture
 from conformance.adapters.lifecycle import AdapterBase
+from conformance.adapters.sandbox import sandbox_for_launch
 from conformance.adapters.shim import (
     Request,
     decode_reply_line,
@@ -219,6 +220,9 @@ class ProcessIut(AdapterBase):
             self._argv: list[str] | str = cmd if shell else shlex.split(cmd)
         except ValueError as exc:
             raise IutSpecError(f"cannot split command {cmd!r}: {exc}") from None
+        sandbox = sandbox_for_launch()  # the shim runs in the network sandbox when the policy is on
+        if sandbox is not None:
+            self._argv, shell = sandbox.wrap(["/bin/sh", "-c", cmd] if shell else list(self._argv)), False
         self.label = f"process:{cmd}"
         self.timeout = float(timeout)
         self.start_timeout = float(start_timeout)

@@ -51,6 +51,7 @@ from conformance.adapters.capture import CaptureWriter, failure_fields, open_cap
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.lifecycle import AdapterBase
 from conformance.adapters.pty import PtyPair
+from conformance.adapters.sandbox import sandbox_for_launch
 from conformance.adapters.spec import IutSpecError, reject_unknown
 from conformance.codec.layout import FRAME_LENGTH
 from conformance.codec.reader import Discarded, Event, FrameEvent, FrameReader
@@ -369,7 +370,7 @@ def _open_pty(baud: int, line: dict[str, Any], options: dict[str, Any], common: 
     try:
         if "launch" in options:
             peer = LaunchedPeer(options["launch"], env=options.get("env"), cwd=options.get("cwd"),
-                                tty=pair.peer_path, baud=baud)
+                                sandbox=sandbox_for_launch(), tty=pair.peer_path, baud=baud)
             _wait_peer_open(peer, pair, float(options.get("ready_timeout", DEFAULT_READY_TIMEOUT)))
         return SerialIut(_Link(fd=pair.master_fd), label=f"serial:pty({pair.peer_path})", pty=pair, peer=peer,
                          baud=baud, **common)

@@ -105,15 +105,18 @@ def open_iut(spec: str = DEFAULT_SPEC, **options: Any) -> CodecIut:
 
 
 def parse_options(pairs: Iterable[str]) -> dict[str, Any]:
-    """``["baud=115200", "allow_hardware=true", "capture=run.jsonl"]`` -> keyword arguments.
+    """``["baud=115200", "capture=run.jsonl"]`` -> keyword arguments.
 
-    Values that read as an int, a float or true/false become those; everything else stays text."""
+    Values that read as an int, a float or true/false become those; everything else stays text.
+    ``allow_hardware`` is refused: only the ``--allow-hardware`` flag itself aims at hardware."""
     out: dict[str, Any] = {}
     for pair in pairs:
         key, sep, text = pair.partition("=")
         key = key.strip().replace("-", "_")
         if not sep or not key.isidentifier():
             raise IutSpecError(f"IUT option {pair!r} is not KEY=VALUE")
+        if key == "allow_hardware":
+            raise IutSpecError("allow_hardware is not an adapter option: pass --allow-hardware on the command line")
         out[key] = _option_value(text.strip())
     return out
 
@@ -150,6 +153,9 @@ def add_iut_arguments(parser: Any, *, default: str | None = DEFAULT_SPEC) -> Non
                         help="an adapter option, e.g. timeout=0.5, baud=115200, launch='peer {tty}'")
     parser.add_argument("--allow-hardware", action="store_true",
                         help="allow real devices and networks (serial devices, DDS domain 0, non-loopback)")
+    from conformance.adapters.sandbox import add_arguments
+
+    add_arguments(parser)
 
 
 def open_iut_from_args(args: Any, **extra: Any) -> CodecIut:

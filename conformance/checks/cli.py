@@ -12,6 +12,7 @@ import json
 import sys
 from typing import Any
 
+from conformance.adapters.sandbox import add_arguments as add_sandbox_arguments
 from conformance.cli import EXIT_USAGE
 
 HARDWARE_SCHEMES = ("dds", "serial")  # the adapters that take allow_hardware (docs/dds.md, docs/adapters.md)
@@ -27,6 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--allow-hardware", action="store_true",
                    help="let a dds: or serial: IUT leave the safety envelope (DDS domain 0, non-loopback networks, a "
                         "real serial device); the harness's commands then stay inside conformance.safety's envelope")
+    add_sandbox_arguments(p)
     p.add_argument("--role", action="append", default=None, help="codec, bridge, controller, hand (repeatable or "
                    "comma-separated; default: what the IUT's adapter offers)")
     p.add_argument("--side", choices=["left", "right"], default=None, help="hand side (default left)")

@@ -309,13 +309,23 @@ def _jsonable(opts: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in opts.items() if isinstance(v, (str, int, float, bool)) or v is None}
 
 
-def replay(finding: Finding, iut: str | None = None) -> Observation:
+def replay_options(finding: Finding, allow_hardware: bool = False) -> dict[str, Any]:
+    """The finding's adapter options for a replay: a stored ``allow_hardware`` is dropped (a
+    findings file alone must never aim the harness at a robot); ``--allow-hardware`` sets it."""
+    options = {k: v for k, v in finding.iut_options.items() if k != "allow_hardware"}
+    if allow_hardware:
+        options["allow_hardware"] = True
+    return options
+
+
+def replay(finding: Finding, iut: str | None = None, allow_hardware: bool = False) -> Observation:
     """Run the finding's case again over the same transport (or ``iut``); the new observation."""
     if finding.target == "hand":
         from conformance.fuzz.hand_campaign import replay_program
 
-        return Observation(Case.from_json(finding.case), replay_program(finding, iut), "hand.program")
-    cfg = CampaignConfig(iut=iut or finding.iut, iut_options=dict(finding.iut_options), target=finding.target,
+        return Observation(Case.from_json(finding.case), replay_program(finding, iut, allow_hardware), "hand.program")
+    cfg = CampaignConfig(iut=iut or finding.iut, iut_options=replay_options(finding, allow_hardware),
+                         target=finding.target, hardware=allow_hardware and finding.target == "bridge",
                          profile=finding.profile, save=False, progress=False)
     c = Campaign(cfg)
     c.open()

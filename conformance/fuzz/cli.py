@@ -11,6 +11,7 @@ import json
 import re
 import sys
 
+from conformance.adapters.sandbox import add_arguments as add_sandbox_arguments
 from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_USAGE
 
 
@@ -43,6 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--replay-db", action="store_true", help="only replay the example database (no generation)")
     p.add_argument("--allow-hardware", action="store_true",
                    help="the IUT drives real motors: keep every command inside the safety envelope")
+    add_sandbox_arguments(p)
     p.add_argument("--side", choices=["left", "right"], default="left",
                    help="hand side (hardware envelope; the hand --target hand drives)")
     p.add_argument("--steps", type=int, default=None, help="--target hand: steps per example (default 8)")
@@ -54,6 +56,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     r = fsub.add_parser("replay", help="replay one finding over the same transport")
     r.add_argument("id")
     r.add_argument("--iut-override", default=None, help="replay against another IUT (e.g. the fixed build)")
+    r.add_argument("--allow-hardware", action="store_true",
+                   help="the finding was made on hardware: replay it there (a findings file alone never can)")
+    add_sandbox_arguments(r)
     r.set_defaults(func=_replay)
     ls = fsub.add_parser("list", help="list the saved findings")
     ls.set_defaults(func=_list)
@@ -123,7 +128,7 @@ def _replay(args: argparse.Namespace) -> int:
         print(f"dex3-conformance fuzz replay: {exc.args[0]}", file=sys.stderr)
         return EXIT_USAGE
     try:
-        obs = replay(finding, args.iut_override)
+        obs = replay(finding, args.iut_override, allow_hardware=args.allow_hardware)
     except IutUnreachable as exc:
         return iut_error_exit(exc, "dex3-conformance fuzz replay")
     print(finding.summary())

@@ -193,14 +193,15 @@ class HandCampaign:
         return True
 
 
-def replay_program(finding: Finding, iut: str | None = None) -> Flag | None:
+def replay_program(finding: Finding, iut: str | None = None, allow_hardware: bool = False) -> Flag | None:
     """Run a hand finding's program again (on ``iut`` if given); the flag it raises now, or None."""
     from conformance.adapters.spec import split_spec
+    from conformance.fuzz.campaign import replay_options
 
     args = finding.case["args"]
     # the finding's adapter options belong to its transport (a launch= command...): not to another
     same = iut is None or split_spec(iut)[0] == split_spec(finding.iut)[0]
-    options = dict(finding.iut_options) if same else {}
+    options = replay_options(finding, allow_hardware) if same else {}
     with HandTarget(iut or finding.iut, options, side=args.get("side", "left")) as t:
         v = t.run(args["steps"])
     return flag_of(v) if v is not None else None

@@ -36,6 +36,7 @@ from conformance.adapters.inprocess import InProcessIut
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.lifecycle import AdapterBase
 from conformance.adapters.reference import ReferenceHandler
+from conformance.adapters.sandbox import sandbox_for_launch
 from conformance.adapters.spec import IutSpecError, reject_unknown
 from conformance.sim.node import STATE_TOPIC_CHOICES, SimNode
 
@@ -66,6 +67,7 @@ class SimIut(AdapterBase):
         self._dds: dict[str, DdsIut] = {}
         self.node: SimNode | None = None
         self.child: LaunchedPeer | None = None
+        self._sandbox: Any = None  # sim:process runs in the network sandbox, and so do its DDS adapters
         self._closed = False
         self.codec = InProcessIut(SimHandler, label="sim", json_roundtrip=json_roundtrip, max_restarts=max_restarts,
                                   capture=self._capture)
@@ -74,7 +76,8 @@ class SimIut(AdapterBase):
                 cmd = (f"{shlex.quote(sys.executable)} -m conformance sim --domain {self.domain} --side both "
                        f"--rate {rate} --state-topic {shlex.quote(state_topic)} --time-constant {time_constant}"
                        + (f" --press-sensors {press_sensors}" if press_sensors is not None else ""))
-                self.child = LaunchedPeer(cmd)
+                self._sandbox = sandbox_for_launch()
+                self.child = LaunchedPeer(cmd, sandbox=self._sandbox)
             else:
                 self.node = SimNode(self.domain, rate_hz=rate, state_topic=state_topic, time_constant_s=time_constant,
                                     press_sensors=press_sensors)
@@ -102,7 +105,7 @@ class SimIut(AdapterBase):
                              f"{self.child.output_tail()[-1500:]}")
         if side not in self._dds:
             self._dds[side] = DdsIut(DdsTarget("hand", side, self.domain), capture=self._capture,
-                                     discovery_timeout=self._discovery_timeout)
+                                     discovery_timeout=self._discovery_timeout, sandbox=self._sandbox)
         return self._dds[side]
 
     def observe(self, plan: Any) -> Any:

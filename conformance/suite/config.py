@@ -57,6 +57,9 @@ def load_config(start: Path | None = None) -> tuple[dict[str, Any], Path | None]
             raise ConfigError(f"{path}: unknown key {key!r} in [tool.{TABLE}]; known: {', '.join(_TYPES)}")
         if isinstance(value, bool) or not isinstance(value, want):
             raise ConfigError(f"{path}: [tool.{TABLE}] {key} must be a {getattr(want, '__name__', want)}")
+        if key == "iut-options" and any(str(k).replace("-", "_") == "allow_hardware" for k in value):
+            raise ConfigError(f"{path}: [tool.{TABLE}] iut-options may not set allow_hardware: a file in a repository "
+                              "must not be able to aim the harness at a robot; pass --allow-hardware on the command line")
         if key in _PATHS:
             value = str((path.parent / value).resolve())
         if key == "profile" and (value.endswith(".toml") or "/" in value):

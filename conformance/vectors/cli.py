@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from conformance.adapters.sandbox import add_arguments as add_sandbox_arguments
 from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_UNREACHABLE, EXIT_USAGE
 
 
@@ -29,6 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--iut", metavar="SPEC", help="run the vectors against this implementation under test "
                                                  "(e.g. python:MODULE:OBJECT, process:CMD)")
     v.add_argument("--iut-opt", action="append", default=[], metavar="KEY=VALUE", help="adapter option")
+    add_sandbox_arguments(v)
     v.set_defaults(func=_verify)
 
     h = vsub.add_parser("history", help="hold the vector files against their previous version in git "
