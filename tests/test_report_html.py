@@ -96,3 +96,114 @@ def test_screenshot_renders(report_file: Path, tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr[-2000:]
     data = shot.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+class PlotDom(HTMLParser):
+    """Per ``section.plot``: the ids inside it, and the link inside each ``fail-marker`` group."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.sections: dict[str, dict[str, list[str | None] | str | None]] = {}
+        self._section: str | None = None
+        self._stack: list[str] = []  # open tags inside the section
+        self._marker_at: int | None = None  # stack depth of an open fail-marker group
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        a = dict(attrs)
+        if self._section is None:
+            if tag == "section" and (a.get("class") or "").startswith("plot"):
+                self._section, self._stack = a.get("id") or "", []
+                self.sections[self._section] = {"ids": [], "marker_links": [], "plot": a.get("data-plot")}
+            return
+        sec = self.sections[self._section]
+        self._stack.append(tag)
+        if a.get("id"):
+            sec["ids"].append(a["id"])  # type: ignore[union-attr]
+            if a["id"] == "fail-marker":
+                self._marker_at = len(self._stack)
+        if tag == "a" and self._marker_at is not None:
+            sec["marker_links"].append(a.get("xlink:href") or a.get("href"))  # type: ignore[union-attr]
+
+    def handle_startendtag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        self.handle_starttag(tag, attrs)
+        if self._section is not None and self._stack and tag != "section":
+            self.handle_endtag(tag)
+
+    def handle_endtag(self, tag: str) -> None:
+        if self._section is None:
+            return
+        if not self._stack:
+            if tag == "section":
+                self._section = None
+            return
+        while self._stack and self._stack.pop() != tag:
+            pass
+        if self._marker_at is not None and len(self._stack) < self._marker_at:
+            self._marker_at = None
+
+
+@pytest.fixture(scope="module")
+def hand_report(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A hand whose joints never move (tests/shims/frozen_hand.py), judged over DDS, HTML report."""
+    import shlex
+    import sys
+
+    from conformance.adapters.dds_domain import free_domain
+    from conformance.cli import main
+
+    out = tmp_path_factory.mktemp("hand-html") / "report.html"
+    launch = f"{shlex.quote(sys.executable)} {shlex.quote(str(ROOT / 'tests' / 'shims' / 'frozen_hand.py'))} " \
+             "--domain {domain} --side both"
+    code = main(["run", "--iut", f"dds:role=hand,side=left,domain={free_domain()},launch={launch}", "--no-progress",
+                 "--report-html", str(out)])
+    assert code == 1
+    return out
+
+
+def test_a_failing_state_002_is_drawn_one_curve_per_joint_with_the_failing_sample_linked(hand_report: Path,
+                                                                                         tmp_path: Path) -> None:
+    from conformance.hand.model import HAND
+
+    done = _browser(tmp_path, "--dump-dom", hand_report.as_uri())
+    assert done.returncode == 0, done.stderr[-2000:]
+    dom, plots = Dom(), PlotDom()
+    dom.feed(done.stdout)
+    plots.feed(done.stdout)
+    assert dom.text.get("shown-count", "").endswith("checks shown")  # the rendered DOM, not the source
+    sec = plots.sections["plot-STATE-002"]
+    assert sec["plot"] == "joints"
+    ids = sec["ids"]
+    assert isinstance(ids, list)
+    assert sorted(i for i in ids if i.startswith("q-joint-")) == [f"q-joint-{i}" for i in range(HAND.motors)]
+    assert sorted(i for i in ids if i.startswith("target-joint-")) == [f"target-joint-{i}" for i in range(HAND.motors)]
+    assert sum(1 for i in ids if i.startswith("limits-joint-")) == HAND.motors
+    assert sec["marker_links"] == ["#fail-STATE-002"]  # the failing sample, linked to its failure entry
+    assert "fail-STATE-002" in dom.ids
+    # passing observation checks are drawn too (the rate, with its jitter histogram)
+    rate = plots.sections["plot-STATE-006"]
+    assert rate["plot"] == "rate" and "rate-instant" in rate["ids"] and "jitter-bar" in rate["ids"]  # type: ignore[operator]
+    assert rate["marker_links"] == []
+
+
+@pytest.mark.parametrize("role", ["controller", "bridge"])
+def test_every_observation_check_of_the_controller_and_bridge_roles_gets_its_picture(tmp_path: Path, role: str) -> None:
+    import shlex
+    import sys
+
+    from conformance.adapters.dds_domain import free_domain
+    from conformance.checks.catalogue import select
+    from conformance.cli import main
+
+    out = tmp_path / "r.html"
+    if role == "bridge":
+        iut = "sim:bridge"
+    else:
+        launch = f"{shlex.quote(sys.executable)} -m fixtures.mutants.driver_correct --domain {{domain}} --side {{side}}"
+        iut = f"dds:role=controller,side=left,domain={free_domain()},launch={launch}"
+    opts = ["--iut-opt", f"cwd={ROOT}"] if role == "controller" else []
+    assert main(["run", "--iut", iut, *opts, "--role", role, "--no-progress", "--report-html", str(out)]) == 0
+    plots = PlotDom()
+    plots.feed(out.read_text("utf-8"))
+    want = {f"plot-{s.id}": s.plot for s in select(roles=(role,)) if s.plot}
+    assert want and {k: v["plot"] for k, v in plots.sections.items()} == want
+    assert "plot-error" not in out.read_text("utf-8")

@@ -17,6 +17,7 @@ from typing import Any
 ROLES = ("codec", "bridge", "controller", "hand")
 LEVELS = ("MUST", "SHOULD")
 KINDS = ("cases", "property", "vectors", "observation")
+PLOTS = ("joints", "commands", "rate", "pressure", "timeout", "bridge")  # conformance.report.plots draws each
 _ID = re.compile(r"[A-Z]+-\d{3}")
 
 
@@ -39,6 +40,7 @@ class CheckSpec:
     seed: str = ""
     vectors: str = ""  # kind "vectors": the file name in the vector directory
     profile: str = ""  # the only profile the check applies to ("" = any)
+    plot: str = ""  # kind "observation": the picture the HTML report draws for it (conformance.report.plots)
 
     @property
     def ops(self) -> tuple[str, ...]:
@@ -68,7 +70,7 @@ def _load() -> tuple[tuple[CheckSpec, ...], dict[str, Any]]:
             id=entry["id"], title=entry["title"], area=entry["area"], role=entry["role"],
             clause=entry["clause"], level=entry["level"], needs=tuple(entry.get("needs", ())),
             kind=entry["kind"], seed=entry.get("seed", ""), vectors=entry.get("vectors", ""),
-            profile=entry.get("profile", ""),
+            profile=entry.get("profile", ""), plot=entry.get("plot", ""),
         )
         if (spec.kind == "vectors") != bool(spec.vectors):
             raise CatalogueError(f"{spec.id}: vector checks, and only they, name a vectors file")
@@ -78,6 +80,8 @@ def _load() -> tuple[tuple[CheckSpec, ...], dict[str, Any]]:
             raise CatalogueError(f"{spec.id}: bad role/level/kind {spec.role}/{spec.level}/{spec.kind}")
         if (spec.kind == "observation") != (spec.observation is not None):
             raise CatalogueError(f"{spec.id}: observation checks, and only they, need observe:PLAN")
+        if spec.plot and (spec.kind != "observation" or spec.plot not in PLOTS):
+            raise CatalogueError(f"{spec.id}: plot {spec.plot!r}: only observation checks draw one, of {PLOTS}")
         out.append(spec)
     ids = [c.id for c in out]
     dup = {i for i in ids if ids.count(i) > 1}

@@ -1,6 +1,8 @@
-"""A self-contained HTML report: the conformance matrix (checks x verdicts) and each failure.
+"""A self-contained HTML report: the conformance matrix (checks x verdicts), each failure, and for
+every observation check (passed or failed) the picture of what was observed (SVG from
+conformance.report.plots, inlined: the file works offline, opened from disk or as a CI artifact).
 
-No external resources (styles and the small script are inline). The matrix is plain HTML, so it
+No external resources (styles, pictures and the small script are inline). The matrix is plain HTML, so it
 reads without JavaScript; the script adds verdict filters and fills ``#shown-count``
 ("N of M checks shown"), which is how a headless browser test tells a rendered DOM from source.
 """
@@ -25,6 +27,7 @@ tfoot td{font-weight:bold}
 .passed{background:#d9f2d9} .acceptable{background:#d5eef5} .skipped{background:#f7efcf}
 .failed,.protocol-error,.timeout,.crashed{background:#f6d3d3} .type-mismatch{background:#ecd5f2}
 .banner{padding:.6em 1em;font-weight:bold;display:inline-block}
+section.plot svg{max-width:100%;height:auto} section.plot{margin-bottom:1.5em}
 pre{background:#f6f6f6;padding:.5em;white-space:pre-wrap;word-break:break-all;max-height:20em;overflow:auto}
 .filters label{margin-right:1em}
 """
@@ -47,6 +50,28 @@ _JS = """
 
 def _e(text: Any) -> str:
     return html.escape(str(text), quote=True)
+
+
+def _plots(report: SuiteReport, data: dict[str, Any]) -> list[str]:
+    """One section per observation check whose plan was observed: its picture, the failing sample
+    marked and linked to its failure entry."""
+    from conformance.report.plots import plot
+
+    out = []
+    for r, result in zip(data["results"], report.results):
+        spec = report.specs[r["id"]]
+        obs = report.observations.get(spec.observation or "")
+        if not spec.plot or obs is None:
+            continue
+        evidence = result.failure.got if result.failure and isinstance(result.failure.got, dict) else None
+        try:
+            svg = plot(spec.plot, obs, r["id"], evidence)
+        except Exception as exc:  # noqa: BLE001 (a picture must never cost the report; say why it is missing)
+            svg = f'<p class="plot-error">no picture: {_e(type(exc).__name__)}: {_e(exc)}</p>'
+        link = f' <a href="#fail-{_e(r["id"])}">(failure)</a>' if r["failure"] else ""
+        out.append(f'<section class="plot {_e(r["verdict"])}" id="plot-{_e(r["id"])}" data-plot="{_e(spec.plot)}">'
+                   f'<h3>{_e(r["id"])}: {_e(r["verdict"])}{link}</h3><p>{_e(r["message"])}</p>{svg}</section>')
+    return out
 
 
 def render(report: SuiteReport) -> str:
@@ -77,6 +102,8 @@ def render(report: SuiteReport) -> str:
         parts.append("</dl>")
         for label, key in (("input", "input"), ("expected", "expected"), ("got", "got")):
             parts.append(f"<h4>{label}</h4><pre>{_e(json.dumps(f[key], indent=1, sort_keys=True))}</pre>")
+        if report.specs[r["id"]].plot and report.observations.get(report.specs[r["id"]].observation or ""):
+            parts.append(f'<p><a href="#plot-{_e(r["id"])}">the picture of this observation</a></p>')
         parts.append(f'<h4>replay</h4><pre class="replay">{_e(f["replay"])}</pre></section>')
         failures.append("".join(parts))
     foot = "".join(f'<td class="cell">{data["counts"][v]}</td>' for v in verdicts)
@@ -85,6 +112,7 @@ def render(report: SuiteReport) -> str:
     banner = "CONFORMANT" if data["conformant"] else "NOT CONFORMANT"
     filters = "".join(f'<label><input type="checkbox" value="{_e(v)}" checked> {_e(v)}</label>' for v in verdicts)
     iut = data["iut"]
+    plots = _plots(report, data)
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>dex3-conformance: {_e(iut["spec"])}</title>
 <style>{_CSS}</style></head><body>
@@ -101,6 +129,8 @@ started {_e(data["started"])}, {data["duration_s"]:.2f} s.</p>
 <tfoot><tr><td colspan="5">{len(rows)} checks</td>{foot}</tr></tfoot></table>
 <h2>Failures ({len(failures)})</h2>
 {"".join(failures) or "<p>none</p>"}
+<h2>Observations ({len(plots)})</h2>
+{"".join(plots) or "<p>no observation check ran</p>"}
 <script>{_JS}</script>
 </body></html>
 """

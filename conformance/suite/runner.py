@@ -96,6 +96,8 @@ class SuiteReport:
     specs: dict[str, CheckSpec] = field(default_factory=dict)
     started: str = ""
     duration_s: float = 0.0
+    # the observations the checks judged, by plan name (the HTML report draws them)
+    observations: dict[str, Any] = field(default_factory=dict)
 
     def counts(self) -> dict[str, int]:
         out = {v.value: 0 for v in Verdict}
@@ -311,4 +313,5 @@ def run_suite(iut: Any, specs: list[CheckSpec], settings: RunSettings, progress:
         if progress:
             progress(spec, result)
     report.duration_s = time.perf_counter() - t_start
+    report.observations = {k: v for k, v in observations.cache.items() if not isinstance(v, IutFailure)}
     return report
