@@ -39,6 +39,13 @@ class IutCase:
     variants: dict[str, Judge] = field(default_factory=dict)  # "key=value" -> judge of that variant's answer
 
 
+def with_profile_arg(cases: list[IutCase], profile_arg: str) -> list[IutCase]:
+    """The same cases with every request's ``profile`` argument replaced by ``profile_arg`` (how the
+    run names the profile to the IUT, e.g. a TOML path, where the file holds the profile's name)."""
+    return [IutCase(c.tc_id, [(op, {**a, "profile": profile_arg} if "profile" in a else a) for op, a in c.requests],
+                    c.judge, c.variants) for c in cases]
+
+
 def problems_per_test(doc: dict[str, Any], file: str, judge: Callable[[dict[str, Any], dict[str, Any]], None],
                       catch: tuple[type[Exception], ...] = (Mismatch,)) -> list[Problem]:
     """``judge(group, test)`` for every test of ``doc``; an exception of a ``catch`` type becomes a

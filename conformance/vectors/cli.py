@@ -14,11 +14,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     vsub = p.add_subparsers(dest="vectors_verb", metavar="ACTION", required=True)
 
     g = vsub.add_parser("generate", help="rewrite the vector files, schemas and tcId registry (deterministic)")
-    g.add_argument("--out", type=Path, default=Path("vectors"), help="output directory (default: vectors)")
+    g.add_argument("--out", type=Path, default=None, help="output directory (default: vectors; required with "
+                                                          "--profile)")
     g.add_argument("--from", dest="previous", type=Path, default=None,
                    help="directory whose meta/tcids.json gives the existing ids and whose meta/promoted.json the "
                         "promoted fuzz findings (default: vectors if it exists, "
                         "else --out)")
+    g.add_argument("--profile", metavar="PROFILE", default=None,
+                   help="write the vectors for this scaling profile (a shipped name or a TOML file) into --out "
+                        "(required): its profile-dependent files (scaling, bridge) generated with its name, source "
+                        "and TOML digest, the other files copied from the project's vectors")
     g.set_defaults(func=_generate)
 
     v = vsub.add_parser("verify", help="check vector files against their schemas and the reference codec, "
@@ -28,6 +33,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--iut", metavar="SPEC", help="run the vectors against this implementation under test "
                                                  "(e.g. python:MODULE:OBJECT, process:CMD)")
     v.add_argument("--iut-opt", action="append", default=[], metavar="KEY=VALUE", help="adapter option")
+    v.add_argument("--profile", metavar="PROFILE", default=None,
+                   help="the scaling profile (shipped name or TOML file) the profile-dependent files were generated "
+                        "for; a file generated for another profile is refused (default: the shipped profile each "
+                        "file names)")
     v.set_defaults(func=_verify)
 
     h = vsub.add_parser("history", help="hold the vector files against their previous version in git "
@@ -47,14 +56,55 @@ def register(sub: argparse._SubParsersAction) -> None:
     pr.set_defaults(func=_promote)
 
 
+def _load_profile(arg: str | None) -> object:
+    """The profile of ``--profile``, or None; a ValueError (exit 2) names what is wrong."""
+    if arg is None:
+        return None
+    from conformance.codec.scaling import load_profile
+
+    return load_profile(arg)
+
+
 def _generate(args: argparse.Namespace) -> int:
     from conformance.vectors.generate import generate
     from conformance.vectors.registry import FILE_NAME
 
+    if args.profile is not None:
+        return _generate_profile(args)
+    args.out = args.out or Path("vectors")
     previous = args.previous
     if previous is None:
         previous = Path("vectors") if (Path("vectors") / FILE_NAME).is_file() else args.out
     for path in generate(args.out, previous):
+        print(path)
+    return EXIT_OK
+
+
+def _generate_profile(args: argparse.Namespace) -> int:
+    from conformance.suite.vectors_run import vector_dir
+    from conformance.vectors.generate import generate_profile
+    from conformance.vectors.registry import FILE_NAME
+
+    if args.out is None:
+        print("error: vectors generate --profile needs --out DIR (the project's own vectors/ holds the shipped "
+              "profiles' files only)", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        profile = _load_profile(args.profile)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    source = args.previous or vector_dir(None)
+    if source is None or not (source / FILE_NAME).is_file():
+        print(f"error: no project vector directory to copy the profile-independent files from "
+              f"({source or 'none found'}); give --from DIR", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        written = generate_profile(profile, args.out, source)  # type: ignore[arg-type]
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    for path in written:
         print(path)
     return EXIT_OK
 
@@ -78,8 +128,21 @@ def _verify(args: argparse.Namespace) -> int:
         if files is not None:
             print(f"error: no vector files in {args.dir}", file=sys.stderr)
         return EXIT_USAGE
+    try:
+        profile = _load_profile(args.profile)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    if profile is not None:
+        from conformance.vectors.verify import ProfileRefused, refuse_other_profiles
+
+        try:
+            refuse_other_profiles(files, profile)  # type: ignore[arg-type]
+        except ProfileRefused as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     if not args.iut:
-        reports = [verify_reference(p) for p in files]
+        reports = [verify_reference(p, profile) for p in files]  # type: ignore[arg-type]
     else:
         from conformance.adapters.base import IutFailure, IutUnreachable
         from conformance.adapters.spec import IutSpecError, iut_error_exit, open_iut, parse_options
@@ -94,7 +157,7 @@ def _verify(args: argparse.Namespace) -> int:
             except IutFailure as exc:
                 print(f"error: IUT unreachable (hello failed): {exc}", file=sys.stderr)
                 return EXIT_UNREACHABLE
-            reports = [verify_iut(p, iut, ops) for p in files]
+            reports = [verify_iut(p, iut, ops, profile, args.profile) for p in files]  # type: ignore[arg-type]
         finally:
             iut.close()
     print(format_table(reports))

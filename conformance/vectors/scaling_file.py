@@ -18,6 +18,7 @@ from conformance.codec.scaling import (
     builtin_profiles,
     load_profile,
 )
+from conformance.vectors import profile_info
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import (
     IutCase,
@@ -35,6 +36,8 @@ from conformance.vectors.spec import FileSpec, GroupSpec, Note, TestSpec
 
 ALGORITHM = "dex3-scaling"
 SCHEMA = "scaling_schema.json"
+#: One file per scaling profile, with the profile's block (conformance.vectors.profile_info).
+PER_PROFILE = True
 
 NOTES = {
     "ExactCount": Note("Functionality", "value * scale is exactly an integer number of counts: every rounding mode "
@@ -195,8 +198,8 @@ def _from_raw_tests(p: ScalingProfile, field: str) -> list[TestSpec]:
     return out
 
 
-def build_profile(name: str) -> FileSpec:
-    p = load_profile(name)
+def build_profile(name: str | ScalingProfile) -> FileSpec:
+    p = name if isinstance(name, ScalingProfile) else load_profile(name)
     groups = []
     for field in RAW_FIELDS:
         b = _field_tests(p, field)
@@ -216,8 +219,14 @@ def build_profile(name: str) -> FileSpec:
         "ScaleToRawTest: value -> raw. ScaleToRawInvalidTest: value -> error kind 'nan'. ScaleToRawStrictTest:",
         "the profile with saturation 'strict' (group 'saturation'): value -> raw, or (raw null) error kind 'range'.",
         "ScaleFromRawTest: raw -> value, bit-exact.",
+        profile_info.header_line(p),
     ]
-    return FileSpec(file_name(p.name), ALGORITHM, SCHEMA, header, NOTES, groups)
+    return FileSpec(file_name(p.name), ALGORITHM, SCHEMA, header, NOTES, groups, profile_info.info(p))
+
+
+def build_for(p: ScalingProfile) -> list[FileSpec]:
+    """The files of this kind for one profile."""
+    return [build_profile(p)]
 
 
 def build() -> list[FileSpec]:
@@ -238,7 +247,8 @@ def schema() -> dict[str, Any]:
     strict = S.group_schema("ScaleToRawStrictTest", params, S.test_schema(
         {**value, "raw": {"type": ["integer", "null"]}, "error": S.enum("range", None)}, results=("valid", "invalid")))
     from_raw = S.group_schema("ScaleFromRawTest", params, S.test_schema({"raw": S.INT, **value}, results=("valid",)))
-    return S.file_schema("Scaling profile vectors", ALGORITHM, [to_raw, invalid, strict, from_raw])
+    return S.file_schema("Scaling profile vectors", ALGORITHM, [to_raw, invalid, strict, from_raw],
+                         profile_info.SCHEMA)
 
 
 def _value_of(t: dict[str, Any]) -> float:
@@ -249,14 +259,18 @@ def _value_of(t: dict[str, Any]) -> float:
     return x
 
 
-def check(doc: dict[str, Any]) -> list[Problem]:
+def check(doc: dict[str, Any], profile: ScalingProfile | None = None) -> list[Problem]:
+    """Every test recomputed with the reference under the file's profile (``profile``, which must
+    be the one the file was generated for, or the shipped profile the file names)."""
     out: list[Problem] = []
     name = doc["testGroups"][0]["profile"]
     fname = file_name(name)
     try:
-        p = load_profile(name)
+        p = profile_info.profile_of(doc, fname, profile)
     except ValueError as exc:
-        return [Problem(fname, None, f"profile {name!r}: {exc}")]
+        return [Problem(fname, None, str(exc))]
+    if name != p.name:
+        return [Problem(fname, None, f"the groups name profile {name!r}, the file's profile is {p.name!r}")]
     for g in doc["testGroups"]:
         field = g["field"]
         want_params = _params(p, field, "strict" if g["type"] == "ScaleToRawStrictTest" else None)

@@ -66,8 +66,10 @@ def _by_type(groups: list[dict[str, Any]]) -> dict[str, Any]:
         {"if": {"properties": {"type": {"not": {"enum": types}}}}, "then": False}]}
 
 
-def file_schema(title: str, algorithm: str, groups: list[dict[str, Any]]) -> dict[str, Any]:
-    """The whole file: the envelope plus ``testGroups`` whose items are one of ``groups``."""
+def file_schema(title: str, algorithm: str, groups: list[dict[str, Any]],
+                profile: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The whole file: the envelope plus ``testGroups`` whose items are one of ``groups``; with
+    ``profile`` (the schema of the profile block), a profile-dependent file that must carry it."""
     note = obj({"bugType": STR, "description": STR, "effect": STR}, optional=("effect",))
     erratum = obj({"tcIds": array({"type": "integer", "minimum": 1}, 1), "kind": enum("changed", "retired"),
                    "since": STR, "reason": STR})
@@ -79,6 +81,7 @@ def file_schema(title: str, algorithm: str, groups: list[dict[str, Any]]) -> dic
             "schema": STR,
             "numberOfTests": {"type": "integer", "minimum": 1},
             "header": array(STR, 1),
+            **({"profile": profile} if profile is not None else {}),
             "notes": {"type": "object", "propertyNames": {"pattern": "^[A-Za-z0-9]+$"},
                       "additionalProperties": note},
             "errata": array(erratum),

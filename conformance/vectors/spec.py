@@ -57,6 +57,8 @@ class FileSpec:
     header: list[str]
     notes: dict[str, Note]
     groups: list[GroupSpec]
+    #: The ``profile`` block of a profile-dependent file (conformance.vectors.profile_info), else None.
+    profile: dict[str, str] | None = None
 
     def keys(self) -> list[str]:
         return [t.key for g in self.groups for t in g.tests]
@@ -82,12 +84,17 @@ def assemble(spec: FileSpec, ids: dict[str, int], errata: list[dict[str, Any]]) 
         groups.append({"type": g.type, **g.params, "tests": [
             {"tcId": ids[t.key], "comment": t.comment, "flags": sorted(t.flags), **t.data, "result": t.result}
             for t in tests]})
-    return {
+    doc: dict[str, Any] = {
         "algorithm": spec.algorithm,
         "schema": spec.schema,
         "numberOfTests": len(keys),
         "header": spec.header,
+    }
+    if spec.profile is not None:
+        doc["profile"] = dict(spec.profile)
+    doc.update({
         "notes": {name: spec.notes[name].to_json() for name in sorted(spec.notes)},
         "errata": errata,
         "testGroups": groups,
-    }
+    })
+    return doc

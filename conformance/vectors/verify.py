@@ -17,9 +17,11 @@ from jsonschema import Draft202012Validator
 from jsonschema.exceptions import SchemaError
 
 from conformance.adapters.base import CodecIut
-from conformance.vectors.cases import IutCase, Mismatch, Problem, Skipped, replies_by_case
+from conformance.codec.scaling import ScalingProfile
+from conformance.vectors import profile_info
+from conformance.vectors.cases import IutCase, Mismatch, Problem, Skipped, replies_by_case, with_profile_arg
 from conformance.vectors.generate import SCHEMA_DIR
-from conformance.vectors.kinds import BY_ALGORITHM
+from conformance.vectors.kinds import BY_ALGORITHM, per_profile
 
 #: Vectors per call_many batch: bounds what is in flight on a pipe at once.
 CHUNK = 256
@@ -120,8 +122,31 @@ def _count(report: FileReport, doc: dict[str, Any]) -> None:
         report.failed = report.tests
 
 
-def verify_reference(path: Path) -> FileReport:
-    """Schema, structure, then every test recomputed with the reference codec."""
+class ProfileRefused(ValueError):
+    """A profile-dependent vector file was generated for another profile than the one given."""
+
+
+def refuse_other_profiles(files: list[Path], profile: ScalingProfile) -> None:
+    """:class:`ProfileRefused` naming every profile-dependent file among ``files`` that was not
+    generated for ``profile`` (by the digest of its TOML); unreadable files are left to the verifier."""
+    why = []
+    for path in files:
+        try:
+            doc = json.loads(path.read_text("utf-8"))
+        except (OSError, ValueError):
+            continue
+        kind = BY_ALGORITHM.get(doc.get("algorithm")) if isinstance(doc, dict) else None
+        if kind is not None and per_profile(kind):
+            reason = profile_info.mismatch(doc, profile, path.name)
+            if reason:
+                why.append(reason)
+    if why:
+        raise ProfileRefused("refused: " + "; ".join(why))
+
+
+def verify_reference(path: Path, profile: ScalingProfile | None = None) -> FileReport:
+    """Schema, structure, then every test recomputed with the reference codec (``profile``: the one
+    a profile-dependent file must have been generated for; default the shipped profile it names)."""
     report = FileReport(path.name)
     doc = _load(path, report)
     if doc is None:
@@ -131,15 +156,19 @@ def verify_reference(path: Path) -> FileReport:
     if not report.problems:
         kind = BY_ALGORITHM[doc["algorithm"]]
         try:
-            report.problems += kind.check(doc)
+            report.problems += kind.check(doc, profile) if per_profile(kind) else kind.check(doc)
         except Exception as exc:  # noqa: BLE001 - a malformed file must give a report, not a traceback
             report.problems.append(Problem(path.name, None, f"check failed: {type(exc).__name__}: {exc}"))
     _count(report, doc)
     return report
 
 
-def verify_iut(path: Path, iut: CodecIut, ops: frozenset[str] | None = None) -> FileReport:
-    """Run every test of a (schema-valid) file against ``iut``. ``ops``: the IUT's announced ops."""
+def verify_iut(path: Path, iut: CodecIut, ops: frozenset[str] | None = None, profile: ScalingProfile | None = None,
+               profile_arg: str | None = None) -> FileReport:
+    """Run every test of a (schema-valid) file against ``iut``. ``ops``: the IUT's announced ops.
+    ``profile``: a profile-dependent file must have been generated for it (else a file-level
+    problem); ``profile_arg``: what the requests name as ``profile`` (the ``--profile`` text, as the
+    suite sends it), instead of the profile name the file holds."""
     report = FileReport(path.name)
     doc = _load(path, report)
     if doc is None:
@@ -148,7 +177,15 @@ def verify_iut(path: Path, iut: CodecIut, ops: frozenset[str] | None = None) -> 
     if kind is None:
         report.problems.append(Problem(path.name, None, f"unknown algorithm {report.algorithm!r}"))
         return report
+    if per_profile(kind) and profile is not None:
+        reason = profile_info.mismatch(doc, profile, path.name)
+        if reason:
+            report.problems.append(Problem(path.name, None, reason))
+            report.tests = report.failed = len(_tests(doc))
+            return report
     cases: list[IutCase] = kind.iut_cases(doc)
+    if profile_arg is not None and per_profile(kind):
+        cases = with_profile_arg(cases, profile_arg)
     report.tests = len(cases)
     if not cases:
         report.tests = report.skipped = len(_tests(doc))
