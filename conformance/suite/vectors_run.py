@@ -2,7 +2,11 @@
 the vectors package's own judge against the file's expected result.
 
 The vector directory is ``RunSettings.vectors`` (``--vectors DIR``), else ``./vectors``, else
-the ``vectors/`` beside the installed package (a source checkout). A case's --case token is
+the ``vectors/`` beside the installed package (a source checkout). A catalogue file name with
+``{profile}`` (``scaling_{profile}.json``) names the file generated for the run's profile; such a
+file must carry that profile's TOML digest (conformance.vectors.profile_info), else the run is
+refused as a usage error (exit 2), and its requests name the profile as the run does (the
+``--profile`` text). A case's --case token is
 ``tcN``; a vector whose op the IUT does not list, or that the IUT answers ``unsupported``, is
 counted as skipped, and a file with nothing runnable makes the check ``skipped``.
 
@@ -47,23 +51,46 @@ def _reply_json(reply: Any) -> Any:
 
 
 def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -> CheckResult:
-    from conformance.vectors.cases import Mismatch, Skipped, replies_by_case
-    from conformance.vectors.kinds import BY_ALGORITHM
+    from conformance.suite.runner import SuiteUsageError
+    from conformance.vectors.cases import Mismatch, Skipped, replies_by_case, with_profile_arg
+    from conformance.vectors.kinds import BY_ALGORITHM, per_profile
 
     if spec.profile and settings.profile != spec.profile:
         return CheckResult(spec.id, Verdict.SKIPPED, f"the vectors are for profile {spec.profile!r}; "
                            f"this run uses {settings.profile!r}")
+    profile = None
+    name = spec.vectors
+    if "{profile}" in name:
+        from conformance.codec.scaling import load_profile
+
+        try:
+            profile = load_profile(settings.profile)
+        except ValueError as exc:
+            raise SuiteUsageError(str(exc)) from None
+        name = name.format(profile=profile.name)
     folder = vector_dir(getattr(settings, "vectors", None))
-    path = folder / spec.vectors if folder else None
+    path = folder / name if folder else None
     if path is None or not path.is_file():
-        return CheckResult(spec.id, Verdict.SKIPPED, f"no golden vector file {spec.vectors} (give --vectors DIR)")
+        hint = "give --vectors DIR"
+        if profile is not None:
+            hint = (f"generate them with: dex3-conformance vectors generate --profile {settings.profile} --out DIR, "
+                    "then give --vectors DIR")
+        return CheckResult(spec.id, Verdict.SKIPPED, f"no golden vector file {name} in {folder or 'any vector directory'} "
+                           f"({hint})")
     doc = json.loads(path.read_text("utf-8"))
-    cases = BY_ALGORITHM[doc["algorithm"]].iut_cases(doc)
+    kind = BY_ALGORITHM[doc["algorithm"]]
+    cases = kind.iut_cases(doc)
+    if profile is not None and per_profile(kind):
+        from conformance.vectors.profile_info import mismatch
+
+        why = mismatch(doc, profile, str(path))
+        if why:
+            raise SuiteUsageError(f"{spec.id}: refused: {why}")
+        cases = with_profile_arg(cases, settings.profile)
     if settings.case is not None:
         cases = [c for c in cases if f"tc{c.tc_id}" == settings.case]
         if not cases:
-            from conformance.suite.runner import SuiteUsageError
-            raise SuiteUsageError(f"{spec.id} has no case {settings.case!r} (cases are tcN, N a tcId of {spec.vectors})")
+            raise SuiteUsageError(f"{spec.id} has no case {settings.case!r} (cases are tcN, N a tcId of {name})")
     runnable = [c for c in cases if all(op in ops for op, _ in c.requests)]
     skipped = len(cases) - len(runnable)
     verdict, failed, failure = Verdict.PASSED, 0, None
@@ -99,18 +126,18 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
                 failure = CaseFailure(
                     case=token, op=c.requests[0][0], input=[{"op": op, "args": a} for op, a in c.requests],
                     expected={k: v for k, v in t.items() if k not in ("tcId",)},
-                    got=[_reply_json(r) for r in mine], detail=f"{spec.vectors} tcId {c.tc_id}: {detail}",
+                    got=[_reply_json(r) for r in mine], detail=f"{name} tcId {c.tc_id}: {detail}",
                     replay=settings.replay_command(spec.id, token),
                     last_request=getattr(broken, "last_request", None))
             verdict = worse(verdict, this)
     ran = len(runnable) - (skipped - (len(cases) - len(runnable)))
     if ran == 0:
-        return CheckResult(spec.id, Verdict.SKIPPED, f"none of the {len(cases)} vectors of {spec.vectors} could run "
+        return CheckResult(spec.id, Verdict.SKIPPED, f"none of the {len(cases)} vectors of {name} could run "
                            f"(ops {', '.join(sorted({op for c in cases for op, _ in c.requests}))})")
     if failure is not None:
         msg = f"{failed} of {ran} vectors: {failure.detail}"
     else:
-        msg = f"{ran} vectors of {spec.vectors}" + (f", {skipped} skipped (op unsupported)" if skipped else "")
+        msg = f"{ran} vectors of {name}" + (f", {skipped} skipped (op unsupported)" if skipped else "")
     if accepted:
         msg += "; " + ", ".join(f"{n} acceptable as declared ({v})" for v, n in sorted(accepted.items()))
     variant = ", ".join(sorted(accepted)) or None
