@@ -78,3 +78,29 @@ def test_byte_at_a_time_and_trailing_header_half():
     assert [e.raw for e in got if isinstance(e, FrameEvent)] == [good]
     assert r.buffered == 1
     assert r.close() == [Discarded(20, b"\xfe", "noise")]
+
+
+def test_a_header_in_the_last_byte_of_a_broken_candidate_is_found_however_the_stream_is_split():
+    # A candidate failing its CRC whose 20th byte is FE, and the next byte EE: the reader used to
+    # decide before the EE arrived when fed byte by byte, losing the frame that starts there.
+    from conformance.codec.reader import FrameReader
+
+    good = bytes.fromhex("feee10" + "00" * 13 + "73d71398")
+    bad = bytearray(good)
+    bad[5] ^= 1
+    bad[19] = 0xFE
+    stream = bytes(bad) + good[1:]  # good[1:] starts with EE: FE EE straddles the candidate's end
+
+    def events(chunks):
+        r, out = FrameReader(), []
+        for c in chunks:
+            out += r.feed(c)
+        return [(type(e).__name__, e.offset, getattr(e, "reason", None)) for e in out + r.close()]
+
+    whole = events([stream])
+    assert whole == [("Discarded", 0, "crc"), ("FrameEvent", 19, None)]
+    assert events([stream[i:i + 1] for i in range(len(stream))]) == whole
+    assert events([stream[:20], stream[20:]]) == whole
+    # and when no EE follows (end of stream, or another byte), the whole candidate is the crc run
+    assert events([bytes(bad)]) == [("Discarded", 0, "crc")]
+    assert events([bytes(bad), b"\x00"]) == [("Discarded", 0, "crc"), ("Discarded", 20, "noise")]

@@ -6,7 +6,9 @@ it throws away as part of a :class:`Discarded` run with the reason:
 
 - ``noise``: bytes before the next ``FE EE`` header;
 - ``crc``: a header whose 20-byte candidate fails the CRC; the run ends where the next ``FE EE``
-  inside the candidate starts (so a frame that begins inside a broken one is still found);
+  inside the candidate starts (so a frame that begins inside a broken one is still found), an
+  ``FE`` in the candidate's last byte included when the byte after the candidate is ``EE`` (the
+  reader waits for that byte, so the answer does not depend on how the stream was split);
 - ``truncated``: a header with fewer than 20 bytes after it when the stream closes.
 
 Frame events and discarded runs together account for every input byte once, in stream order.
@@ -101,6 +103,8 @@ class FrameReader:
                 pos = idx + _N
             else:
                 nxt = buf.find(HEADER, idx + 1, idx + _N + 1)
+                if nxt < 0 and n - idx == _N and buf[-1] == HEADER[0]:
+                    break  # the last byte may start a header: wait for the next one
                 end = nxt if nxt >= 0 else idx + _N
                 self._discard(out, idx, end, "crc")
                 pos = end
@@ -114,6 +118,13 @@ class FrameReader:
         if not self._closed:
             self._closed = True
             idx = self._buf.find(HEADER)
+            if idx >= 0 and len(self._buf) - idx >= _N:
+                # a candidate that failed its CRC, left waiting for the byte after it: none came
+                self._discard(out, 0, idx, "noise")
+                self._discard(out, idx, idx + _N, "crc")
+                del self._buf[:idx + _N]
+                self._base += idx + _N
+                idx = self._buf.find(HEADER)
             if idx < 0:
                 self._discard(out, 0, len(self._buf), "noise")
             else:
