@@ -23,10 +23,12 @@ from conformance.vectors import (
     hand_file,
     mode_file,
     scaling_file,
+    stream_file,
 )
 
 #: Modules, or objects with the same names (the two DDS message kinds share one class).
-KINDS: list[Any] = [mode_file, crc_file, frame_file, scaling_file, hand_file, *dds_file.KINDS, bridge_file]
+KINDS: list[Any] = [mode_file, crc_file, frame_file, scaling_file, hand_file, *dds_file.KINDS, bridge_file,
+                    stream_file]
 BY_ALGORITHM: dict[str, Any] = {k.ALGORITHM: k for k in KINDS}
 
 
