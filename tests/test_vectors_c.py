@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parent.parent
 VECTORS = ROOT / "vectors"
 C_DIR = ROOT / "fixtures" / "c"
 C_ALGORITHMS = {"dex3-ris-mode", "unitree-crc32-core", "dex3-motor-cmd-frame", "dex3-scaling",
-                "dex3-hand-cmd-cdr", "dex3-hand-state-cdr"}
+                "dex3-hand-cmd-cdr", "dex3-hand-state-cdr", "dex3-bridge", "dex3-frame-stream"}
 
 # Disagreements that are bugs of the Python reference, reported and left for its owner to fix
 # (see docs/vectors.md, "Known issues"). The vectors carry the reference's answer; when the

@@ -102,7 +102,10 @@ class _Builder:
         if bits in self.seen:
             return
         self.seen.add(bits)
-        self.tests.append(to_raw_test(self.p, self.field, x, f"{self.field} {bits}", comment, flags))
+        try:
+            self.tests.append(to_raw_test(self.p, self.field, x, f"{self.field} {bits}", comment, flags))
+        except ScalingRangeError:  # a strict profile refuses it under some rounding: only the strict group has it
+            pass
         if set(flags) & _STRICT_FLAGS:
             self.strict.append(strict_test(self.p, self.field, x, f"strict {self.field} {bits}", comment))
 
@@ -221,7 +224,9 @@ def build_profile(name: str | ScalingProfile) -> FileSpec:
         "ScaleFromRawTest: raw -> value, bit-exact.",
         profile_info.header_line(p),
     ]
-    return FileSpec(file_name(p.name), ALGORITHM, SCHEMA, header, NOTES, groups, profile_info.info(p))
+    used = {f for g in groups for t in g.tests for f in t.flags}
+    notes = {k: v for k, v in NOTES.items() if k in used}
+    return FileSpec(file_name(p.name), ALGORITHM, SCHEMA, header, notes, groups, profile_info.info(p))
 
 
 def build_for(p: ScalingProfile) -> list[FileSpec]:
