@@ -162,14 +162,14 @@ def _synthetic(root: Path, op: str, args: dict, expected: dict) -> Finding:
 
 def test_unknown_ids_and_unsupported_findings_exit_2_and_write_nothing(vectors, tmp_path, capsys):
     root = tmp_path / "f"
-    bridge = _synthetic(root, "bridge.cmd_to_frames", {"hand_cmd": {"motor_cmd": [], "reserve": [0, 0, 0, 0]}},
+    bridge = _synthetic(root, "bridge.cmd_to_frames", {"hand_cmd": {"motor_cmd": "seven", "reserve": [0, 0, 0, 0]}},
                         {"error": {"kind": "invalid", "message": ""}})
     unpack = _synthetic(root, "mode.unpack", {"mode": -1}, {"error": {"kind": "range", "message": ""}})
     before = _snapshot(vectors)
     assert _promote("0123456789ab", root, vectors) == 2
     assert "no finding '0123456789ab'" in capsys.readouterr().err
     assert _promote(bridge.id, root, vectors) == 2
-    assert "bridge.cmd_to_frames: there is no bridge vector file" in capsys.readouterr().err
+    assert "bridge.cmd_to_frames: the HandCmd_ is not well formed" in capsys.readouterr().err
     assert _promote(unpack.id, root, vectors) == 2
     assert "mode.json has no test type for a mode.unpack that must fail" in capsys.readouterr().err
     program = _synthetic(root, "hand.program", {"side": "left", "steps": [{"do": "silence", "s": 1.2}]}, {})

@@ -102,22 +102,27 @@ def profile_independent(source_dir: Path) -> list[Path]:
     return out
 
 
-def generate_profile(profile: ScalingProfile, out_dir: Path, source_dir: Path) -> list[Path]:
+def generate_profile(profile: ScalingProfile, out_dir: Path, source_dir: Path,
+                     extra: list[dict[str, Any]] | None = None) -> list[Path]:
     """Vectors for ``profile`` in ``out_dir``: the profile-dependent files generated, the others
     copied byte for byte from ``source_dir`` (the project's vector directory), with one registry and
     one promoted-findings list for the directory.
 
     tcIds: a key keeps the id ``out_dir``'s registry gave it (a rerun), else the id of
     ``source_dir``'s registry (the shipped profiles' files), else the next free id of its file; so
-    a rerun is byte-identical and ``--profile dex3`` reproduces the project's own files. Nothing is
-    written if rendering fails."""
+    a rerun is byte-identical and ``--profile dex3`` reproduces the project's own files.
+    ``extra``: promoted-finding entries to add (``vectors promote``). Nothing is written if
+    rendering fails."""
     theirs, mine = Registry.load(source_dir / FILE_NAME), Registry.load(out_dir / FILE_NAME)
     files = {f: {**theirs.files.get(f, {}), **m} for f, m in mine.files.items()}
     for f, m in theirs.files.items():
         files.setdefault(f, dict(m))
     entries = P.load(source_dir)
     known = {e.get("finding") for e in entries}
-    entries += [e for e in P.load(out_dir) if e.get("finding") not in known]
+    for e in [*P.load(out_dir), *(extra or [])]:
+        if e.get("finding") not in known:
+            entries.append(e)
+            known.add(e.get("finding"))
     texts = render_profile(profile, Registry(files), entries)
     texts[P.FILE_NAME] = P.dumps_entries(entries)
     copies = profile_independent(source_dir)

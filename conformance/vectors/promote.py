@@ -47,6 +47,8 @@ def entry_for(finding: Finding) -> dict[str, Any]:
     case = finding.case
     op, args = case.get("op"), case.get("args")
     tags = list(case.get("tags", []))
+    if op is None and isinstance(case.get("chunks"), list):  # a stream-reader finding
+        op, args = "reader.feed", {"chunks": case["chunks"]}
     if "malformed" in tags:
         raise P.Unsupported(f"{op}: the request is malformed on purpose (wrong argument types); a golden vector "
                             "holds well-formed requests only")
@@ -54,6 +56,10 @@ def entry_for(finding: Finding) -> dict[str, Any]:
     comment = f"fuzz finding {finding.id}: {finding.cls} ({finding.signature}) in {finding.iut}"
     if finding.seed is not None:
         comment += f", seed {finding.seed}"
+    if op == "bridge.cmd_to_frames":
+        frames = ((finding.expected or {}).get("result") or {}).get("frames")
+        if isinstance(frames, list):
+            entry["expectedFrames"] = frames  # checked against the reference when promoted, never the answer
     if op in _SCALE_OPS and isinstance(args, dict):
         field = P.scale_field(op, args, finding.expected, finding.got)
         entry["field"] = field
@@ -103,7 +109,7 @@ class _Docs:
 
 def status(finding: Finding, directory: Path, docs: _Docs | None = None) -> Status:
     """What promoting ``finding`` into the vector directory ``directory`` would do (nothing is written)."""
-    from conformance.vectors.kinds import BY_ALGORITHM
+    from conformance.vectors.kinds import BY_ALGORITHM, per_profile
 
     docs = docs or _Docs(directory)
     known = docs.entries.get(finding.id)
@@ -122,14 +128,30 @@ def status(finding: Finding, directory: Path, docs: _Docs | None = None) -> Stat
     if group is None:
         return Status(finding, "unsupported", reason=f"{pv.file} has no {pv.group} group for {pv.match}")
     tiny = {**doc, "testGroups": [{**group, "tests": [_test_json(pv.test, 0)]}]}
-    problems = kind.check(tiny)
+    problems = kind.check(tiny, pv.profile) if per_profile(kind) else kind.check(tiny)
     if problems:
         return Status(finding, "unsupported", reason=f"the reference does not confirm the vector: {problems[0]}")
-    mine = _signature(kind.iut_cases(tiny)[0].requests)
+    mine_cases = kind.iut_cases(tiny)
+    if not mine_cases:  # no shim op (stream.json): covered when a test has the same inputs
+        inputs = {k: v for k, v in _test_json(pv.test, 0).items() if k not in ("tcId", "comment", "flags")}
+        for g in doc["testGroups"]:
+            for t in g["tests"]:
+                if g["type"] == pv.group and _covers(t, inputs):
+                    return Status(finding, "covered", pv.file, pv.group, t["tcId"])
+        return Status(finding, "new", pv.file, pv.group)
+    mine = _signature(mine_cases[0].requests)
     for case in kind.iut_cases(doc):
         if _signature(case.requests) == mine:
             return Status(finding, "covered", pv.file, pv.group, case.tc_id)
     return Status(finding, "new", pv.file, pv.group)
+
+
+def _covers(test: dict[str, Any], inputs: dict[str, Any]) -> bool:
+    """An existing stream test reads the same stream with every chunking the new one would."""
+    if "stream" in inputs:
+        return test.get("stream") == inputs["stream"] and all(c in test.get("chunkings", [])
+                                                              for c in inputs["chunkings"])
+    return all(test.get(k) == v for k, v in inputs.items())
 
 
 def statuses(findings: list[Finding], directory: Path) -> list[Status]:
@@ -147,8 +169,16 @@ def promote(finding: Finding, directory: Path) -> Status:
     before = status(finding, directory)
     if before.state != "new":
         return before
-    entries = [*P.load(directory), entry_for(finding)]
-    generate(directory, directory, promoted=entries)
+    entry = entry_for(finding)
+    pv = P.vector_for(entry)
+    if pv.profile is not None and not str(pv.profile.source).startswith("builtin:"):
+        # a directory generated for a user's profile (vectors generate --profile): regenerate it that way
+        from conformance.vectors.generate import generate_profile
+
+        generate_profile(pv.profile, directory, directory, extra=[entry])
+    else:
+        entries = [*P.load(directory), entry]
+        generate(directory, directory, promoted=entries)
     after = status(finding, directory)
     after.written = True
     if after.tc_id is None:  # pragma: no cover - the generator dropped it: a bug, say so

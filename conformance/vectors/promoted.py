@@ -10,8 +10,11 @@ registry gives each a new id like any other new test.
 
 Callers may rely on: :func:`vector_for` is pure (a function of the entry and the reference code);
 it raises :class:`Unsupported` with a sentence naming what is missing when an op or an outcome has
-no test type in any vector file (bridge and stream-reader findings, a ``mode.unpack`` or
-``frame.encode`` the reference refuses, malformed requests...). A test's key names it by its
+no test type in any vector file (a ``mode.unpack`` or ``frame.encode`` the reference refuses,
+malformed requests, a ``hand.program``...). Bridge findings (``bridge.cmd_to_frames``) become tests
+of ``bridge_<profile>.json`` through :func:`bridge_vector`, which takes one HandCmd_ sample, so any
+source of single commands (the bridge fuzzer over DDS too) can use it; stream-reader findings
+(``reader.feed``: byte chunks) become tests of ``stream.json`` through :func:`stream_vector`. A test's key names it by its
 inputs: ``fuzz <op> <inputs>`` (a digest of them when long), so two findings with the same inputs
 are one test.
 """
@@ -26,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from conformance.adapters.base import IutError
-from conformance.vectors import crc_file, dds_file, frame_file, mode_file, scaling_file
+from conformance.vectors import bridge_file, crc_file, dds_file, frame_file, mode_file, scaling_file, stream_file
 from conformance.vectors.fmt import dumps, f64_bits
 from conformance.vectors.spec import FileSpec, Note, TestSpec
 
@@ -58,6 +61,7 @@ class PromotedVector:
     group: str  # the test group's ``type``
     match: dict[str, Any]  # group parameters that must also match (a scaling group's field)
     test: TestSpec
+    profile: Any = None  # the ScalingProfile of a profile-dependent file (bridge), else None
 
     def fits(self, group_type: str, params: dict[str, Any]) -> bool:
         return group_type == self.group and all(params.get(k) == v for k, v in self.match.items())
@@ -133,15 +137,11 @@ def vector_for(entry: dict[str, Any]) -> PromotedVector:
     args = entry.get("args")
     comment = str(entry.get("comment") or f"fuzz finding {entry.get('finding', '?')}")
     if not isinstance(op, str):
-        raise Unsupported("stream-reader findings (bytes fed to a FrameReader) have no vector file: replay them "
-                          "with 'fuzz replay'")
+        raise Unsupported("the entry names no op")
     if not isinstance(args, dict):
         raise Unsupported(f"{op}: the request's arguments are not a JSON object")
     builder = _BUILDERS.get(op)
     if builder is None:
-        if op == "bridge.cmd_to_frames":
-            raise Unsupported("bridge.cmd_to_frames: there is no bridge vector file (no test type maps a HandCmd_ "
-                              "to motor frames); the finding stays replayable with 'fuzz replay'")
         if op == "hand.program":
             raise Unsupported("hand.program: a timed program of commands and silences sent to a hand over DDS "
                               "(--target hand) is no golden vector; the finding stays replayable with 'fuzz replay'")
@@ -325,17 +325,98 @@ def _cdr(op: str, args: dict[str, Any], entry: dict[str, Any], comment: str) -> 
                                                              {"message": message, "cdr": data.hex()}, [flag]))
 
 
+def bridge_vector(hand_cmd: Any, profile: Any = "dex3", overrides: dict[str, str] | None = None,
+                  expected_frames: list[str] | None = None, comment: str = "",
+                  key_op: str = "bridge.cmd_to_frames") -> PromotedVector:
+    """The test of ``bridge_<profile>.json`` one HandCmd_ sample becomes (reusable by any source of
+    single commands: a ``bridge.cmd_to_frames`` finding, a DDS bridge-program finding).
+
+    ``hand_cmd``: the command in the shim protocol's JSON mapping; ``profile``: a shipped name, a
+    TOML path or a ScalingProfile; ``overrides``: the ``rounding``/``saturation`` the command was
+    sent with (every test holds every policy's answer, so they only pick what ``expected_frames``
+    is compared with); ``expected_frames``: the frames the finding's oracle expected (hex), or None
+    for "must send nothing". The test's expected values are the reference's, computed now; if
+    ``expected_frames`` is given and the reference now answers otherwise, :class:`Unsupported`."""
+    from conformance.codec.scaling import ScalingProfile, load_profile
+
+    try:
+        p = profile if isinstance(profile, ScalingProfile) else load_profile(profile)
+    except ValueError as exc:
+        raise Unsupported(f"{key_op}: profile {profile!r}: {exc}") from None
+    try:
+        message = bridge_file.canonical(hand_cmd)
+    except (ValueError, TypeError, KeyError, OverflowError) as exc:
+        raise Unsupported(f"{key_op}: the HandCmd_ is not well formed ({exc}); a golden vector holds "
+                          "well-formed commands only") from None
+    n = len(message.get("motor_cmd", []))
+    if n > SEQ_MAX:
+        raise Unsupported(f"{key_op}: motor_cmd holds {n} elements; the vectors' sequences hold at most {SEQ_MAX} "
+                          "(the C codec's capacity)")
+    overrides = dict(overrides or {})
+    unknown = set(overrides) - {"rounding", "saturation"}
+    if unknown:
+        raise Unsupported(f"{key_op}: unknown overrides {sorted(unknown)}")
+    try:
+        now = bridge_file.outcome(message, p, overrides.get("rounding"), overrides.get("saturation"))
+    except ValueError as exc:
+        raise Unsupported(f"{key_op}: {exc}") from None
+    if expected_frames is not None and now["frames"] != [str(f).lower() for f in expected_frames]:
+        raise Unsupported(f"{key_op}: the reference now gives {now} for this command, not the frames the finding "
+                          "expected: replay the finding ('fuzz replay') before promoting it")
+    key = _key(key_op, {"profile": p.name, "hand_cmd": message})
+    name = bridge_file.file_name(p.name)
+    if bridge_file.rejection(message, p) is not None:
+        return PromotedVector(name, "BridgeInvalidTest", {}, bridge_file.invalid_test(key, comment, message, p, []),
+                              p)
+    return PromotedVector(name, "BridgeTest", {}, bridge_file.valid_test(key, comment, message, p, []), p)
+
+
+def _bridge(op: str, args: dict[str, Any], entry: dict[str, Any], comment: str) -> PromotedVector:
+    expected = entry.get("expectedFrames")
+    return bridge_vector(args.get("hand_cmd"), args.get("profile", "dex3"),
+                         {k: args[k] for k in ("rounding", "saturation") if k in args},
+                         expected if isinstance(expected, list) else None, comment, op)
+
+
+def stream_vector(chunks: list[str], comment: str = "") -> PromotedVector:
+    """The test of ``stream.json`` a byte stream (hex chunks, as a reader finding holds them)
+    becomes: the stream with the standard chunkings and its own, events from the reference reader."""
+    try:
+        parts = [bytes.fromhex(c) for c in chunks]
+    except (TypeError, ValueError):
+        raise Unsupported("reader.feed: the chunks are not hex strings") from None
+    data = b"".join(parts)
+    own = [len(c) for c in parts if c]
+    try:
+        test = stream_file.stream_test(_key("reader.feed", {"stream": data.hex()}), comment, data, [], [own] if own
+                                       else None)
+    except ValueError as exc:
+        raise Unsupported(f"reader.feed: {exc} (a reference bug: report it)") from None
+    return PromotedVector(stream_file.NAME, "StreamTest", {}, test)
+
+
+def _stream(op: str, args: dict[str, Any], entry: dict[str, Any], comment: str) -> PromotedVector:
+    chunks = args.get("chunks")
+    if not isinstance(chunks, list):
+        raise Unsupported("reader.feed: the entry holds no chunks")
+    return stream_vector(chunks, comment)
+
+
 _BUILDERS = {
     "frame.decode": _frame, "frame.encode": _frame, "crc32": _crc, "mode.pack": _mode, "mode.unpack": _mode,
     "scale.to_raw": _scale, "scale.from_raw": _scale,
     "hand_cmd.decode": _cdr, "hand_cmd.encode": _cdr, "hand_state.decode": _cdr, "hand_state.encode": _cdr,
+    "bridge.cmd_to_frames": _bridge, "reader.feed": _stream,
 }
 #: Each vector file's notes, for flags a promoted test brings into a file whose built tests lack them.
 _NOTES = {crc_file.NAME: crc_file.NOTES, frame_file.NAME: frame_file.NOTES, mode_file.NAME: mode_file.NOTES,
-          dds_file.HAND_CMD.NAME: dds_file.NOTES, dds_file.HAND_STATE.NAME: dds_file.NOTES}
+          dds_file.HAND_CMD.NAME: dds_file.NOTES, dds_file.HAND_STATE.NAME: dds_file.NOTES,
+          stream_file.NAME: stream_file.NOTES}
 
 
 def notes_of(file: str) -> dict[str, Note]:
+    if file.startswith("bridge_"):
+        return bridge_file.NOTES
     return _NOTES.get(file, scaling_file.NOTES if file.startswith("scaling_") else {})
 
 
