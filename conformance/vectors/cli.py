@@ -133,6 +133,14 @@ def _verify(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    if profile is None:
+        from conformance.vectors.verify import user_profile_files
+
+        users = user_profile_files(files)
+        if users:
+            print(f"error: generated for a profile of your own: {', '.join(users)}; give its TOML with "
+                  "--profile PATH", file=sys.stderr)
+            return EXIT_USAGE
     if profile is not None:
         from conformance.vectors.verify import ProfileRefused, refuse_other_profiles
 

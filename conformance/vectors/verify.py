@@ -144,6 +144,22 @@ def refuse_other_profiles(files: list[Path], profile: ScalingProfile) -> None:
         raise ProfileRefused("refused: " + "; ".join(why))
 
 
+def user_profile_files(files: list[Path]) -> list[str]:
+    """The profile-dependent files among ``files`` generated for a profile that is not shipped (a
+    user's TOML): they can be checked only with ``--profile PATH``."""
+    out = []
+    for path in files:
+        try:
+            doc = json.loads(path.read_text("utf-8"))
+        except (OSError, ValueError):
+            continue
+        kind = BY_ALGORITHM.get(doc.get("algorithm")) if isinstance(doc, dict) else None
+        block = doc.get(profile_info.KEY) if kind is not None and per_profile(kind) else None
+        if isinstance(block, dict) and not str(block.get("source", "")).startswith("builtin:"):
+            out.append(f"{path.name} (profile {block.get('name')!r}, {block.get('source')})")
+    return out
+
+
 def verify_reference(path: Path, profile: ScalingProfile | None = None) -> FileReport:
     """Schema, structure, then every test recomputed with the reference codec (``profile``: the one
     a profile-dependent file must have been generated for; default the shipped profile it names)."""
