@@ -254,3 +254,28 @@ def test_a_finding_an_existing_stream_test_covers_adds_nothing(tmp_path, capsys)
     FindingStore(root).save(f)
     assert main(["vectors", "promote", f.id, "--findings", str(root), "--vectors", str(vectors)]) == 0
     assert f"stream.json tcId {t['tcId']} already makes" in capsys.readouterr().out
+
+
+def test_verify_reader_runs_the_stream_vectors_against_a_python_reader(capsys):
+    assert main(["vectors", "verify", "--reader", "python:conformance.codec.reader:FrameReader"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"stream\.json +dex3-frame-stream +\d+ +\d+ +0  PASS", out) and "n/a  (not a stream file)" in out
+    assert main(["vectors", "verify", "--reader", "python:fixtures.mutants.fuzz_reader_skips:Reader", str(STREAM)]) == 1
+    assert "stream.json tcId" in capsys.readouterr().out
+    assert main(["vectors", "verify", "--reader", "process:./x"]) == 2
+    assert main(["vectors", "verify", "--reader", "python:no_such_module_here:R"]) == 3
+
+
+def test_a_reader_that_raises_fails_the_test_not_the_run():
+    class Crashes:
+        def feed(self, data):
+            if b"\xfe" in data:
+                raise RuntimeError("boom")
+            return []
+
+        def close(self):
+            return []
+
+    problems = stream_file.reader_problems(_doc(STREAM), Crashes)
+    assert problems and all("raised RuntimeError: boom" in p.message for p in problems)
+    assert len({p.tc_id for p in problems}) == len(problems)

@@ -33,6 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--iut", metavar="SPEC", help="run the vectors against this implementation under test "
                                                  "(e.g. python:MODULE:OBJECT, process:CMD)")
     v.add_argument("--iut-opt", action="append", default=[], metavar="KEY=VALUE", help="adapter option")
+    v.add_argument("--reader", metavar="python:MODULE:CLASS", default=None,
+                   help="run the stream vectors (stream.json) against this Python stream reader class "
+                        "(feed(bytes) -> events, close() -> events, as conformance.codec.reader.FrameReader)")
     v.add_argument("--profile", metavar="PROFILE", default=None,
                    help="the scaling profile (shipped name or TOML file) the profile-dependent files were generated "
                         "for; a file generated for another profile is refused (default: the shipped profile each "
@@ -149,7 +152,28 @@ def _verify(args: argparse.Namespace) -> int:
         except ProfileRefused as exc:
             print(f"error: {exc}", file=sys.stderr)
             return EXIT_USAGE
-    if not args.iut:
+    if args.reader:
+        if args.iut:
+            print("error: give --iut or --reader, not both", file=sys.stderr)
+            return EXIT_USAGE
+        from conformance.adapters.base import IutUnreachable
+        from conformance.adapters.inprocess import load_object
+        from conformance.adapters.spec import IutSpecError, split_spec
+        from conformance.vectors.verify import verify_reader
+
+        try:
+            scheme, body = split_spec(args.reader)
+            if scheme != "python":
+                raise IutSpecError(f"--reader needs python:MODULE:CLASS, not {args.reader!r}")
+            factory = load_object(body)
+        except IutSpecError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        except IutUnreachable as exc:
+            print(f"error: reader unreachable: {exc}", file=sys.stderr)
+            return EXIT_UNREACHABLE
+        reports = [verify_reader(p, factory) for p in files]
+    elif not args.iut:
         reports = [verify_reference(p, profile) for p in files]  # type: ignore[arg-type]
     else:
         from conformance.adapters.base import IutFailure, IutUnreachable

@@ -4,8 +4,9 @@ Each test is a byte stream (what an RS485 reader receives), several ways of spli
 chunks a reader is fed (``chunkings``: chunk lengths), and the events every one of them must give:
 each intact frame once, and every other byte in a discarded run with its reason (``noise``,
 ``crc``, ``truncated``), in stream order (docs/protocol.md P-FRAME-6). The reference is
-:class:`conformance.codec.reader.FrameReader`. No shim operation reads streams, so an IUT is
-checked with the C runner or its own consumer (``fuzz --target reader`` fuzzes Python readers).
+:class:`conformance.codec.reader.FrameReader`. No shim operation reads streams: a Python reader
+class is checked with :func:`reader_problems` (``vectors verify --reader python:MODULE:CLASS``),
+a C one with the C runner, anything else with its own consumer.
 """
 
 from __future__ import annotations
@@ -202,6 +203,42 @@ def schema() -> dict[str, Any]:
         {"stream": S.HEX, "chunkings": S.array(S.array({"type": "integer", "minimum": 1}), 1),
          "events": S.array({"oneOf": [frame, run]})}, results=("valid",)))
     return S.file_schema("Stream frame reader vectors", ALGORITHM, [group])
+
+
+def events_json(events: list[Any]) -> list[dict[str, Any]]:
+    """A reader's events in the file's form. Duck-typed: an event with ``raw`` is a frame, one with
+    ``data`` and ``reason`` a discarded run (the reference's FrameEvent and Discarded)."""
+    out: list[dict[str, Any]] = []
+    for e in events:
+        if hasattr(e, "raw"):
+            out.append({"offset": e.offset, "frame": bytes(e.raw).hex()})
+        else:
+            out.append({"offset": e.offset, "discarded": bytes(e.data).hex(), "reason": e.reason})
+    return out
+
+
+def reader_problems(doc: dict[str, Any], factory: Any) -> list[Problem]:
+    """Every test of ``doc`` against the stream reader ``factory()`` makes (one fresh reader per
+    chunking: ``feed(bytes) -> events``, ``close() -> events``). A reader that raises fails the test."""
+    def judge(g: dict[str, Any], t: dict[str, Any]) -> None:
+        data = bytes.fromhex(t["stream"])
+        for i, lengths in enumerate(t["chunkings"]):
+            reader, events, pos = factory(), [], 0
+            try:
+                for n in lengths:
+                    events += reader.feed(data[pos:pos + n])
+                    pos += n
+                events += reader.close()
+                got = events_json(events)
+            except Exception as exc:  # noqa: BLE001 - the reader under test is untrusted: its failure is a verdict
+                raise Mismatch(f"chunking {i}: the reader raised {type(exc).__name__}: {exc}") from None
+            if got != t["events"]:
+                where = next((k for k, (a, b) in enumerate(zip(got, t["events"])) if a != b), min(len(got),
+                                                                                                  len(t["events"])))
+                raise Mismatch(f"chunking {i} ({lengths[:8]}{'...' if len(lengths) > 8 else ''}): event {where}: "
+                               f"expected {t['events'][where] if where < len(t['events']) else 'none'}, got "
+                               f"{got[where] if where < len(got) else 'none'}")
+    return problems_per_test(doc, NAME, judge)
 
 
 def _check_test(g: dict[str, Any], t: dict[str, Any]) -> None:

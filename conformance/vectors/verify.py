@@ -222,6 +222,24 @@ def verify_iut(path: Path, iut: CodecIut, ops: frozenset[str] | None = None, pro
     return report
 
 
+def verify_reader(path: Path, factory: Any) -> FileReport:
+    """Run a stream-vector file against a stream reader class (``factory()`` makes a fresh reader);
+    any other file is ``n/a``."""
+    report = FileReport(path.name)
+    doc = _load(path, report)
+    if doc is None:
+        return report
+    kind = BY_ALGORITHM.get(report.algorithm)
+    report.tests = len(_tests(doc))
+    if kind is None or not hasattr(kind, "reader_problems"):
+        report.skipped = report.tests
+        report.note = "n/a: not a stream file"
+        return report
+    report.problems += kind.reader_problems(doc, factory)
+    report.failed = len({p.tc_id for p in report.problems})
+    return report
+
+
 def format_table(reports: list[FileReport], max_problems: int = 5) -> str:
     """A fixed-width pass/fail table, then up to ``max_problems`` problems per failing file."""
     w = max([len(r.file) for r in reports] + [4])
