@@ -279,3 +279,12 @@ def test_a_reader_that_raises_fails_the_test_not_the_run():
     problems = stream_file.reader_problems(_doc(STREAM), Crashes)
     assert problems and all("raised RuntimeError: boom" in p.message for p in problems)
     assert len({p.tc_id for p in problems}) == len(problems)
+
+
+def test_the_reader_that_decided_early_fails_only_the_straddling_header_vector():
+    from fixtures.mutants.fuzz_reader_decides_early import Reader
+
+    doc = _doc(STREAM)
+    failing = {p.tc_id for p in stream_file.reader_problems(doc, Reader)}
+    flags = {t["tcId"]: t["flags"] for t in doc["testGroups"][0]["tests"]}
+    assert failing and all("HeaderAtCandidateEnd" in flags[i] for i in failing)
