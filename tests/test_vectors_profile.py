@@ -169,3 +169,24 @@ def test_a_profile_file_judges_an_iut_by_that_profile(rotor, tmp_path):
     code, r = run_suite(tmp_path, "--profile", str(toml), "--vectors", str(out), "--iut",
                         "python:fixtures.mutants.codec_truncates_under_nearest:Handler")
     assert code == 1 and r["VEC-004"]["verdict"] == "failed" and r["VEC-007"]["verdict"] == "failed"
+
+
+def test_a_bridge_finding_promoted_into_the_profiles_directory_survives_regeneration(tmp_path, monkeypatch, capsys):
+    from conformance.fuzz.findings import Finding, FindingStore
+
+    monkeypatch.chdir(tmp_path)
+    toml = rotor_toml(tmp_path / "my-rotor.toml")
+    assert generate("my-rotor.toml", tmp_path / "v") == 0
+    cmd = {"motor_cmd": [{"mode": 0x10 + i, "q": 0.0, "dq": 0.0, "tau": 0.5 if i == 3 else 0.0, "kp": 0.0,
+                          "kd": 0.0, "reserve": 0} for i in range(7)], "reserve": [0, 0, 0, 0]}
+    f = Finding(cls="differential", signature="differential:bridge.cmd_to_frames:x", detail="", target="bridge",
+                iut="x", case={"op": "bridge.cmd_to_frames", "args": {"profile": toml.name, "hand_cmd": cmd},
+                               "tags": []}, expected={}, got={}, profile=toml.name)
+    FindingStore(tmp_path / "f").save(f)
+    assert main(["vectors", "promote", f.id, "--findings", "f", "--vectors", "v"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"to bridge_my-rotor\.json tcId \d+ \(BridgeTest\)", out) and "PASS" in out
+    before = snapshot(tmp_path / "v")
+    assert generate("my-rotor.toml", tmp_path / "v") == 0
+    assert snapshot(tmp_path / "v") == before
+    assert not (tmp_path / "v" / "bridge_dex3.json").exists()

@@ -256,6 +256,6 @@ def _promote(args: argparse.Namespace) -> int:
         return EXIT_OK
     print(f"promoted finding {finding.id} to {st.file} tcId {st.tc_id} ({st.group}); "
           f"entry in {args.vectors / 'meta' / 'promoted.json'}, vectors regenerated")
-    report = verify_reference(args.vectors / st.file)
+    report = verify_reference(args.vectors / st.file, st.profile)
     print(format_table([report]))
     return EXIT_OK if report.ok else EXIT_NONCONFORMANT

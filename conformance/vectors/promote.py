@@ -33,6 +33,7 @@ class Status:
     tc_id: int | None = None
     reason: str = ""
     written: bool = False  # set by promote() when it added the entry
+    profile: Any = None  # the ScalingProfile of a profile-dependent file (bridge), else None
 
     def where(self) -> str:
         if self.state == "unsupported":
@@ -119,7 +120,8 @@ def status(finding: Finding, directory: Path, docs: _Docs | None = None) -> Stat
     except P.Unsupported as exc:
         return Status(finding, "unsupported", reason=str(exc))
     if known is not None:
-        return Status(finding, "promoted", pv.file, pv.group, docs.registry.files.get(pv.file, {}).get(pv.test.key))
+        return Status(finding, "promoted", pv.file, pv.group, docs.registry.files.get(pv.file, {}).get(pv.test.key),
+                      profile=pv.profile)
     doc = docs.doc(pv.file)
     if doc is None:
         return Status(finding, "unsupported", reason=f"no vector file {pv.file} in {directory}")
@@ -181,6 +183,7 @@ def promote(finding: Finding, directory: Path) -> Status:
         generate(directory, directory, promoted=entries)
     after = status(finding, directory)
     after.written = True
+    after.profile = pv.profile
     if after.tc_id is None:  # pragma: no cover - the generator dropped it: a bug, say so
         raise RuntimeError(f"finding {finding.id} was written to {P.FILE_NAME} but got no tcId in {after.file}")
     return after
