@@ -280,6 +280,8 @@ def rejection(message: Message, p: ScalingProfile) -> dict[str, Any] | None:
     if kind == "range":
         return None
     m, f = _MOTOR.search(text), _FIELD.search(text)
+    if kind == "nan" and (m is None or f is None):  # the reference's message is where motor and field come from
+        raise ValueError(f"cannot tell motor and field from the reference's refusal {text!r}")
     if kind == "nan":
         reason = "non-finite"
     elif m is None:
