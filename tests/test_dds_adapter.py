@@ -138,7 +138,6 @@ def test_sim_verb_prints_ready_and_its_counters_on_sigterm():
     ("legacy", "hand", "legacy", "legacy layout"),
     ("uint8", "hand", "mismatch", "`uint8` declared for IDL `octet`"),
     ("swapped", "controller", "mismatch", "q and dq swapped"),
-    ("wrongname", "controller", "wrong-name", "wrong type name"),
 ])
 def test_a_wrong_type_is_a_type_mismatch_not_silence(variant_peers, variant, role, status, words):
     t0 = time.monotonic()
@@ -148,6 +147,18 @@ def test_a_wrong_type_is_a_type_mismatch_not_silence(variant_peers, variant, rol
     assert time.monotonic() - t0 < WAIT_S  # reported as soon as seen, not after the whole wait
     assert exc.value.verdict == "type-mismatch" and words in str(exc.value)
     assert status in {f.status for f in exc.value.findings if f.mismatch}
+
+
+def test_a_wrong_type_name_cyclone_matched_is_type_001s_mismatch_and_the_commands_are_judged(variant_peers):
+    """Cyclone matches the writer on the minimal identifier despite the name: the CMD checks judge
+    its commands, and TYPE-001 alone reports the name, on that writer."""
+    specs = select(roles=["controller"])
+    with open_iut(f"dds:role=controller,side=left,domain={VARIANTS['wrongname']}", discovery_timeout=WAIT_S) as iut:
+        report = run_suite(iut, specs, RunSettings(side="left"))
+    by = {r.check_id: r for r in report.results}
+    assert by["TYPE-001"].verdict.value == "type-mismatch" and "wrong type name" in by["TYPE-001"].message
+    assert "writer on rt/dex3/left/cmd" in by["TYPE-001"].message
+    assert by["CMD-001"].verdict.value == "passed"
 
 
 def test_the_right_type_with_incompatible_qos_is_neither_mismatch_nor_silence(variant_peers):

@@ -37,7 +37,6 @@ import time
 from typing import Any, Self
 
 from conformance.adapters.base import (
-    IutCrashed,
     IutProtocolError,
     IutTimeout,
     IutUnreachable,
@@ -45,7 +44,14 @@ from conformance.adapters.base import (
 from conformance.adapters.capture import open_capture
 from conformance.adapters.dds_config import DdsTarget, target_from_body
 from conformance.adapters.dds_link import DdsLink, DdsSample
-from conformance.adapters.dds_peer import LaunchesPeer, check_discovery_timeout, check_envelope, construct
+from conformance.adapters.dds_peer import (
+    LaunchesPeer,
+    check_discovery_timeout,
+    check_envelope,
+    construct,
+    exited_error,
+    silence_causes,
+)
 from conformance.adapters.dds_types import IutTypeMismatch, judge_announced
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import IutSpecError, reject_unknown
@@ -77,6 +83,7 @@ class BridgeIut(LaunchesPeer):
         self.discovery_timeout = float(discovery_timeout)
         self.profile = profile
         self._closed = False
+        self._seen = False  # an endpoint of the bridge was discovered at least once (exit 3 vs a verdict)
         self._peer: LaunchedPeer | None = None
         self._config_dir: tempfile.TemporaryDirectory[str] | None = None
         self.link: DdsLink | None = None
@@ -113,8 +120,7 @@ class BridgeIut(LaunchesPeer):
         if rc is None:
             return
         assert self._peer is not None
-        raise IutCrashed(f"{self.label}: the launched bridge {self._peer.describe_exit()}; output: "
-                         f"{self._peer.output_tail()[-1500:] or '(none)'}")
+        raise exited_error(self.label, self._peer, self._seen)
 
     def discover(self, timeout: float | None = None) -> Any:
         """Wait (bounded) until the bridge's HandCmd_ reader has matched the harness's writer."""
@@ -130,6 +136,7 @@ class BridgeIut(LaunchesPeer):
             self._check_peer()
             matched = [m for m in self.link.matched() if m.topic == self.cmd_topic and m.kind == "reader"]
             findings = judge_announced(self.link.announced(), expected)
+            self._seen = self._seen or bool(matched or findings)
             bad = [f for f in findings if f.mismatch]
             now = time.monotonic()
             if matched and not bad:
@@ -146,8 +153,11 @@ class BridgeIut(LaunchesPeer):
             raise IutProtocolError(f"{self.label}: the bridge announces {len(findings)} endpoint(s) of the reference "
                                    f"type but none matched within {wait:g} s (needed: {need}): incompatible QoS? "
                                    "The harness writes RELIABLE, VOLATILE")
-        raise IutTimeout(f"{self.label}: silence: no endpoint of the bridge was discovered on {self.cmd_topic} "
-                         f"within {wait:g} s (needed: {need})")
+        silence = (f"{self.label}: silence: no endpoint of the bridge was discovered on {self.cmd_topic} "
+                   f"within {wait:g} s (needed: {need}); {silence_causes(self.target.domain, self._peer is not None)}")
+        if not self._seen:
+            raise IutUnreachable(silence)  # nothing at all ever: not reached (exit 3)
+        raise IutTimeout(silence)
 
     # -- traffic -----------------------------------------------------------------------------
     def publish(self, msg: Any) -> DdsSample:
@@ -205,7 +215,7 @@ class BridgeIut(LaunchesPeer):
                 problems.append(f"{len(data)} bytes discarded by the frame reader ({reason}) at stream offset "
                                 f"{ev.offset}, after command {after}: {data[:24].hex()}{'...' if len(data) > 24 else ''}")
         unsent = tuple(k for k, ts in enumerate(sent) if ts is None)
-        return Observation(plan, (t0, t1), to_samples(recorded), frames, announced_of(disc), problems, unsent)
+        return Observation(plan, (t0, t1), to_samples(recorded), frames, announced_of(disc.findings), problems, unsent)
 
     def _pump(self, until: float, events: list[tuple[float, Any]]) -> None:
         """Read the serial line until ``until``, stamping what each read returns."""

@@ -43,7 +43,6 @@ from dataclasses import dataclass, field
 from typing import Any, Self
 
 from conformance.adapters.base import (
-    IutCrashed,
     IutProtocolError,
     IutTimeout,
     IutUnreachable,
@@ -51,7 +50,14 @@ from conformance.adapters.base import (
 from conformance.adapters.capture import open_capture
 from conformance.adapters.dds_config import DdsTarget, target_from_body
 from conformance.adapters.dds_link import DdsLink, DdsSample, MatchedEndpoint
-from conformance.adapters.dds_peer import LaunchesPeer, check_discovery_timeout, check_envelope, construct
+from conformance.adapters.dds_peer import (
+    LaunchesPeer,
+    check_discovery_timeout,
+    check_envelope,
+    construct,
+    exited_error,
+    silence_causes,
+)
 from conformance.adapters.dds_types import IutTypeMismatch, TypeFinding, judge_announced
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import reject_unknown
@@ -62,6 +68,7 @@ OPTIONS = ("allow_hardware", "capture", "launch", "env", "cwd", "discovery_timeo
 DEFAULT_DISCOVERY_TIMEOUT = 10.0
 _POLL_S = 0.05
 _MISMATCH_SETTLE_S = 0.3  # after a first wrong type is seen, let the peer's other endpoints show up
+_TYPE_LOOKUP_S = 0.5  # per type object, when only names differ
 
 
 @dataclass
@@ -95,6 +102,8 @@ class DdsIut(LaunchesPeer):
         self.cmd_topics = ((self.cmd_topic, *(cmd_topic(s) for s in SIDES if s != target.side))
                            if target.role == "controller" else (self.cmd_topic,))
         self.last_discovery: Discovery | None = None
+        self._names: dict[str, tuple[str, ...] | None] = {}
+        self._seen = False  # an endpoint of the IUT was discovered at least once (exit 3 vs a verdict)
         self._capture, self._own_capture = open_capture(capture, iut=self.label, adapter="dds",
                                                         extra={"domain": target.domain, "role": target.role})
         self._closed = False
@@ -155,21 +164,42 @@ class DdsIut(LaunchesPeer):
             return cmd_reader and state_writer, states
         return bool(self._cmd_topics_used(matched)), states
 
+    def _needs_endpoint(self, f: TypeFinding) -> bool:
+        """Is ``f`` an endpoint the role's observation relies on? Controller: the IUT's HandCmd_
+        writers (the data the CMD checks judge). Hand: its HandCmd_ reader (the stimulus) and its
+        HandState_ writers (the data)."""
+        if self.target.role == "controller":
+            return f.kind == "writer" and f.topic in self.cmd_topics
+        return (f.kind == "reader" and f.topic == self.cmd_topic) or (
+            f.kind == "writer" and f.topic in self.target.state_topics)
+
+    def findings(self) -> list[TypeFinding]:
+        """A finding for every endpoint the IUT announces now on the role's topics."""
+        return judge_announced(self.link.announced(), self._expected(), self._name_differences)
+
+    def _name_differences(self, complete: str, kind: str) -> tuple[str, ...] | None:
+        """Which names differ in the peer's type objects (type lookup, once per identifier)."""
+        if complete not in self._names:
+            from conformance.idl.discovery import fetch_type_objects
+            from conformance.idl.type_judge import name_differences
+
+            self._names[complete] = name_differences(
+                fetch_type_objects(self.link.participant, complete, _TYPE_LOOKUP_S), complete, kind)
+        return self._names[complete]
+
     def _cmd_topics_used(self, matched: list[MatchedEndpoint]) -> tuple[str, ...]:
         return tuple(t for t in self.cmd_topics
                      if any(m.topic == t and m.kind == "writer" and m.layout == "current" for m in matched))
 
     def _check_peer(self, *, discovering: bool = False) -> None:
-        """IutCrashed if the launched IUT died (non-zero status or a signal). A clean exit is a
-        finished IUT (a controller that sent its commands), except before discovery succeeded."""
+        """IutCrashed if the launched IUT died (non-zero status or a signal) after its endpoints were
+        discovered, IutUnreachable if before any appeared. A clean exit is a finished IUT (a
+        controller that sent its commands), except while discovering."""
         rc = self._peer.exited() if self._peer is not None else None
         if rc is None or (rc == 0 and not discovering):
             return
         assert self._peer is not None
-        what = f"{self.label}: the launched IUT {self._peer.describe_exit()}"
-        if rc == 0:
-            what += " before its endpoints were discovered"
-        raise IutCrashed(f"{what}; output: {self._peer.output_tail()[-1500:] or '(none)'}")
+        raise exited_error(self.label, self._peer, self._seen)
 
     def discover(self, timeout: float | None = None) -> Discovery:
         """Wait (bounded) until the IUT's endpoints for the role are matched; see the module doc."""
@@ -180,11 +210,16 @@ class DdsIut(LaunchesPeer):
         while True:
             self._check_peer(discovering=True)
             matched = self.link.matched()
-            findings = judge_announced(self.link.announced(), self._expected())
+            findings = self.findings()
+            self._seen = self._seen or bool(matched or findings)
             ok, states = self._needed(matched)
-            bad = [f for f in findings if f.mismatch]
+            # Once the endpoints the role needs are matched, the observation runs and a wrong type
+            # (a driver's HandState_ reader; a HandCmd_ writer Cyclone matched on the minimal
+            # identifier despite another name) is TYPE-001/002's to report, on that endpoint. Only
+            # a needed endpoint that cannot match makes the whole observation a type mismatch.
+            bad = [f for f in findings if f.mismatch and self._needs_endpoint(f)]
             now = time.monotonic()
-            if ok and not bad:
+            if ok:
                 self.last_discovery = Discovery(matched, findings, states, now - start, self.link.legacy_rx,
                                                 cmd_topics_used=self._cmd_topics_used(matched))
                 if self.target.role == "controller" and self.cmd_topic not in self.last_discovery.cmd_topics_used:
@@ -196,7 +231,7 @@ class DdsIut(LaunchesPeer):
                 # A wrong type name can still match (the minimal identifier has no name): a
                 # mismatch is reported even when Cyclone matched the endpoint.
                 first_bad = first_bad or now
-                if ok or now - first_bad >= _MISMATCH_SETTLE_S or now >= deadline:
+                if now - first_bad >= _MISMATCH_SETTLE_S or now >= deadline:
                     raise self._mismatch(findings)
             if now >= deadline:
                 break
@@ -214,8 +249,11 @@ class DdsIut(LaunchesPeer):
                 "endpoints did not match "
                 f"within {wait:g} s (needed: {role_needs}): incompatible QoS? The harness uses RELIABLE, VOLATILE; "
                 "a BEST_EFFORT writer does not match a RELIABLE reader")
-        raise IutTimeout(f"{self.label}: silence: no endpoint of the IUT was discovered on {', '.join(self._expected())} "
-                         f"within {wait:g} s (needed: {role_needs})")
+        silence = (f"{self.label}: silence: no endpoint of the IUT was discovered on {', '.join(self._expected())} "
+                   f"within {wait:g} s (needed: {role_needs}); {silence_causes(self.target.domain, self._peer is not None)}")
+        if not self._seen:
+            raise IutUnreachable(silence)  # nothing at all ever: not reached (exit 3)
+        raise IutTimeout(silence)
 
     def _mismatch(self, findings: list[TypeFinding]) -> IutTypeMismatch:
         if any(f.mismatch for f in findings):

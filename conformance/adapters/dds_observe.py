@@ -84,10 +84,24 @@ def legacy_evidence(recorded: list[DdsSample]) -> str | None:
     return None
 
 
-def announced_of(disc: Discovery) -> list[Any]:
+def announced_of(findings: list[Any], names: dict[str, Any] | None = None) -> list[Any]:
+    """``TypeFinding`` records as the checks' ``AnnouncedType``; ``names``: complete identifier ->
+    the names that differ from the reference (what type lookup found, ``type_judge.name_differences``)."""
     from conformance.checks.observation import AnnouncedType
 
-    return [AnnouncedType(f.topic, f.type_name, f.minimal, f.complete, f.kind) for f in disc.findings]
+    names = names or {}
+    return [AnnouncedType(f.topic, f.type_name, f.minimal, f.complete, f.kind, names=names.get(f.complete or ""))
+            for f in findings]
+
+
+def final_findings(iut: DdsIut, disc: Discovery) -> list[Any]:
+    """Every endpoint announced up to the end of the window: an endpoint the IUT created after
+    discovery (its reader after its writer, late) is judged the same as one created first. An
+    endpoint that left keeps its discovery-time finding."""
+    now = iut.findings()
+    keys = {(f.topic, f.kind, f.participant, f.type_name, f.minimal, f.complete) for f in now}
+    return now + [f for f in disc.findings
+                  if (f.topic, f.kind, f.participant, f.type_name, f.minimal, f.complete) not in keys]
 
 
 def run_plan(iut: DdsIut, plan: Any, disc: Discovery) -> Any:
@@ -115,7 +129,7 @@ def run_plan(iut: DdsIut, plan: Any, disc: Discovery) -> Any:
         from conformance.adapters.dds_types import IutTypeMismatch
 
         raise IutTypeMismatch(disc.findings, legacy)
-    return Observation(plan, (t0, t1), to_samples(recorded), [], announced_of(disc))
+    return Observation(plan, (t0, t1), to_samples(recorded), [], announced_of(final_findings(iut, disc), iut._names))
 
 
 def _wait_until(t: float, iut: DdsIut) -> None:

@@ -18,7 +18,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from conformance.adapters.base import IutUnreachable
+from conformance.adapters.base import IutCrashed, IutFailure, IutUnreachable
 from conformance.adapters.dds_config import DdsTarget
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import IutSpecError
@@ -92,3 +92,24 @@ def construct(cls: Any, target: DdsTarget, allow: bool, options: dict[str, Any])
         raise IutSpecError(f"dds: {exc}") from None
     except Exception as exc:  # Cyclone refused the domain/config: nothing reachable
         raise IutUnreachable(f"{target.spec()}: cannot create the DDS participant: {type(exc).__name__}: {exc}") from exc
+
+
+def silence_causes(domain: int, launched: bool) -> str:
+    """The likely causes of silence, named in every silence message (docs/suite.md, exit codes)."""
+    return ("likely causes: the IUT is not running, or runs on another DDS domain than "
+            f"{domain}; it uses other topic names or another role; the IUT ignored {{config}}/CYCLONEDDS_URI and "
+            "chose another network interface (the harness listens on loopback only"
+            + (", and hands the launched program its config as {config} and CYCLONEDDS_URI" if launched else
+               ": point the IUT at a loopback Cyclone config") + ")")
+
+
+def exited_error(label: str, peer: LaunchedPeer, discovered: bool) -> IutFailure:
+    """How a launched IUT's exit is reported: before any of its endpoints appeared it never
+    reached the harness (IutUnreachable: a usage error, a missing library; exit 3); after, it
+    crashed (IutCrashed, a verdict)."""
+    out = peer.output_tail()[-1500:] or "(none)"
+    if discovered:
+        return IutCrashed(f"{label}: the launched IUT {peer.describe_exit()} after its endpoints were discovered; "
+                          f"output: {out}")
+    return IutUnreachable(f"{label}: the launched IUT {peer.describe_exit()} before any of its endpoints appeared "
+                          f"(a usage error, a missing library?); output: {out}")

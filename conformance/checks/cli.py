@@ -90,6 +90,23 @@ def _bridge_program(iut: str) -> bool:
     return (scheme == "sim" and body == "bridge") or (scheme == "dds" and "role=bridge" in body.split(",launch=")[0])
 
 
+def _side(iut: str, side: str | None) -> str:
+    """The run's hand: ``--side`` (or the config's), else the ``dds:`` spec's ``side=``, else left.
+    A ``--side`` that contradicts the spec's ``side=`` is the user's mistake (exit 2)."""
+    from conformance.suite.runner import SuiteUsageError
+
+    spec_side = None
+    scheme, _, body = iut.partition(":")
+    if scheme == "dds":
+        from conformance.adapters.dds_config import parse_body
+
+        spec_side = parse_body(body).get("side")
+    if side is not None and spec_side is not None and side != spec_side:
+        raise SuiteUsageError(f"--side {side} contradicts the IUT spec's side={spec_side} (drop --side: the run "
+                              "takes its side from the spec)")
+    return side or spec_side or "left"
+
+
 def settings_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     """Merge CLI options over [tool.dex3-conformance]; returns (RunSettings, extras)."""
     from conformance.adapters.spec import parse_options
@@ -115,7 +132,7 @@ def settings_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
         opts["profile"] = profile  # the launched bridge's {profile}: the one the checks judge it by
     settings = RunSettings(
         iut=iut, iut_options=opts, profile=profile,
-        side=pick(args.side, "side", "left"), accepts=accepts, roles=tuple(_split(pick(args.role, "role", []))),
+        side=_side(iut, pick(args.side, "side", None)), accepts=accepts, roles=tuple(_split(pick(args.role, "role", []))),
         max_examples=pick(args.max_examples, "max-examples", None), seed=pick(args.seed, "seed", None),
         case=args.case, vectors=pick(args.vectors, "vectors", None), shrink=not args.no_shrink)
     extras = {"keyword": pick(args.keyword, "k", None), "checks": _split(pick(args.check, "check", [])),

@@ -58,6 +58,7 @@ class AnnouncedType:
     minimal: str | None = None
     complete: str | None = None
     kind: str = "writer"  # writer | reader
+    names: tuple[str, ...] | None = None  # only the complete identifier differs: the names that do (None: unknown)
 
 
 @dataclass(frozen=True)

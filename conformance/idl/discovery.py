@@ -177,3 +177,31 @@ def announced_types(
         for r in readers.values():
             # Entity.__del__ is cyclonedds-python's dds_delete (idempotent); do it now, not at GC.
             r.__del__()
+
+
+def fetch_type_objects(participant: DomainParticipant, type_id_hex: str, timeout: float = 1.0) -> dict[str, object]:
+    """The complete type objects a remote peer serves for ``type_id_hex`` and every type it uses,
+    by type lookup (``ddspy_get_typeobj``): ``{identifier hex: TypeObject}``. Empty when the peer
+    does not answer within ``timeout`` seconds per object (never raises for that)."""
+    from cyclonedds import _clayer
+    from cyclonedds.dynamic import XTTypeIdScanner
+    from cyclonedds.idl._typesupport.DDS.XTypes import TypeObject
+
+    from conformance.idl.typeids import type_identifier_hex
+
+    out: dict[str, object] = {}
+    todo = [type_id_hex]
+    while todo:
+        tid = todo.pop()
+        if tid in out:
+            continue
+        raw = _clayer.ddspy_get_typeobj(participant._ref, bytes.fromhex(tid), int(timeout * 1e9))
+        if isinstance(raw, int):
+            return {}
+        try:
+            obj = TypeObject.deserialize(raw, has_header=False, use_version_2=True)
+        except Exception:  # noqa: BLE001 - a peer's garbage type object: nothing to compare
+            return {}
+        out[tid] = obj
+        todo.extend(type_identifier_hex(d) for d in XTTypeIdScanner.find_all_typeids(obj))
+    return out

@@ -3,9 +3,10 @@
 Each mirrors one file of ``fixtures/idl/`` and keeps the reference type names, so it looks right
 by name and is wrong by layout or type kind:
 
-- ``Uint8MotorCmd_`` / ``Uint8HandCmd_``: ``mode`` as ``types.uint8`` (TK_UINT8, 0x0d) instead
-  of ``types.byte`` (IDL octet, TK_BYTE): the declaration Unitree's own Python SDK uses. Same
-  bytes on the wire, different type identifiers. (The IDL twin,
+- ``Uint8MotorCmd_`` / ``Uint8HandCmd_``: ``mode`` as ``types.uint8`` instead of ``types.byte``
+  (IDL octet, TK_BYTE). On cyclonedds-python 0.11+ (the harness's) ``types.uint8`` is TK_UINT8
+  (0x0d): same bytes on the wire, different type identifiers. (Unitree's own Python SDK writes
+  ``types.uint8`` but pins cyclonedds-python 0.10.2, where it is TK_BYTE and matches.) (The IDL twin,
   ``fixtures/idl/unitree_hg_motorcmd_uint8.idl``, does NOT differ under idlc 0.10.2, which
   predates TK_UINT8 and maps IDL uint8 to TK_BYTE.)
 - ``SwappedMotorCmd_`` / ``SwappedHandCmd_``: fields q and dq swapped: same size, different
