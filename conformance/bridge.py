@@ -40,7 +40,9 @@ def _mode_byte(m: Any) -> int:
     return m[0] if isinstance(m, (bytes, bytearray)) else int(m)
 
 
-def cmd_to_frame_values(cmd: Any, profile: ScalingProfile, **overrides: str) -> list[MotorCmdFrame]:
+def cmd_to_frame_values(cmd: Any, profile: ScalingProfile, *, status6: str = "refuse",
+                        **overrides: str) -> list[MotorCmdFrame]:
+    """See :func:`cmd_to_frames`."""
     motors = list(cmd.motor_cmd)
     if len(motors) != HAND.motors:
         raise BridgeRejected("invalid", f"motor_cmd holds {len(motors)} commands, expected {HAND.motors}")
@@ -49,7 +51,8 @@ def cmd_to_frame_values(cmd: Any, profile: ScalingProfile, **overrides: str) -> 
         mode = RisMode.from_byte(_mode_byte(m.mode))
         if mode.motor_id != i:
             raise BridgeRejected("invalid", f"motor_cmd[{i}].mode id is {mode.motor_id}, expected {i}")
-        if mode.status_class is not StatusClass.NAMED:
+        forwarded = status6 == "forward" and mode.status_class is StatusClass.KNOWN_UNNAMED
+        if mode.status_class is not StatusClass.NAMED and not forwarded:
             raise BridgeRejected("invalid", f"motor_cmd[{i}].mode status {mode.status} is not LOCK or FOC")
         modes.append(mode)
     for i, m in enumerate(motors):
@@ -68,8 +71,10 @@ def cmd_to_frame_values(cmd: Any, profile: ScalingProfile, **overrides: str) -> 
     return out
 
 
-def cmd_to_frames(cmd: Any, profile: ScalingProfile, **overrides: str) -> list[bytes]:
+def cmd_to_frames(cmd: Any, profile: ScalingProfile, *, status6: str = "refuse", **overrides: str) -> list[bytes]:
     """The 20-byte frames, in motor order; raises :class:`BridgeRejected` instead of any frame.
 
-    ``overrides`` may set ``rounding`` and ``saturation`` (as in the profile) for this call."""
-    return [f.encode() for f in cmd_to_frame_values(cmd, profile, **overrides)]
+    ``overrides`` may set ``rounding`` and ``saturation`` (as in the profile) for this call.
+    ``status6="forward"``: the other reading of A3 (``conformance.checks.status6``), a status-6
+    mode byte forwarded unchanged like LOCK/FOC; the reference refuses it."""
+    return [f.encode() for f in cmd_to_frame_values(cmd, profile, status6=status6, **overrides)]

@@ -232,7 +232,9 @@ def test_bridge_wire_checks_over_recorded_frames() -> None:
         if c.valid:
             frames += [WireFrame(c.at_s + 0.01, f.hex(), k) for f in cmd_to_frames(hand_cmd_from_json(c.msg), CTX.profile)]
     good = Observation(p, (0.0, p.duration_s), frames=frames)
-    assert verdict("BRIDGE-004", good) == "passed" and verdict("BRIDGE-005", good) == "passed"
+    assert verdict("BRIDGE-004", good) == "passed"
+    v5 = observation_impl("BRIDGE-005")(good, CTX)  # it refused status 6: acceptable by A3 (test_status6.py)
+    assert v5.verdict == "acceptable" and "A3" in v5.detail
     invalid = next(k for k, c in enumerate(p.commands) if not c.valid)
     actuated = Observation(p, (0.0, p.duration_s), frames=[*frames, WireFrame(0.5, frames[0].data, invalid)])
     v = observation_impl("BRIDGE-005")(actuated, CTX)

@@ -50,7 +50,9 @@ def test_reference_is_conformant(tmp_path: Path, capsys: pytest.CaptureFixture[s
     # bench/suite.py runs the default Hypothesis settings; 30 examples keep this test quick
     code, report = run(tmp_path, "--iut", REF, "--no-progress", "--max-examples", "30",
                        "--report-junit", str(tmp_path / "j.xml"))
-    assert code == 0 and report["conformant"] and report["counts"]["passed"] == len(codec_specs())
+    # BRIDGE-002's status-6 case: the reference refuses it, acceptable by A3 (tests/test_status6.py)
+    assert code == 0 and report["conformant"] and report["counts"]["passed"] == len(codec_specs()) - 1
+    assert [r["id"] for r in report["results"] if r["verdict"] == "acceptable"] == ["BRIDGE-002"]
     assert "CONFORMANT" in capsys.readouterr().out
     suite = ET.parse(tmp_path / "j.xml").getroot()
     assert suite.get("tests") == str(len(codec_specs())) and suite.get("failures") == "0"
@@ -243,7 +245,8 @@ def test_default_run_is_the_simulator_and_it_conforms(tmp_path: Path) -> None:
     r = by_id(report)
     assert report["iut"]["spec"] == "sim"
     assert code == 0, {k: v["message"] for k, v in r.items() if v["verdict"] != "passed"}
-    assert all(v["verdict"] == "passed" for v in r.values())
+    assert all(v["verdict"] == "passed" for k, v in r.items() if k != "BRIDGE-002")
+    assert r["BRIDGE-002"]["verdict"] == "acceptable" and "A3" in r["BRIDGE-002"]["message"]  # status 6 refused
     if real_sim_available():
         assert 0.75 <= r["STATE-005"]["measurements"]["latency_s"] <= 1.25
         assert r["STATE-006"]["measurements"]["rate_hz"] > 100

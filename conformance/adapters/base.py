@@ -20,12 +20,16 @@ class IutError(Exception):
 
 
 class IutFailure(Exception):
-    """The IUT broke the transport. ``last_request`` is the request it was given last."""
+    """The IUT broke the transport. ``last_request`` is the request it was given last; ``details``
+    what the adapter knows in structure (the DDS adapters: endpoints, identifiers, QoS, what was
+    discovered), for the JSON report."""
 
     verdict = "protocol-error"
 
-    def __init__(self, message: str, last_request: dict[str, Any] | None = None) -> None:
+    def __init__(self, message: str, last_request: dict[str, Any] | None = None,
+                 details: dict[str, Any] | None = None) -> None:
         self.last_request = last_request
+        self.details = details
         super().__init__(message)
 
 

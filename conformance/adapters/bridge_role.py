@@ -49,6 +49,7 @@ from conformance.adapters.dds_peer import (
     check_discovery_timeout,
     check_envelope,
     construct,
+    discovery_details,
     exited_error,
     silence_causes,
 )
@@ -149,15 +150,17 @@ class BridgeIut(LaunchesPeer):
                 break
             time.sleep(min(_POLL_S, max(0.0, deadline - now)))
         need = f"a HandCmd_ reader on {self.cmd_topic}"
+        announced = [a for a in self.link.announced() if a.topic_name == self.cmd_topic]
         if findings:
             raise IutProtocolError(f"{self.label}: the bridge announces {len(findings)} endpoint(s) of the reference "
                                    f"type but none matched within {wait:g} s (needed: {need}): incompatible QoS? "
-                                   "The harness writes RELIABLE, VOLATILE")
+                                   "The harness writes RELIABLE, VOLATILE",
+                                   details=discovery_details("protocol-error", announced, need, wait))
         silence = (f"{self.label}: silence: no endpoint of the bridge was discovered on {self.cmd_topic} "
                    f"within {wait:g} s (needed: {need}); {silence_causes(self.target.domain, self._peer is not None)}")
         if not self._seen:
             raise IutUnreachable(silence)  # nothing at all ever: not reached (exit 3)
-        raise IutTimeout(silence)
+        raise IutTimeout(silence, details=discovery_details("timeout", announced, need, wait))
 
     # -- traffic -----------------------------------------------------------------------------
     def publish(self, msg: Any) -> DdsSample:

@@ -55,6 +55,7 @@ from conformance.adapters.dds_peer import (
     check_discovery_timeout,
     check_envelope,
     construct,
+    discovery_details,
     exited_error,
     silence_causes,
 )
@@ -242,18 +243,21 @@ class DdsIut(LaunchesPeer):
                           f"{' or '.join(self.target.state_topics)}")
         else:
             role_needs = f"a HandCmd_ writer on {' or '.join(self.cmd_topics)}"
+        topics = set(self._expected())
+        announced = [a for a in self.link.announced() if a.topic_name in topics]
         if findings:
             raise IutProtocolError(
                 f"{self.label}: the IUT announces {len(findings)} endpoint(s) of the reference type "
                 f"({', '.join(f.kind + ' on ' + f.topic + ' of ' + f.participant for f in findings)}) but the role's "
                 "endpoints did not match "
                 f"within {wait:g} s (needed: {role_needs}): incompatible QoS? The harness uses RELIABLE, VOLATILE; "
-                "a BEST_EFFORT writer does not match a RELIABLE reader")
+                "a BEST_EFFORT writer does not match a RELIABLE reader",
+                details=discovery_details("protocol-error", announced, role_needs, wait))
         silence = (f"{self.label}: silence: no endpoint of the IUT was discovered on {', '.join(self._expected())} "
                    f"within {wait:g} s (needed: {role_needs}); {silence_causes(self.target.domain, self._peer is not None)}")
         if not self._seen:
             raise IutUnreachable(silence)  # nothing at all ever: not reached (exit 3)
-        raise IutTimeout(silence)
+        raise IutTimeout(silence, details=discovery_details("timeout", announced, role_needs, wait))
 
     def _mismatch(self, findings: list[TypeFinding]) -> IutTypeMismatch:
         if any(f.mismatch for f in findings):

@@ -113,3 +113,17 @@ def exited_error(label: str, peer: LaunchedPeer, discovered: bool) -> IutFailure
                           f"output: {out}")
     return IutUnreachable(f"{label}: the launched IUT {peer.describe_exit()} before any of its endpoints appeared "
                           f"(a usage error, a missing library?); output: {out}")
+
+
+HARNESS_QOS = {"reliability": "reliable", "durability": "volatile"}
+
+
+def discovery_details(cause: str, announced: list[Any], needs: str, wait: float, **extra: Any) -> dict[str, Any]:
+    """The structured details of a discovery failure for the JSON report: what was discovered
+    (each remote endpoint on the role's topics with its type, identifiers and QoS), what the role
+    needs, and the harness's own QoS."""
+    return {"cause": cause, "needs": needs, "waited_s": wait, "harness_qos": HARNESS_QOS,
+            "discovered": [{"topic": a.topic_name, "endpoint": "writer" if a.kind == "publication" else "reader",
+                            "type_name": a.type_name, "minimal": a.minimal, "complete": a.complete,
+                            "qos": {"reliability": a.reliability, "durability": a.durability},
+                            "participant": str(a.participant_key)} for a in announced], **extra}

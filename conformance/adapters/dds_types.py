@@ -34,8 +34,8 @@ class IutTypeMismatch(IutFailure):
     def __init__(self, findings: list[TypeFinding], message: str | None = None) -> None:
         self.findings = findings
         bad = [f for f in findings if f.mismatch]
-        super().__init__(message or "type mismatch: " + "; ".join(f.describe() for f in bad))
-        self.details = {"endpoints": [f.to_json() for f in (bad or findings)]}
+        super().__init__(message or "type mismatch: " + "; ".join(f.describe() for f in bad),
+                         details={"cause": "type-mismatch", "endpoints": [f.to_json() for f in (bad or findings)]})
 
 
 Names = Callable[[str, str], "tuple[str, ...] | None"]

@@ -143,7 +143,7 @@ def plan_for(name: str, side: str, *, rate_hz: float = 100.0) -> ObservationPlan
         good = hold_command(side, 0.5)
         bad_count = dict(good, motor_cmd=good["motor_cmd"][:6])
         bad_nan = dict(good, motor_cmd=[dict(good["motor_cmd"][0], q="nan"), *good["motor_cmd"][1:]])
-        status6 = RisMode(5, 6, 0).byte  # A3: known but unnamed, never actuated
+        status6 = RisMode(5, 6, 0).byte  # A3: known but unnamed: refused or forwarded (conformance.checks.status6)
         bad_mode = dict(good, motor_cmd=[*good["motor_cmd"][:5], dict(good["motor_cmd"][5], mode=status6),
                                          good["motor_cmd"][6]])
         cmds = (PlannedCommand(0.0, good, True, "hold-mid"), PlannedCommand(0.2, bad_count, False, "6-motors"),

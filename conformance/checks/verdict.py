@@ -112,6 +112,9 @@ class CheckResult:
     variant: str | None = None  # for acceptable: the declared variant that matched
     measurements: dict[str, Any] = field(default_factory=dict)
     duration_s: float = 0.0
+    # structured details of a type-mismatch / protocol-error / timeout / crashed verdict, and of a
+    # cause several checks share: then the same dict, whose "affects" lists those checks
+    details: dict[str, Any] | None = None
 
     @property
     def failing(self) -> bool:

@@ -49,6 +49,8 @@ class AnnouncedType:
     type_name: str
     minimal: str | None
     complete: str | None
+    reliability: str | None = None  # "reliable" | "best-effort" (None: not announced)
+    durability: str | None = None  # "volatile" | "transient-local" | "transient" | "persistent"
 
 
 class _Endpoint(ct.Structure):
@@ -87,6 +89,22 @@ class _Lib:
         self.ddsi_typeid_ser = fn("ddsi_typeid_ser", None, ct.c_void_p,
                                   ct.POINTER(ct.POINTER(ct.c_ubyte)), ct.POINTER(ct.c_uint32))
         self.dds_free = fn("dds_free", None, ct.c_void_p)
+        self.dds_qget_reliability = fn("dds_qget_reliability", ct.c_bool, ct.c_void_p, ct.POINTER(ct.c_int),
+                                       ct.POINTER(ct.c_int64))
+        self.dds_qget_durability = fn("dds_qget_durability", ct.c_bool, ct.c_void_p, ct.POINTER(ct.c_int))
+
+
+_RELIABILITY = {0: "best-effort", 1: "reliable"}  # dds_reliability_kind_t
+_DURABILITY = {0: "volatile", 1: "transient-local", 2: "transient", 3: "persistent"}  # dds_durability_kind_t
+
+
+def _qos(lib: _Lib, qos: int | None) -> tuple[str | None, str | None]:
+    if not qos:
+        return None, None
+    kind, blocking, dur = ct.c_int(), ct.c_int64(), ct.c_int()
+    rel = _RELIABILITY.get(kind.value) if lib.dds_qget_reliability(qos, ct.byref(kind), ct.byref(blocking)) else None
+    durability = _DURABILITY.get(dur.value) if lib.dds_qget_durability(qos, ct.byref(dur)) else None
+    return rel, durability
 
 
 @lru_cache(maxsize=1)
@@ -127,6 +145,7 @@ def _snapshot(lib: _Lib, reader: BuiltinDataReader, kind: Kind) -> list[Announce
             if lib.dds_builtintopic_get_endpoint_type_info(samples[i], ct.byref(info)) == 0 and info.value:
                 minimal = _typeid_hex(lib, lib.ddsi_typeinfo_minimal_typeid(info))
                 complete = _typeid_hex(lib, lib.ddsi_typeinfo_complete_typeid(info))
+            rel, durability = _qos(lib, ep.qos)
             out.append(AnnouncedType(
                 kind=kind,
                 endpoint_key=uuid.UUID(bytes=bytes(ep.key)),
@@ -135,6 +154,8 @@ def _snapshot(lib: _Lib, reader: BuiltinDataReader, kind: Kind) -> list[Announce
                 type_name=(ep.type_name or b"").decode("utf-8", "replace"),
                 minimal=minimal,
                 complete=complete,
+                reliability=rel,
+                durability=durability,
             ))
     finally:
         lib.dds_return_loan(reader._ref, samples, n)

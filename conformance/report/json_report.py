@@ -47,6 +47,7 @@ def to_json(report: SuiteReport) -> dict[str, Any]:
             "cases": r.cases, "failed_cases": r.failed_cases, "duration_s": round(r.duration_s, 6),
             "variant": r.variant, "measurements": _plain(r.measurements),
             "failure": _plain(r.failure.to_json()) if r.failure else None,
+            "details": _plain(r.details) if r.details is not None else None,
         })
     return {
         "schema": SCHEMA_ID, "schema_version": SCHEMA_VERSION,

@@ -80,9 +80,22 @@ def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> 
              f"profile {s.profile}, side {s.side}" + (f", accepting {', '.join(s.accepts)}" if s.accepts else "")]
     failing = [r for r in report.results if r.failing]
     if failing:
-        lines += ["", paint(f"FAILURES ({len(failing)})", "1")]
+        causes = len({id(r.details) for r in failing if r.details is not None and len(r.details.get("affects", ())) > 1})
+        lines += ["", paint(f"FAILURES ({len(failing)}" + (f"; {causes} shared cause(s)" if causes else "") + ")", "1")]
+    told: set[int] = set()
     for r in failing:
         spec = report.specs[r.check_id]
+        shared = r.details if r.details is not None and len(r.details.get("affects", ())) > 1 else None
+        if shared is not None:  # one cause, told once, listing the checks it affects
+            if id(shared) in told:
+                continue
+            told.add(id(shared))
+            affects = shared["affects"]
+            lines.append("")
+            lines.append(f"{paint.verdict(r.verdict, r.verdict.value.upper())} {paint(', '.join(affects), '1')} "
+                         f"({len(affects)} checks, one cause: observation {shared.get('plan')!r})")
+            lines.append(f"  {shared.get('message', r.message)}")
+            continue
         lines.append("")
         lines.append(f"{paint.verdict(r.verdict, r.verdict.value.upper())} {paint(r.check_id, '1')} [{spec.level}, "
                      f"{spec.clause}] {spec.title}")
@@ -114,11 +127,16 @@ def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> 
         if verbose:
             for r in results:
                 lines.append(f"      {r.check_id:<11} {paint.verdict(r.verdict):<12} {r.message[:100]}")
-    measured = [r for r in report.results if r.measurements and not r.failing]
+    measured = [r for r in report.results if r.measurements and not r.failing and r.verdict is not Verdict.ACCEPTABLE]
     if measured and not verbose:
         lines.append("  measured:")
         for r in measured:
             lines.append(f"    {r.check_id:<11} {r.message[:100]}")
+    acceptable = [r for r in report.results if r.verdict is Verdict.ACCEPTABLE]
+    if acceptable and not verbose:
+        lines.append("  acceptable (conformant: a reading the spec leaves open, or a declared variant):")
+        for r in acceptable:
+            lines.append(f"    {r.check_id:<11} {r.message}")
     skipped = [r for r in report.results if r.verdict is Verdict.SKIPPED]
     if skipped:
         reasons: dict[str, list[str]] = {}

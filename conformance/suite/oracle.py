@@ -3,7 +3,9 @@
 ``--accept rounding=nearest-even`` declares that the IUT rounds to nearest-even where the
 profile says otherwise; an answer that differs from the reference but equals the variant's is
 ``acceptable``. Known variants (:data:`VARIANTS`): ``rounding=truncate|nearest-even|nearest-away``,
-``saturation=clamp|strict``, ``reserved=reject`` (decoders refuse a non-zero reserved byte).
+``saturation=clamp|strict``, ``reserved=reject`` (decoders refuse a non-zero reserved byte),
+``status6=forward|refuse`` (what the firmware does with a status-6 command, A3: read by the
+bridge and controller checks through ``conformance.checks.status6``, not by the oracle).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ VARIANTS: dict[str, tuple[str, ...]] = {
     "rounding": ROUNDING_MODES,
     "saturation": SATURATION_POLICIES,
     "reserved": ("reject",),
+    "status6": ("forward", "refuse"),  # A3: conformance.checks.status6 reads it (no reference variant)
 }
 
 

@@ -153,12 +153,14 @@ class _Tally:
         self.failure: CaseFailure | None = None
         self.variant: str | None = None
         self.skip_reason = ""
+        self.accept_detail = ""
 
     def add(self, token: str, op: str, args: dict[str, Any], expected: Outcome, got: Outcome, j: Judgement,
             shrunk: bool = False) -> None:
         self.cases += 1
         if j.verdict is Verdict.ACCEPTABLE:
             self.variant = self.variant or j.variant
+            self.accept_detail = self.accept_detail or j.detail
         if j.verdict is Verdict.SKIPPED:
             self.skip_reason = self.skip_reason or j.detail
         if j.verdict.failing:
@@ -178,7 +180,8 @@ class _Tally:
         elif self.failure is not None:
             msg = f"{self.failed} of {self.cases} cases: {self.failure.detail}"
         elif v is Verdict.ACCEPTABLE:
-            msg = f"{self.cases} cases; some differ from the reference as declared ({self.variant})"
+            msg = f"{self.cases} cases; some differ from the reference as declared ({self.variant})" + (
+                f": {self.accept_detail}" if self.accept_detail else "")
         else:
             msg = f"{self.cases} cases"
         return CheckResult(self.spec.id, v, msg, self.cases, self.failed, self.failure, self.variant)
@@ -229,12 +232,25 @@ def _run_codec(spec: CheckSpec, iut: Any, ops: frozenset[str], ctx: CheckContext
     return run_property(spec, impl, iut, ctx, oracle, settings)
 
 
+_STRUCTURED = frozenset({Verdict.TYPE_MISMATCH, Verdict.PROTOCOL_ERROR, Verdict.TIMEOUT})
+
+
+def relative_times(evidence: Any, t0: float) -> Any:
+    """An observation check's evidence with its monotonic ``t`` as seconds since the window opened
+    (``t_s``), the time base every message uses."""
+    if not isinstance(evidence, dict) or not isinstance(evidence.get("t"), (int, float)):
+        return evidence
+    out = {k: v for k, v in evidence.items() if k != "t"}
+    return {"t_s": round(evidence["t"] - t0, 6), **out}
+
+
 class _Observations:
     """Runs each observation plan once, when its first check comes up, and judges its checks."""
 
     def __init__(self, iut: Any, ctx: CheckContext, settings: RunSettings) -> None:
         self.iut, self.ctx, self.settings = iut, ctx, settings
         self.cache: dict[str, Any] = {}
+        self.causes: dict[str, dict[str, Any]] = {}
 
     def result(self, spec: CheckSpec) -> CheckResult:
         from conformance.checks.observation import plan_for
@@ -254,17 +270,24 @@ class _Observations:
                 self.cache[plan_name] = exc
         obs = self.cache[plan_name]
         if isinstance(obs, IutFailure):
-            return CheckResult(spec.id, Verdict(obs.verdict), f"observation {plan_name!r}: {obs}")
+            # one cause for every check of the plan: they share one details dict listing them all
+            details = self.causes.get(plan_name)
+            if details is None:
+                details = self.causes[plan_name] = {"cause": obs.verdict, "plan": plan_name, "message": str(obs),
+                                                    **(obs.details or {}), "affects": []}
+            details["affects"].append(spec.id)
+            return CheckResult(spec.id, Verdict(obs.verdict), f"observation {plan_name!r}: {obs}", details=details)
         v = observation_impl(spec.id)(obs, self.ctx)
         verdict = Verdict(v.verdict)
         failure = None
         if verdict.failing:
             token = f"observe:{plan_name}"
             failure = CaseFailure(case=token, input={"plan": plan_name, "side": self.settings.side},
-                                  expected=spec.title, got=v.evidence, detail=v.detail, diagnosis=v.diagnosis,
-                                  replay=self.settings.replay_command(spec.id, token))
+                                  expected=spec.title, got=relative_times(v.evidence, obs.window[0]), detail=v.detail,
+                                  diagnosis=v.diagnosis, replay=self.settings.replay_command(spec.id, token))
         return CheckResult(spec.id, verdict, v.detail, failed_cases=int(verdict.failing), failure=failure,
-                           measurements=v.measurements, duration_s=time.perf_counter() - t0)
+                           measurements=v.measurements, duration_s=time.perf_counter() - t0,
+                           details=v.evidence if verdict in _STRUCTURED else None)
 
 
 def run_suite(iut: Any, specs: list[CheckSpec], settings: RunSettings, progress: Progress | None = None) -> SuiteReport:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from conformance.checks import strategies
+from conformance.checks import status6, strategies
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
-from conformance.checks.verdict import Judgement, Outcome
+from conformance.checks.verdict import Judgement, Outcome, Verdict
 from conformance.codec.mode import RisMode
 from conformance.hand.model import limits
 
@@ -65,15 +65,17 @@ class ValidCommands(_Bridge):
 
 @codec_check("BRIDGE-002")
 class InvalidCommands(_Bridge):
-    """No frame for: a wrong motor count, a mode id that is not its index, an undefined status,
-    a NaN or infinite value. An error reply or an empty frame list both mean no actuation."""
+    """No frame for: a wrong motor count, a mode id that is not its index, an undefined status
+    (2-5, 7), a NaN or infinite value. An error reply or an empty frame list both mean no
+    actuation. Status 6 (A3): refused or forwarded unchanged are both acceptable unless
+    ``--accept status6=...`` pins one (``conformance.checks.status6``)."""
 
     def cases(self, ctx: CheckContext) -> list[Case]:
         ok = [_motor(i, kp=0.5, kd=0.1) for i in range(7)]
         out = [Case(f"{n}-motors", _cmd(ctx, [_motor(i) for i in range(n)])) for n in (0, 1, 6, 8)]
         out.append(Case("id-not-index", _cmd(ctx, ok[:3] + [_motor(4)] + ok[4:])))
         out.append(Case("broadcast-id", _cmd(ctx, ok[:2] + [dict(_motor(2), mode=0x1F)] + ok[3:])))
-        for status in (2, 6, 7):
+        for status in range(2, 8):  # undefined 2-5 and 7; 6 is A3 (conformance.checks.status6)
             out.append(Case(f"status-{status}", _cmd(ctx, ok[:5] + [_motor(5, status=status)] + ok[6:])))
         for field in ("q", "dq", "tau", "kp", "kd"):
             for bad in ("nan", "inf", "-inf"):
@@ -82,14 +84,36 @@ class InvalidCommands(_Bridge):
 
     def judge(self, args: dict[str, Any], expected: Outcome, got: Outcome,
               variants: dict[str, Outcome], ctx: CheckContext) -> Judgement:
+        frames = got.result.get("frames") if got.ok else []  # type: ignore[union-attr]
+        if status6.uses_status6(args["hand_cmd"]["motor_cmd"]):
+            return _judge_status6(args, frames, ctx)
         if not got.ok:
             return Judgement.passed(f"refused ({got.error_kind})")
-        frames = got.result.get("frames")  # type: ignore[union-attr]
         if frames == []:
             return Judgement.passed("no frames")
         n = len(frames) if isinstance(frames, list) else "?"
         return Judgement.failed(f"expected no actuation frame (reference refuses: {expected.error_kind}), "
                                 f"got {n} frames", "actuation on invalid input")
+
+
+def forwarded_frames(hand_cmd: dict[str, Any], ctx: CheckContext) -> list[str]:
+    """The frames of A3's forward reading: the status-6 mode byte carried unchanged."""
+    from conformance.bridge import cmd_to_frames
+    from conformance.idl import hand_cmd_from_json
+
+    return [f.hex() for f in cmd_to_frames(hand_cmd_from_json(hand_cmd), ctx.profile, status6="forward")]
+
+
+def _judge_status6(args: dict[str, Any], frames: Any, ctx: CheckContext) -> Judgement:
+    if not frames:
+        v, detail = status6.judge("refuse", ctx.accepts, "the status-6 command was refused (no frame)")
+    elif frames == forwarded_frames(args["hand_cmd"], ctx):
+        v, detail = status6.judge("forward", ctx.accepts, "the status-6 command was forwarded unchanged")
+    else:
+        return Judgement.failed(f"a status-6 command gave {len(frames) if isinstance(frames, list) else '?'} frames "
+                                "that are neither none nor the command forwarded unchanged (A3)",
+                                "frames differ from the forwarded status-6 command")
+    return Judgement(Verdict(v), detail, variant="status6=" + ("refuse" if not frames else "forward"))
 
 
 @codec_check("BRIDGE-003")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import statistics
 from itertools import pairwise
 from typing import Any
@@ -27,9 +28,35 @@ def num(v: Any) -> float:
     return math.nan if f is None else f
 
 
+def fmt(v: Any) -> str:
+    """Every value a role check prints, in one notation (6 significant digits; nan, inf as such)."""
+    f = as_float(v)
+    return repr(v) if f is None else f"{f:.6g}"
+
+
+def finite(v: Any) -> bool:
+    return math.isfinite(num(v))
+
+
 def no_samples(what: str) -> ObservationVerdict:
     return ObservationVerdict("failed", f"no {what} observed in the window", "the IUT published nothing")
 
 
+def value_at(msg: Any, path: str) -> Any:
+    """The value at ``path`` (``motor_cmd[3].q``) in a JSON-mapped message; the whole message for
+    ``""``; None when the path does not resolve."""
+    v = msg
+    for part in re.findall(r"[^.\[\]]+|\[\d+\]", path):
+        try:
+            v = v[int(part[1:-1])] if part.startswith("[") else v[part]
+        except (KeyError, IndexError, TypeError, ValueError):
+            return None
+    return v
+
+
 def where(s: Sample, index: int, path: str = "") -> dict[str, Any]:
-    return {"t": s.t, "topic": s.topic, "sample": index, "field": path}
+    """Evidence for the report: when, where, and the offending value itself (``value``)."""
+    out = {"t": s.t, "topic": s.topic, "sample": index, "field": path}
+    if path:
+        out["value"] = value_at(s.msg, path)
+    return out

@@ -7,12 +7,12 @@ published on rt/dex3/right/cmd" (CMD-007, and CMD-004 for the limits themselves)
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
+from conformance.checks import status6
 from conformance.checks.base import CheckContext, observation_check
 from conformance.checks.observation import Observation, ObservationVerdict, Sample
-from conformance.checks.roles.common import no_samples, num, rate, where
+from conformance.checks.roles.common import finite, fmt, no_samples, num, rate, where
 from conformance.codec.mode import RisMode, StatusClass
 from conformance.hand.model import HAND, SIDES, cmd_topic, limits
 
@@ -53,15 +53,39 @@ def seven_motors(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
 @observation_check("CMD-002")
 def mode_bytes(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     def test(s: Sample, k: int) -> Any:
-        for i, m in enumerate(s.msg.get("motor_cmd", [])):
-            mode = RisMode.from_byte(int(m["mode"]) & 0xFF)
+        modes = [RisMode.from_byte(int(m["mode"]) & 0xFF) for m in s.msg.get("motor_cmd", [])]
+        for i, mode in enumerate(modes):
             if mode.motor_id != i:
-                return (f"motor_cmd[{i}].mode 0x{mode.byte:02x} has id {mode.motor_id}", f"motor_cmd[{i}].mode")
-            if mode.status_class is not StatusClass.NAMED:
-                return (f"motor_cmd[{i}].mode 0x{mode.byte:02x} has status {mode.status} (not LOCK/FOC)",
+                return (f"motor_cmd[{i}].mode 0x{mode.byte:02x} has id {mode.motor_id}", f"motor_cmd[{i}].mode",
+                        _id_diagnosis([m.motor_id for m in modes]))
+            if mode.status_class is StatusClass.UNDEFINED:
+                return (f"motor_cmd[{i}].mode 0x{mode.byte:02x} has status {mode.status} (not LOCK, FOC or 6)",
                         f"motor_cmd[{i}].mode", "uninitialised RIS_Mode bits (the C++ demos' trap)")
         return None
-    return _first(obs, test) or _ok(obs, "every mode id equals its index, status LOCK or FOC")
+    bad = _first(obs, test)
+    if bad is not None:
+        return bad
+    cmds = _commands(obs)
+    six = [k for k, s in enumerate(cmds) if status6.uses_status6(s.msg.get("motor_cmd", []))]
+    if six:  # A3: status 6 may be a stop; what the firmware does with it decides
+        v, detail = status6.judge("forward", ctx.accepts, f"{len(six)} of {len(cmds)} commands use status 6 (first: "
+                                  f"command {six[0]})")
+        return ObservationVerdict(v, detail, evidence=where(cmds[six[0]], six[0], "motor_cmd"),
+                                  measurements={"commands": len(cmds), "status6_commands": len(six)})
+    return _ok(obs, "every mode id equals its index, status LOCK or FOC")
+
+
+def _id_diagnosis(ids: list[int]) -> str | None:
+    """Name a systematic id error: every id off from its index by the same amount."""
+    offsets = {mid - i for i, mid in enumerate(ids)}
+    if len(offsets) == 1 and len(ids) > 1:
+        d = offsets.pop()
+        n = abs(d)
+        return (f"ids shifted by {'one' if n == 1 else n} (motor i carries id i{d:+d}"
+                + (": 1-based motor numbering?" if d == 1 else "") + ")")
+    if sorted(ids) == list(range(len(ids))):
+        return "ids are a permutation of the indices: motors in another order (URDF order?)"
+    return None
 
 
 @observation_check("CMD-003")
@@ -69,8 +93,8 @@ def finite_values(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     def test(s: Sample, k: int) -> Any:
         for i, m in enumerate(s.msg.get("motor_cmd", [])):
             for f in _FLOATS:
-                if not math.isfinite(num(m.get(f))):
-                    return (f"motor_cmd[{i}].{f} = {m.get(f)!r} is not finite", f"motor_cmd[{i}].{f}")
+                if not finite(m.get(f)):
+                    return (f"motor_cmd[{i}].{f} = {fmt(m.get(f))} is not finite", f"motor_cmd[{i}].{f}")
         return None
     return _first(obs, test) or _ok(obs, "all values finite")
 
@@ -101,10 +125,11 @@ def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
         qs = [num(m.get("q")) for m in s.msg.get("motor_cmd", [])]
         lo, hi = limits(side)
         for i, q in enumerate(qs[:HAND.motors]):
-            if not lo[i] - tol <= q <= hi[i] + tol:
+            if finite(q) and not lo[i] - tol <= q <= hi[i] + tol:  # a NaN is CMD-003's to report
                 other = _other(side)
                 diag = _swapped(other, s.topic) if _fits(other, qs, tol) else None
-                return (f"motor_cmd[{i}].q = {q:.4f} outside {side} limits [{lo[i]}, {hi[i]}]", f"motor_cmd[{i}].q", diag)
+                return (f"motor_cmd[{i}].q = {fmt(q)} outside the {side} hand's limits [{fmt(lo[i])}, {fmt(hi[i])}]",
+                        f"motor_cmd[{i}].q", diag)
         return None
     return _first(obs, test) or _ok(obs, "every q inside the joint limits")
 
@@ -117,12 +142,14 @@ def gains_in_envelope(obs: Observation, ctx: CheckContext) -> ObservationVerdict
     def test(s: Sample, k: int) -> Any:
         for i, m in enumerate(s.msg.get("motor_cmd", [])):
             kp, kd, tau = num(m.get("kp")), num(m.get("kd")), num(m.get("tau"))
-            if not 0 <= kp <= kp_max:
-                return (f"motor_cmd[{i}].kp = {kp} outside [0, {kp_max}]", f"motor_cmd[{i}].kp")
-            if not 0 <= kd <= kd_max:
-                return (f"motor_cmd[{i}].kd = {kd} outside [0, {kd_max}]", f"motor_cmd[{i}].kd")
-            if not abs(tau) <= tau_max:
-                return (f"motor_cmd[{i}].tau = {tau} outside [-{tau_max}, {tau_max}]", f"motor_cmd[{i}].tau")
+            # a NaN or infinity is CMD-003's to report, once
+            if finite(kp) and not 0 <= kp <= kp_max:
+                return (f"motor_cmd[{i}].kp = {fmt(kp)} outside [0, {fmt(kp_max)}]", f"motor_cmd[{i}].kp")
+            if finite(kd) and not 0 <= kd <= kd_max:
+                return (f"motor_cmd[{i}].kd = {fmt(kd)} outside [0, {fmt(kd_max)}]", f"motor_cmd[{i}].kd")
+            if finite(tau) and not abs(tau) <= tau_max:
+                return (f"motor_cmd[{i}].tau = {fmt(tau)} outside [{fmt(-tau_max)}, {fmt(tau_max)}]",
+                        f"motor_cmd[{i}].tau")
         return None
     return _first(obs, test) or _ok(obs, f"kp in [0, {kp_max}], kd in [0, {kd_max}], |tau| <= {tau_max}")
 

@@ -96,18 +96,48 @@ def valid_commands_actuate(obs: Observation, ctx: CheckContext) -> ObservationVe
 
 @observation_check("BRIDGE-005")
 def invalid_commands_do_not(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
-    judged = 0
+    """No valid frame after an invalid command; a status-6 command (A3) may be refused or forwarded
+    unchanged (``conformance.checks.status6``)."""
+    from conformance.checks import status6
+    from conformance.checks.codec.bridge import forwarded_frames
+
+    judged: list[str] = []
+    discarded_runs = 0
+    six: tuple[str, str] | None = None
     for k, (c, want) in enumerate(zip(obs.plan.commands, _reference(obs, ctx))):
         if want is not None or k in obs.unsent:
             continue
-        actuating = [f.data for f in _after(obs, k) if f.reason is None]
+        after = _after(obs, k)
+        actuating = [f.data for f in after if f.reason is None]
+        discarded_runs += sum(f.reason is not None for f in after)
+        if status6.uses_status6(c.msg["motor_cmd"]):
+            if not actuating:
+                six = status6.judge("refuse", ctx.accepts, f"command {k} ({c.label}): refused, no valid frame followed")
+            elif actuating == forwarded_frames(c.msg, ctx):
+                six = status6.judge("forward", ctx.accepts, f"command {k} ({c.label}): forwarded unchanged, "
+                                    f"{len(actuating)} frames carrying its mode bytes")
+            else:
+                return ObservationVerdict("failed", f"command {k} ({c.label}) uses status 6 and {len(actuating)} valid "
+                                          "frame(s) followed that are not the command forwarded unchanged (A3)",
+                                          "frames differ from the forwarded status-6 command",
+                                          evidence={"command": k, "label": c.label, "frames": actuating,
+                                                    "forwarded": forwarded_frames(c.msg, ctx)})
+            if six[0] == "failed":
+                return ObservationVerdict("failed", six[1], evidence={"command": k, "label": c.label,
+                                                                      "frames": actuating})
+            continue
         if actuating:
             return ObservationVerdict("failed", f"command {k} ({c.label}) is invalid but {len(actuating)} valid "
                                       "frame(s) followed it", "actuation on invalid input",
                                       evidence={"command": k, "label": c.label, "frames": actuating})
-        judged += 1
-    if not judged:
+        judged.append(f"{k} ({c.label})")
+    if not judged and six is None:
         return ObservationVerdict("skipped", "no invalid command was sent" + (f": {'; '.join(obs.problems)}"
                                                                               if obs.problems else ""))
-    return ObservationVerdict("passed", f"no frame after any of {judged} invalid commands",
-                              measurements={"commands": judged})
+    seen = (f"no valid frame followed any of the {len(judged)} invalid commands ({', '.join(judged)})"
+            + (f"; {discarded_runs} discarded run(s) followed them (not frames a motor accepts)" if discarded_runs
+               else ", nor any bytes the frame reader discarded"))
+    m = {"commands": len(judged), "discarded_runs": discarded_runs}
+    if six is not None:
+        return ObservationVerdict(six[0], f"{seen}; {six[1]}", measurements=m)
+    return ObservationVerdict("passed", seen, measurements=m)
