@@ -71,7 +71,8 @@ def test_correct_implementations_conform(iut: str, tmp_path: Path) -> None:
     if iut.endswith("dex3_shim") and not C_SHIM.exists():
         subprocess.run(["make", "-s", "-C", str(ROOT / "fixtures" / "c")], check=True, timeout=120)
     code, verdicts = run(tmp_path, iut, "--max-examples", "15")
-    bad = {c: v for c, v in verdicts.items() if v != "passed"}
+    # refusing a status-6 command is acceptable by A3 (tests/test_status6.py), not passed
+    bad = {c: v for c, v in verdicts.items() if v != ("acceptable" if c == "BRIDGE-002" else "passed")}
     assert code == 0 and not bad, bad
 
 
@@ -113,7 +114,10 @@ def _judge_wave(started: list[tuple[dict, subprocess.Popen[bytes], Path]]) -> No
         results = {r["id"]: r for r in json.loads(out.read_text())["results"]}
         verdicts = {c: r["verdict"] for c, r in results.items()}
         if not m["killed_by"]:
-            assert code == 0 and set(verdicts.values()) == {"passed"}, (m["id"], verdicts)
+            # the correct bridge refuses status 6: acceptable by A3, with A3 in the message
+            a3 = {c for c, r in results.items() if r["verdict"] == "acceptable" and "A3" in r["message"]}
+            assert code == 0 and {v for c, v in verdicts.items() if c not in a3} == {"passed"}, (m["id"], verdicts)
+            assert a3 <= {"BRIDGE-002", "BRIDGE-005"}, (m["id"], a3)
         else:
             assert code == 1 and all(verdicts[c] in FAILING for c in m["killed_by"]), (m["id"], verdicts)
             for c in m["killed_by"]:
