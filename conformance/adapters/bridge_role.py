@@ -212,11 +212,14 @@ class BridgeIut(LaunchesPeer):
         for t, ev in sorted(events, key=lambda te: te[1].offset):
             after = max((k for k, ts in enumerate(sent) if ts is not None and ts <= t), default=None)
             reason = getattr(ev, "reason", None)
-            data = ev.raw if reason is None else ev.data
-            frames.append(WireFrame(t, data.hex(), after, reason))
-            if reason is not None:
+            if reason is None:
+                frames.append(WireFrame(t, ev.raw.hex(), after, None))
+                continue
+            # the reader merges adjacent runs; frame-shaped pieces are kept apart, one per frame
+            for offset, data in split_run(ev.offset, ev.data):
+                frames.append(WireFrame(t, data.hex(), after, reason))
                 problems.append(f"{len(data)} bytes discarded by the frame reader ({reason}) at stream offset "
-                                f"{ev.offset}, after command {after}: {data[:24].hex()}{'...' if len(data) > 24 else ''}")
+                                f"{offset}, after command {after}: {data[:24].hex()}{'...' if len(data) > 24 else ''}")
         unsent = tuple(k for k, ts in enumerate(sent) if ts is None)
         return Observation(plan, (t0, t1), to_samples(recorded), frames, announced_of(disc.findings), problems, unsent)
 
@@ -249,6 +252,21 @@ class BridgeIut(LaunchesPeer):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def split_run(offset: int, data: bytes) -> list[tuple[int, bytes]]:
+    """A discarded run as the frames it is made of: when its length is a multiple of the frame
+    length and every piece starts with the same two bytes (``FE EE`` with bad CRCs, or one wrong
+    header), one ``(offset, piece)`` per frame; otherwise the run as it is."""
+    from conformance.codec.layout import FRAME_LENGTH
+
+    n = len(data)
+    if n <= FRAME_LENGTH or n % FRAME_LENGTH:
+        return [(offset, data)]
+    pieces = [data[i:i + FRAME_LENGTH] for i in range(0, n, FRAME_LENGTH)]
+    if len({p[:2] for p in pieces}) != 1:
+        return [(offset, data)]
+    return [(offset + i * FRAME_LENGTH, p) for i, p in enumerate(pieces)]
 
 
 def open_bridge(body: str, **options: Any) -> BridgeIut:

@@ -43,15 +43,49 @@ def _latency(obs: Observation, k: int, frames: list[WireFrame]) -> float | None:
     return round(max(f.t for f in frames) - sent[order.index(k)], 6)
 
 
-def _crc_diagnosis(want: list[str], discarded: list[WireFrame]) -> str:
-    raw = bytes.fromhex("".join(d.data for d in discarded if d.reason == "crc"))
-    chunks = [raw[i:i + 20].hex() for i in range(0, len(raw) - len(raw) % 20, 20)]
-    same_fields = [c for c in chunks if any(c[:32] == w[:32] for w in want)]
-    if chunks and len(same_fields) == len(chunks):
-        return (f"{len(chunks)} frame(s) carry the reference's fields but a wrong CRC word (stale: not "
-                "recomputed for the new fields?); a motor drops them")
+def _discard_diagnosis(obs: Observation, ctx: CheckContext, k: int, want: list[str],
+                       discarded: list[WireFrame]) -> str:
+    """What the discarded bytes after command ``k`` are: frames with a stale CRC word (the CRC of an
+    earlier payload of that motor), frames with another wrong CRC word, frames with a wrong header
+    (naming the bytes), or other bytes."""
+    from conformance.codec.layout import FRAME_LENGTH, HEADER
+
+    pieces = [bytes.fromhex(d.data) for d in discarded]
+    framed = [p for p in pieces if len(p) == FRAME_LENGTH]
+    if framed and len(framed) == len(pieces):
+        heads = sorted({p[:2].hex(" ") for p in framed if p[:2] != HEADER})
+        if heads:
+            return (f"{len(framed)} frame(s) start with {', '.join(heads)} instead of the header "
+                    f"{HEADER.hex(' ')}: a wrong header, so no motor takes them")
+        fields = {w[:32] for w in want}
+        same = [p for p in framed if p[:16].hex() in fields]
+        if same and len(same) == len(framed):
+            earlier = _earlier_crcs(obs, ctx, k)
+            stale = [(p[2] & 0x0F, earlier[p[16:].hex()]) for p in same if p[16:].hex() in earlier]
+            if stale and len(stale) == len(same):
+                whose = sorted({f"motor {m}: {src}" for m, src in stale})
+                return (f"stale CRC: {len(same)} frame(s) carry the reference's fields with the CRC word of an earlier "
+                        f"payload ({'; '.join(whose[:3])}{'...' if len(whose) > 3 else ''}): not recomputed for "
+                        "the new fields; a motor drops them")
+            return (f"{len(same)} frame(s) carry the reference's fields but a wrong CRC word (a CRC over the wrong "
+                    "span or with other parameters?); a motor drops them")
     reasons = sorted({d.reason or "" for d in discarded})
-    return f"frames the stream reader discarded ({', '.join(reasons)}): not valid motor frames"
+    first = pieces[0][:8].hex(" ") if pieces else ""
+    return (f"bytes the stream reader discarded ({', '.join(reasons)}; the first run starts {first}): not valid "
+            "motor frames")
+
+
+def _earlier_crcs(obs: Observation, ctx: CheckContext, k: int) -> dict[str, str]:
+    """CRC word (hex) -> where it was the right one: the frames seen after earlier commands and the
+    reference frames of earlier commands."""
+    out: dict[str, str] = {}
+    for j, want in enumerate(_reference(obs, ctx)[:k]):
+        for f in want or []:
+            out.setdefault(f[32:], f"command {j}'s ({obs.plan.commands[j].label})")
+    for f in obs.frames:
+        if f.reason is None and f.after_command is not None and f.after_command < k:
+            out.setdefault(f.data[32:], f"a frame sent after command {f.after_command}")
+    return out
 
 
 @observation_check("BRIDGE-004")
@@ -70,7 +104,7 @@ def valid_commands_actuate(obs: Observation, ctx: CheckContext) -> ObservationVe
         discarded = [f for f in after if f.reason is not None]
         if got != want or discarded:
             if discarded:
-                diagnosis = _crc_diagnosis(want, discarded)
+                diagnosis = _discard_diagnosis(obs, ctx, k, want, discarded)
             elif not got:
                 diagnosis = "the bridge wrote nothing for a valid command"
             else:
