@@ -17,14 +17,18 @@ On both sides it also listens with the legacy (pre-2025) layout, so a legacy pee
 What callers may rely on:
 
 - :meth:`DdsIut.discover` waits at most ``discovery_timeout`` seconds. It returns a
-  :class:`Discovery` when the IUT's endpoints the role needs are matched; it raises
-  :class:`~conformance.adapters.dds_types.IutTypeMismatch` (verdict ``type-mismatch``) when any of
-  the IUT's endpoints on those topics announces a type other than the reference one (even one
-  Cyclone matched: a wrong type name matches on the minimal identifier), or its samples arrive
-  only on the legacy layout; :class:`~conformance.adapters.base.IutProtocolError` when the IUT announces
+  :class:`Discovery` when the IUT's endpoints the role needs are matched (whatever else the IUT
+  announces: a wrong type on another endpoint, or on one Cyclone matched on the minimal identifier
+  despite another name, is TYPE-001/002's to judge from the observation); it raises
+  :class:`~conformance.adapters.dds_types.IutTypeMismatch` (verdict ``type-mismatch``) when an
+  endpoint the role needs announces another type and so cannot match, or the samples arrive only
+  on the legacy layout; :class:`~conformance.adapters.base.IutProtocolError` when the IUT announces
   the reference type but nothing matches (incompatible QoS, e.g. a best-effort writer);
-  :class:`~conformance.adapters.base.IutCrashed` when a launched IUT exits; and
-  :class:`~conformance.adapters.base.IutTimeout` ("silence") when nothing was announced at all.
+  :class:`~conformance.adapters.base.IutCrashed` when a launched IUT exits after its endpoints were
+  discovered; :class:`~conformance.adapters.base.IutUnreachable` (exit 3) when it exits before any
+  appeared, or when nothing was ever announced ("silence", naming the likely causes); and
+  :class:`~conformance.adapters.base.IutTimeout` ("silence") when an IUT discovered before is gone.
+  Failures carry ``details`` (endpoints, identifiers, QoS) for the report.
 - :meth:`DdsIut.observe` takes an ``ObservationPlan`` and returns an ``Observation``
   (``conformance.checks.observation``): every sample seen or sent in the window, as data.
 - :meth:`DdsIut.publish` and :meth:`DdsIut.record` are the low-level pieces (raw CDR samples with
