@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from conformance.adapters.base import IutTimeout
+from conformance.adapters.base import IutUnreachable
 from conformance.adapters.dds_config import NetworkEnvelopeError
 from conformance.adapters.dds_domain import free_domain
 from conformance.adapters.pty import PtyPair
@@ -69,7 +69,8 @@ def test_sim_bridge_conforms_through_the_cli_under_the_runs_profile(tmp_path: Pa
                  "--report-json", str(out)])
     results = {r["id"]: r for r in json.loads(out.read_text())["results"]}
     assert code == 0, results
-    assert results["BRIDGE-004"]["verdict"] == results["BRIDGE-005"]["verdict"] == "passed"
+    assert results["BRIDGE-004"]["verdict"] == "passed"
+    assert results["BRIDGE-005"]["verdict"] == "acceptable" and "A3" in results["BRIDGE-005"]["message"]  # status 6
     # the shim-op bridge checks need a codec IUT: skipped (never passed) against a bridge program
     assert {results[c]["verdict"] for c in ("BRIDGE-001", "BRIDGE-002", "BRIDGE-003")} == {"skipped"}
     assert 0 < results["BRIDGE-004"]["measurements"]["max_latency_s"] < 0.2
@@ -152,15 +153,15 @@ def test_an_external_bridge_through_the_tty_option_gets_only_safe_commands(tmp_p
 
 
 @pytest.mark.dds
-def test_a_bridge_that_dies_is_crashed_and_one_that_stays_silent_times_out() -> None:
+def test_a_bridge_that_exits_at_once_or_stays_silent_was_never_reached() -> None:
+    """Both before any endpoint appeared: unreachable (exit 3, docs/suite.md), with the output."""
     crash = f"{sys.executable} -c \"import sys; print('no such bus'); sys.exit(3)\""
     silent = f"{sys.executable} -c \"import time; time.sleep(30)\""
-    with open_iut(f"dds:role=bridge,side=left,domain={free_domain()},launch={crash}") as iut:
-        report = run_suite(iut, select_checks(ids=["BRIDGE-004", "BRIDGE-005"]), RunSettings())
-    assert {r.verdict.value for r in report.results} == {"crashed"} and report.exit_code() == 1
-    assert "no such bus" in report.results[0].message
+    with (open_iut(f"dds:role=bridge,side=left,domain={free_domain()},launch={crash}") as iut,
+          pytest.raises(IutUnreachable, match="before any of its endpoints appeared.*no such bus")):
+        run_suite(iut, select_checks(ids=["BRIDGE-004", "BRIDGE-005"]), RunSettings())
     with (open_iut(f"dds:role=bridge,side=left,domain={free_domain()},launch={silent}", discovery_timeout=1) as iut,
-          pytest.raises(IutTimeout, match="silence")):
+          pytest.raises(IutUnreachable, match="silence")):
         iut.observe(plan_for("bridge", "left"))
 
 
@@ -216,7 +217,8 @@ def _v(check: str, obs: Observation, ctx: CheckContext = CTX):
 
 
 def test_the_wire_checks_diagnose_a_stale_crc_urdf_order_and_silence() -> None:
-    assert _v("BRIDGE-004", _recorded()).verdict == _v("BRIDGE-005", _recorded()).verdict == "passed"
+    assert _v("BRIDGE-004", _recorded()).verdict == "passed"
+    assert _v("BRIDGE-005", _recorded()).verdict == "acceptable"  # status 6 refused: A3
 
     def stale(k: int, got: list[str]) -> list[WireFrame]:
         if k != 4:
@@ -226,7 +228,7 @@ def test_the_wire_checks_diagnose_a_stale_crc_urdf_order_and_silence() -> None:
 
     v = _v("BRIDGE-004", _recorded(mangle=stale))
     assert v.verdict == "failed" and "wrong CRC word" in v.diagnosis and v.evidence["command"] == 4
-    assert _v("BRIDGE-005", _recorded(mangle=stale)).verdict == "passed"  # a dropped frame actuates nothing
+    assert _v("BRIDGE-005", _recorded(mangle=stale)).verdict == "acceptable"  # a dropped frame actuates nothing
 
     from conformance.checks.codec.bridge import _urdf_rank
     from conformance.hand.model import HAND
@@ -248,7 +250,8 @@ def test_which_commands_must_actuate_is_the_references_call_under_the_profile() 
     assert v.verdict == "failed" and v.evidence["label"] == "hold-mid"
     assert _v("BRIDGE-004", clamping, strict).verdict == "passed"  # the in-range command is the same under both
     refusing = _recorded(profile=strict.profile)
-    assert _v("BRIDGE-004", refusing, strict).verdict == _v("BRIDGE-005", refusing, strict).verdict == "passed"
+    assert _v("BRIDGE-004", refusing, strict).verdict == "passed"
+    assert _v("BRIDGE-005", refusing, strict).verdict == "acceptable"  # status 6 refused: A3
     assert _v("BRIDGE-004", refusing).verdict == "failed"  # under dex3 the clamped frames were due
     # a command the adapter did not send (safety envelope) is not judged: skipped, never passed
     unsent = dataclasses.replace(_recorded(), unsent=(1, 2, 3), problems=["not sent"])

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from conformance.adapters.base import IutProtocolError, IutTimeout
+from conformance.adapters.base import IutProtocolError, IutUnreachable
 from conformance.adapters.dds_domain import free_domain
 from conformance.adapters.dds_types import IutTypeMismatch
 from conformance.adapters.spec import open_iut
@@ -171,7 +171,7 @@ def test_the_right_type_with_incompatible_qos_is_neither_mismatch_nor_silence(va
 def test_nobody_there_is_silence_within_the_bound():
     t0 = time.monotonic()
     with (open_iut(f"dds:role=controller,side=left,domain={free_domain()}", discovery_timeout=1.0) as iut,
-          pytest.raises(IutTimeout, match="silence.*rt/dex3/right/cmd")):  # both hands' topics, no writer
+          pytest.raises(IutUnreachable, match="silence.*rt/dex3/right/cmd")):  # both hands' topics, no writer
         iut.observe(plan_for("controller", "left"))
     assert time.monotonic() - t0 < 5.0
 

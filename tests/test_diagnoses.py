@@ -15,11 +15,11 @@ from pathlib import Path
 import jsonschema
 from _docs_bridge import crc32_core, my_bridge  # tests/ is on sys.path (pytest's prepend import mode)
 
-from conformance.adapters.bridge_role import split_run
 from conformance.adapters.dds_types import IutTypeMismatch, judge_endpoint
 from conformance.checks.base import CheckContext, observation_impl
 from conformance.checks.catalogue import PARAMS, select
 from conformance.checks.observation import Observation, Sample, WireFrame, hold_command, plan_for
+from conformance.checks.roles.wire import split_run
 from conformance.codec.scaling import load_profile
 from conformance.hand.model import cmd_topic
 from conformance.idl.typeids import python_type_ids

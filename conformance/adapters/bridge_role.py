@@ -179,6 +179,7 @@ class BridgeIut(LaunchesPeer):
         """Run the ``bridge`` plan and return the Observation (see the module docstring)."""
         from conformance.adapters.dds_observe import announced_of, to_samples
         from conformance.checks.observation import Observation, WireFrame
+        from conformance.checks.roles.wire import split_run
 
         if self._closed or self.link is None:
             raise IutUnreachable(f"{self.label}: adapter is closed")
@@ -252,21 +253,6 @@ class BridgeIut(LaunchesPeer):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def split_run(offset: int, data: bytes) -> list[tuple[int, bytes]]:
-    """A discarded run as the frames it is made of: when its length is a multiple of the frame
-    length and every piece starts with the same two bytes (``FE EE`` with bad CRCs, or one wrong
-    header), one ``(offset, piece)`` per frame; otherwise the run as it is."""
-    from conformance.codec.layout import FRAME_LENGTH
-
-    n = len(data)
-    if n <= FRAME_LENGTH or n % FRAME_LENGTH:
-        return [(offset, data)]
-    pieces = [data[i:i + FRAME_LENGTH] for i in range(0, n, FRAME_LENGTH)]
-    if len({p[:2] for p in pieces}) != 1:
-        return [(offset, data)]
-    return [(offset + i * FRAME_LENGTH, p) for i, p in enumerate(pieces)]
 
 
 def open_bridge(body: str, **options: Any) -> BridgeIut:

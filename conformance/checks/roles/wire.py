@@ -43,6 +43,21 @@ def _latency(obs: Observation, k: int, frames: list[WireFrame]) -> float | None:
     return round(max(f.t for f in frames) - sent[order.index(k)], 6)
 
 
+def split_run(offset: int, data: bytes) -> list[tuple[int, bytes]]:
+    """A discarded run as the frames it is made of: when its length is a multiple of the frame
+    length and every piece starts with the same two bytes (``FE EE`` with bad CRCs, or one wrong
+    header), one ``(offset, piece)`` per frame; otherwise the run as it is."""
+    from conformance.codec.layout import FRAME_LENGTH
+
+    n = len(data)
+    if n <= FRAME_LENGTH or n % FRAME_LENGTH:
+        return [(offset, data)]
+    pieces = [data[i:i + FRAME_LENGTH] for i in range(0, n, FRAME_LENGTH)]
+    if len({p[:2] for p in pieces}) != 1:
+        return [(offset, data)]
+    return [(offset + i * FRAME_LENGTH, p) for i, p in enumerate(pieces)]
+
+
 def _discard_diagnosis(obs: Observation, ctx: CheckContext, k: int, want: list[str],
                        discarded: list[WireFrame]) -> str:
     """What the discarded bytes after command ``k`` are: frames with a stale CRC word (the CRC of an
@@ -50,7 +65,7 @@ def _discard_diagnosis(obs: Observation, ctx: CheckContext, k: int, want: list[s
     (naming the bytes), or other bytes."""
     from conformance.codec.layout import FRAME_LENGTH, HEADER
 
-    pieces = [bytes.fromhex(d.data) for d in discarded]
+    pieces = [p for d in discarded for _, p in split_run(0, bytes.fromhex(d.data))]
     framed = [p for p in pieces if len(p) == FRAME_LENGTH]
     if framed and len(framed) == len(pieces):
         heads = sorted({p[:2].hex(" ") for p in framed if p[:2] != HEADER})
