@@ -188,3 +188,14 @@ def test_with_allow_hardware_commands_outside_the_safety_envelope_are_refused():
             iut.publish(hold_command("right", 1.0))  # the right hand's limits on the left hand
         sent = iut.link.stop_recording()
     assert len(sent) == 1
+
+
+def test_a_protocol_error_carries_what_was_discovered_with_its_qos(variant_peers):
+    with (open_iut(f"dds:role=hand,side=left,domain={VARIANTS['besteffort']}", discovery_timeout=2.0) as iut,
+          pytest.raises(IutProtocolError) as exc):
+        iut.discover()
+    d = exc.value.details
+    assert d is not None and d["cause"] == "protocol-error" and d["harness_qos"]["reliability"] == "reliable"
+    writer = next(e for e in d["discovered"] if e["endpoint"] == "writer")
+    assert writer["topic"] == "rt/dex3/left/state" and writer["qos"]["reliability"] == "best-effort"
+    assert writer["minimal"] and writer["type_name"].endswith("HandState_")
