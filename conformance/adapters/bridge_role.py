@@ -20,8 +20,9 @@ default ``dex3``; ``dex3-conformance run`` sets it to its ``--profile``), ``disc
 
 :meth:`BridgeIut.observe` (callers may rely on it): discovery first (bounded: the bridge's HandCmd_
 reader must match; a wrong announced type is ``IutTypeMismatch``, a reference-type reader that
-never matches ``IutProtocolError``, nothing ``IutTimeout``, a launched bridge that died
-``IutCrashed``), then each planned command at its offset while the serial line is read for
+never matches ``IutProtocolError``, nothing ever ``IutUnreachable`` (exit 3; ``IutTimeout`` when
+the bridge was discovered before), a launched bridge that exited before any endpoint appeared
+``IutUnreachable``, after ``IutCrashed``; failures carry ``details``), then each planned command at its offset while the serial line is read for
 ``plan.duration_s``. Every frame the reader found becomes a ``WireFrame(t, hex, after_command)``
 (``t``: ``time.monotonic()`` when the read returned it; ``after_command``: the index of the last
 command sent before ``t``); every discarded run too, with its ``reason`` (``noise``, ``crc``,

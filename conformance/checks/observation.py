@@ -11,7 +11,8 @@ The contract with the DDS / simulator adapters (they do the I/O; the checks stay
   every sample it saw with its monotonic timestamp, the samples it sent, the RS485 frames it read,
   and the type name and XTypes identifiers each remote endpoint announced in discovery.
 - It raises the adapter failures of ``conformance.adapters.base`` (``IutUnreachable`` when
-  nothing could be started, ``IutTimeout`` when no peer was discovered within its bound).
+  nothing could be started or nothing was ever discovered within its bound, ``IutTimeout`` when a
+  peer discovered before is gone); a failure's ``details`` go into the report.
 
 :func:`plan_for` builds the plans the catalogue's observation checks name (``observe:PLAN``).
 """
