@@ -22,11 +22,12 @@ default ``dex3``; ``dex3-conformance run`` sets it to its ``--profile``), ``disc
 reader must match; a wrong announced type is ``IutTypeMismatch``, a reference-type reader that
 never matches ``IutProtocolError``, nothing ever ``IutUnreachable`` (exit 3; ``IutTimeout`` when
 the bridge was discovered before), a launched bridge that exited before any endpoint appeared
-``IutUnreachable``, after ``IutCrashed``; failures carry ``details``), then each planned command at its offset while the serial line is read for
-``plan.duration_s``. Every frame the reader found becomes a ``WireFrame(t, hex, after_command)``
-(``t``: ``time.monotonic()`` when the read returned it; ``after_command``: the index of the last
-command sent before ``t``); every discarded run too, with its ``reason`` (``noise``, ``crc``,
-``truncated``), and it is also listed in ``Observation.problems``. With ``allow_hardware`` a
+``IutUnreachable``, after ``IutCrashed``; failures carry ``details``), then each planned command at
+its offset while the serial line is read for ``plan.duration_s``. Every frame the reader found
+becomes a ``WireFrame(t, hex, after_command)`` (``t``: ``time.monotonic()`` when the read returned
+it; ``after_command``: the index of the last command sent before ``t``); every discarded run too,
+with its ``reason`` (``noise``, ``crc``, ``truncated``), and it is also listed in
+``Observation.problems``. With ``allow_hardware`` a
 command outside ``conformance.safety``'s envelope (the plan's invalid ones) is not sent; that is
 noted in ``problems`` and its ``after_command`` slot stays empty (the checks say skipped).
 """

@@ -9,6 +9,7 @@ status but ``match`` and ``name-only`` is a type mismatch, reported as :class:`I
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -56,5 +57,6 @@ def judge_announced(announced: list[Any], expected_for_topic: dict[str, str],
         if f.status == "names-differ" and names is not None and a.complete:
             f = judge_endpoint(a.topic_name, kind, a.type_name, a.minimal, a.complete, expected,
                                str(a.participant_key), names(a.complete, expected))
-        out.append(f)
+        out.append(dataclasses.replace(f, qos=(("reliability", getattr(a, "reliability", None)),
+                                               ("durability", getattr(a, "durability", None)))))
     return out

@@ -50,6 +50,7 @@ class TypeFinding:
     status: Status
     diagnosis: str
     participant: str = ""  # the remote participant's GUID
+    qos: tuple[tuple[str, str | None], ...] = ()  # what discovery said of its QoS (reliability, durability)
 
     @property
     def mismatch(self) -> bool:
@@ -65,7 +66,7 @@ class TypeFinding:
         return {"topic": self.topic, "endpoint": self.kind, "type_name": self.type_name,
                 "expected_type_name": self.expected, "minimal": self.minimal, "complete": self.complete,
                 "expected_minimal": ref[0], "expected_complete": ref[1], "status": self.status,
-                "diagnosis": self.diagnosis, "participant": self.participant}
+                "diagnosis": self.diagnosis, "participant": self.participant, "qos": dict(self.qos)}
 
 
 @lru_cache(maxsize=1)
