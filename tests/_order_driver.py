@@ -2,15 +2,16 @@
 (its own declarations; nothing imported from the harness), for the type-verdict timing tests.
 
     python tests/_order_driver.py --domain N --side left --order writer-first|reader-first
-        --delay S --state DECL [--cmd DECL] [--lifetime S]
+        --delay S --state DECL [--cmd DECL] [--lifetime S] [--role driver|hand]
 
 It publishes the seed's grip command (every joint mid-range, kp 1.5, kd 0.1, mode 0x10 + i) at
 100 Hz on rt/dex3/<side>/cmd and has a HandState_ reader on rt/dex3/<side>/state. ``--order`` says
 which endpoint it creates first and ``--delay`` how long it waits before creating the second.
 Declarations (``--state`` for the reader, ``--cmd`` for the writer): ``ok`` (the robot's IDL),
 ``uint8`` (``types.uint8`` for ``octet``: TK_UINT8 on cyclonedds-python 0.11+), ``renamed`` (the
-nested struct under another type name: only the complete identifier differs). The Cyclone
-configuration comes from CYCLONEDDS_URI.
+nested struct under another type name: only the complete identifier differs). With ``--role hand``
+it is a hand instead: a HandCmd_ reader (``--cmd``) and a HandState_ writer (``--state``) that
+publishes a resting state at 100 Hz. The Cyclone configuration comes from CYCLONEDDS_URI.
 """
 
 # no `from __future__ import annotations`: cyclonedds-python resolves the field types at run time
@@ -99,7 +100,11 @@ def _hand_state(octet: object, motor_name: str) -> type:
         device_v: types.float32
         error: types.array[types.uint32, 2]
         reserve: types.array[types.uint32, 2]
+    _PARTS[HandState] = (MotorState, Press, Imu)
     return HandState
+
+
+_PARTS: dict[type, tuple[type, type, type]] = {}  # HandState_ -> its MotorState_, PressSensorState_, IMUState_
 
 
 def _decl(kind: str) -> tuple[object, str]:
@@ -113,6 +118,19 @@ def _decl(kind: str) -> tuple[object, str]:
     raise SystemExit(f"unknown declaration {kind!r}")
 
 
+def _resting_state(hand_state: type) -> object:
+    """A HandState_ at rest: 7 motors at 0 rad (FOC), 7 pressure arrays with the no-value 30000."""
+    motor, press, imu = _PARTS[hand_state]
+    return hand_state(
+        motor_state=[motor(mode=0x10 | i, q=0.0, dq=0.0, ddq=0.0, tau_est=0.0, temperature=[30, 30], vol=24.0,
+                           sensor=[0, 0], motorstate=0, reserve=[0, 0, 0, 0]) for i in range(7)],
+        press_sensor_state=[press(pressure=[30000.0] * 12, temperature=[30.0] * 12, lost=0, reserve=0)
+                            for _ in range(7)],
+        imu_state=imu(quaternion=[1.0, 0.0, 0.0, 0.0], gyroscope=[0.0] * 3, accelerometer=[0.0] * 3,
+                      rpy=[0.0] * 3, temperature=30),
+        power_v=24.0, power_a=0.5, system_v=24.0, device_v=24.0, error=[0, 0], reserve=[0, 0])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--domain", type=int, required=True)
@@ -122,6 +140,7 @@ def main() -> None:
     ap.add_argument("--cmd", default="ok")
     ap.add_argument("--state", default="ok")
     ap.add_argument("--lifetime", type=float, default=20.0)
+    ap.add_argument("--role", choices=["driver", "hand"], default="driver")
     args = ap.parse_args()
     cmd_octet, cmd_prefix = _decl(args.cmd)
     state_octet, state_prefix = _decl(args.state)
@@ -135,11 +154,19 @@ def main() -> None:
                               for i, (lo, hi) in enumerate(limits)], reserve=[0, 0, 0, 0])
     endpoints: list[object] = []
 
+    cmd_topic, state_topic = f"rt/dex3/{args.side}/cmd", f"rt/dex3/{args.side}/state"
+    if args.role == "hand":
+        msg = _resting_state(hand_state)
+
     def make_writer() -> DataWriter:
-        return DataWriter(dp, Topic(dp, f"rt/dex3/{args.side}/cmd", hand_cmd), qos=qos)
+        if args.role == "hand":
+            return DataWriter(dp, Topic(dp, state_topic, hand_state), qos=qos)
+        return DataWriter(dp, Topic(dp, cmd_topic, hand_cmd), qos=qos)
 
     def make_reader() -> DataReader:
-        return DataReader(dp, Topic(dp, f"rt/dex3/{args.side}/state", hand_state), qos=qos)
+        if args.role == "hand":
+            return DataReader(dp, Topic(dp, cmd_topic, hand_cmd), qos=qos)
+        return DataReader(dp, Topic(dp, state_topic, hand_state), qos=qos)
 
     first, second = (make_writer, make_reader) if args.order == "writer-first" else (make_reader, make_writer)
     endpoints.append(first())

@@ -81,3 +81,29 @@ def test_the_uint8_diagnosis_is_right_for_the_cyclonedds_python_version():
     docs = (Path(__file__).parents[1] / "docs" / "checks.md").read_text("utf-8")
     line = next(line for line in docs.splitlines() if "`driver_uint8_mode`" in line)
     assert "as Unitree's Python SDK does |" not in line and "0.11" in line
+
+
+def _run_hand(*driver_args: str) -> dict[str, object]:
+    launch = f"{sys.executable} {DRIVER} --role hand --domain {{domain}} --side {{side}} {' '.join(driver_args)}"
+    with open_iut(f"dds:role=hand,side=left,domain={free_domain()},launch={launch}", discovery_timeout=10.0) as iut:
+        report = run_suite(iut, select(roles=["hand"]), RunSettings(side="left"))
+    return {r.check_id: r for r in report.results}
+
+
+@pytest.mark.parametrize("order, delay", [("writer-first", 0.0), ("reader-first", 0.0), ("writer-first", 1.0),
+                                          ("reader-first", 1.0)])
+def test_a_hand_whose_command_reader_cannot_match_is_one_type_mismatch_whatever_the_order(order, delay):
+    by = _run_hand("--order", order, "--delay", str(delay), "--cmd", "uint8")
+    assert {r.verdict.value for r in by.values()} == {"type-mismatch"}, {k: r.message for k, r in by.items()}
+    shared = by["TYPE-002"].details
+    assert shared is not None and all(r.details is shared for r in by.values())  # one cause, told once
+    assert [e["endpoint"] + " " + e["topic"] for e in shared["endpoints"]] == ["reader rt/dex3/left/cmd"]
+
+
+def test_a_hand_with_the_robots_declarations_passes_type_002_whatever_the_order():
+    for order in ("writer-first", "reader-first"):
+        by = _run_hand("--order", order, "--delay", "1.0")
+        t2 = by["TYPE-002"]
+        assert t2.verdict.value == "passed", (order, t2.message)
+        assert {(e["endpoint"], e["topic"]) for e in t2.measurements["endpoints"]} == {
+            ("reader", "rt/dex3/left/cmd"), ("writer", "rt/dex3/left/state")}

@@ -91,9 +91,10 @@ def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> 
                 continue
             told.add(id(shared))
             affects = shared["affects"]
+            plans = ", ".join(map(repr, shared.get("plans") or [shared.get("plan")]))
             lines.append("")
             lines.append(f"{paint.verdict(r.verdict, r.verdict.value.upper())} {paint(', '.join(affects), '1')} "
-                         f"({len(affects)} checks, one cause: observation {shared.get('plan')!r})")
+                         f"({len(affects)} checks, one cause: observation {plans})")
             lines.append(f"  {shared.get('message', r.message)}")
             continue
         lines.append("")

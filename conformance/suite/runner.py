@@ -250,7 +250,7 @@ class _Observations:
     def __init__(self, iut: Any, ctx: CheckContext, settings: RunSettings) -> None:
         self.iut, self.ctx, self.settings = iut, ctx, settings
         self.cache: dict[str, Any] = {}
-        self.causes: dict[str, dict[str, Any]] = {}
+        self.causes: dict[tuple[str, str], dict[str, Any]] = {}
 
     def result(self, spec: CheckSpec) -> CheckResult:
         from conformance.checks.observation import plan_for
@@ -270,11 +270,15 @@ class _Observations:
                 self.cache[plan_name] = exc
         obs = self.cache[plan_name]
         if isinstance(obs, IutFailure):
-            # one cause for every check of the plan: they share one details dict listing them all
-            details = self.causes.get(plan_name)
+            # one cause for every check it fails (across plans: the same failure seen again by a
+            # later plan is the same cause): they share one details dict listing them all
+            key = (obs.verdict, str(obs))
+            details = self.causes.get(key)
             if details is None:
-                details = self.causes[plan_name] = {"cause": obs.verdict, "plan": plan_name, "message": str(obs),
-                                                    **(obs.details or {}), "affects": []}
+                details = self.causes[key] = {"cause": obs.verdict, "plan": plan_name, "plans": [],
+                                              "message": str(obs), **(obs.details or {}), "affects": []}
+            if plan_name not in details["plans"]:
+                details["plans"].append(plan_name)
             details["affects"].append(spec.id)
             return CheckResult(spec.id, Verdict(obs.verdict), f"observation {plan_name!r}: {obs}", details=details)
         v = observation_impl(spec.id)(obs, self.ctx)
