@@ -115,6 +115,9 @@ class CheckResult:
     # structured details of a type-mismatch / protocol-error / timeout / crashed verdict, and of a
     # cause several checks share: then the same dict, whose "affects" lists those checks
     details: dict[str, Any] | None = None
+    # skipped for want of the harness's own data (no golden vector file, ...): the installation is
+    # incomplete, and a MUST check so skipped makes the run exit 2, never CONFORMANT
+    missing: str = ""
 
     @property
     def failing(self) -> bool:

@@ -48,6 +48,7 @@ def to_json(report: SuiteReport) -> dict[str, Any]:
             "variant": r.variant, "measurements": _plain(r.measurements),
             "failure": _plain(r.failure.to_json()) if r.failure else None,
             "details": _plain(r.details) if r.details is not None else None,
+            **({"missing": r.missing} if r.missing else {}),
         })
     return {
         "schema": SCHEMA_ID, "schema_version": SCHEMA_VERSION,
