@@ -45,13 +45,13 @@ def spec(role: str, side: str = "left") -> str:
     return ROLES[role].format(side=side, domain=free_domain())
 
 
-def _launch(cmd: str, role: str) -> list[str]:
+def _launch(cmd: str) -> list[str]:
     return ["--iut-opt", f"launch={cmd}"]
 
 
 @pytest.mark.parametrize("role", list(ROLES))
 def test_a_launched_program_that_exits_before_any_endpoint_appears_is_unreachable(role):
-    r = run("--iut", spec(role), *_launch(EXITS_AT_ONCE, role), "--iut-opt", "discovery_timeout=10")
+    r = run("--iut", spec(role), *_launch(EXITS_AT_ONCE), "--iut-opt", "discovery_timeout=10")
     assert r.returncode == 3, (r.returncode, r.stderr[-1500:], r.stdout[-1500:])
     assert "before any of its endpoints appeared" in r.stderr and "usage: mydriver" in r.stderr
 
@@ -59,7 +59,7 @@ def test_a_launched_program_that_exits_before_any_endpoint_appears_is_unreachabl
 @pytest.mark.parametrize("role", list(ROLES))
 def test_nothing_discovered_is_unreachable_and_names_the_likely_causes(role):
     t0 = time.monotonic()
-    r = run("--iut", spec(role), *_launch(NO_DDS, role), "--iut-opt", "discovery_timeout=1.5")
+    r = run("--iut", spec(role), *_launch(NO_DDS), "--iut-opt", "discovery_timeout=1.5")
     assert r.returncode == 3, (r.returncode, r.stderr[-1500:], r.stdout[-1500:])
     assert "silence" in r.stderr and "ignored {config}/CYCLONEDDS_URI and chose another network interface" in r.stderr
     assert time.monotonic() - t0 < 30
