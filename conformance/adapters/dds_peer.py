@@ -19,7 +19,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from conformance.adapters.base import IutUnreachable
+from conformance.adapters.base import IutCrashed, IutFailure, IutUnreachable
 from conformance.adapters.dds_config import DdsTarget
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import IutSpecError
@@ -105,3 +105,38 @@ def construct(cls: Any, target: DdsTarget, allow: bool, options: dict[str, Any])
         raise IutSpecError(f"dds: {exc}") from None
     except Exception as exc:  # Cyclone refused the domain/config: nothing reachable
         raise IutUnreachable(f"{target.spec()}: cannot create the DDS participant: {type(exc).__name__}: {exc}") from exc
+
+
+def silence_causes(domain: int, launched: bool) -> str:
+    """The likely causes of silence, named in every silence message (docs/suite.md, exit codes)."""
+    return ("likely causes: the IUT is not running, or runs on another DDS domain than "
+            f"{domain}; it uses other topic names or another role; the IUT ignored {{config}}/CYCLONEDDS_URI and "
+            "chose another network interface (the harness listens on loopback only"
+            + (", and hands the launched program its config as {config} and CYCLONEDDS_URI" if launched else
+               ": point the IUT at a loopback Cyclone config") + ")")
+
+
+def exited_error(label: str, peer: LaunchedPeer, discovered: bool) -> IutFailure:
+    """How a launched IUT's exit is reported: before any of its endpoints appeared it never
+    reached the harness (IutUnreachable: a usage error, a missing library; exit 3); after, it
+    crashed (IutCrashed, a verdict)."""
+    out = peer.output_tail()[-1500:] or "(none)"
+    if discovered:
+        return IutCrashed(f"{label}: the launched IUT {peer.describe_exit()} after its endpoints were discovered; "
+                          f"output: {out}")
+    return IutUnreachable(f"{label}: the launched IUT {peer.describe_exit()} before any of its endpoints appeared "
+                          f"(a usage error, a missing library?); output: {out}")
+
+
+HARNESS_QOS = {"reliability": "reliable", "durability": "volatile"}
+
+
+def discovery_details(cause: str, announced: list[Any], needs: str, wait: float, **extra: Any) -> dict[str, Any]:
+    """The structured details of a discovery failure for the JSON report: what was discovered
+    (each remote endpoint on the role's topics with its type, identifiers and QoS), what the role
+    needs, and the harness's own QoS."""
+    return {"cause": cause, "needs": needs, "waited_s": wait, "harness_qos": HARNESS_QOS,
+            "discovered": [{"topic": a.topic_name, "endpoint": "writer" if a.kind == "publication" else "reader",
+                            "type_name": a.type_name, "minimal": a.minimal, "complete": a.complete,
+                            "qos": {"reliability": a.reliability, "durability": a.durability},
+                            "participant": str(a.participant_key)} for a in announced], **extra}

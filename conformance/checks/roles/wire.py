@@ -43,15 +43,64 @@ def _latency(obs: Observation, k: int, frames: list[WireFrame]) -> float | None:
     return round(max(f.t for f in frames) - sent[order.index(k)], 6)
 
 
-def _crc_diagnosis(want: list[str], discarded: list[WireFrame]) -> str:
-    raw = bytes.fromhex("".join(d.data for d in discarded if d.reason == "crc"))
-    chunks = [raw[i:i + 20].hex() for i in range(0, len(raw) - len(raw) % 20, 20)]
-    same_fields = [c for c in chunks if any(c[:32] == w[:32] for w in want)]
-    if chunks and len(same_fields) == len(chunks):
-        return (f"{len(chunks)} frame(s) carry the reference's fields but a wrong CRC word (stale: not "
-                "recomputed for the new fields?); a motor drops them")
+def split_run(offset: int, data: bytes) -> list[tuple[int, bytes]]:
+    """A discarded run as the frames it is made of: when its length is a multiple of the frame
+    length and every piece starts with the same two bytes (``FE EE`` with bad CRCs, or one wrong
+    header), one ``(offset, piece)`` per frame; otherwise the run as it is."""
+    from conformance.codec.layout import FRAME_LENGTH
+
+    n = len(data)
+    if n <= FRAME_LENGTH or n % FRAME_LENGTH:
+        return [(offset, data)]
+    pieces = [data[i:i + FRAME_LENGTH] for i in range(0, n, FRAME_LENGTH)]
+    if len({p[:2] for p in pieces}) != 1:
+        return [(offset, data)]
+    return [(offset + i * FRAME_LENGTH, p) for i, p in enumerate(pieces)]
+
+
+def _discard_diagnosis(obs: Observation, ctx: CheckContext, k: int, want: list[str],
+                       discarded: list[WireFrame]) -> str:
+    """What the discarded bytes after command ``k`` are: frames with a stale CRC word (the CRC of an
+    earlier payload of that motor), frames with another wrong CRC word, frames with a wrong header
+    (naming the bytes), or other bytes."""
+    from conformance.codec.layout import FRAME_LENGTH, HEADER
+
+    pieces = [p for d in discarded for _, p in split_run(0, bytes.fromhex(d.data))]
+    framed = [p for p in pieces if len(p) == FRAME_LENGTH]
+    if framed and len(framed) == len(pieces):
+        heads = sorted({p[:2].hex(" ") for p in framed if p[:2] != HEADER})
+        if heads:
+            return (f"{len(framed)} frame(s) start with {', '.join(heads)} instead of the header "
+                    f"{HEADER.hex(' ')}: a wrong header, so no motor takes them")
+        fields = {w[:32] for w in want}
+        same = [p for p in framed if p[:16].hex() in fields]
+        if same and len(same) == len(framed):
+            earlier = _earlier_crcs(obs, ctx, k)
+            stale = [(p[2] & 0x0F, earlier[p[16:].hex()]) for p in same if p[16:].hex() in earlier]
+            if stale and len(stale) == len(same):
+                whose = sorted({f"motor {m}: {src}" for m, src in stale})
+                return (f"stale CRC: {len(same)} frame(s) carry the reference's fields with the CRC word of an earlier "
+                        f"payload ({'; '.join(whose[:3])}{'...' if len(whose) > 3 else ''}): not recomputed for "
+                        "the new fields; a motor drops them")
+            return (f"{len(same)} frame(s) carry the reference's fields but a wrong CRC word (a CRC over the wrong "
+                    "span or with other parameters?); a motor drops them")
     reasons = sorted({d.reason or "" for d in discarded})
-    return f"frames the stream reader discarded ({', '.join(reasons)}): not valid motor frames"
+    first = pieces[0][:8].hex(" ") if pieces else ""
+    return (f"bytes the stream reader discarded ({', '.join(reasons)}; the first run starts {first}): not valid "
+            "motor frames")
+
+
+def _earlier_crcs(obs: Observation, ctx: CheckContext, k: int) -> dict[str, str]:
+    """CRC word (hex) -> where it was the right one: the frames seen after earlier commands and the
+    reference frames of earlier commands."""
+    out: dict[str, str] = {}
+    for j, want in enumerate(_reference(obs, ctx)[:k]):
+        for f in want or []:
+            out.setdefault(f[32:], f"command {j}'s ({obs.plan.commands[j].label})")
+    for f in obs.frames:
+        if f.reason is None and f.after_command is not None and f.after_command < k:
+            out.setdefault(f.data[32:], f"a frame sent after command {f.after_command}")
+    return out
 
 
 @observation_check("BRIDGE-004")
@@ -70,7 +119,7 @@ def valid_commands_actuate(obs: Observation, ctx: CheckContext) -> ObservationVe
         discarded = [f for f in after if f.reason is not None]
         if got != want or discarded:
             if discarded:
-                diagnosis = _crc_diagnosis(want, discarded)
+                diagnosis = _discard_diagnosis(obs, ctx, k, want, discarded)
             elif not got:
                 diagnosis = "the bridge wrote nothing for a valid command"
             else:
@@ -96,18 +145,48 @@ def valid_commands_actuate(obs: Observation, ctx: CheckContext) -> ObservationVe
 
 @observation_check("BRIDGE-005")
 def invalid_commands_do_not(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
-    judged = 0
+    """No valid frame after an invalid command; a status-6 command (A3) may be refused or forwarded
+    unchanged (``conformance.checks.status6``)."""
+    from conformance.checks import status6
+    from conformance.checks.codec.bridge import forwarded_frames
+
+    judged: list[str] = []
+    discarded_runs = 0
+    six: tuple[str, str] | None = None
     for k, (c, want) in enumerate(zip(obs.plan.commands, _reference(obs, ctx))):
         if want is not None or k in obs.unsent:
             continue
-        actuating = [f.data for f in _after(obs, k) if f.reason is None]
+        after = _after(obs, k)
+        actuating = [f.data for f in after if f.reason is None]
+        discarded_runs += sum(f.reason is not None for f in after)
+        if status6.uses_status6(c.msg["motor_cmd"]):
+            if not actuating:
+                six = status6.judge("refuse", ctx.accepts, f"command {k} ({c.label}): refused, no valid frame followed")
+            elif actuating == forwarded_frames(c.msg, ctx):
+                six = status6.judge("forward", ctx.accepts, f"command {k} ({c.label}): forwarded unchanged, "
+                                    f"{len(actuating)} frames carrying its mode bytes")
+            else:
+                return ObservationVerdict("failed", f"command {k} ({c.label}) uses status 6 and {len(actuating)} valid "
+                                          "frame(s) followed that are not the command forwarded unchanged (A3)",
+                                          "frames differ from the forwarded status-6 command",
+                                          evidence={"command": k, "label": c.label, "frames": actuating,
+                                                    "forwarded": forwarded_frames(c.msg, ctx)})
+            if six[0] == "failed":
+                return ObservationVerdict("failed", six[1], evidence={"command": k, "label": c.label,
+                                                                      "frames": actuating})
+            continue
         if actuating:
             return ObservationVerdict("failed", f"command {k} ({c.label}) is invalid but {len(actuating)} valid "
                                       "frame(s) followed it", "actuation on invalid input",
                                       evidence={"command": k, "label": c.label, "frames": actuating})
-        judged += 1
-    if not judged:
+        judged.append(f"{k} ({c.label})")
+    if not judged and six is None:
         return ObservationVerdict("skipped", "no invalid command was sent" + (f": {'; '.join(obs.problems)}"
                                                                               if obs.problems else ""))
-    return ObservationVerdict("passed", f"no frame after any of {judged} invalid commands",
-                              measurements={"commands": judged})
+    seen = (f"no valid frame followed any of the {len(judged)} invalid commands ({', '.join(judged)})"
+            + (f"; {discarded_runs} discarded run(s) followed them (not frames a motor accepts)" if discarded_runs
+               else ", nor any bytes the frame reader discarded"))
+    m = {"commands": len(judged), "discarded_runs": discarded_runs}
+    if six is not None:
+        return ObservationVerdict(six[0], f"{seen}; {six[1]}", measurements=m)
+    return ObservationVerdict("passed", seen, measurements=m)
