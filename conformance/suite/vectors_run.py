@@ -8,7 +8,9 @@ the file generated for the run's profile; such a file must carry that profile's 
 (conformance.vectors.profile_info), else the run is refused as a usage error (exit 2), and its
 requests name the profile as the run does (the ``--profile`` text). A vector file the directory
 lacks makes the check ``skipped`` with ``missing`` set: the harness's own data is missing, so a
-MUST check so skipped makes the run an installation error (exit 2), never CONFORMANT. A case's --case token is
+MUST check so skipped makes the run an installation error (exit 2), never CONFORMANT; the file of
+a profile of the user's own (a TOML path) that the directory lacks is a plain skip with the
+command that generates it (those vectors are the user's, not the harness's). A case's --case token is
 ``tcN``; a vector whose op the IUT does not list, or that the IUT answers ``unsupported``, is
 counted as skipped, and a file with nothing runnable makes the check ``skipped``.
 
@@ -78,6 +80,11 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
             hint = (f"generate them with: dex3-conformance vectors generate --profile {settings.profile} --out DIR, "
                     "then give --vectors DIR")
         why = f"no golden vector file {name} in {folder} ({hint})"
+        from conformance.codec.scaling import builtin_profiles
+
+        if profile is not None and settings.profile not in builtin_profiles():
+            # vectors for a profile of the user's own are the user's to generate, not the harness's data
+            return CheckResult(spec.id, Verdict.SKIPPED, why)
         return CheckResult(spec.id, Verdict.SKIPPED, why, missing=why)
     doc = json.loads(path.read_text("utf-8"))
     kind = BY_ALGORITHM[doc["algorithm"]]
