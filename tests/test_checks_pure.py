@@ -3,6 +3,8 @@ synthetic observations (lists of timestamped samples, as a DDS adapter records t
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import zlib
 
 import pytest
@@ -106,14 +108,51 @@ def _targets(fraction: float) -> list[float]:
     return [m["q"] for m in hold_command("left", fraction)["motor_cmd"]]
 
 
-def _tracking(rate: float = 100.0) -> list[tuple[float, dict]]:
-    out, q = [], _targets(0.5)
-    for k in range(int(2.5 * rate)):
-        t = k / rate
-        target = _targets(0.25 if t < 1.0 else 0.75)
-        q = [a + 0.2 * (b - a) for a, b in zip(q, target)]
-        out.append((t + 0.001, _state(q)))
+LO, HI = (list(x) for x in __import__("conformance.hand.model", fromlist=["limits"]).limits("left"))
+
+
+def _first_order(q: float, v: float, target: float, dt: float) -> tuple[float, float]:
+    return q + (target - q) * (1 - math.exp(-dt / 0.05)), 0.0
+
+
+def _second_order(q: float, v: float, target: float, dt: float) -> tuple[float, float]:
+    wn, zeta = 25.0, 0.35  # about 30 % overshoot, rings down within the settle time
+    for _ in range(10):
+        a = wn * wn * (target - q) - 2 * zeta * wn * v
+        v += a * dt / 10
+        q += v * dt / 10
+    return q, v
+
+
+def _dead_band_rate_limit(q: float, v: float, target: float, dt: float) -> tuple[float, float]:
+    e = target - q
+    return (q if abs(e) <= 0.03 else q + math.copysign(min(abs(e), 8.0 * dt), e)), 0.0
+
+
+def _hand_following(curve, clamp: bool = True, rate: float = 100.0, offset: float = 0.0) -> list[tuple[float, dict]]:
+    """States at ``rate`` of a hand whose joints follow the hand plan's commands by ``curve``,
+    with the targets clamped into the limits (``clamp``) and the joints held inside them by an
+    end stop (unless not ``clamp``); ``offset`` is added to every settled target (a hand that
+    stops short)."""
+    p = plan_for("hand", "left")
+    out, q, v = [], _targets(0.5), [0.0] * 7
+    cmds = list(p.commands)
+    for k in range(int(p.duration_s * rate)):
+        t = k / rate + 0.001
+        last = [c for c in cmds if c.at_s < t][-1:] or [None]
+        if last[0] is not None:
+            target = [m["q"] for m in last[0].msg["motor_cmd"]]
+            for i in range(7):
+                tq = min(max(target[i], LO[i]), HI[i]) if clamp else target[i]
+                q[i], v[i] = curve(q[i], v[i], tq + offset, 1 / rate)
+                if clamp and not LO[i] <= q[i] <= HI[i]:
+                    q[i], v[i] = min(max(q[i], LO[i]), HI[i]), 0.0  # the end stop
+        out.append((t, _state(list(q))))
     return out
+
+
+def _tracking(rate: float = 100.0) -> list[tuple[float, dict]]:
+    return _hand_following(_first_order, rate=rate)
 
 
 def verdict(check_id: str, obs: Observation) -> str:
@@ -128,7 +167,79 @@ def test_a_conforming_hand_passes(check_id: str) -> None:
 def test_a_hand_that_does_not_move_fails_state_002() -> None:
     frozen = [(t, _state(_targets(0.5))) for t, _ in _tracking()]
     v = observation_impl("STATE-002")(_hand_obs(frozen), CTX)
-    assert v.verdict == "failed" and "toward" in v.diagnosis
+    assert v.verdict == "failed" and "approach and settle" in v.diagnosis
+
+
+def test_the_hand_plan_commands_every_joint_beyond_both_limits() -> None:
+    p = plan_for("hand", "left")
+    targets = [[m["q"] for m in c.msg["motor_cmd"]] for c in p.commands]
+    assert all(any(t[i] < LO[i] for t in targets) and any(t[i] > HI[i] for t in targets) for i in range(7))
+    from conformance.safety import ENVELOPE
+
+    safe = plan_for("hand", "left", hardware=True)  # --allow-hardware: the envelope's edges instead
+    assert all(not ENVELOPE.violations(c.msg, "left") for c in safe.commands)
+
+
+def test_a_hand_that_does_not_clamp_fails_state_003_with_the_diagnosis() -> None:
+    obs = _hand_obs(_hand_following(_first_order, clamp=False))
+    v = observation_impl("STATE-003")(obs, CTX)
+    assert v.verdict == "failed" and "without clamping" in v.diagnosis
+    assert verdict("STATE-002", obs) == "failed"  # it settles beyond the limit, not at the clamped target
+    ok = observation_impl("STATE-003")(_hand_obs(_tracking()), CTX)
+    assert ok.verdict == "passed" and ok.measurements["commands_beyond_limits"] > 0
+
+
+@pytest.mark.parametrize("curve", [_first_order, _second_order, _dead_band_rate_limit])
+@pytest.mark.parametrize("check_id", ["STATE-002", "STATE-003"])
+def test_hands_that_are_not_first_order_approach_and_settle(curve, check_id: str) -> None:
+    assert verdict(check_id, _hand_obs(_hand_following(curve))) == "passed"
+
+
+def test_a_second_order_hand_does_overshoot_so_the_test_means_something() -> None:
+    states = _hand_following(_second_order, clamp=False)
+    q2 = [m["motor_state"][0]["q"] for _, m in states if 0.7 < _ < 1.4]  # phase 0.5: thumb_0 to 0.0
+    assert max(q2) > 0.1  # past the target, and back
+
+
+@pytest.mark.parametrize(("offset", "curve", "expected"), [
+    (0.04, _first_order, "passed"), (0.1, _first_order, "failed"),
+    (0.0, lambda q, v, t, dt: (q + (t - q) * (1 - math.exp(-dt / 0.3)), 0.0), "failed"),  # too slow to settle
+])
+def test_a_hand_that_stops_short_or_settles_late_fails(offset: float, curve, expected: str) -> None:
+    assert verdict("STATE-002", _hand_obs(_hand_following(curve, offset=offset))) == expected
+
+
+def _on(states: list[tuple[float, dict]], topic: str, plan_topics: tuple[str, ...] | None = None) -> Observation:
+    obs = _hand_obs(states)
+    obs.samples = [Sample(s.t, topic, s.msg) if s.writer == "iut" else s for s in obs.samples]
+    if plan_topics is not None:
+        obs.plan = dataclasses.replace(obs.plan, state_topics=plan_topics)
+    return obs
+
+
+def test_a_hand_on_the_wrong_topic_is_diagnosed_and_still_judged() -> None:
+    other_side = _on(_tracking(), "rt/dex3/right/state")
+    v = observation_impl("STATE-007")(other_side, CTX)
+    assert v.verdict == "failed" and v.diagnosis == "the left hand's states are published on rt/dex3/right/state"
+    for check in ("STATE-001", "STATE-002", "STATE-003", "STATE-004", "STATE-006"):  # one cause, one failure
+        assert verdict(check, other_side) == "passed", check
+    family = _on(_tracking(), "rt/lf/dex3/left/state", ("rt/dex3/left/state",))  # state_topic= pins the seed's
+    v = observation_impl("STATE-007")(family, CTX)
+    assert v.verdict == "failed" and v.diagnosis == "the left hand's states are published on rt/lf/dex3/left/state"
+    reverse = _on(_tracking(), "rt/dex3/left/state", ("rt/lf/dex3/left/state",))
+    assert "published on rt/dex3/left/state" in observation_impl("STATE-007")(reverse, CTX).diagnosis
+    assert verdict("STATE-007", _hand_obs(_tracking())) == "passed"
+
+
+def test_the_other_hand_on_its_own_topic_is_not_this_hand() -> None:
+    right = [(t, _state([m["q"] for m in hold_command("right", 0.5)["motor_cmd"]])) for t, _ in _tracking()]
+    both = _hand_obs(_tracking())
+    both.samples += [Sample(t, "rt/dex3/right/state", m) for t, m in right]  # a process serving both hands
+    assert verdict("STATE-007", both) == "passed" and verdict("STATE-003", both) == "passed"
+    only_right = _on(right, "rt/dex3/right/state")  # this hand silent, the other one publishing
+    v = observation_impl("STATE-007")(only_right, CTX)
+    assert v.verdict == "failed" and "another hand's states" in v.diagnosis
+    assert verdict("STATE-003", only_right) == "failed"  # nothing of this hand's to judge
 
 
 def test_pressure_30000_scaled_like_a_reading_is_diagnosed() -> None:
@@ -238,3 +349,48 @@ def test_bridge_wire_checks_over_recorded_frames() -> None:
     v = observation_impl("BRIDGE-005")(actuated, CTX)
     assert v.verdict == "failed" and v.diagnosis == "actuation on invalid input"
     assert verdict("BRIDGE-004", Observation(p, (0.0, p.duration_s), frames=frames[1:])) == "failed"
+
+
+# -- slow drivers: observed until enough commands came, rates never from one sample ----------------
+def _paced(period: float, n: int, window: float, late: float = 0.0) -> Observation:
+    p = plan_for("controller", "left")
+    samples = [Sample(0.3 + k * (period + late), cmd_topic("left"), hold_command("left", 0.5)) for k in range(n)]
+    return Observation(p, (0.0, window), samples=samples)
+
+
+def test_the_controller_plan_waits_for_enough_commands_within_a_cap_a_half_hertz_driver_fits() -> None:
+    from conformance.checks.observation import observation_done
+
+    p = plan_for("controller", "left")
+    want, cap = PARAMS["observe"]["min_commands"], PARAMS["observe"]["max_observe_s"]
+    assert p.min_iut_samples == want >= 3 and p.max_duration_s == cap
+    assert 1.9 + (want - 1) * 2.0 < cap  # a 0.5 Hz driver's first command may come 2 s in
+    # early: a fast driver is done at duration_s, not a moment later
+    assert not observation_done(p, p.duration_s - 0.01, 500) and observation_done(p, p.duration_s, 500)
+    # late: a slow driver keeps the window open until its commands came
+    assert not observation_done(p, 5.0, want - 1) and observation_done(p, 5.0, want)
+    # not at all: the cap ends it
+    assert not observation_done(p, cap - 0.01, 0) and observation_done(p, cap, 0)
+    hand = plan_for("hand", "left")
+    assert observation_done(hand, hand.duration_s, 0)  # the hand plan's window is fixed
+
+
+@pytest.mark.parametrize(("period", "late"), [(1.0, 0.0), (1.0, 0.02), (2.0, 0.0), (2.0, 0.05), (0.01, 0.0)])
+def test_slow_correct_drivers_pass_every_command_check_and_say_how_many_were_judged(period: float, late: float) -> None:
+    n = PARAMS["observe"]["min_commands"]
+    obs = _paced(period, n, 0.3 + (n - 1) * (period + late) + 0.05)
+    for check in [f"CMD-00{i}" for i in range(1, 9)]:
+        v = observation_impl(check)(obs, CTX)
+        assert v.verdict == "passed", (check, v.detail)
+        assert f"{n} command" in v.detail, (check, v.detail)
+
+
+def test_a_rate_is_never_computed_from_one_sample() -> None:
+    one = _paced(1.0, 1, PARAMS["observe"]["max_observe_s"])
+    v = observation_impl("CMD-008")(one, CTX)
+    assert v.verdict == "failed" and "no rate can be computed from one sample" in v.detail
+    assert "0.0 Hz" not in v.detail and "rate_hz" in v.measurements
+    assert "only 1 of the 4 commands" in observation_impl("CMD-001")(one, CTX).detail
+    too_slow = _paced(5.0, 3, 10.5)  # 0.2 Hz: judged from 3 samples, below the floor
+    v = observation_impl("CMD-008")(too_slow, CTX)
+    assert v.verdict == "failed" and "0.2 Hz" in v.detail

@@ -27,6 +27,7 @@ from conformance.capture.format import read_capture
 from conformance.capture.validate import validate_capture
 from conformance.checks.catalogue import select
 from conformance.checks.observation import plan_for
+from conformance.hand.model import limits
 from conformance.idl.cyclone_config import loopback_config
 from conformance.suite.runner import RunSettings, run_suite
 
@@ -98,10 +99,12 @@ def test_sim_child_process_through_dds_launch_on_the_sdk_state_topic(tmp_path):
     assert 150 <= len(states) / obs.plan.duration_s <= 250
     assert {len(s.msg["press_sensor_state"]) for s in states} == {7}
     sent = obs.sent()
-    assert len(sent) == 200 and all(s.topic == "rt/dex3/right/cmd" for s in sent)
+    assert len(sent) == len(obs.plan.commands) and all(s.topic == "rt/dex3/right/cmd" for s in sent)
     final_q = [m["q"] for m in states[-1].msg["motor_state"]]
-    target = [m["q"] for m in sent[-1].msg["motor_cmd"]]
-    assert final_q == pytest.approx(target, abs=0.02)  # it followed the commands
+    lo, hi = limits("right")
+    target = [min(max(m["q"], lo[i]), hi[i]) for i, m in enumerate(sent[-1].msg["motor_cmd"])]
+    assert target != [m["q"] for m in sent[-1].msg["motor_cmd"]]  # the plan ends beyond the limits ...
+    assert final_q == pytest.approx(target, abs=0.02)  # ... and the hand followed, clamped
     records = [json.loads(line) for line in cap.read_text().splitlines()]
     assert records[0]["adapter"] == "dds" and records[0]["domain"] == 33
     channels = {(r["dir"], r["ch"]) for r in records[1:] if "hex" in r}

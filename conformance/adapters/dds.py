@@ -5,7 +5,10 @@ The spec body and the network safety envelope are in ``conformance.adapters.dds_
 
 - ``role=hand``: the IUT is a hand (or a simulator, or the robot's service). The harness is the
   controller: it writes HandCmd_ on ``rt/dex3/<side>/cmd`` and reads HandState_ on the selected
-  state topic or on both (A10), recording which one the IUT used.
+  state topic or on both (A10), recording which one the IUT used. It also reads the state topics
+  the run does not expect (the other hand's, and the other name when one is selected), so a hand
+  that publishes on a wrong one is observed and diagnosed (STATE-007), not reported as a QoS
+  mismatch after the whole discovery wait.
 - ``role=controller``: the IUT is a driver. The harness is the hand: it reads the IUT's HandCmd_
   and publishes the simulated hand's HandState_ (``conformance.sim``) on the state topic(s). It
   reads HandCmd_ on both hands' command topics, so a driver that swaps the sides is observed
@@ -39,7 +42,7 @@ from __future__ import annotations
 
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Self
 
 from conformance.adapters.base import (
@@ -55,13 +58,14 @@ from conformance.adapters.dds_peer import LaunchesPeer, check_discovery_timeout,
 from conformance.adapters.dds_types import IutTypeMismatch, TypeFinding, judge_announced
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import reject_unknown
-from conformance.hand.model import SIDES, cmd_topic
+from conformance.hand.model import SIDES, cmd_topic, state_topics
 
 OPTIONS = ("allow_hardware", "capture", "launch", "env", "cwd", "discovery_timeout", "sim_rate", "time_constant",
            "press_sensors")
 DEFAULT_DISCOVERY_TIMEOUT = 10.0
 _POLL_S = 0.05
 _MISMATCH_SETTLE_S = 0.3  # after a first wrong type is seen, let the peer's other endpoints show up
+_STRAY_SETTLE_S = 0.3  # a state writer matched on a wrong topic only: let one on the right topic show up
 
 
 @dataclass
@@ -76,6 +80,7 @@ class Discovery:
     legacy_samples: int = 0
     notes: list[str] = field(default_factory=list)
     cmd_topics_used: tuple[str, ...] = ()  # role controller: the command topics the IUT writes (both hands')
+    stray_state_topics: tuple[str, ...] = ()  # role hand: state topics the run does not expect that the IUT writes
 
 
 class DdsIut(LaunchesPeer):
@@ -94,6 +99,9 @@ class DdsIut(LaunchesPeer):
         # the command topics the harness reads as the hand: its own first, then the other hand's
         self.cmd_topics = ((self.cmd_topic, *(cmd_topic(s) for s in SIDES if s != target.side))
                            if target.role == "controller" else (self.cmd_topic,))
+        # role hand: the state topics the run does not expect, read so a hand on one is diagnosed
+        self.stray_state_topics = (tuple(t for s in SIDES for t in state_topics(s) if t not in target.state_topics)
+                                   if target.role == "hand" else ())
         self.last_discovery: Discovery | None = None
         self._capture, self._own_capture = open_capture(capture, iut=self.label, adapter="dds",
                                                         extra={"domain": target.domain, "role": target.role})
@@ -121,6 +129,8 @@ class DdsIut(LaunchesPeer):
             for topic in t.state_topics:
                 self.link.add_reader(topic, "HandState_", "current")
                 self.link.add_reader(topic, "HandState_", "legacy")
+            for topic in self.stray_state_topics:
+                self.link.add_reader(topic, "HandState_", "current")
             return
         # the harness is the hand: the IUT's commands in, the simulated hand's state out
         from conformance.sim.loop import HandSimulator, SimLoop
@@ -142,7 +152,7 @@ class DdsIut(LaunchesPeer):
     # -- discovery ---------------------------------------------------------------------------
     def _expected(self) -> dict[str, str]:
         out = dict.fromkeys(self.cmd_topics, "HandCmd_")
-        out.update({t: "HandState_" for t in self.target.state_topics})
+        out.update({t: "HandState_" for t in (*self.target.state_topics, *self.stray_state_topics)})
         return out
 
     def _needed(self, matched: list[MatchedEndpoint]) -> tuple[bool, tuple[str, ...]]:
@@ -154,6 +164,13 @@ class DdsIut(LaunchesPeer):
             state_writer = any(m.topic in states and m.kind == "writer" for m in matched)
             return cmd_reader and state_writer, states
         return bool(self._cmd_topics_used(matched)), states
+
+    def _stray_used(self, matched: list[MatchedEndpoint]) -> tuple[str, ...]:
+        """Role hand: the unexpected state topics on which an IUT writer matched, while the IUT's
+        command reader matched too (it is the hand under test, publishing on a wrong topic)."""
+        if not any(m.topic == self.cmd_topic and m.kind == "reader" for m in matched):
+            return ()
+        return tuple(t for t in self.stray_state_topics if any(m.topic == t and m.kind == "writer" for m in matched))
 
     def _cmd_topics_used(self, matched: list[MatchedEndpoint]) -> tuple[str, ...]:
         return tuple(t for t in self.cmd_topics
@@ -177,16 +194,26 @@ class DdsIut(LaunchesPeer):
         start = time.monotonic()
         deadline = start + wait
         first_bad: float | None = None
+        first_stray: float | None = None
         while True:
             self._check_peer(discovering=True)
             matched = self.link.matched()
             findings = judge_announced(self.link.announced(), self._expected())
             ok, states = self._needed(matched)
+            stray = self._stray_used(matched)
             bad = [f for f in findings if f.mismatch]
             now = time.monotonic()
+            if not ok and stray:
+                # states on a wrong topic only: the observation records them, STATE-007 diagnoses
+                first_stray = first_stray or now
+                ok = now - first_stray >= _STRAY_SETTLE_S
             if ok and not bad:
                 self.last_discovery = Discovery(matched, findings, states, now - start, self.link.legacy_rx,
-                                                cmd_topics_used=self._cmd_topics_used(matched))
+                                                cmd_topics_used=self._cmd_topics_used(matched),
+                                                stray_state_topics=stray)
+                if not states and stray:
+                    self.last_discovery.notes.append(
+                        f"the IUT writes HandState_ on {', '.join(stray)}, not on {' or '.join(self.target.state_topics)}")
                 if self.target.role == "controller" and self.cmd_topic not in self.last_discovery.cmd_topics_used:
                     self.last_discovery.notes.append(
                         f"the IUT writes HandCmd_ on {', '.join(self.last_discovery.cmd_topics_used)}, not on the "
@@ -282,6 +309,8 @@ class DdsIut(LaunchesPeer):
             raise IutUnreachable(f"{self.label}: the IUT is the {self.target.side} hand's but the run asked for "
                                  f"side {plan.side!r} (pass --side {self.target.side})")
         disc = self.discover()
+        if self.target.role == "hand":  # the state topics this run expects (state_topic=, A10)
+            plan = replace(plan, state_topics=self.target.state_topics)
         return run_plan(self, plan, disc)
 
     # -- end ---------------------------------------------------------------------------------

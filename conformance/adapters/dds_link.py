@@ -246,6 +246,12 @@ class DdsLink:
         with self._rec_lock:
             self._recording = []
 
+    def recorded_rx(self) -> int:
+        """How many received samples of the reference layout the recording holds so far."""
+        with self._rec_lock:
+            rec = self._recording or []
+            return sum(1 for s in rec if s.direction == "rx" and s.layout == "current")
+
     def stop_recording(self) -> list[DdsSample]:
         """The samples recorded since :meth:`start_recording`, in the order they were seen."""
         with self._rec_lock:

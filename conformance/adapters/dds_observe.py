@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from conformance.adapters.dds import DdsIut, Discovery
 
 _LINGER_S = 0.2
+_POLL_S = 0.05  # how often a prolonged observation asks whether enough has come
 
 
 def to_samples(recorded: list[DdsSample]) -> list[Any]:
@@ -92,8 +93,10 @@ def announced_of(disc: Discovery) -> list[Any]:
 
 def run_plan(iut: DdsIut, plan: Any, disc: Discovery) -> Any:
     """Send ``plan.commands`` at their offsets (harness as controller) while recording for
-    ``plan.duration_s``; the harness as hand keeps publishing its simulated state meanwhile."""
-    from conformance.checks.observation import Observation
+    ``plan.duration_s``, then on while ``observation_done`` says the IUT has not sent enough
+    (bounded by ``plan.max_duration_s``; a launched IUT that has exited sends no more, so the
+    wait ends there); the harness as hand keeps publishing its simulated state meanwhile."""
+    from conformance.checks.observation import Observation, observation_done
     from conformance.idl.jsonmap import hand_cmd_from_json
 
     commands = [(c.at_s, hand_cmd_from_json(c.msg)) for c in plan.commands] if plan.commands else []
@@ -106,6 +109,10 @@ def run_plan(iut: DdsIut, plan: Any, disc: Discovery) -> Any:
             _wait_until(t0 + at_s, iut)
             iut.publish(cmd)
         _wait_until(t0 + plan.duration_s, iut)
+        while not observation_done(plan, time.monotonic() - t0, iut.link.recorded_rx()):
+            if iut.peer is not None and iut.peer.exited() is not None:
+                break
+            _wait_until(time.monotonic() + _POLL_S, iut)
         t1 = time.monotonic()
     finally:
         recorded = iut.link.stop_recording()

@@ -7,7 +7,10 @@ The contract with the DDS / simulator adapters (they do the I/O; the checks stay
   harness plays the controller; ``"bridge"``: DDS in, RS485 frames out) and
   ``observe(plan: ObservationPlan) -> Observation``.
 - ``observe`` runs the plan's stimulus (``plan.commands``, each at its offset from the start of
-  the window, on ``plan.cmd_topic``), records for ``plan.duration_s`` (a bounded wait), and returns
+  the window, on ``plan.cmd_topic``), records for ``plan.duration_s`` and then, while fewer than
+  ``plan.min_iut_samples`` samples have come from the IUT, on until ``plan.max_duration_s``
+  (:func:`observation_done`: a bounded wait, so a slow driver is judged on enough commands and
+  a fast one is not kept longer than ``duration_s``), and returns
   every sample it saw with its monotonic timestamp, the samples it sent, the RS485 frames it read,
   and the type name and XTypes identifiers each remote endpoint announced in discovery.
 - It raises the adapter failures of ``conformance.adapters.base`` (``IutUnreachable`` when
@@ -79,6 +82,19 @@ class ObservationPlan:
     cmd_topic: str
     state_topics: tuple[str, ...]
     commands: tuple[PlannedCommand, ...] = ()
+    min_iut_samples: int = 0  # record past duration_s until this many samples came from the IUT ...
+    max_duration_s: float | None = None  # ... or this long (the cap); None: duration_s exactly
+
+
+def observation_done(plan: ObservationPlan, elapsed_s: float, iut_samples: int) -> bool:
+    """Whether an observation of ``plan`` that has recorded ``iut_samples`` samples from the IUT
+    after ``elapsed_s`` seconds is complete: never before ``duration_s``, then as soon as
+    ``min_iut_samples`` have come, and at ``max_duration_s`` whatever came (pure: the adapter
+    asks it while it records)."""
+    if elapsed_s < plan.duration_s:
+        return False
+    cap = plan.duration_s if plan.max_duration_s is None else max(plan.duration_s, plan.max_duration_s)
+    return iut_samples >= plan.min_iut_samples or elapsed_s >= cap
 
 
 @dataclass
@@ -118,16 +134,43 @@ def hold_command(side: str, fraction: float, *, timeout: int = 0, kp: float = 1.
             "reserve": [0, 0, 0, 0]}
 
 
-def plan_for(name: str, side: str, *, rate_hz: float = 100.0) -> ObservationPlan:
-    """The stimulus and window of each plan the catalogue uses (pure data)."""
+def _params(group: str) -> dict[str, Any]:
+    from conformance.checks.catalogue import PARAMS
+
+    return dict(PARAMS.get(group, {}))
+
+
+# The hand plan's phases: each holds every joint at a fraction of its range; below 0 and above 1
+# command targets beyond the joint limits (P-HAND-3: the hand clamps them), both directions.
+HAND_PHASES = (-0.5, 0.5, 1.5)
+HAND_PHASE_S = 0.7  # long enough for the settle time of [params.motion], with states to spare
+
+
+def plan_for(name: str, side: str, *, rate_hz: float = 100.0, hardware: bool = False) -> ObservationPlan:
+    """The stimulus and window of each plan the catalogue uses (pure data). ``hardware``: a real
+    hand may be listening (``--allow-hardware``): every command stays inside the safety envelope
+    (``conformance.safety``), so the hand plan's targets beyond the limits become the envelope's
+    edges (a hand that does not clamp cannot be told from one that does, there)."""
     topics = state_topics(side)
     if name == "controller":
-        return ObservationPlan(name, side, 2.0, cmd_topic(side), topics)
+        # A slow driver (the seed's grip demo publishes once per second) is observed until it has
+        # sent enough commands to judge, within a cap a 0.5 Hz driver fits in (checks.toml).
+        obs = _params("observe")
+        return ObservationPlan(name, side, 2.0, cmd_topic(side), topics,
+                               min_iut_samples=int(obs.get("min_commands", 4)),
+                               max_duration_s=float(obs.get("max_observe_s", 10.0)))
     if name == "hand":
         step = 1.0 / rate_hz
-        cmds = [PlannedCommand(k * step, hold_command(side, 0.25 if k * step < 1.0 else 0.75))
-                for k in range(int(2.0 * rate_hz))]
-        return ObservationPlan(name, side, 2.5, cmd_topic(side), topics, tuple(cmds))
+        per_phase = round(HAND_PHASE_S * rate_hz)
+        cmds = []
+        for p, fraction in enumerate(HAND_PHASES):
+            msg = hold_command(side, fraction)
+            if hardware:
+                msg = _inside_envelope(msg, side)
+            cmds += [PlannedCommand((p * per_phase + k) * step, msg, label=f"hold-{fraction:g}")
+                     for k in range(per_phase)]
+        return ObservationPlan(name, side, len(HAND_PHASES) * HAND_PHASE_S + 0.3, cmd_topic(side), topics,
+                               tuple(cmds))
     if name == "hand-timeout":
         step = 1.0 / rate_hz
         cmds = [PlannedCommand(k * step, hold_command(side, 0.5, timeout=1)) for k in range(int(0.5 * rate_hz))]
@@ -151,3 +194,15 @@ def plan_for(name: str, side: str, *, rate_hz: float = 100.0) -> ObservationPlan
                 PlannedCommand(1.0, hold_command(side, 0.7, kp=0.02, kd=0.0002), True, "soft-0.7"))
         return ObservationPlan(name, side, 1.3, cmd_topic(side), topics, cmds)
     raise ValueError(f"unknown observation plan {name!r}")
+
+
+def _inside_envelope(msg: dict[str, Any], side: str) -> dict[str, Any]:
+    """``msg`` with every q pulled inside the safety envelope's position bounds."""
+    from conformance.safety import ENVELOPE
+
+    motors = []
+    for i, m in enumerate(msg["motor_cmd"]):
+        lo, hi = ENVELOPE.bounds(side, i)["q"]
+        inset = 1e-4  # float32 rounding of the sent value must not step outside
+        motors.append(dict(m, q=min(max(m["q"], lo + inset), hi - inset)))
+    return dict(msg, motor_cmd=motors)

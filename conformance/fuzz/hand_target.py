@@ -65,6 +65,11 @@ class HandTarget:
         try:
             self.dds = hand_endpoint(self.iut, side)
             disc = self.dds.discover()
+            if not disc.state_topics_used:  # its states come on a wrong topic only (STATE-007's diagnosis)
+                raise IutUnreachable(f"{spec}: the {side} hand's states are published on "
+                                     f"{', '.join(disc.stray_state_topics)}, not on "
+                                     f"{' or '.join(self.dds.target.state_topics)}: nothing to fuzz on this run's "
+                                     "topics (dex3-conformance run --role hand says so as STATE-007)")
             self.topic = disc.state_topics_used[0]
         except IutFailure as exc:  # silence, a wrong type, a dead launch: nothing to fuzz (exit 3)
             self.iut.close()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import statistics
+from dataclasses import dataclass
 from itertools import pairwise
 from typing import Any
 
@@ -33,3 +34,53 @@ def no_samples(what: str) -> ObservationVerdict:
 
 def where(s: Sample, index: int, path: str = "") -> dict[str, Any]:
     return {"t": s.t, "topic": s.topic, "sample": index, "field": path}
+
+
+@dataclass(frozen=True)
+class Motion:
+    """How a driven joint must answer a target (``[params.motion]`` of checks.toml, A26): within
+    ``settle_s`` of the target being set it is within ``settle_tolerance`` of it (and stays);
+    before that it gets no farther from it than it was when the target was set, plus
+    ``approach_tolerance``. The curve in between is free (first-order, overshoot, dead band, rate
+    limit). One home for the hand checks (STATE-002) and the hand fuzzer (``fuzz.hand.HandJudge``)."""
+
+    settle_s: float = 0.5
+    settle_tolerance: float = 0.05
+    approach_tolerance: float = 0.2
+
+    @classmethod
+    def from_params(cls, params: dict[str, Any]) -> Motion:
+        m = params.get("motion", {})
+        return cls(**{k: float(m[k]) for k in ("settle_s", "settle_tolerance", "approach_tolerance") if k in m})
+
+    def bound(self, since_set_s: float, start_distance: float) -> float:
+        """The largest distance to the target allowed ``since_set_s`` after it was set, for a joint
+        that was ``start_distance`` from it then."""
+        if since_set_s >= self.settle_s:
+            return self.settle_tolerance
+        return max(start_distance, self.settle_tolerance) + self.approach_tolerance
+
+    def settled(self, since_set_s: float) -> bool:
+        return since_set_s >= self.settle_s
+
+
+def judge_rate(samples: list[Sample], what: str, floor_hz: float, tolerance: float, window_s: float,
+               extra: dict[str, Any] | None = None) -> ObservationVerdict:
+    """A stream's rate against ``floor_hz`` (passing down to ``floor_hz * (1 - tolerance)``),
+    judged from the samples' own timestamps over ``window_s`` of observation. A rate is never
+    computed from fewer than two samples: one sample in the window is a stalled stream, said so."""
+    r = {**rate(samples), "window_s": round(window_s, 3), "floor_hz": floor_hz, **(extra or {})}
+    n = r["samples"]
+    if n == 0:
+        return ObservationVerdict("failed", f"no {what} observed in the {window_s:.1f} s window",
+                                  "the IUT published nothing", measurements=r)
+    if n == 1:
+        return ObservationVerdict("failed", f"1 {what} in the {window_s:.1f} s window: no rate can be computed from "
+                                  f"one sample, and a stream at {floor_hz:g} Hz would have sent "
+                                  f"{max(2, math.floor(floor_hz * window_s))}", "the stream stalled after one "
+                                  f"{what} (or runs slower than once per {window_s:.0f} s)", measurements=r)
+    low = floor_hz * (1 - tolerance)
+    if r["rate_hz"] < low:
+        return ObservationVerdict("failed", f"{n} {what}s, {r['rate_hz']} Hz (below {floor_hz:g} Hz, "
+                                  f"{low:g} Hz with the {tolerance:.0%} tolerance)", measurements=r)
+    return ObservationVerdict("passed", f"{r['rate_hz']} Hz over {n} {what}s", measurements=r)

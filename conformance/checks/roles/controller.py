@@ -12,7 +12,7 @@ from typing import Any
 
 from conformance.checks.base import CheckContext, observation_check
 from conformance.checks.observation import Observation, ObservationVerdict, Sample
-from conformance.checks.roles.common import no_samples, num, rate, where
+from conformance.checks.roles.common import judge_rate, no_samples, num, where
 from conformance.codec.mode import RisMode, StatusClass
 from conformance.hand.model import HAND, SIDES, cmd_topic, limits
 
@@ -37,9 +37,17 @@ def _first(obs: Observation, test: Any) -> ObservationVerdict | None:
     return None
 
 
+def _few(obs: Observation, n: int) -> str:
+    """A note when the observation ended at its cap with fewer commands than it waited for."""
+    want = obs.plan.min_iut_samples
+    return (f" (only {n} of the {want} commands waited for came in the {obs.window[1] - obs.window[0]:.1f} s "
+            "window)") if n < want else ""
+
+
 def _ok(obs: Observation, what: str) -> ObservationVerdict:
-    return ObservationVerdict("passed", f"{len(_commands(obs))} commands: {what}",
-                              measurements={"commands": len(_commands(obs))})
+    n = len(_commands(obs))
+    return ObservationVerdict("passed", f"{n} command{'s' if n != 1 else ''} judged: {what}{_few(obs, n)}",
+                              measurements={"commands": n})
 
 
 @observation_check("CMD-001")
@@ -169,19 +177,18 @@ def right_topic(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
             f"the driver publishes on the {_other(obs.plan.side)} hand's topic only: if that is the hand it "
             f"drives, run with --side {_other(obs.plan.side)}",
             evidence=where(cmds[0], 0), measurements={"commands_by_topic": counts})
-    return ObservationVerdict("passed", "commands on the topics of the hands they fit",
-                              measurements={"topics": topics, "commands_by_topic": counts})
+    return ObservationVerdict("passed", f"{len(cmds)} commands judged: on the topics of the hands they fit"
+                              f"{_few(obs, len(cmds))}", measurements={"topics": topics, "commands_by_topic": counts})
 
 
 @observation_check("CMD-008")
 def cmd_rate(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     """The rate on the run's hand's topic (on the other hand's when the driver uses only that one:
-    a swap is CMD-007's to report)."""
+    a swap is CMD-007's to report), from the commands' timestamps over the whole observation (a
+    slow driver is observed until it has sent ``[params.observe] min_commands``)."""
     cmds = _commands(obs)
     mine = [s for s in cmds if s.topic == obs.plan.cmd_topic]
-    r = {**rate(mine or cmds), "topic": obs.plan.cmd_topic if mine or not cmds else cmds[0].topic}
-    floor = float(ctx.params.get("timing", {}).get("min_rate_hz", 1.0))
-    if r["rate_hz"] < floor:
-        return ObservationVerdict("failed", f"{r['samples']} commands, {r['rate_hz']} Hz (below {floor} Hz)",
-                                  measurements=r)
-    return ObservationVerdict("passed", f"{r['rate_hz']} Hz over {r['samples']} commands", measurements=r)
+    topic = obs.plan.cmd_topic if mine or not cmds else cmds[0].topic
+    timing = ctx.params.get("timing", {})
+    return judge_rate(mine or cmds, "command", float(timing.get("min_cmd_rate_hz", 0.5)),
+                      float(timing.get("rate_tolerance", 0.1)), obs.window[1] - obs.window[0], {"topic": topic})

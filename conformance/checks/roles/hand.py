@@ -1,4 +1,11 @@
-"""STATE-*: what a hand or simulator (the IUT) publishes while the harness commands it."""
+"""STATE-*: what a hand or simulator (the IUT) publishes while the harness commands it.
+
+The observation holds the states the IUT published on every state topic the adapter reads (both
+hands', both names, A10), ``plan.state_topics`` being the ones this run expects. The hand's
+states are those on the expected topics; when there are none but states on another state topic
+fit this hand's joint limits, those are this hand's states published on the wrong topic: the
+checks judge them all the same, and STATE-007 says "the left hand's states are published on
+rt/dex3/right/state" (as CMD-007 does for commands)."""
 
 from __future__ import annotations
 
@@ -6,16 +13,50 @@ from typing import Any
 
 from conformance.checks.base import CheckContext, observation_check
 from conformance.checks.observation import Observation, ObservationVerdict, Sample
-from conformance.checks.roles.common import no_samples, num, rate, where
+from conformance.checks.roles.common import Motion, judge_rate, no_samples, num, where
 from conformance.codec.mode import RisMode
-from conformance.hand.model import HAND, PressureClass, classify_pressure, limits
+from conformance.hand.model import HAND, SIDES, PressureClass, classify_pressure, limits, state_topics
 
 # Pressure sensor counts the sources use: seed (6 fingertip arrays), Python SDK (7), C++ (9).
 SENSOR_COUNTS = (6, 7, 9)
 
 
+ALL_STATE_TOPICS = tuple(t for side in SIDES for t in state_topics(side))
+
+
+def _fit(side: str, s: Sample, tol: float = 0.01) -> bool:
+    lo, hi = limits(side)
+    qs = _q(s)[:HAND.motors]
+    return bool(qs) and all(lo[i] - tol <= q <= hi[i] + tol for i, q in enumerate(qs))
+
+
+def _side_of(topic: str) -> str | None:
+    return next((side for side in SIDES if topic in state_topics(side)), None)
+
+
+def stray_states(obs: Observation) -> dict[str, list[Sample]]:
+    """The IUT's states on state topics the run does not expect, by topic."""
+    out: dict[str, list[Sample]] = {}
+    for s in obs.from_iut():
+        if s.topic in ALL_STATE_TOPICS and s.topic not in obs.plan.state_topics:
+            out.setdefault(s.topic, []).append(s)
+    return out
+
+
+def _misplaced(obs: Observation) -> list[Sample]:
+    """This hand's states published on a topic the run does not expect (see the module doc):
+    only when none came on the expected topics, from the topic whose states fit this hand best."""
+    best: list[Sample] = []
+    for got in stray_states(obs).values():
+        mine = [s for s in got if _fit(obs.plan.side, s)]
+        if len(mine) * 2 > len(got) and len(mine) > len(best):
+            best = got
+    return best
+
+
 def _states(obs: Observation) -> list[Sample]:
-    return [s for s in obs.from_iut() if s.topic in obs.plan.state_topics]
+    own = [s for s in obs.from_iut() if s.topic in obs.plan.state_topics]
+    return own or _misplaced(obs)
 
 
 @observation_check("STATE-001")
@@ -37,15 +78,23 @@ def _q(s: Sample) -> list[float]:
     return [num(m.get("q")) for m in s.msg.get("motor_state", [])]
 
 
+def _clamped(side: str, target: list[float]) -> list[float]:
+    lo, hi = limits(side)
+    return [min(max(q, lo[i]), hi[i]) for i, q in enumerate(target[:HAND.motors])]
+
+
 @observation_check("STATE-002")
 def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
-    """For each run of identical commanded targets, the distance to the target shrinks (or is
-    already within 0.02 rad) between the first and the last state of the run."""
+    """For each run of identical commanded targets (clamped into the joint limits, P-HAND-3), every
+    joint approaches and settles (``Motion``, [params.motion]): from ``settle_s`` after the target
+    was set it stays within ``settle_tolerance`` of it; before, it gets no farther from it than it
+    was at the first state of the run, plus ``approach_tolerance``. The curve is not judged."""
     states, sent = _states(obs), obs.sent()
     if not states:
         return no_samples("HandState_")
     if not sent:
         return ObservationVerdict("skipped", "the harness sent no commands in this observation")
+    motion = Motion.from_params(ctx.params)
     phases: list[tuple[float, float, list[float]]] = []
     for k, s in enumerate(sent):
         target = [num(m.get("q")) for m in s.msg.get("motor_cmd", [])]
@@ -54,35 +103,71 @@ def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
             phases[-1] = (phases[-1][0], end, target)
         else:
             phases.append((s.t, end, target))
-    for start, end, target in phases:
+    judged = settled = 0
+    for start, end, commanded in phases:
         inside = [s for s in states if start < s.t <= end]
-        if len(inside) < 2:
+        if not inside:
             continue
-        first, last = _q(inside[0]), _q(inside[-1])
-        for i, tq in enumerate(target[:len(first)]):
-            d0, d1 = abs(first[i] - tq), abs(last[i] - tq)
-            if d1 > 0.02 and d1 >= d0:
-                return ObservationVerdict("failed", f"joint {i} ({HAND.joints[i]}): target {tq:.3f}, distance "
-                                          f"{d0:.3f} -> {d1:.3f} over {end - start:.2f} s", "the joint does not "
-                                          "move toward the commanded position",
-                                          evidence=where(inside[-1], 0, f"motor_state[{i}].q"))
-    return ObservationVerdict("passed", f"every joint approached its target in {len(phases)} phases",
-                              measurements={"phases": len(phases)})
+        target = _clamped(obs.plan.side, commanded)
+        d0 = [abs(q - target[i]) for i, q in enumerate(_q(inside[0])[:len(target)])]
+        judged += 1
+        settled += end - start >= motion.settle_s
+        for k, s in enumerate(inside):
+            since = s.t - start
+            for i, q in enumerate(_q(s)[:len(target)]):
+                d, bound = abs(q - target[i]), motion.bound(since, d0[i])
+                if not d <= bound:
+                    clamp = f" (commanded {commanded[i]:.3f}, clamped)" if commanded[i] != target[i] else ""
+                    what = (f"{d:.3f} rad from it {since:.2f} s after it was set (must settle within "
+                            f"{motion.settle_tolerance} rad by {motion.settle_s} s)") if motion.settled(since) else (
+                            f"{d:.3f} rad from it {since:.2f} s after it was set, farther than the {d0[i]:.3f} rad "
+                            f"it started from plus {motion.approach_tolerance} rad")
+                    return ObservationVerdict("failed", f"joint {i} ({HAND.joints[i]}): target {target[i]:.3f}"
+                                              f"{clamp}, {what}", "the joint does not approach and settle at the "
+                                              "commanded position", evidence=where(s, k, f"motor_state[{i}].q"),
+                                              measurements={"phases": judged, "settled_phases": settled})
+    return ObservationVerdict("passed", f"every joint approached its target in {judged} phases and settled within "
+                              f"{motion.settle_tolerance} rad in {settled} ({len(states)} states)",
+                              measurements={"phases": judged, "settled_phases": settled, "states": len(states)})
+
+
+def _commanded_before(sent: list[Sample], t: float) -> Sample | None:
+    last = None
+    for c in sent:
+        if c.t >= t:
+            break
+        last = c
+    return last
 
 
 @observation_check("STATE-003")
 def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    """Every reported q inside the joint limits, also while the plan commands targets beyond them
+    (a hand that follows such a target instead of clamping it is diagnosed as such)."""
     states = _states(obs)
     if not states:
         return no_samples("HandState_")
     tol = float(ctx.params.get("envelope", {}).get("q_tolerance", 0.01))
     lo, hi = limits(obs.plan.side)
+    sent = obs.sent()
+    beyond = sum(any(not lo[i] <= num(m.get("q")) <= hi[i] for i, m in enumerate(c.msg.get("motor_cmd", [])[:HAND.motors]))
+                 for c in sent)
     for k, s in enumerate(states):
         for i, q in enumerate(_q(s)[:HAND.motors]):
             if not lo[i] - tol <= q <= hi[i] + tol:
+                diag = None
+                c = _commanded_before(sent, s.t)
+                if c is not None and i < len(c.msg.get("motor_cmd", [])):
+                    tq = num(c.msg["motor_cmd"][i].get("q"))
+                    if (q < lo[i] and tq < lo[i]) or (q > hi[i] and tq > hi[i]):
+                        diag = (f"the hand follows a target beyond the joint limit ({tq:.3f}) without clamping it "
+                                f"into [{lo[i]}, {hi[i]}] (P-HAND-3)")
                 return ObservationVerdict("failed", f"state {k}: motor_state[{i}].q = {q:.4f} outside "
-                                          f"[{lo[i]}, {hi[i]}]", evidence=where(s, k, f"motor_state[{i}].q"))
-    return ObservationVerdict("passed", f"{len(states)} states inside the {obs.plan.side} limits")
+                                          f"[{lo[i]}, {hi[i]}]", diag, evidence=where(s, k, f"motor_state[{i}].q"),
+                                          measurements={"states": len(states), "commands_beyond_limits": beyond})
+    return ObservationVerdict("passed", f"{len(states)} states inside the {obs.plan.side} limits ({beyond} of "
+                              f"{len(sent)} commands had targets beyond them)",
+                              measurements={"states": len(states), "commands_beyond_limits": beyond})
 
 
 def pressure_diagnosis(raw: float) -> str | None:
@@ -149,9 +234,38 @@ def timeout_reported(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
 
 @observation_check("STATE-006")
 def state_rate(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
-    r = rate(_states(obs))
-    floor = float(ctx.params.get("timing", {}).get("min_rate_hz", 1.0))
-    if r["rate_hz"] < floor:
-        return ObservationVerdict("failed", f"{r['samples']} states, {r['rate_hz']} Hz (below {floor} Hz)",
-                                  measurements=r)
-    return ObservationVerdict("passed", f"{r['rate_hz']} Hz over {r['samples']} states", measurements=r)
+    timing = ctx.params.get("timing", {})
+    return judge_rate(_states(obs), "state", float(timing.get("min_rate_hz", 1.0)),
+                      float(timing.get("rate_tolerance", 0.1)), obs.window[1] - obs.window[0])
+
+
+@observation_check("STATE-007")
+def right_topic(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    """The hand's states come on a state topic the run expects (its own side's, the selected
+    name or either, A10); states on the other hand's topic are fine when its own come too (a
+    process serving both hands)."""
+    side, own = obs.plan.side, [s for s in obs.from_iut() if s.topic in obs.plan.state_topics]
+    stray = stray_states(obs)
+    counts = {t: sum(s.topic == t for s in obs.from_iut()) for t in ALL_STATE_TOPICS
+              if any(s.topic == t for s in obs.from_iut())}
+    expected = " or ".join(obs.plan.state_topics)
+    if own:
+        return ObservationVerdict("passed", f"{len(own)} states on {', '.join(sorted({s.topic for s in own}))}",
+                                  measurements={"states_by_topic": counts})
+    if not stray:
+        return no_samples("HandState_")
+    mine = _misplaced(obs)
+    if mine:
+        topic = mine[0].topic
+        if _side_of(topic) == side:
+            why = f"{topic} is the other name of the {side} hand's state topic (A10), but the run expects {expected}"
+        else:
+            why = f"{topic} is the {_side_of(topic)} hand's state topic"
+        return ObservationVerdict("failed", f"no state on {expected}; {len(mine)} states that fit the {side} hand's "
+                                  f"joint limits on {topic}: {why}",
+                                  f"the {side} hand's states are published on {topic}",
+                                  evidence=where(mine[0], 0), measurements={"states_by_topic": counts})
+    topics = ", ".join(sorted(stray))
+    return ObservationVerdict("failed", f"no state on {expected}; states on {topics} only, and they do not fit the "
+                              f"{side} hand's joint limits", "the IUT publishes another hand's states only: if that "
+                              "is the hand under test, run with its --side", measurements={"states_by_topic": counts})
