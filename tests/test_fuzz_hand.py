@@ -213,3 +213,87 @@ def test_motion_invariants_hold_for_any_time_constant(tc):
     p = Played(dataclasses.replace(M.SimParams(), time_constant_s=tc))
     drive = make_hand_cmd(q=[0.9, -0.5, 1.5, -1.4, -1.5, -1.4, -1.5], kp=1.5, kd=0.1)
     assert p.play([("cmd", drive), ("wait", 0.3), ("cmd", make_hand_cmd(q=-0.2, kp=0.5)), ("wait", 0.2)]) is None
+
+
+# -- hands that are not first-order: fixtures/iuts/servo_hand.py's joints in simulated time --------
+class ServoPlayed(Played):
+    """The independent servo hands of fixtures/iuts/servo_hand.py (their pure joints, no DDS),
+    played like the reference model: commands applied at the first tick after they arrive."""
+
+    def __init__(self, servo: str, dead_band: float | None = None) -> None:
+        import sys
+        from pathlib import Path
+
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+        from fixtures.iuts import servo_hand as S
+
+        super().__init__()
+        self.S, self.servo = S, servo
+        lo, hi = S.LIMITS["left"]
+        self.joints = [S.Joint(i, lo[i], hi[i]) for i in range(7)]
+        self.dead_band = dead_band
+        self.qs: list[float] = []
+
+    def until(self, t: int) -> None:
+        S = self.S
+        while self.next_tick + self.lat <= t:
+            tick = self.next_tick
+            now = tick / NS
+            for _, cmd in sorted((c for c in self.inbox if c[0] <= tick), key=lambda c: c[0]):
+                if S.acceptable(cmd):
+                    for j, c in zip(self.joints, cmd.motor_cmd):
+                        j.command(c, now)
+            self.inbox = [c for c in self.inbox if c[0] > tick]
+            for j in self.joints:
+                if self.dead_band is not None:
+                    S.DEAD_BAND = self.dead_band
+                j.step(self.period / NS, now, self.servo)
+            self.qs.append(self.joints[0].q)
+            state = S.HandState_(motor_state=[j.state() for j in self.joints], press_sensor_state=S.pressure(self.joints),
+                                 imu_state=None, power_v=24.0, power_a=0.5, system_v=24.0, device_v=5.0,
+                                 error=[0, 0], reserve=[0, 0])
+            if self.violation is None:
+                self.violation = self.judge.state(tick + self.lat, state)
+            self.next_tick += self.period
+        self.now = max(self.now, t)
+
+
+@pytest.fixture
+def _dead_band_restored():
+    from fixtures.iuts import servo_hand as S  # noqa: F401 - imported by ServoPlayed, restored here
+
+    yield
+    import fixtures.iuts.servo_hand as S2
+
+    S2.DEAD_BAND = 0.03
+
+
+FULL = make_hand_cmd(q=[1.05, 1.05, 1.75, 0.0, 0.0, 0.0, 0.0], kp=1.5, kd=0.1)  # every joint to its max
+BACK = make_hand_cmd(q=[-1.05, -0.724, 0.0, -1.57, -1.75, -1.57, -1.75], kp=1.5, kd=0.1)  # and to its min
+
+
+@pytest.mark.parametrize("servo", ["second-order", "dead-band"])
+def test_servo_hands_keep_the_motion_invariant_over_full_range_steps(servo: str) -> None:
+    p = ServoPlayed(servo)
+    assert p.play([("cmd", FULL), ("wait", 0.8), ("cmd", BACK), ("wait", 0.8), ("cmd", STOP), ("wait", 1.3)]) is None
+    if servo == "second-order":  # it does overshoot (thumb_0 from +1.05 to -1.05 rings past... the end stop)
+        assert min(p.qs) == pytest.approx(-1.05)
+
+
+def test_a_second_order_hand_overshoots_inside_the_range_and_passes() -> None:
+    p = ServoPlayed("second-order")
+    assert p.play([("cmd", make_hand_cmd(q=-0.8, kp=1.5)), ("wait", 0.8), ("cmd", make_hand_cmd(q=0.6, kp=1.5)),
+                   ("wait", 0.8)]) is None
+    assert max(p.qs) > 0.6 + 0.2  # past its target by more than the old "never moves away" allowed
+
+
+def test_a_hand_that_stops_short_of_the_tolerance_is_not_settled(_dead_band_restored) -> None:
+    v = ServoPlayed("dead-band", dead_band=0.1).play([("cmd", make_hand_cmd(q=0.5, kp=1.5)), ("wait", 0.8)])
+    assert v is not None and v.what == "not-settled" and v.evidence["since_set_s"] >= 0.5
+
+
+@settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+@given(_program(), st.sampled_from(["second-order", "dead-band"]))
+def test_servo_hands_keep_every_invariant_over_random_programs(steps, servo):
+    v = ServoPlayed(servo).play(steps)
+    assert v is None, v

@@ -16,8 +16,13 @@ Per motor, after an accepted command (its status, timeout bit, target q clamped 
   (1.0 s) after that command and must have appeared by ``timeout_s + tolerance_s`` (1.25 s); once
   reported it stays until a command with bit 0 clears it (a command with bit 1 is ignored by a
   timed-out motor); with the bit clear (or before any command) it must never appear;
-- motion (``motion=True``, the first-order reading of docs/dds.md): a driven joint (FOC, kp > 0)
-  never moves away from its target; a held one (LOCK, kp == 0, or timed out) does not move;
+- motion (``motion=True``): a driven joint (FOC, kp > 0) approaches and settles, whatever its
+  curve (first-order, an overshoot that rings down, a dead band, a rate limit): from
+  ``settle_s`` after its target was set it stays within ``settle_tolerance`` of it, before that
+  it gets no farther from it than at the first judged state, plus ``approach_tolerance``
+  (``conformance.checks.roles.common.Motion``, ``[params.motion]`` of checks.toml, A26; a command
+  repeating a joint's target does not restart its settle time); a held one (LOCK, kp == 0, or
+  timed out) does not move;
 - every state decodes, has 7 motor states, every q is finite and inside the joint limits
   (P-STATE-3, with the catalogue's ``q_tolerance``), and every pressure value is a reading
   (>= 100000) or exactly the no-value marker 30000 (P-PRESS-1).
@@ -38,6 +43,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from typing import Any
 
+from conformance.checks.roles.common import Motion
 from conformance.hand.model import HAND, PressureClass, classify_pressure, limits
 
 NS = 1_000_000_000
@@ -61,6 +67,7 @@ GUARD_BEFORE_S = 0.1  # a timeout-bit command this close before a due timeout is
 GUARD_AFTER_S = 0.3  # ... until this long after it (past the 1.25 s limit, so the report is due)
 SILENCE_LIMIT_S = 1.0  # no state for this long while the judge is asked: the hand went silent
 MOTION_TOL = 1e-5  # rad: float32 rounding of a clamped target
+MOTION = Motion.from_params(_PARAMS)
 
 
 @dataclass(frozen=True)
@@ -86,7 +93,8 @@ class MotorModel:
     armed_at: int | None = None  # tx time of the accepted command that set the timeout bit
     seen_at: int | None = None  # first state showing the timeout since then
     held_q: float | None = None  # q a held joint must keep
-    last_dist: float | None = None  # distance to the target in the previous judged state
+    set_at: int | None = None  # tx time of the command that set the current target
+    start_dist: float | None = None  # distance to the target at the first state judged since
 
 
 def command_problem(cmd: Any) -> str | None:
@@ -165,8 +173,10 @@ class HandJudge:
                 continue  # "needs control bit 0 to clear": still timed out, not driven
             driven = status == STATUS_FOC and c.kp > 0
             target = min(max(float(c.q), self.lo[i]), self.hi[i]) if driven else None
+            same = driven and m.driven and m.seen_at is None and not timed_out and target == m.target
             self.motors[i] = MotorModel(status=status, driven=driven, target=target, armed=bit,
-                                        armed_at=t if bit else None)
+                                        armed_at=t if bit else None, set_at=m.set_at if same else t,
+                                        start_dist=m.start_dist if same else None)
         return None
 
     # -- states ----------------------------------------------------------------------------
@@ -257,13 +267,21 @@ class HandJudge:
                 return Violation("moved-while-held", "differential",
                                  f"motor {i} is {why} but moved from {m.held_q!r} to {s.q!r}", ev)
             return None
-        assert m.target is not None
+        assert m.target is not None and m.set_at is not None
         dist = abs(s.q - m.target)
-        if m.last_dist is not None and dist > m.last_dist + MOTION_TOL:
+        if m.start_dist is None:
+            m.start_dist = dist
+        since = (t - m.set_at) / NS
+        bound = MOTION.bound(since, m.start_dist)
+        if dist > bound + MOTION_TOL:
+            ev = {**ev, "target": m.target, "since_set_s": round(since, 6), "distance": dist}
+            if MOTION.settled(since):
+                return Violation("not-settled", "differential",
+                                 f"motor {i} is {dist:.4f} rad from its target {m.target!r} {since:.3f} s after it was "
+                                 f"set (must settle within {MOTION.settle_tolerance} rad by {MOTION.settle_s} s)", ev)
             return Violation("moved-away", "differential",
-                             f"motor {i} moved away from its target {m.target!r}: distance {m.last_dist:.6f} -> "
-                             f"{dist:.6f} rad", ev)
-        m.last_dist = dist
+                             f"motor {i} moved away from its target {m.target!r}: distance {m.start_dist:.4f} -> "
+                             f"{dist:.4f} rad, more than {MOTION.approach_tolerance} rad farther", ev)
         return None
 
     def silent(self, now: int) -> Violation | None:
