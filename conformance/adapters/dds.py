@@ -194,7 +194,10 @@ class DdsIut(LaunchesPeer):
         start = time.monotonic()
         deadline = start + wait
         first_bad: float | None = None
-        first_stray: float | None = None
+        # a hand already seen on a wrong topic only is not given the settle time again (next plan)
+        prev = self.last_discovery
+        first_stray: float | None = (start - _STRAY_SETTLE_S if prev is not None and prev.stray_state_topics
+                                     and not prev.state_topics_used else None)
         while True:
             self._check_peer(discovering=True)
             matched = self.link.matched()
