@@ -184,7 +184,8 @@ def test_a_hand_that_does_not_clamp_fails_state_003_with_the_diagnosis() -> None
     obs = _hand_obs(_hand_following(_first_order, clamp=False))
     v = observation_impl("STATE-003")(obs, CTX)
     assert v.verdict == "failed" and "without clamping" in v.diagnosis
-    assert verdict("STATE-002", obs) == "failed"  # it settles beyond the limit, not at the clamped target
+    v = observation_impl("STATE-002")(obs, CTX)  # it settles beyond the limit, not at the clamped target
+    assert v.verdict == "failed" and "without clamping" in v.diagnosis
     ok = observation_impl("STATE-003")(_hand_obs(_tracking()), CTX)
     assert ok.verdict == "passed" and ok.measurements["commands_beyond_limits"] > 0
 

@@ -247,7 +247,8 @@ class _Observations:
         t0 = time.perf_counter()
         if plan_name not in self.cache:
             try:
-                self.cache[plan_name] = self.iut.observe(plan_for(plan_name, self.settings.side))
+                plan = plan_for(plan_name, self.settings.side, hardware=bool(getattr(self.iut, "allow_hardware", False)))
+                self.cache[plan_name] = self.iut.observe(plan)
             except IutUnreachable:
                 raise
             except IutFailure as exc:

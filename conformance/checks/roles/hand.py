@@ -83,6 +83,11 @@ def _clamped(side: str, target: list[float]) -> list[float]:
     return [min(max(q, lo[i]), hi[i]) for i, q in enumerate(target[:HAND.motors])]
 
 
+def _unclamped(q: float, commanded: float, limit: float) -> bool:
+    """q lies past the limit a commanded target beyond it was clamped to, on the target's side."""
+    return commanded != limit and (commanded < limit and q < limit or commanded > limit and q > limit)
+
+
 @observation_check("STATE-002")
 def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     """For each run of identical commanded targets (clamped into the joint limits, P-HAND-3), every
@@ -122,9 +127,12 @@ def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
                             f"{motion.settle_tolerance} rad by {motion.settle_s} s)") if motion.settled(since) else (
                             f"{d:.3f} rad from it {since:.2f} s after it was set, farther than the {d0[i]:.3f} rad "
                             f"it started from plus {motion.approach_tolerance} rad")
+                    diag = "the joint does not approach and settle at the commanded position"
+                    if _unclamped(q, commanded[i], target[i]):
+                        diag = (f"the hand follows a target beyond the joint limit ({commanded[i]:.3f}) without "
+                                f"clamping it to {target[i]} (P-HAND-3)")
                     return ObservationVerdict("failed", f"joint {i} ({HAND.joints[i]}): target {target[i]:.3f}"
-                                              f"{clamp}, {what}", "the joint does not approach and settle at the "
-                                              "commanded position", evidence=where(s, k, f"motor_state[{i}].q"),
+                                              f"{clamp}, {what}", diag, evidence=where(s, k, f"motor_state[{i}].q"),
                                               measurements={"phases": judged, "settled_phases": settled})
     return ObservationVerdict("passed", f"every joint approached its target in {judged} phases and settled within "
                               f"{motion.settle_tolerance} rad in {settled} ({len(states)} states)",
@@ -159,7 +167,7 @@ def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
                 c = _commanded_before(sent, s.t)
                 if c is not None and i < len(c.msg.get("motor_cmd", [])):
                     tq = num(c.msg["motor_cmd"][i].get("q"))
-                    if (q < lo[i] and tq < lo[i]) or (q > hi[i] and tq > hi[i]):
+                    if _unclamped(q, tq, lo[i] if q < lo[i] else hi[i]):
                         diag = (f"the hand follows a target beyond the joint limit ({tq:.3f}) without clamping it "
                                 f"into [{lo[i]}, {hi[i]}] (P-HAND-3)")
                 return ObservationVerdict("failed", f"state {k}: motor_state[{i}].q = {q:.4f} outside "
