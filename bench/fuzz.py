@@ -21,6 +21,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from conformance.adapters.base import IutUnreachable  # noqa: E402
 from conformance.fuzz.campaign import Campaign, CampaignConfig  # noqa: E402
 
 
@@ -153,7 +154,11 @@ def main() -> int:
         print(f"{m['id']:34} {target:7} {_took(t):>13} {n:7}")
     dds = tomllib.loads((ROOT / "fixtures/mutants/mutants.toml").read_text()).get("dds_mutant", [])
     for m in [m for m in dds if m.get("role") == "hand"]:
-        t, n = first_hand_finding(m, 30.0)
+        try:
+            t, n = first_hand_finding(m, 30.0)
+        except IutUnreachable as exc:  # states on a wrong topic: the fuzzer refuses (the suite's STATE-007)
+            print(f"{m['id']:34} {'hand':7} {'refused':>13} {0:7}  ({str(exc)[-60:]})")
+            continue
         print(f"{m['id']:34} {'hand':7} {_took(t):>13} {n:7}")
     return 0
 

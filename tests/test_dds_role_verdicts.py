@@ -144,3 +144,12 @@ def test_hands_that_are_not_first_order_keep_the_fuzzers_invariants(kind: str) -
                                                                          "discovery_timeout": 10}) as target:
         run_state_machine_as_test(hand_machine(target), settings=s)
         assert target.judge.states > 50 and target.commands >= 3
+
+
+def test_the_hand_fuzzer_refuses_a_hand_on_a_wrong_topic_and_says_where_its_states_are() -> None:
+    from conformance.adapters.base import IutUnreachable
+    from conformance.fuzz.hand_target import HandTarget
+
+    with pytest.raises(IutUnreachable, match="the left hand's states are published on rt/dex3/right/state"):
+        HandTarget(f"dds:role=hand,side=left,domain={free_domain()}",
+                   {"launch": _mutant("hand_state_other_side"), "discovery_timeout": 10})

@@ -43,7 +43,10 @@ def test_failures_report_the_check_and_x_stops_at_the_first(tmp_path: Path) -> N
 def test_xdist_and_skips(tmp_path: Path) -> None:
     done = pytest_run(tmp_path, "--dex3-iut", REF, "-n", "2", "-k", "MODE or STATE")
     assert done.returncode == 0, done.stdout[-3000:]
-    assert "4 passed" in done.stdout and "6 skipped" in done.stdout  # hand role: python: has no DDS
+    from conformance.checks.catalogue import CATALOGUE
+
+    states = sum(s.area == "STATE" for s in CATALOGUE)
+    assert "4 passed" in done.stdout and f"{states} skipped" in done.stdout  # hand role: python: has no DDS
 
 
 def test_without_the_option_the_plugin_adds_nothing(tmp_path: Path) -> None:
