@@ -220,7 +220,7 @@ class ServoPlayed(Played):
     """The independent servo hands of fixtures/iuts/servo_hand.py (their pure joints, no DDS),
     played like the reference model: commands applied at the first tick after they arrive."""
 
-    def __init__(self, servo: str, dead_band: float | None = None) -> None:
+    def __init__(self, servo: str) -> None:
         import sys
         from pathlib import Path
 
@@ -231,7 +231,6 @@ class ServoPlayed(Played):
         self.S, self.servo = S, servo
         lo, hi = S.LIMITS["left"]
         self.joints = [S.Joint(i, lo[i], hi[i]) for i in range(7)]
-        self.dead_band = dead_band
         self.qs: list[float] = []
 
     def until(self, t: int) -> None:
@@ -245,8 +244,6 @@ class ServoPlayed(Played):
                         j.command(c, now)
             self.inbox = [c for c in self.inbox if c[0] > tick]
             for j in self.joints:
-                if self.dead_band is not None:
-                    S.DEAD_BAND = self.dead_band
                 j.step(self.period / NS, now, self.servo)
             self.qs.append(self.joints[0].q)
             state = S.HandState_(motor_state=[j.state() for j in self.joints], press_sensor_state=S.pressure(self.joints),
@@ -258,16 +255,6 @@ class ServoPlayed(Played):
         self.now = max(self.now, t)
 
 
-@pytest.fixture
-def _dead_band_restored():
-    from fixtures.iuts import servo_hand as S  # noqa: F401 - imported by ServoPlayed, restored here
-
-    yield
-    import fixtures.iuts.servo_hand as S2
-
-    S2.DEAD_BAND = 0.03
-
-
 FULL = make_hand_cmd(q=[1.05, 1.05, 1.75, 0.0, 0.0, 0.0, 0.0], kp=1.5, kd=0.1)  # every joint to its max
 BACK = make_hand_cmd(q=[-1.05, -0.724, 0.0, -1.57, -1.75, -1.57, -1.75], kp=1.5, kd=0.1)  # and to its min
 
@@ -276,7 +263,7 @@ BACK = make_hand_cmd(q=[-1.05, -0.724, 0.0, -1.57, -1.75, -1.57, -1.75], kp=1.5,
 def test_servo_hands_keep_the_motion_invariant_over_full_range_steps(servo: str) -> None:
     p = ServoPlayed(servo)
     assert p.play([("cmd", FULL), ("wait", 0.8), ("cmd", BACK), ("wait", 0.8), ("cmd", STOP), ("wait", 1.3)]) is None
-    if servo == "second-order":  # it does overshoot (thumb_0 from +1.05 to -1.05 rings past... the end stop)
+    if servo == "second-order":  # thumb_0 from +1.05 to -1.05 overshoots into the end stop and stays
         assert min(p.qs) == pytest.approx(-1.05)
 
 
@@ -287,8 +274,10 @@ def test_a_second_order_hand_overshoots_inside_the_range_and_passes() -> None:
     assert max(p.qs) > 0.6 + 0.2  # past its target by more than the old "never moves away" allowed
 
 
-def test_a_hand_that_stops_short_of_the_tolerance_is_not_settled(_dead_band_restored) -> None:
-    v = ServoPlayed("dead-band", dead_band=0.1).play([("cmd", make_hand_cmd(q=0.5, kp=1.5)), ("wait", 0.8)])
+def test_a_hand_that_stops_short_of_the_tolerance_is_not_settled(monkeypatch: pytest.MonkeyPatch) -> None:
+    p = ServoPlayed("dead-band")
+    monkeypatch.setattr(p.S, "DEAD_BAND", 0.1)  # a dead band wider than the settle tolerance
+    v = p.play([("cmd", make_hand_cmd(q=0.5, kp=1.5)), ("wait", 0.8)])
     assert v is not None and v.what == "not-settled" and v.evidence["since_set_s"] >= 0.5
 
 
