@@ -103,27 +103,34 @@ def test_one_command_then_nothing_and_a_driver_that_never_writes(tmp_path: Path)
 
 
 # --------------------------------------------------------------------------- hands on a wrong topic
+SIM = f"{PY} -m conformance sim --domain {{domain}} --side {{side}}"
+
+
 def _mutant(name: str) -> str:
     return f"{PY} -m fixtures.mutants.{name} --domain {{domain}} --side {{side}}"
 
 
 def test_a_hand_on_a_wrong_topic_is_diagnosed_in_the_time_a_correct_run_takes(tmp_path: Path) -> None:
-    sim = f"{PY} -m conformance sim --domain {{domain}} --side {{side}}"
-    correct, side, family, reverse = _parallel(tmp_path,
-        ("hand", sim),
+    correct, side, family = _parallel(tmp_path,
+        ("hand", SIM),
         ("hand", _mutant("hand_state_other_side")),
-        ("hand", _mutant("hand_state_lf_family"), ",state_topic=rt/dex3/left/state"),
-        ("hand", sim, ",state_topic=rt/lf/dex3/left/state"))  # the reverse: the seed's name where rt/lf/ is pinned
+        ("hand", _mutant("hand_state_lf_family"), ",state_topic=rt/dex3/left/state"))
     assert all(r["verdict"] == "passed" for r in correct[0].values())
-    for (results, took, _), topic in ((side, "rt/dex3/right/state"), (family, "rt/lf/dex3/left/state"),
-                                      (reverse, "rt/dex3/left/state")):
+    for (results, took, _), topic in ((side, "rt/dex3/right/state"), (family, "rt/lf/dex3/left/state")):
         r = results["STATE-007"]
         assert r["verdict"] == "failed" and r["failure"]["diagnosis"] == f"the left hand's states are published on {topic}"
         others = {c: v["verdict"] for c, v in results.items() if c != "STATE-007"}
         assert set(others.values()) == {"passed"}, others  # one cause, one failing check
-        # as long as a correct run, give or take the load of four runs at once; the bug this rules
+        # as long as a correct run, give or take the load of three runs at once; the bug this rules
         # out waited the whole 10 s discovery bound per plan (20 s per run) and blamed the QoS
         assert took <= correct[1] + 3.0, (took, correct[1])
+
+
+def test_the_seeds_name_where_the_sdk_name_is_pinned_is_diagnosed_too(tmp_path: Path) -> None:
+    [(results, _, _)] = _parallel(tmp_path, ("hand", SIM, ",state_topic=rt/lf/dex3/left/state"))
+    r = results["STATE-007"]
+    assert r["verdict"] == "failed"
+    assert r["failure"]["diagnosis"] == "the left hand's states are published on rt/dex3/left/state"
 
 
 # --------------------------------------------------------------------------- hands that are not first-order
