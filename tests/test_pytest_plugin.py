@@ -45,7 +45,10 @@ def test_xdist_and_skips(tmp_path: Path) -> None:
     done = pytest_run(tmp_path, "--dex3-iut", REF, "-n", "2", "-k", "MODE or STATE",
                       "--dex3-role", "codec", "--dex3-role", "hand")
     assert done.returncode == 0, done.stdout[-3000:]
-    assert "4 passed" in done.stdout and "6 skipped" in done.stdout
+    from conformance.checks.catalogue import CATALOGUE
+
+    states = sum(s.area == "STATE" for s in CATALOGUE)
+    assert "4 passed" in done.stdout and f"{states} skipped" in done.stdout
 
 
 def test_items_are_the_checks_run_selects(tmp_path: Path) -> None:
