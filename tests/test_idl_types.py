@@ -8,7 +8,8 @@ import pytest
 from conformance.idl import legacy, types, variants
 from conformance.idl.f32 import f32_bits
 from conformance.idl.layout import Array, Prim, Seq, Struct, layout_of
-from conformance.idl.typeids import python_type_ids
+from conformance.idl.reference_ids import load_reference_ids
+from conformance.idl.typeids import python_type_ids, wire_type_name
 
 IDL_DIR = Path(types.__file__).parent
 
@@ -99,8 +100,12 @@ def test_same_typename_classes_coexist_in_one_process():
         a, b = python_type_ids(cur), python_type_ids(old)
         assert a.type_name == b.type_name
         assert a.minimal != b.minimal and a.complete != b.complete
-    # Computing the legacy identifiers did not disturb the current ones (cache keyed by class).
-    assert python_type_ids(types.HandCmd_) == python_type_ids(types.HandCmd_)
+    # Computing the legacy identifiers did not disturb the current ones (cache keyed by class):
+    # they still equal the identifiers idlc 0.10.2 computed for the current layout, recorded in
+    # conformance/idl/reference_ids.json (an independent value, not a second call).
+    recorded = load_reference_ids("current")
+    for cls in (types.HandCmd_, types.HandState_, types.PressSensorState_):
+        assert python_type_ids(cls) == recorded[wire_type_name(cls)], cls.__name__
     assert len(types.make_hand_cmd().serialize()) == 220
     assert len(legacy.make_legacy_hand_cmd().serialize()) == 204
 

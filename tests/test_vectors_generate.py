@@ -1,7 +1,12 @@
 """Issue 3: generation is deterministic; tcIds are given out by an append-only registry."""
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
+
+import pytest
 
 from conformance.cli import main
 from conformance.vectors.generate import render
@@ -24,10 +29,28 @@ def test_regeneration_into_a_temp_dir_is_byte_identical_to_the_committed_files(t
                          "test changed meaning, record an erratum (conformance/vectors/errata.py, docs/vectors.md)")
 
 
-def test_render_is_a_pure_function_of_the_registry():
-    reg = Registry.load(VECTORS / FILE_NAME)
-    assert render(reg) == render(reg)
-    assert render(Registry()) == render(Registry())
+_RENDER_IN_CHILD = """
+import json, sys
+from pathlib import Path
+from conformance.vectors.generate import render
+from conformance.vectors.registry import Registry
+reg = Registry.load(Path(sys.argv[1])) if sys.argv[1] else Registry()
+json.dump(render(reg), sys.stdout)
+"""
+
+
+@pytest.mark.parametrize("registry", ["committed", "empty"])
+def test_render_is_a_pure_function_of_the_registry(registry):
+    """render() here equals render() in a second interpreter with another hash seed (set and dict
+    iteration order, ids, time and environment cannot leak into the output unnoticed)."""
+    path = VECTORS / FILE_NAME if registry == "committed" else None
+    here = render(Registry.load(path) if path else Registry())
+    env = {**os.environ, "PYTHONHASHSEED": "12345"}
+    child = subprocess.run([sys.executable, "-c", _RENDER_IN_CHILD, str(path) if path else ""], env=env,
+                           capture_output=True, text=True, timeout=120, check=True)
+    assert json.loads(child.stdout) == here
+    if path:  # the registry part of the output is the committed registry, byte for byte
+        assert here[FILE_NAME] == (VECTORS / FILE_NAME).read_text("utf-8")
 
 
 def _reject(name: str) -> None:
