@@ -254,7 +254,7 @@ def test_crc32(shim: Shim) -> None:
 
 
 def test_crc32_agrees_with_mpeg2_over_byte_reversed_words(shim: Shim) -> None:
-    crcmod = pytest.importorskip("crcmod.predefined")
+    import crcmod.predefined as crcmod  # crcmod-plus is a dependency (pyproject.toml): missing = failure
     mpeg2 = crcmod.mkCrcFun("crc-32-mpeg")
     rng = random.Random(20240611)
     blobs = [bytes(rng.randrange(256) for _ in range(4 * rng.randrange(0, 40))) for _ in range(200)]

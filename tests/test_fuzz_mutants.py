@@ -62,9 +62,9 @@ CORRECT = {
 
 @pytest.mark.parametrize("name", list(CORRECT))
 @pytest.mark.parametrize("target", ["codec", "bridge"])
-def test_nothing_is_found_against_correct_implementations(name, target, tmp_path):
-    if name == "c-shim" and not C_SHIM.exists():
-        pytest.skip("C shim not built (bootstrap.sh builds it: make -C fixtures/c)")
+def test_nothing_is_found_against_correct_implementations(name, target, tmp_path, request):
+    if name == "c-shim":
+        request.getfixturevalue("c_shim")  # built by the session fixture (tests/conftest.py), never skipped
     r = run(tmp_path, CORRECT[name], target)
     found = {f.signature for f in r.findings}
     assert found <= (C_SHIM_KNOWN if name == "c-shim" else set()), [f.summary() for f in r.findings]

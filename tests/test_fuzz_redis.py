@@ -3,7 +3,6 @@ campaign shards run as pytest items under pytest-xdist (two workers)."""
 
 import json
 import os
-import shutil
 import socket
 import subprocess
 import sys
@@ -13,11 +12,10 @@ from pathlib import Path
 
 import pytest
 import redis
+from conftest import require_tool
 
 ROOT = Path(__file__).resolve().parents[1]
 MUTANT = "python:fixtures.mutants.fuzz_empty_frame_crash:Handler"
-pytestmark = pytest.mark.skipif(shutil.which("redis-server") is None,
-                                reason="redis-server not installed (bootstrap.sh test installs it)")
 
 
 def free_port() -> int:
@@ -28,6 +26,7 @@ def free_port() -> int:
 
 @pytest.fixture
 def redis_url():
+    require_tool("redis-server", "the shared fuzz example database is tested against a real Redis")
     port = free_port()
     proc = subprocess.Popen(["redis-server", "--port", str(port), "--bind", "127.0.0.1", "--save", "",
                              "--appendonly", "no"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

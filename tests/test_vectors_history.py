@@ -20,9 +20,23 @@ def _first(doc):
     return doc["testGroups"][0]["tests"][0]
 
 
+def _git_out(*args):
+    p = subprocess.run(["git", *args], cwd=VECTORS, capture_output=True, text=True, timeout=30, check=False)
+    return p.stdout.strip() if p.returncode == 0 else None
+
+
 def test_the_committed_vectors_keep_their_meaning_against_git():
-    problems, _ = check_history(VECTORS, [p.name for p in vector_files(VECTORS)])
+    """Fails, never passes vacuously, when there is nothing to compare: outside a git work tree,
+    in a shallow clone (.ci/run deepens CI's clone; `git fetch --unshallow` does it by hand), or
+    when no vector file has an earlier differing version to be held against."""
+    assert _git_out("rev-parse", "--show-toplevel"), "vectors/ is not in a git work tree: tcId stability cannot be checked"
+    assert _git_out("rev-parse", "--is-shallow-repository") == "false", \
+        "shallow clone: the vectors' history is cut off (run `git fetch --unshallow`)"
+    names = [p.name for p in vector_files(VECTORS)]
+    problems, notes = check_history(VECTORS, names)
     assert not problems, [str(p) for p in problems[:5]]
+    compared = [n for n in names if f"{n}: no previous version" not in notes]
+    assert compared, f"no vector file had a previous version to compare with: {notes}"
 
 
 def test_a_reworded_comment_is_free():

@@ -1,0 +1,61 @@
+"""Session fixtures the test files share: the C fixtures built once, and tools that must be there.
+
+``c_build`` runs ``make -C fixtures/c`` once per session (per xdist worker; a file lock keeps
+parallel workers from building into the same directory at once), so a test that needs the C shim
+gets it whichever test ran first and whether or not the file runs alone.
+
+``require_tool(name)``: a missing external program (redis-server, chromium, idlc, ...) is a skip
+on a developer's machine, shown in pytest's summary, but a failure when ``CI`` is set (``.ci/run``
+runs with ``CI=true``), so CI cannot go green while silently testing less.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+C_DIR = ROOT / "fixtures" / "c"
+C_BUILD = C_DIR / "build"
+
+
+def in_ci() -> bool:
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+
+def require_tool(name: str, why: str) -> str:
+    """The path of program ``name``; skip (developer machine) or fail (CI) when it is missing."""
+    exe = shutil.which(name)
+    if exe is None:
+        msg = f"{name} not installed ({why}; `./bootstrap.sh test` installs it)"
+        if in_ci():
+            pytest.fail(f"CI: {msg}", pytrace=False)
+        pytest.skip(msg)
+    return exe
+
+
+@pytest.fixture(scope="session")
+def c_build() -> Path:
+    """fixtures/c/build with everything the Makefile's ``all`` builds, up to date (fails, never
+    skips, when the build fails: the Debian packages it needs are part of the test setup)."""
+    C_BUILD.mkdir(exist_ok=True)
+    with open(C_BUILD / ".build-lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        proc = subprocess.run(["make", "-s", "-C", str(C_DIR)], capture_output=True, text=True, timeout=600,
+                              check=False)
+    if proc.returncode != 0:
+        pytest.fail(f"make -C fixtures/c failed (exit {proc.returncode}); are cyclonedds-dev, cyclonedds-tools "
+                    f"and libcjson-dev installed?\n{proc.stderr[-2000:]}", pytrace=False)
+    for exe in ("dex3_shim",):
+        assert (C_BUILD / exe).is_file(), f"make -C fixtures/c did not produce build/{exe}"
+    return C_BUILD
+
+
+@pytest.fixture(scope="session")
+def c_shim(c_build: Path) -> Path:
+    return c_build / "dex3_shim"
