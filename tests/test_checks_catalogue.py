@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import re
 import tomllib
 from pathlib import Path
 
@@ -71,6 +73,19 @@ def test_docs_checks_md_is_generated_from_the_catalogue() -> None:
     assert have == want, "docs/checks.md is stale: run `python -m conformance.checks.docs`"
     for c in CATALOGUE:
         assert f"| {c.id} |" in have
+    # The score is computed from the recorded run (fixtures/mutants/results.json), not counted from
+    # the declarations: a mutant whose recorded run passed a declared check is not "killed".
     table = tomllib.loads((ROOT / "fixtures" / "mutants" / "mutants.toml").read_text("utf-8"))
-    n = len(table["mutant"]) + len(table["dds_mutant"])
-    assert n >= 25 and f"Mutation score: {n}/{n} killed" in have
+    runs = json.loads((ROOT / "fixtures" / "mutants" / "results.json").read_text("utf-8"))["runs"]
+    mutants = table["mutant"] + table["dds_mutant"]
+    failing = {"failed", "type-mismatch", "protocol-error", "timeout", "crashed"}
+    killed = [m for m in mutants if m["id"] in runs and runs[m["id"]]["problems"] == []
+              and all(runs[m["id"]]["verdicts"].get(c) in failing for c in m["killed_by"])]
+    checks = {c for m in mutants if m["id"] in runs for c in m["killed_by"]
+              if runs[m["id"]]["verdicts"].get(c) in failing}
+    assert len(mutants) >= 25
+    assert (f"Mutation score: {len(killed)}/{len(mutants)} mutants failed every check they declare, saying the "
+            "declared diagnosis; "
+            f"{len(checks)}/{len(CATALOGUE)} checks killed by a mutant that declares them.") in have
+    for c in CATALOGUE:  # the per-check table names a killer for every check, or says none
+        assert re.search(rf"^\| {c.id} \| (`\w+`(, )?)+ \|$|^\| {c.id} \| \*\*none\*\* \|$", have, re.M), c.id

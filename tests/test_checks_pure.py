@@ -55,6 +55,14 @@ def test_crc_diagnoses() -> None:
     assert crc_diagnosis(data, crc32_bytes(data)) is None
 
 
+def test_crc_diagnosis_names_every_variant_an_input_cannot_tell_apart():
+    # The empty input: zlib's CRC-32 and a register initialised to 0 both give 0 (a shrunk CRC-002
+    # case of the init-zero mutant), so naming zlib alone would be a wrong diagnosis.
+    said = crc_diagnosis(b"", 0)
+    assert "zlib" in said and "initialised to 0" in said
+    assert "zlib" not in crc_diagnosis(b"\0\0\0\0", 0)  # [0]: zlib gives 0x2144df1c, init 0 gives 0
+
+
 FIELDS = {"motor_id": 3, "status": 1, "timeout": 1, "tor_des": 1000, "spd_des": -2, "pos_des": 70000,
           "k_pos": 300, "k_spd": 7}
 

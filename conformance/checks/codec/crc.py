@@ -28,7 +28,10 @@ def crc_diagnosis(data: bytes, got: int) -> str | None:
     ]
     if got == crc32_bytes(data):
         return None
-    return next((why for value, why in known if value == got), None)
+    hits = [why for value, why in known if value == got]
+    if len(hits) > 1:  # e.g. the empty input, where zlib's CRC and a zero-initialised register both give 0
+        return "one of: " + "; ".join(hits) + " (this input does not tell them apart)"
+    return hits[0] if hits else None
 
 
 class _Crc(CodecCheck):
