@@ -88,7 +88,13 @@ def test_close_is_idempotent_bounded_and_reaps() -> None:
 ])
 def test_misbehaviour_is_a_distinct_verdict_and_the_run_goes_on(mode: str, verdict: type, text: str,
                                                                   tmp_path: Path) -> None:
-    with open_iut(bad_shim(mode, tmp_path), timeout=0.3) as iut:
+    """The per-request timeout must hold every healthy reply, the ones after the restart too.
+    Measured (bench/timing_windows.py shim-restart-batch: this batch in crash mode, 100 runs, 2
+    busy-loop processes on 2 cores, the machine shared by 8 engineers, so pessimistic): the whole
+    6-request batch took 0.034..0.200 s (median 0.125, p95 0.172), spread 0.166 s. The former 0.3 s
+    timeout left a 0.1 s margin, under 3x the spread; 1.0 s leaves 0.8 s (4.8x) and costs the two
+    hanging modes 0.7 s each."""
+    with open_iut(bad_shim(mode, tmp_path), timeout=1.0) as iut:
         first = child_pid(iut)
         replies = iut.call_many([("echo", {"k": k}) for k in range(6)])
         # Request 3 of the child is the 2nd of the batch (hello was the 1st).

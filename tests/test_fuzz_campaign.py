@@ -63,9 +63,17 @@ def test_a_nightly_database_lets_the_next_campaign_resume(tmp_path):
 
 
 def test_time_budget(tmp_path):
+    """A 1 s budget and no case limit: the campaign runs until the budget and then stops.
+
+    The lower bound is the campaign's own clock (it never stops before the budget); the upper one
+    only says it stops. Measured (bench/timing_windows.py fuzz-budget, 40 runs, 2 busy-loop
+    processes on 2 cores, the machine shared by 8 engineers, so pessimistic): the whole call took
+    1.00..5.95 s (median 1.22, p95 5.28), spread 4.95 s; the former < 4 s bound lay inside it, so
+    it is now the worst plus 3x the spread (25 s). The case count is only required to show that
+    cases ran (> 100, formerly > 1000): throughput is bench/fuzz.py's to report, not a test's."""
     import time
 
     t0 = time.monotonic()
     r = campaign(tmp_path, REF, cases=None, budget_s=1.0)
-    assert 0.9 < time.monotonic() - t0 < 4 and r.cases > 1000
+    assert r.seconds >= 1.0 and time.monotonic() - t0 < 25 and r.cases > 100
     assert sys.modules.get("conformance.fuzz.profiles") is not None

@@ -70,6 +70,9 @@ def test_crc_blind_decoder_is_actuation_on_invalid_input_in_the_stale_class():
 
 
 def test_crash_hang_protocol_and_differential_are_separate_classes():
+    """Hang detection at a 0.2 s timeout ends within 2 s. Measured (bench/timing_windows.py
+    hang-detection, 200 runs, 2 busy-loop processes on 2 cores, the machine shared by 8 engineers,
+    so pessimistic): 0.200..0.361 s (median 0.204, p99 0.274), spread 0.16 s: margin 1.64 s, 10x."""
     assert run(CrashOnEmpty, [Case("frame.decode", {"frame": ""})])[0].cls is FindingClass.CRASH
     t0 = time.monotonic()
     assert run(Loops, [Case("mode.pack", {"motor_id": 1, "status": 1, "timeout": 0})], timeout=0.2)[0].cls \

@@ -85,8 +85,12 @@ def _pytest_fuzz(tmp_path, name, *args):
 @pytest.mark.slow
 def test_an_xdist_campaign_shares_one_redis_database(redis_url, tmp_path):
     """Four campaign shards as pytest items under xdist (-n 2) store their examples in one Redis
-    database; then two fresh workers replay only what Redis holds and reproduce the findings."""
-    t0 = time.monotonic()
+    database; then two fresh workers replay only what Redis holds and reproduce the findings.
+
+    No wall-clock bound on the whole test: it asserted < 20 s and took 51.6 s once on this 2-core
+    machine while it was shared by 8 engineers' test runs (pessimistic, but a bound inside the
+    spread). Every step is still bounded: each pytest run by its 60 s subprocess timeout, the
+    cases by --dex3-fuzz-cases."""
     db = redis_url + "/2"
     made = _pytest_fuzz(tmp_path, "explore", "-p", "xdist", "-n", "2", "--dex3-fuzz-items", "4",
                         "--dex3-fuzz-cases", "2000", "--dex3-fuzz-db", db)
@@ -103,4 +107,3 @@ def test_an_xdist_campaign_shares_one_redis_database(redis_url, tmp_path):
     assert {i["worker"] for i in replayed} == {"gw0", "gw1"}
     for i in replayed:  # generation off: each worker's findings came out of Redis, the same exact inputs
         assert set(i["findings"].split()) & found and int(i["cases"]) < 2000, replayed
-    assert time.monotonic() - t0 < 20

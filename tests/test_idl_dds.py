@@ -193,6 +193,9 @@ def test_announced_types_of_a_remote_peer_equal_the_references(domain_of):
 
 
 def test_announced_types_waits_no_longer_than_its_timeout(domain_of):
+    """A 0.5 s wait returns within 3 s. Measured (bench/timing_windows.py announced-types, 60 runs,
+    2 busy-loop processes on 2 cores, the machine shared by 8 engineers, so pessimistic):
+    0.501..0.575 s (p95 0.544), spread 0.074 s: margin 2.4 s, over 30x."""
     d = domain_of(27)
     dp = DomainParticipant(d)
     t0 = time.monotonic()
