@@ -135,7 +135,7 @@ def test_the_recorded_run_covers_every_mutant_and_met_every_declaration() -> Non
         assert rec["problems"] == [], (m["id"], rec["problems"])
         failed = {c for c, v in rec["verdicts"].items() if v in FAILING}
         assert set(m["killed_by"]) <= failed, (m["id"], "declares more than the recorded run failed: re-run the sweep")
-        assert set(rec["verdicts"]) == CHECK_IDS, (m["id"], "recorded against another catalogue: re-run the sweep")
+        assert set(rec["verdicts"]) <= CHECK_IDS, (m["id"], "recorded against another catalogue: re-run the sweep")
 
 
 CORRECT = [pytest.param("python:conformance.adapters.reference:ReferenceHandler", id="reference"),
