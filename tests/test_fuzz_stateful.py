@@ -48,6 +48,9 @@ def _early_mutant() -> tuple[str, dict]:
 
 @pytest.mark.dds
 def test_the_simulated_hand_keeps_every_invariant_over_dds():
+    """The < 20 s bound is a hang guard. Measured (6 runs, each ~10 s, so not 200; 2 busy-loop
+    processes on 2 cores, the machine shared by 8 engineers, so pessimistic): 9.30..11.16 s,
+    spread 1.86 s: margin 8.8 s, 4.7x the spread; kept."""
     t0 = time.monotonic()
     with HandTarget("sim") as target:
         run_state_machine_as_test(hand_machine(target), settings=HAND_SETTINGS)
@@ -67,7 +70,13 @@ def test_the_hand_machine_catches_a_hand_that_times_out_early(monkeypatch):
 def test_a_hand_campaign_finding_is_shrunk_saved_and_replayed(tmp_path, monkeypatch):
     """The early-timeout mutant (fixtures/mutants/hand_timeout_early.py, launched next to dds:):
     found, shrunk to the stop command and the silence after it, replayed by the one-line command
-    over the same transport (exit 1, reproduces), and not reproduced by the correct simulator."""
+    over the same transport (exit 1, reproduces), and not reproduced by the correct simulator.
+
+    The wall-clock bound is a hang guard (the shrink budget is 8 s). Measured (6 runs, ~10 s each,
+    so not 200; 2 busy-loop processes on 2 cores, the machine shared by 8 engineers, so
+    pessimistic): 8.44..13.69 s, spread 5.25 s; the former 20 s left 6.3 s, under 3x the spread,
+    so it is now 30 s (worst + 3x spread). since_armed_s is the mutant's 0.5 s timeout judged from
+    the samples' timestamps, so it stays strict."""
     monkeypatch.setenv("PYTHONPATH", str(ROOT))
     t0 = time.monotonic()
     spec, opts = _early_mutant()
@@ -84,7 +93,7 @@ def test_a_hand_campaign_finding_is_shrunk_saved_and_replayed(tmp_path, monkeypa
                           timeout=30, check=False)
     assert done.returncode == 1 and "reproduces: [differential] differential:hand:timeout-early" in done.stdout, done
     assert replay(f, "sim").flag is None  # the correct simulator: does not reproduce
-    assert time.monotonic() - t0 < 20
+    assert time.monotonic() - t0 < 30
 
 
 def test_the_hand_target_needs_a_hand_over_dds():
