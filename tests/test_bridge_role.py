@@ -62,7 +62,12 @@ def _reference(side: str, profile=CTX.profile) -> list[list[bytes] | None]:
 @pytest.mark.dds
 def test_sim_bridge_conforms_through_the_cli_under_the_runs_profile(tmp_path: Path) -> None:
     """Under dex3-nearest the plan's frames differ from dex3's, so this passes only if the run's
-    --profile reaches the launched bridge (its {profile})."""
+    --profile reaches the launched bridge (its {profile}).
+
+    BRIDGE-004's max_latency_s is reported, not judged: the bound says only that it was measured
+    and is plausible. Measured (this run, 8 times, 2 busy-loop processes on 2 cores, the machine
+    shared by 8 engineers, so pessimistic): 0.0013..0.137 s, spread 0.136 s; the former 0.2 s
+    left 0.063 s, under 3x the spread, so it is now 0.6 s (worst + 3x spread)."""
     out = tmp_path / "r.json"
     nearest = str(ROOT / "fixtures" / "mutants" / "profiles" / "dex3-nearest.toml")
     code = main(["run", "--iut", "sim:bridge", "--role", "bridge", "--profile", nearest, "--no-progress",
@@ -72,7 +77,7 @@ def test_sim_bridge_conforms_through_the_cli_under_the_runs_profile(tmp_path: Pa
     assert results["BRIDGE-004"]["verdict"] == results["BRIDGE-005"]["verdict"] == "passed"
     # the shim-op bridge checks need a codec IUT: skipped (never passed) against a bridge program
     assert {results[c]["verdict"] for c in ("BRIDGE-001", "BRIDGE-002", "BRIDGE-003")} == {"skipped"}
-    assert 0 < results["BRIDGE-004"]["measurements"]["max_latency_s"] < 0.2
+    assert 0 < results["BRIDGE-004"]["measurements"]["max_latency_s"] < 0.6
 
 
 @pytest.mark.dds
