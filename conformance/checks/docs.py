@@ -84,7 +84,8 @@ def mutants_section(mutants_file: Path | None, results_file: Path | None = None)
              "`tests/test_mutants.py` runs the suite on every one (codec mutants in-process and as a "
              "`process:` shim, DDS mutants launched next to a `dds:` adapter), requires every declared check "
              "to fail and say its diagnosis (and exit code 1 when a MUST check fails), holds each codec mutant's answer on its "
-             "bug's operation against the reference, and fails when a check of the catalogue is declared by "
+             "bug's operation against the reference (and `tests/test_mutants_keep_their_bug.py` each DDS "
+             "mutant's buggy piece against the correct one), and fails when a check of the catalogue is declared by "
              "no mutant. On the correct implementations (the reference in-process, the Python shim, the C "
              "shim, the simulator, the correct driver and bridge) it requires exit code 0.")
     lines = ["## Mutants and mutation score", "", intro, "",
