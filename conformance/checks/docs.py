@@ -92,7 +92,8 @@ def mutants_section(mutants_file: Path | None, results_file: Path | None = None)
              "The tables below are computed from a recorded run of the whole suite on every mutant "
              "(`python -m fixtures.mutants.sweep` writes `fixtures/mutants/results.json`; "
              "`python -m conformance.checks.docs` renders it): "
-             + (f"{len(recorded)} of {len(mutants)} mutants recorded on {', '.join(dates)} at commit "
+             + (f"{len(recorded)} of {len(mutants)} mutants recorded on {', '.join(dates)} at "
+                f"{'commit' if len(commits) == 1 else 'commits'} "
                 + ", ".join(f"`{_short(c)}`" for c in commits) + "."
                 if recorded else "no run recorded yet."), ""]
     missing = [m["id"] for m in mutants if m["id"] not in runs]
