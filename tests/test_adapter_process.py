@@ -111,8 +111,11 @@ def test_misbehaviour_is_a_distinct_verdict_and_the_run_goes_on(mode: str, verdi
         assert err.signal == "SIGSEGV"
 
 
+# Per-request timeouts wherever healthy replies must arrive (some after a restart): 1.0 s, from
+# the figures in test_misbehaviour_is_a_distinct_verdict_and_the_run_goes_on (worst 0.200 s,
+# spread 0.166 s under load; 0.5 s left 0.3 s, under 3x the spread).
 def test_answering_twice_is_charged_to_the_request_answered_twice(tmp_path: Path) -> None:
-    with open_iut(bad_shim("twice", tmp_path), timeout=0.5) as iut:
+    with open_iut(bad_shim("twice", tmp_path), timeout=1.0) as iut:
         replies = iut.call_many([("echo", {"k": k}) for k in range(5)])
         assert [r.ok for r in replies] == [True, False, True, True, True]
         err = replies[1].error
@@ -122,7 +125,7 @@ def test_answering_twice_is_charged_to_the_request_answered_twice(tmp_path: Path
 
 
 def test_answering_twice_on_a_single_call_is_caught(tmp_path: Path) -> None:
-    with open_iut(bad_shim("twice", tmp_path, on=2), timeout=0.5) as iut:
+    with open_iut(bad_shim("twice", tmp_path, on=2), timeout=1.0) as iut:
         with pytest.raises(IutProtocolError, match="twice|unsolicited"):
             iut.call("echo", {})
         assert iut.call("echo", {"after": 1})["op"] == "echo"
@@ -140,7 +143,7 @@ def test_a_late_second_answer_fails_the_next_call_and_then_recovers(tmp_path: Pa
 
 
 def test_single_call_failures_raise_and_recover(tmp_path: Path) -> None:
-    with open_iut(bad_shim("crash", tmp_path, on=2), timeout=0.5) as iut:
+    with open_iut(bad_shim("crash", tmp_path, on=2), timeout=1.0) as iut:
         with pytest.raises(IutCrashed) as exc:
             iut.call("echo", {"x": 1})
         assert exc.value.last_request["args"] == {"x": 1}
@@ -155,7 +158,7 @@ def test_stderr_flood_does_not_deadlock(tmp_path: Path) -> None:
 
 def test_restarts_are_bounded_then_unreachable(tmp_path: Path) -> None:
     # Without --once the shim crashes on its 2nd request every time: each restart crashes again.
-    with open_iut(bad_shim("crash", tmp_path, on=2, once=False), max_restarts=2, timeout=0.5) as iut:
+    with open_iut(bad_shim("crash", tmp_path, on=2, once=False), max_restarts=2, timeout=1.0) as iut:
         replies = iut.call_many([("echo", {})] * 5)
         kinds = [type(r.error).__name__ for r in replies]
         assert kinds == ["IutCrashed", "IutCrashed", "IutCrashed", "IutUnreachable", "IutUnreachable"]

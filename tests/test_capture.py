@@ -76,7 +76,9 @@ def test_in_process_capture_records_errors_and_crashes(tmp_path: Path) -> None:
 def test_misbehaving_shim_capture_fails_validation_and_replay_shows_the_verdict(mode: str, tmp_path: Path) -> None:
     cap = tmp_path / f"{mode}.jsonl"
     spec = f"process:{PY} {shlex.quote(str(SHIMS / 'misbehaving_shim.py'))} {mode} --on 3 --once {tmp_path / 'fired'}"
-    with open_iut(spec, capture=str(cap), timeout=0.5) as iut:
+    # 1.0 s per request: healthy replies after a restart took up to 0.200 s under load (spread
+    # 0.166 s; bench/timing_windows.py shim-restart-batch), so 0.5 s was under 3x the spread
+    with open_iut(spec, capture=str(cap), timeout=1.0) as iut:
         replies = iut.call_many([("echo", {"k": k}) for k in range(4)])
     assert [r.ok for r in replies] == [True, False, True, True]
     report = validate(cap)

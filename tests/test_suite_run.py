@@ -84,7 +84,9 @@ def test_transport_failures_are_their_own_verdicts_and_the_run_goes_on(tmp_path:
 def test_a_hanging_shim_is_a_timeout(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("DEX3_HANG_S", "5")
     spec = f"process:{sys.executable} -m conformance.shim_server --handler fixtures.iuts.misbehaving:HangOnCrc"
-    code, report = run(tmp_path, "--iut", spec, "--iut-opt", "timeout=0.3", "--check", "CRC-001",
+    # 1.0 s per request (was 0.3): MODE-001's healthy replies come from a restarted shim, which took
+    # up to 0.200 s under load (bench/timing_windows.py shim-restart-batch); the hang is 5 s
+    code, report = run(tmp_path, "--iut", spec, "--iut-opt", "timeout=1.0", "--check", "CRC-001",
                        "--check", "MODE-001", *FAST)
     r = by_id(report)
     assert code == 1 and r["CRC-001"]["verdict"] == "timeout" and r["MODE-001"]["verdict"] == "passed"
