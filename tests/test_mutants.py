@@ -117,10 +117,15 @@ def test_mutant_in_process_fails_its_checks_with_its_diagnosis(mutant: dict, tmp
 @pytest.mark.parametrize("mutant", MUTANTS, ids=[m["id"] for m in MUTANTS])
 def test_mutant_as_a_process_shim_is_caught(mutant: dict, tmp_path: Path) -> None:
     spec = f"process:{sys.executable} -m conformance.shim_server --handler fixtures.mutants.{mutant['id']}:Handler"
+    from conformance.cli import main
+
     checks = [a for c in mutant["killed_by"] for a in ("--check", c)]
-    code, verdicts = run(tmp_path, spec, "--max-examples", "5", "--no-shrink", *checks, *mutant.get("args", []))
+    out = tmp_path / "r.json"
+    code = main(["run", "--iut", spec, "--no-progress", "--seed", "1", "--max-examples", "5", "--no-shrink", *checks,
+                 *mutant.get("args", []), "--report-json", str(out)])
+    results = {r["id"]: r for r in json.loads(out.read_text())["results"]}
     # only the declared checks run and all of them fail: nothing passed, so the run exits 1
-    assert code == 1 and all(verdicts[c] in FAILING for c in mutant["killed_by"]), verdicts
+    assert code == 1 and sweep.problems(mutant, results, code) == []
 
 
 def test_the_recorded_run_covers_every_mutant_and_met_every_declaration() -> None:
