@@ -1,4 +1,5 @@
-"""Session fixtures the test files share: the C fixtures built once, and tools that must be there.
+"""Session fixtures the test files share: the repository root on sys.path, the C fixtures built
+once, and tools that must be there.
 
 ``c_build`` runs ``make -C fixtures/c`` once per session (per xdist worker; a file lock keeps
 parallel workers from building into the same directory at once), so a test that needs the C shim
@@ -15,11 +16,16 @@ import fcntl
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+# The mutants and IUT fixtures (fixtures/...) import as `fixtures.*` from the repository root,
+# whether pytest runs as `python -m pytest` from the root (cwd on the path) or as `pytest` elsewhere.
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
 C_DIR = ROOT / "fixtures" / "c"
 C_BUILD = C_DIR / "build"
 
