@@ -105,7 +105,8 @@ def check_network_envelope(domain: int, interface: str, peers: tuple[str, ...], 
     """Raise NetworkEnvelopeError unless the target stays inside the loopback envelope (or the
     caller opted in with ``allow_hardware``). Domain ids outside 0..232 are always refused."""
     if not 0 <= domain <= MAX_DOMAIN:
-        raise IutSpecError(f"dds: domain {domain} outside 0..{MAX_DOMAIN}")
+        allowed = f"0..{MAX_DOMAIN}" if allow_hardware else f"1..{MAX_DOMAIN} (0, the robot's, only with --allow-hardware)"
+        raise IutSpecError(f"dds: domain {domain} outside {allowed}")
     if allow_hardware:
         return
     outside = []

@@ -4,7 +4,8 @@
 command with :func:`shlex.split` (no shell), fills ``{name}`` placeholders in each argument from
 the keyword arguments, and starts it in its own process group with stdin closed, stdout and
 stderr to a temporary file (so a chatty peer can never block on a full pipe). :meth:`stop` is
-idempotent and bounded (about 1 s): SIGTERM, then SIGKILL to the whole group, then reap.
+idempotent and bounded (about 1 s): SIGTERM, then SIGKILL to the whole group, then reap. The
+child's ``PATH`` starts with the running harness's bin folder (:func:`harness_first_path`).
 """
 
 from __future__ import annotations
@@ -13,7 +14,9 @@ import os
 import shlex
 import signal
 import subprocess
+import sys
 import tempfile
+from collections.abc import Mapping
 from typing import Any
 
 from conformance.adapters.base import IutUnreachable
@@ -37,12 +40,22 @@ def fill_placeholders(cmd: str, **values: Any) -> list[str]:
                            f"available: {', '.join('{' + k + '}' for k in values)}") from None
 
 
+def harness_first_path(env: Mapping[str, str]) -> dict[str, str]:
+    """``env`` with the running harness's own bin folder first on ``PATH``, so a launched command
+    named ``dex3-conformance`` (or ``pytest``) is this harness's, whether or not its virtual
+    environment is activated."""
+    bindir = os.path.dirname(sys.executable)
+    rest = [d for d in env.get("PATH", os.defpath).split(os.pathsep) if d and d != bindir]
+    return dict(env, PATH=os.pathsep.join([bindir, *rest]))
+
+
 class LaunchedPeer:
     """A running peer program; ``proc`` is its Popen, ``argv`` what was run."""
 
     def __init__(self, cmd: str, *, env: dict[str, str] | None = None, cwd: str | None = None,
                  **placeholders: Any) -> None:
         self.argv = fill_placeholders(cmd, **placeholders)
+        env = harness_first_path(os.environ if env is None else env)
         self._log = tempfile.TemporaryFile()  # noqa: SIM115 (lives as long as the peer)
         try:
             self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT,

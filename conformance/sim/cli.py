@@ -4,14 +4,21 @@
                          [--time-constant 0.05] [--timeout 1.0] [--press-sensors 9] [--duration S]
 
 Prints one JSON line when the participant is up (``{"event": "ready", ...}``) and one with the
-counters when it stops (SIGTERM, SIGINT, or after ``--duration`` seconds). Domain 0 and
+counters when it stops (SIGTERM, SIGINT, or after ``--duration`` seconds); on stderr, the one
+``export CYCLONEDDS_URI=...`` line a driver in another shell needs to join it. Domain 0 and
 non-loopback interfaces need ``--allow-hardware`` (the network safety envelope, docs/dds.md).
+
+    dex3-conformance cyclone-config --domain 42 [--interface lo] [--export]
+
+prints the Cyclone XML the harness's own participants use on that domain (loopback, unicast
+discovery), or with ``--export`` the shell line that puts it into ``CYCLONEDDS_URI``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import signal
 import sys
 import threading
@@ -37,6 +44,36 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--allow-hardware", action="store_true", help="allow domain 0 and non-loopback interfaces")
     p.set_defaults(func=_run)
 
+    c = sub.add_parser("cyclone-config", help="print the loopback Cyclone DDS config a standalone driver or peer needs",
+                       description="Print the Cyclone DDS XML the harness uses on a domain (loopback, unicast "
+                                   "discovery to 127.0.0.1, multicast off), for CYCLONEDDS_URI.")
+    c.add_argument("--domain", type=int, required=True, help="DDS domain id (1..232; 0 needs --allow-hardware)")
+    c.add_argument("--interface", default="lo")
+    c.add_argument("--export", action="store_true", help="print `export CYCLONEDDS_URI='<CycloneDDS>...'` instead")
+    c.add_argument("--allow-hardware", action="store_true", help="allow domain 0 and non-loopback interfaces")
+    c.set_defaults(func=_cyclone_config)
+
+
+def export_line(config: str) -> str:
+    """The shell line that puts ``config`` (inline XML) into ``CYCLONEDDS_URI``."""
+    return f"export CYCLONEDDS_URI={shlex.quote(config)}"
+
+
+def _cyclone_config(args: argparse.Namespace) -> int:
+    from conformance.adapters.dds_config import check_network_envelope
+    from conformance.adapters.spec import IutSpecError
+    from conformance.idl.cyclone_config import loopback_config
+
+    peers = ("127.0.0.1",)
+    try:
+        check_network_envelope(args.domain, args.interface, peers, allow_hardware=args.allow_hardware)
+    except IutSpecError as exc:
+        print(f"dex3-conformance cyclone-config: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    config = loopback_config(args.domain, args.interface, peers)
+    print(export_line(config) if args.export else config)
+    return EXIT_OK
+
 
 def _run(args: argparse.Namespace) -> int:
     from conformance.adapters.spec import IutSpecError
@@ -50,6 +87,10 @@ def _run(args: argparse.Namespace) -> int:
     except (IutSpecError, ValueError) as exc:
         print(f"dex3-conformance sim: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    from conformance.idl.cyclone_config import loopback_config
+
+    print(f"dex3-conformance sim: a driver joins with: {export_line(loopback_config(args.domain, args.interface))}",
+          file=sys.stderr, flush=True)
     return serve_until_stopped(node, lambda: {"domain": args.domain, "rate_hz": args.rate,
                                               "hands": {h.params.side: {"cmd": h.cmd_topic,
                                                                         "state": list(h.state_topics)}
