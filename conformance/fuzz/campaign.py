@@ -217,6 +217,14 @@ class Campaign:
             if o.flag is not None and o.flag.signature.endswith(":unreachable"):
                 self._gone = True  # the IUT cannot be restarted any more: nothing more to learn
             if o.flag is not None and o.flag.signature not in self.known:
+                if self.cfg.replay_database_only:
+                    # A stored batch was shrunk for one bug in its worker's context (the bugs it already
+                    # knew were not raised); replayed here with none known, an earlier case of the batch
+                    # may raise another bug first. Keep every new bug of a replayed batch, so every
+                    # stored finding comes back.
+                    for other in obs:
+                        if other.flag is not None and other.flag.signature not in self.known:
+                            self._pending.setdefault(other.flag.signature, (other, genome[1]))
                 self._pending[o.flag.signature] = (o, genome[1])
                 self._raised = True
                 raise self._exception(o.flag.signature)(o.flag.signature)
@@ -226,6 +234,12 @@ class Campaign:
     def _test(self, run: int, examples: int) -> Any:
         base = settings_profile(self.cfg.mode)
         phases = (Phase.reuse,) if self.cfg.replay_database_only else base.phases
+        if run > 0:
+            # Only the first run replays the database. A later run would replay this campaign's own
+            # findings, which no longer raise (their signatures are known), and Hypothesis deletes
+            # every replayed example that does not fail: a shared database would lose all but the
+            # last run's findings, and a --replay-db worker would reproduce only those.
+            phases = tuple(p for p in phases if p is not Phase.reuse)
         s = settings(base, max_examples=examples, database=self.database, phases=phases)
 
         @s
