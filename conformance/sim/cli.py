@@ -89,12 +89,13 @@ def _run(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     from conformance.idl.cyclone_config import loopback_config
 
-    print(f"dex3-conformance sim: a driver joins with: {export_line(loopback_config(args.domain, args.interface))}",
-          file=sys.stderr, flush=True)
-    return serve_until_stopped(node, lambda: {"domain": args.domain, "rate_hz": args.rate,
-                                              "hands": {h.params.side: {"cmd": h.cmd_topic,
-                                                                        "state": list(h.state_topics)}
-                                                        for h in node.hands}}, args.duration)
+    def ready() -> dict[str, Any]:
+        print(f"dex3-conformance sim: a driver joins with: {export_line(loopback_config(args.domain, args.interface))}",
+              file=sys.stderr, flush=True)
+        return {"domain": args.domain, "rate_hz": args.rate,
+                "hands": {h.params.side: {"cmd": h.cmd_topic, "state": list(h.state_topics)} for h in node.hands}}
+
+    return serve_until_stopped(node, ready, args.duration)
 
 
 def serve_until_stopped(node: Any, ready: Callable[[], dict[str, Any]], duration: float | None) -> int:

@@ -1,0 +1,1 @@
+"""Example implementations under test (see examples/README.md)."""
