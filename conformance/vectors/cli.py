@@ -24,7 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     v = vsub.add_parser("verify", help="check vector files against their schemas and the reference codec, "
                                        "or run them against an IUT")
     v.add_argument("files", nargs="*", type=Path, help="vector files (default: every vector file in --dir)")
-    v.add_argument("--dir", type=Path, default=Path("vectors"), help="vector directory (default: vectors)")
+    v.add_argument("--dir", type=Path, default=None,
+                   help="vector directory (default: vectors); a relative FILE is read from it when given")
     v.add_argument("--iut", metavar="SPEC", help="run the vectors against this implementation under test "
                                                  "(e.g. python:MODULE:OBJECT, process:CMD)")
     v.add_argument("--iut-opt", action="append", default=[], metavar="KEY=VALUE", help="adapter option")
@@ -63,7 +64,11 @@ def _files(args: argparse.Namespace) -> list[Path] | None:
     from conformance.vectors.verify import vector_files
 
     if args.files:
-        return list(args.files)
+        if args.dir is None:
+            return list(args.files)
+        return [f if f.is_absolute() else args.dir / f for f in args.files]
+    if args.dir is None:
+        args.dir = Path("vectors")
     if not args.dir.is_dir():
         print(f"error: no vector directory {args.dir}", file=sys.stderr)
         return None

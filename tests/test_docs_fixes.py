@@ -1,0 +1,49 @@
+"""Things a user following the docs literally hit (issue 16), each fixed in the code."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conformance.adapters.dds_config import check_network_envelope
+from conformance.adapters.launch import LaunchedPeer
+from conformance.adapters.spec import IutSpecError
+
+ROOT = Path(__file__).resolve().parent.parent
+CLI = [sys.executable, "-m", "conformance"]
+
+
+def test_a_launched_dex3_conformance_is_this_harness_without_an_activated_venv(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "VIRTUAL_ENV"}
+    env["PATH"] = "/usr/bin:/bin"  # no .venv/bin: as after a fresh clone without activation
+    peer = LaunchedPeer("sh -c 'command -v dex3-conformance > {out}'", env=env, out=str(tmp_path / "where"))
+    try:
+        peer.proc.wait(timeout=10)
+    finally:
+        peer.stop()
+    assert (tmp_path / "where").read_text().strip() == str(Path(sys.executable).parent / "dex3-conformance")
+
+
+def test_the_domain_range_message_names_the_default_range():
+    with pytest.raises(IutSpecError, match=r"outside 1\.\.232 \(0, the robot's, only with --allow-hardware\)"):
+        check_network_envelope(233, "lo", ("127.0.0.1",), allow_hardware=False)
+    with pytest.raises(IutSpecError, match=r"outside 0\.\.232"):
+        check_network_envelope(233, "lo", ("127.0.0.1",), allow_hardware=True)
+
+
+def test_cyclone_config_prints_the_loopback_config_and_refuses_domain_0():
+    r = subprocess.run([*CLI, "cyclone-config", "--domain", "9", "--export"], capture_output=True, text=True,
+                       timeout=60, check=False)
+    assert r.returncode == 0 and r.stdout.startswith("export CYCLONEDDS_URI='<CycloneDDS><Domain Id=\"9\">"), r
+    assert "<NetworkInterface name=\"lo\"/>" in r.stdout and "<AllowMulticast>false</AllowMulticast>" in r.stdout
+    r = subprocess.run([*CLI, "cyclone-config", "--domain", "0"], capture_output=True, text=True, timeout=60, check=False)
+    assert r.returncode == 2 and "robot's DDS domain" in r.stderr and not r.stdout
+
+
+def test_vectors_verify_reads_a_relative_file_from_dir(tmp_path):
+    r = subprocess.run([*CLI, "vectors", "verify", "--dir", str(ROOT / "vectors"), "crc.json"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=120, check=False,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert r.returncode == 0 and "crc.json" in r.stdout and "PASS" in r.stdout, r.stdout + r.stderr
