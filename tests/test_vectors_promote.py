@@ -197,3 +197,37 @@ def test_the_generator_refuses_an_entry_it_cannot_place():
     reg = Registry.load(VECTORS / FILE_NAME)
     with pytest.raises(ValueError, match="bridge"):
         render(reg, [{"finding": "x", "op": "bridge.cmd_to_frames", "args": {}, "comment": ""}])
+
+
+def test_promotion_makes_the_users_own_directory_and_run_picks_it_up(findings, tmp_path, monkeypatch, capsys):
+    """Issue 16 item 1: a fresh --vectors DIR is made from the built-in vectors (all their tests,
+    same tcIds) plus the finding; `run --vectors DIR` runs the built-in tests and the new one."""
+    root = findings[CRC16]
+    finding = _one(root, "accepted-crc")
+    repo_before = _snapshot(VECTORS)
+    mine = tmp_path / "our" / "vectors"
+    assert _promote(finding.id, root, mine) == 0
+    capsys.readouterr()
+    builtin = json.loads((VECTORS / "frame.json").read_text("utf-8"))
+    doc = json.loads((mine / "frame.json").read_text("utf-8"))
+    assert doc["numberOfTests"] == builtin["numberOfTests"] + 1
+    ids = {t["tcId"] for g in builtin["testGroups"] for t in g["tests"]}
+    assert ids < {t["tcId"] for g in doc["testGroups"] for t in g["tests"]}
+    [(_, test)] = _promoted_tests(mine / "frame.json")
+    assert _snapshot(VECTORS) == repo_before
+    monkeypatch.chdir(tmp_path)  # a folder of the user's, without vectors/
+    case = f"tc{test['tcId']}"
+    assert main(["run", "--iut", CRC16, "--check", "VEC-003", "--case", case, "--vectors", str(mine), "--no-progress"]) == 1
+    assert f"frame.json tcId {test['tcId']}" in capsys.readouterr().out
+    assert main(["run", "--iut", REF, "--check", "VEC-003", "--vectors", str(mine), "--no-progress", "-v"]) == 0
+    assert f"{doc['numberOfTests']} vectors of frame.json" in capsys.readouterr().out  # built-in tests and the new one
+    # without --vectors (no ./vectors here) the built-in directory has no such test
+    assert main(["run", "--iut", CRC16, "--check", "VEC-003", "--case", case, "--no-progress"]) == 2
+
+
+def test_promotion_refuses_the_harness_own_vectors(findings, capsys):
+    root = findings[CRC16]
+    before = _snapshot(VECTORS)
+    assert _promote(_one(root, "accepted-crc").id, root, VECTORS) == 2
+    assert "harness's built-in vector directory" in capsys.readouterr().err
+    assert _snapshot(VECTORS) == before

@@ -27,9 +27,15 @@ from conformance.checks.verdict import CaseFailure, CheckResult, Verdict, worse
 CHUNK = 512
 
 
+def builtin_vector_dir() -> Path:
+    """The harness's own vector directory (beside the package: a source checkout's ``vectors/``)."""
+    return Path(__file__).resolve().parents[2] / "vectors"
+
+
 def vector_dir(explicit: str | None) -> Path | None:
-    candidates = [Path(explicit)] if explicit else [Path.cwd() / "vectors",
-                                                    Path(__file__).resolve().parents[2] / "vectors"]
+    """``--vectors DIR`` (a user's directory made by ``vectors promote``: the built-in vectors and the
+    user's promoted ones), else ``./vectors``, else the built-in directory."""
+    candidates = [Path(explicit)] if explicit else [Path.cwd() / "vectors", builtin_vector_dir()]
     return next((p for p in candidates if p.is_dir()), None)
 
 

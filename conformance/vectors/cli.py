@@ -37,14 +37,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     h.set_defaults(func=_history)
 
     pr = vsub.add_parser("promote", help="turn a saved fuzz finding into a golden vector with a new tcId",
-                         description="Append the finding to meta/promoted.json and regenerate the vector directory: "
+                         description="Append the finding to meta/promoted.json of your own vector directory "
+                                     "(--vectors, made from the built-in vectors if needed) and regenerate it: "
                                      "the finding's request becomes a test of its op's vector file, expected values "
-                                     "from the reference codec, flag FuzzFinding. Idempotent.")
+                                     "from the reference codec, flag FuzzFinding. Idempotent. Then: run --vectors DIR.")
     pr.add_argument("id", nargs="?", help="finding id (a unique prefix is enough)")
     pr.add_argument("--list", action="store_true", help="list the saved findings and what promoting each would do")
     pr.add_argument("--findings", default=None, help="findings directory (default $DEX3_FINDINGS or .dex3-findings)")
     pr.add_argument("--vectors", "--dir", dest="vectors", type=Path, default=Path("vectors"),
-                    help="vector directory to promote into (default: vectors)")
+                    help="your vector directory to promote into, made if needed (default: ./vectors, which "
+                         "must not be the harness's own: in its checkout give another)")
     pr.set_defaults(func=_promote)
 
 
@@ -122,7 +124,7 @@ def _history(args: argparse.Namespace) -> int:
 
 def _promote(args: argparse.Namespace) -> int:
     from conformance.fuzz.findings import FindingStore
-    from conformance.vectors.promote import promote, statuses
+    from conformance.vectors.promote import promote, source_dir, statuses
     from conformance.vectors.registry import FILE_NAME
     from conformance.vectors.verify import format_table, verify_reference
 
@@ -130,15 +132,15 @@ def _promote(args: argparse.Namespace) -> int:
     if not args.list and not args.id:
         print("error: vectors promote needs a finding ID (or --list)", file=sys.stderr)
         return EXIT_USAGE
-    if not (args.vectors / FILE_NAME).is_file():
-        print(f"error: {args.vectors} is not a vector directory (no {FILE_NAME})", file=sys.stderr)
+    if args.vectors.exists() and not (args.vectors / FILE_NAME).is_file() and any(args.vectors.iterdir()):
+        print(f"error: {args.vectors} is not a vector directory (no {FILE_NAME}) and not empty", file=sys.stderr)
         return EXIT_USAGE
     if args.list:
         found = store.all()
         if not found:
             print(f"no findings in {store.root}")
             return EXIT_OK
-        rows = statuses(found, args.vectors)
+        rows = statuses(found, source_dir(args.vectors))
         for s in rows:
             print(f"{s.finding.id}  {s.state:<11}  {s.where()}  [{s.finding.cls}] {s.finding.signature}")
         count = {k: sum(1 for s in rows if s.state == k) for k in ("new", "promoted", "covered", "unsupported")}

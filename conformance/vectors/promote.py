@@ -7,6 +7,12 @@ for it; the reason). :func:`promote` appends the finding's entry to ``meta/promo
 regenerates the vector directory the way ``vectors generate`` does (so the registry gives the new
 test the next free tcId of its file), then verifies the file against the reference. Promoting a
 finding twice changes nothing.
+
+The directory is the user's own: :func:`promote` refuses the harness's built-in vector directory
+(and anything inside the installed package), and makes a directory that does not exist yet (or
+has no tcId registry) from the built-in one first: every built-in test and the harness's own
+promoted findings, with their tcIds. ``run --vectors DIR`` then runs the built-in tests and the
+user's promoted ones together.
 """
 
 from __future__ import annotations
@@ -137,20 +143,49 @@ def statuses(findings: list[Finding], directory: Path) -> list[Status]:
     return [status(f, directory, docs) for f in findings]
 
 
+def harness_owned(directory: Path) -> str | None:
+    """Why ``directory`` is the harness's own and must not be written by a promotion (else None)."""
+    import conformance
+    from conformance.suite.vectors_run import builtin_vector_dir
+
+    here = directory.resolve()
+    if here == builtin_vector_dir().resolve():
+        return f"{directory} is the harness's built-in vector directory"
+    package = Path(conformance.__file__).resolve().parent
+    if here == package or package in here.parents:
+        return f"{directory} is inside the installed harness ({package})"
+    return None
+
+
+def source_dir(directory: Path) -> Path:
+    """The directory to read statuses from: ``directory`` once it is a vector directory, else the
+    built-in one it would be made from."""
+    from conformance.suite.vectors_run import builtin_vector_dir
+
+    return directory if (directory / REGISTRY).is_file() else builtin_vector_dir()
+
+
 def promote(finding: Finding, directory: Path) -> Status:
-    """Promote ``finding`` into ``directory`` (a vector directory: vector files, schema/, meta/).
+    """Promote ``finding`` into ``directory``, the user's own vector directory (vector files,
+    schema/, meta/), made from the built-in one if it has no tcId registry yet.
 
     Returns the status after the fact: ``promoted`` with the new (or earlier) tcId, or ``covered``
-    / ``unsupported`` with nothing written."""
+    / ``unsupported`` with nothing written. ``ValueError`` for a directory of the harness's own."""
     from conformance.vectors.generate import generate
 
-    before = status(finding, directory)
+    why = harness_owned(directory)
+    if why:
+        raise ValueError(f"{why}; promote into a vector directory of your own (--vectors DIR, made if needed), "
+                         "then run the suite with --vectors DIR")
+    source = source_dir(directory)
+    before = status(finding, source)
     if before.state != "new":
-        return before
-    entries = [*P.load(directory), entry_for(finding)]
-    generate(directory, directory, promoted=entries)
+        return before  # nothing written (a user's directory is not made for nothing)
+    entries = [*P.load(source), entry_for(finding)]
+    generate(directory, source, promoted=entries)
     after = status(finding, directory)
     after.written = True
     if after.tc_id is None:  # pragma: no cover - the generator dropped it: a bug, say so
         raise RuntimeError(f"finding {finding.id} was written to {P.FILE_NAME} but got no tcId in {after.file}")
     return after
+
