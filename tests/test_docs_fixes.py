@@ -47,3 +47,31 @@ def test_vectors_verify_reads_a_relative_file_from_dir(tmp_path):
                        capture_output=True, text=True, timeout=120, check=False,
                        env=dict(os.environ, PYTHONPATH=str(ROOT)))
     assert r.returncode == 0 and "crc.json" in r.stdout and "PASS" in r.stdout, r.stdout + r.stderr
+
+
+def test_a_process_iut_in_pyproject_is_relative_to_that_file(tmp_path, monkeypatch):
+    import shutil
+
+    from conformance.cli import main
+
+    (tmp_path / "build").mkdir()
+    shutil.copy(ROOT / "examples/python/codec_shim.py", tmp_path / "build" / "shim.py")
+    (tmp_path / "pyproject.toml").write_text('[tool.dex3-conformance]\niut = "process:build/shim.py --fast"\n'
+                                             'check = ["MODE-001", "CRC-001"]\n')
+    sub = tmp_path / "src" / "deeper"
+    sub.mkdir(parents=True)
+    monkeypatch.chdir(sub)
+    assert main(["run", "--no-progress"]) == 0  # found from a subdirectory
+    (tmp_path / "pyproject.toml").write_text('[tool.dex3-conformance]\niut = "process:build/none.py"\n')
+    assert main(["run", "--no-progress"]) == 3  # and a wrong path is still the IUT's absence, not a pass
+
+
+def test_the_profile_skip_names_the_profile_not_its_path(tmp_path, capsys):
+    from conformance.cli import main
+
+    rotor = (ROOT / "conformance/data/profiles/dex3.toml").read_text("utf-8").replace('name = "dex3"', 'name = "ours"')
+    (tmp_path / "ours.toml").write_text(rotor)
+    main(["run", "--iut", "python:conformance.adapters.reference:ReferenceHandler", "--check", "VEC-004",
+          "--profile", str(tmp_path / "ours.toml"), "--no-progress"])
+    [line] = [ln for ln in capsys.readouterr().out.splitlines() if "vectors are for profile" in ln]
+    assert "this run uses 'ours'" in line and str(tmp_path) not in line

@@ -4,12 +4,14 @@ The nearest pyproject.toml from the working directory upward that has a
 ``[tool.dex3-conformance]`` table is used (others are skipped). Keys (all optional) mirror the
 ``run`` options: ``iut``, ``iut-options`` (table), ``role`` (list), ``side``, ``profile``,
 ``accept`` (list), ``k``, ``check`` (list), ``max-examples``, ``seed``, ``report-json``,
-``report-junit``, ``report-html``, ``color``, ``vectors``. Relative paths (reports, a profile file) are taken
-relative to the pyproject.toml's folder. Command-line options override the file.
+``report-junit``, ``report-html``, ``color``, ``vectors``. Relative paths (reports, a profile file,
+the program of a ``process:`` IUT or of a ``dds:`` spec's ``launch=``) are taken relative to the
+pyproject.toml's folder, so a run from a subdirectory finds them. Command-line options override the file.
 """
 
 from __future__ import annotations
 
+import shlex
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -21,6 +23,27 @@ _TYPES: dict[str, type | tuple[type, ...]] = {
     "report-html": str, "color": str, "vectors": str,
 }
 _PATHS = ("report-json", "report-junit", "report-html", "vectors")
+
+
+def _anchor_command(cmd: str, folder: Path) -> str:
+    try:
+        words = shlex.split(cmd)
+    except ValueError:
+        return cmd  # the adapter reports the bad command
+    if not words or "/" not in words[0] or Path(words[0]).is_absolute():
+        return cmd  # a bare name is looked up on PATH, as on the command line
+    return shlex.join([str((folder / words[0]).resolve()), *words[1:]])
+
+
+def anchor_iut(spec: str, folder: Path) -> str:
+    """``spec`` with the relative program path of a ``process:CMD`` or of a ``dds:...,launch=CMD``
+    taken relative to ``folder``."""
+    if spec.startswith("process:"):
+        return "process:" + _anchor_command(spec[len("process:"):], folder)
+    if spec.startswith("dds:") and "launch=" in spec:
+        head, cmd = spec.split("launch=", 1)
+        return head + "launch=" + _anchor_command(cmd, folder)
+    return spec
 
 
 class ConfigError(ValueError):
@@ -61,5 +84,7 @@ def load_config(start: Path | None = None) -> tuple[dict[str, Any], Path | None]
             value = str((path.parent / value).resolve())
         if key == "profile" and (value.endswith(".toml") or "/" in value):
             value = str((path.parent / value).resolve())
+        if key == "iut":
+            value = anchor_iut(value, path.parent)
         out[key] = value
     return out, path

@@ -39,6 +39,16 @@ def vector_dir(explicit: str | None) -> Path | None:
     return next((p for p in candidates if p.is_dir()), None)
 
 
+def _profile_name(profile: str) -> str:
+    """A profile's name (its ``name`` key when given as a file), for messages."""
+    from conformance.codec import load_profile
+
+    try:
+        return load_profile(profile).name
+    except (OSError, ValueError):
+        return profile
+
+
 def _tests_by_id(doc: dict[str, Any]) -> dict[int, dict[str, Any]]:
     return {t["tcId"]: t for g in doc.get("testGroups", []) for t in g.get("tests", []) if "tcId" in t}
 
@@ -58,7 +68,7 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
 
     if spec.profile and settings.profile != spec.profile:
         return CheckResult(spec.id, Verdict.SKIPPED, f"the vectors are for profile {spec.profile!r}; "
-                           f"this run uses {settings.profile!r}")
+                           f"this run uses {_profile_name(settings.profile)!r}")
     folder = vector_dir(getattr(settings, "vectors", None))
     path = folder / spec.vectors if folder else None
     if path is None or not path.is_file():
