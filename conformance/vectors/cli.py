@@ -144,7 +144,7 @@ def _promote(args: argparse.Namespace) -> int:
         for s in rows:
             print(f"{s.finding.id}  {s.state:<11}  {s.where()}  [{s.finding.cls}] {s.finding.signature}")
         count = {k: sum(1 for s in rows if s.state == k) for k in ("new", "promoted", "covered", "unsupported")}
-        print(f"{len(rows)} findings: {count['new']} promotable, {count['promoted']} promoted, "
+        print(f"{len(rows)} finding{'' if len(rows) == 1 else 's'}: {count['new']} promotable, {count['promoted']} promoted, "
               f"{count['covered']} already covered, {count['unsupported']} not promotable")
         return EXIT_OK
     try:

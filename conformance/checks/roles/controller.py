@@ -38,7 +38,8 @@ def _first(obs: Observation, test: Any) -> ObservationVerdict | None:
 
 
 def _ok(obs: Observation, what: str) -> ObservationVerdict:
-    return ObservationVerdict("passed", f"{len(_commands(obs))} commands: {what}",
+    n = len(_commands(obs))
+    return ObservationVerdict("passed", f"{n} command{'' if n == 1 else 's'}: {what}",
                               measurements={"commands": len(_commands(obs))})
 
 

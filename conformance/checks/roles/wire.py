@@ -91,7 +91,8 @@ def valid_commands_actuate(obs: Observation, ctx: CheckContext) -> ObservationVe
     m: dict[str, Any] = {"commands": checked}
     if latencies:
         m["max_latency_s"] = max(latencies)
-    return ObservationVerdict("passed", f"{checked} commands gave the reference's frames, in motor order", measurements=m)
+    return ObservationVerdict("passed", f"{checked} command{'' if checked == 1 else 's'} gave the reference's frames, "
+                              "in motor order", measurements=m)
 
 
 @observation_check("BRIDGE-005")
