@@ -10,7 +10,8 @@ How a block is run, as a new user following the text literally would:
 - in a scratch folder that looks like a fresh checkout after ``./bootstrap.sh`` (each top-level
   entry of the repository linked in, ``.venv`` included), so what a command writes (reports,
   findings, promoted vectors) lands there, never in the checkout;
-- README commands with the virtual environment *not* activated (they spell ``.venv/bin/``);
+- README's and examples/README.md's commands with the virtual environment *not* activated (they
+  spell ``.venv/bin/``);
   docs/*.md commands with it activated, as README says (``. .venv/bin/activate``);
 - the docs' placeholders resolve to what ships (:data:`PLACEHOLDERS`), and fuzz budgets are cut
   to :data:`BUDGET` (said in each command as run);
@@ -32,7 +33,7 @@ from tests.docs_blocks import Block, Command, commands, output_matches, parse_bl
 
 ROOT = Path(__file__).resolve().parent.parent
 VENV_BIN = Path(sys.executable).parent
-DOCS = ["README.md", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md"))]
+DOCS = ["README.md", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md")), "examples/README.md"]
 BLOCKS = [b for d in DOCS for b in parse_blocks(d, (ROOT / d).read_text("utf-8"))]
 BUDGET = "5s"
 TIMEOUT_S = 180
@@ -119,7 +120,7 @@ def _run(block: Block, cmd: Command, user: dict) -> tuple[int, str, str]:
     key = re.sub(r"(^|\s)\.venv/bin/", r"\1", text)
     if key in user["cache"]:
         return (*user["cache"][key], text)
-    env = _env(activated=block.path != "README.md")
+    env = _env(activated=block.path.startswith("docs/"))
     if _matching(block, "background", cmd):
         p = subprocess.Popen(["bash", "-c", f"exec {text}"], cwd=user["dir"], env=env, stdout=subprocess.PIPE,
                              stderr=subprocess.STDOUT, text=True, start_new_session=True)
