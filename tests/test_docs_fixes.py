@@ -75,3 +75,22 @@ def test_the_profile_skip_names_the_profile_not_its_path(tmp_path, capsys):
           "--profile", str(tmp_path / "ours.toml"), "--no-progress"])
     [line] = [ln for ln in capsys.readouterr().out.splitlines() if "vectors are for profile" in ln]
     assert "this run uses 'ours'" in line and str(tmp_path) not in line
+
+
+def test_replay_db_brings_back_every_stored_finding(tmp_path):
+    """Issue 16 item 8: worker A's findings all come back in worker B (--replay-db), not only one."""
+    import json
+
+    def worker(name, *args):
+        r = subprocess.run([*CLI, "fuzz", "--iut", "python:fixtures.mutants.codec_wraps_around:Handler", "--mode",
+                            "nightly", "--findings", str(tmp_path / name), "--db", str(tmp_path / "db"), "--json",
+                            *args], cwd=ROOT, capture_output=True, text=True, timeout=120, check=False,
+                           env=dict(os.environ, PYTHONPATH=str(ROOT)))
+        assert r.returncode in (0, 1), r.stderr[-2000:]
+        return {f["signature"]: f["id"] for f in json.loads(r.stdout.strip().splitlines()[-1])["findings"]}
+
+    a = worker("a", "--cases", "4000")
+    assert len(a) >= 2, f"worker A found {len(a)} bug(s): the test needs several to mean anything"
+    b = worker("b", "--replay-db")
+    assert set(b) == set(a)  # every stored bug comes back
+    assert set(b.values()) & set(a.values())  # from the same exact inputs (B may meet a smaller one first)

@@ -38,6 +38,10 @@ DEFAULT_CASES = 20_000  # when neither a time nor a case budget is given
 CI_EXAMPLES_PER_RUN = 20
 
 
+#: Replay passes of ``--replay-db`` at most (each pass brings back one more stored bug).
+REPLAY_MAX_RUNS = 1000
+
+
 @dataclass
 class CampaignConfig:
     iut: str = DEFAULT_IUT
@@ -217,14 +221,6 @@ class Campaign:
             if o.flag is not None and o.flag.signature.endswith(":unreachable"):
                 self._gone = True  # the IUT cannot be restarted any more: nothing more to learn
             if o.flag is not None and o.flag.signature not in self.known:
-                if self.cfg.replay_database_only:
-                    # A stored batch was shrunk for one bug in its worker's context (the bugs it already
-                    # knew were not raised); replayed here with none known, an earlier case of the batch
-                    # may raise another bug first. Keep every new bug of a replayed batch, so every
-                    # stored finding comes back.
-                    for other in obs:
-                        if other.flag is not None and other.flag.signature not in self.known:
-                            self._pending.setdefault(other.flag.signature, (other, genome[1]))
                 self._pending[o.flag.signature] = (o, genome[1])
                 self._raised = True
                 raise self._exception(o.flag.signature)(o.flag.signature)
@@ -234,12 +230,6 @@ class Campaign:
     def _test(self, run: int, examples: int) -> Any:
         base = settings_profile(self.cfg.mode)
         phases = (Phase.reuse,) if self.cfg.replay_database_only else base.phases
-        if run > 0:
-            # Only the first run replays the database. A later run would replay this campaign's own
-            # findings, which no longer raise (their signatures are known), and Hypothesis deletes
-            # every replayed example that does not fail: a shared database would lose all but the
-            # last run's findings, and a --replay-db worker would reproduce only those.
-            phases = tuple(p for p in phases if p is not Phase.reuse)
         s = settings(base, max_examples=examples, database=self.database, phases=phases)
 
         @s
@@ -273,10 +263,16 @@ class Campaign:
                     if not self._pending:
                         raise
                     _ = exc
+                found = len(self.findings)
                 self._collect(runs)
                 runs += 1
                 if self.cfg.replay_database_only:
-                    break
+                    # Hypothesis stops replaying at the first stored example that fails (one bug per
+                    # run): replay again, the bugs found so far now known, until a replay finds
+                    # nothing new, so every stored finding comes back (bounded: each pass adds one).
+                    if len(self.findings) == found or runs >= REPLAY_MAX_RUNS:
+                        break
+                    continue
                 if self.cfg.mode == "ci":
                     continue  # fixed run sizes: the same seed gives the same campaign
                 # Size the next run to about a second, so budgets are kept and findings come back.
