@@ -253,3 +253,24 @@ def test_a_block_whose_command_fails_fails(tmp_path):
     (b2,) = parse_blocks("x.md", '<!-- docs-test: exit line="false" code="1" -->\n```\nfalse\ntrue\n```\n')
     assert [d.kind for d in b2.directives] == ["exit"] and _matching(b2, "exit", commands(b2)[0])
 
+
+
+def test_a_synopsis_option_the_program_lacks_fails(tmp_path):
+    (b,) = parse_blocks("x.md", "<!-- docs-test: synopsis -->\n```\ndex3-conformance bridge --domain N [--no-such-option]\n```\n")
+    with pytest.raises(AssertionError, match="does not list --no-such-option"):
+        _check_synopsis(b, {"dir": tmp_path})
+    (ok,) = parse_blocks("x.md", "<!-- docs-test: synopsis -->\n```\ndex3-conformance bridge --domain N [--duration S]\n```\n")
+    _check_synopsis(ok, {"dir": tmp_path})
+
+
+def test_a_console_block_is_held_to_its_output(tmp_path):
+    text = "```console\n$ echo 0xc704dd7b\n0xc704dd7b\n$ echo took 3.25 s; exit 3\ntook <seconds> s\n[3]\n```\n"
+    (b,) = parse_blocks("x.md", text)
+    one, two = commands(b)
+    assert (one.text, one.expected, one.exit) == ("echo 0xc704dd7b", ["0xc704dd7b"], 0)
+    assert (two.expected, two.exit) == (["took <seconds> s"], 3)
+    user = {"dir": tmp_path, "ID": "x", "cache": {}}
+    rc, out, _ = _run(b, two, user)
+    assert rc == 3 and output_matches(two.expected, out.split("\n"))
+    rc, out, _ = _run(b, Command(1, "echo 0xc704dd7c"), user)
+    assert not output_matches(one.expected, out.split("\n"))
