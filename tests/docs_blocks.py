@@ -33,7 +33,6 @@ works or says what it is).
 from __future__ import annotations
 
 import re
-import shlex
 from dataclasses import dataclass, field
 
 SHELL_LANGS = {"", "sh", "bash", "shell"}
@@ -128,16 +127,8 @@ def parse_blocks(path: str, text: str) -> list[Block]:
 
 
 def _strip_comment(line: str) -> str:
-    """The command of a shell line without its trailing ``# comment`` (quotes respected)."""
-    lex = shlex.shlex(line, posix=True, punctuation_chars=False)
-    lex.whitespace_split = True
-    lex.commenters = "#"
-    try:
-        list(lex)
-    except ValueError:
-        return line.rstrip()
-    # shlex does not report where the comment began: find the first '#' outside quotes that
-    # starts a word.
+    """The command of a shell line without its trailing ``# comment``: the first ``#`` that starts a
+    word outside quotes."""
     quote = None
     for n, ch in enumerate(line):
         if quote:

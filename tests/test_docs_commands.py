@@ -229,9 +229,15 @@ def _check_synopsis(block: Block, user: dict) -> None:
 
 def test_every_block_is_classified():
     """A directive must name a known kind (a typo would silently change what is run)."""
-    known = {"text", "synopsis", "output", "hardware", "skip", "exit", "background"}
-    bad = [(b.name, d.kind) for b in BLOCKS for d in b.directives if d.kind not in known]
+    known = {"text": {"reason"}, "synopsis": set(), "output": {"cmd", "exit"}, "hardware": {"line", "reason"},
+             "skip": {"line", "reason"}, "exit": {"line", "code"}, "background": {"line"}}
+    bad = [(b.name, d.kind, sorted(d.attrs)) for b in BLOCKS for d in b.directives
+           if d.kind not in known or set(d.attrs) - known[d.kind]]
     assert not bad, bad
+    for b in BLOCKS:  # a line= that matches no command of its block is a stale directive
+        for d in b.directives:
+            if "line" in d.attrs:
+                assert any(d.attrs["line"] in c.text for c in commands(b)), (b.name, d)
     assert len(BLOCKS) > 30  # the runner found the docs' blocks
 
 
