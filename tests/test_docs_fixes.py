@@ -10,6 +10,7 @@ import pytest
 from conformance.adapters.dds_config import check_network_envelope
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import IutSpecError
+from conformance.idl.cyclone_config import loopback_config
 
 ROOT = Path(__file__).resolve().parent.parent
 CLI = [sys.executable, "-m", "conformance"]
@@ -94,3 +95,13 @@ def test_replay_db_brings_back_every_stored_finding(tmp_path):
     b = worker("b", "--replay-db")
     assert set(b) == set(a)  # every stored bug comes back
     assert set(b.values()) & set(a.values())  # from the same exact inputs (B may meet a smaller one first)
+
+
+@pytest.mark.dds
+def test_sim_prints_the_line_a_driver_needs_to_join_it():
+    r = subprocess.run([*CLI, "sim", "--domain", "57", "--side", "left", "--duration", "0.3"], capture_output=True,
+                       text=True, timeout=60, check=False)
+    assert r.returncode == 0, r.stderr
+    [line] = [ln for ln in r.stderr.splitlines() if "CYCLONEDDS_URI" in ln]
+    assert line.endswith("export CYCLONEDDS_URI='" + loopback_config(57) + "'")
+    assert r.stdout.splitlines()[0].startswith('{"event": "ready"')
