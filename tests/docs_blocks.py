@@ -18,6 +18,8 @@ Markdown is rendered) on the lines just above its fence, several allowed:
     <!-- docs-test: synopsis -->                     usage lines: each --option shown must be in
                                                      the verb's --help
     <!-- docs-test: output cmd="..." exit="2" -->    the block is what that command prints
+                                                     (wrapped="yes": lines the docs broke; the
+                                                     words are compared, all of them)
     <!-- docs-test: hardware reason="..." -->        needs a robot or a real device: skipped, with
                                                      the reason (line="TEXT": only the command
                                                      lines containing TEXT)

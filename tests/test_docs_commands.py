@@ -169,10 +169,11 @@ def test_doc_block(block: Block, user_dir, record_property):
     if kind == "synopsis":
         _check_synopsis(block, user_dir)
         return
+    wrapped = False
     if kind == "output":
         attrs = block.directive("output")[0].attrs
         cmd = Command(block.line, attrs["cmd"], expected=block.body.split("\n"), exit=int(attrs.get("exit", "0")))
-        cmds = [cmd]
+        cmds, wrapped = [cmd], attrs.get("wrapped") == "yes"
     else:
         cmds = commands(block)
         assert cmds, f"{block.name}: a shell block without a command (mark it <!-- docs-test: text -->)"
@@ -187,7 +188,10 @@ def test_doc_block(block: Block, user_dir, record_property):
         shown = f"{block.name} line {cmd.line}: $ {text}\n{out[-4000:]}"
         assert rc == want, f"exit {rc}, the docs say {want}\n{shown}"
         if cmd.expected is not None:
-            assert output_matches(cmd.expected, out.split("\n")), \
+            expected, got = cmd.expected, out.split("\n")
+            if wrapped:  # the docs broke long lines: compare the words, every one of them
+                expected, got = [" ".join(" ".join(expected).split())], [" ".join(out.split())]
+            assert output_matches(expected, got), \
                 "output differs from the docs\n--- docs\n" + "\n".join(cmd.expected) + f"\n--- got\n{shown}"
         ran.append(text)
     record_property("ran", " ;; ".join(ran))
@@ -229,7 +233,7 @@ def _check_synopsis(block: Block, user: dict) -> None:
 
 def test_every_block_is_classified():
     """A directive must name a known kind (a typo would silently change what is run)."""
-    known = {"text": {"reason"}, "synopsis": set(), "output": {"cmd", "exit"}, "hardware": {"line", "reason"},
+    known = {"text": {"reason"}, "synopsis": set(), "output": {"cmd", "exit", "wrapped"}, "hardware": {"line", "reason"},
              "skip": {"line", "reason"}, "exit": {"line", "code"}, "background": {"line"}}
     bad = [(b.name, d.kind, sorted(d.attrs)) for b in BLOCKS for d in b.directives
            if d.kind not in known or set(d.attrs) - known[d.kind]]
