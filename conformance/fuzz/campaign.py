@@ -38,6 +38,10 @@ DEFAULT_CASES = 20_000  # when neither a time nor a case budget is given
 CI_EXAMPLES_PER_RUN = 20
 
 
+#: Replay passes of ``--replay-db`` at most (each pass brings back one more stored bug).
+REPLAY_MAX_RUNS = 1000
+
+
 @dataclass
 class CampaignConfig:
     iut: str = DEFAULT_IUT
@@ -259,10 +263,16 @@ class Campaign:
                     if not self._pending:
                         raise
                     _ = exc
+                found = len(self.findings)
                 self._collect(runs)
                 runs += 1
                 if self.cfg.replay_database_only:
-                    break
+                    # Hypothesis stops replaying at the first stored example that fails (one bug per
+                    # run): replay again, the bugs found so far now known, until a replay finds
+                    # nothing new, so every stored finding comes back (bounded: each pass adds one).
+                    if len(self.findings) == found or runs >= REPLAY_MAX_RUNS:
+                        break
+                    continue
                 if self.cfg.mode == "ci":
                     continue  # fixed run sizes: the same seed gives the same campaign
                 # Size the next run to about a second, so budgets are kept and findings come back.

@@ -34,6 +34,16 @@ from conformance.checks.verdict import CaseFailure, CheckResult, Verdict, worse
 CHUNK = 512
 
 
+def _profile_name(profile: str) -> str:
+    """A profile's name (its ``name`` key when given as a file), for messages."""
+    from conformance.codec import load_profile
+
+    try:
+        return load_profile(profile).name
+    except (OSError, ValueError):
+        return profile
+
+
 def _tests_by_id(doc: dict[str, Any]) -> dict[int, dict[str, Any]]:
     return {t["tcId"]: t for g in doc.get("testGroups", []) for t in g.get("tests", []) if "tcId" in t}
 
@@ -54,7 +64,7 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
     from conformance.vectors.location import VectorDirError, VectorsMissing, vector_dir
 
     if spec.profile and settings.profile != spec.profile:
-        why = (f"the vectors are for profile {spec.profile!r}; this run uses {settings.profile!r} "
+        why = (f"the vectors are for profile {spec.profile!r}; this run uses {_profile_name(settings.profile)!r} "
                "(give --vectors DIR holding vectors for that profile)")
         return CheckResult(spec.id, Verdict.SKIPPED, why, missing=why)
     profile = None
