@@ -38,7 +38,7 @@ import re
 from dataclasses import dataclass, field
 
 SHELL_LANGS = {"", "sh", "bash", "shell"}
-_FENCE = re.compile(r"^(\s*)(`{3,})\s*([\w+-]*)\s*$")
+_FENCE = re.compile(r"^(\s*)(`{3,})\s*([\w+-]*)(?:\s+[^`\s][^`]*)?\s*$")  # the language, then any words
 _DIRECTIVE = re.compile(r"^\s*<!--\s*docs-test:\s*(\w[\w-]*)(.*?)-->\s*$")
 _ATTR = re.compile(r'(\w[\w-]*)="((?:[^"\\]|\\.)*)"')
 

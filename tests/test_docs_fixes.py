@@ -74,8 +74,10 @@ def test_the_profile_skip_names_the_profile_not_its_path(tmp_path, capsys):
     (tmp_path / "ours.toml").write_text(rotor)
     main(["run", "--iut", "python:conformance.adapters.reference:ReferenceHandler", "--check", "VEC-004",
           "--profile", str(tmp_path / "ours.toml"), "--no-progress"])
-    [line] = [ln for ln in capsys.readouterr().out.splitlines() if "vectors are for profile" in ln]
-    assert "this run uses 'ours'" in line and str(tmp_path) not in line
+    # the file it lacks is named for the profile's name; the path appears only in the command that makes it
+    [line] = [ln for ln in capsys.readouterr().out.splitlines() if "no golden vector file" in ln]
+    assert "scaling_ours.json" in line
+    assert line.count(str(tmp_path)) == 1 and f"--profile {tmp_path / 'ours.toml'} --out DIR" in line
 
 
 def test_replay_db_brings_back_every_stored_finding(tmp_path):

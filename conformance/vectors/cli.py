@@ -264,7 +264,8 @@ def _promote(args: argparse.Namespace) -> int:
         print(f"error: cannot promote finding {finding.id}: {st.reason}", file=sys.stderr)
         return EXIT_USAGE
     if st.state == "covered":
-        print(f"nothing promoted: {st.file} tcId {st.tc_id} already makes the same requests as finding {finding.id}")
+        print(f"nothing promoted: {st.file} tcId {st.tc_id} already makes the same requests as finding {finding.id} "
+              f"({args.vectors} holds the vectors that cover it)")
         return EXIT_OK
     if not st.written:
         print(f"finding {finding.id} is already promoted: {st.file} tcId {st.tc_id}")

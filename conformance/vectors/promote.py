@@ -204,7 +204,10 @@ def promote(finding: Finding, directory: Path) -> Status:
     source = source_dir(directory)
     before = status(finding, source)
     if before.state != "new":
-        return before  # nothing written (a user's directory is not made for nothing)
+        if before.state == "covered" and not (directory / REGISTRY).is_file():
+            # the user named their own directory: make it (the built-in vectors already cover the finding)
+            generate(directory, source, promoted=[*P.load(source)])
+        return before
     entry = entry_for(finding)
     pv = P.vector_for(entry)
     if pv.profile is not None and not str(pv.profile.source).startswith("builtin:"):
