@@ -194,6 +194,12 @@ class SerialIut(AdapterBase):
         out.elapsed = time.monotonic() - t0
         return out
 
+    @property
+    def buffered(self) -> int:
+        """Bytes the frame reader holds back (a started frame, an open discarded run): a read
+        after ``frame_timeout`` of silence reports them."""
+        return self._reader.buffered
+
     def expect_frames(self, n: int, timeout: float | None = None) -> SerialRead:
         """Like read(frames=n) but a shortfall raises: IutCrashed if a launched peer has exited,
         else IutTimeout; the exception carries the partial SerialRead as ``partial``."""

@@ -59,6 +59,8 @@ class CampaignConfig:
     side: str = "left"  # the hand whose joint limits bound q on hardware (and the hand --target hand drives)
     steps: int | None = None  # --target hand: steps per example (default hand_campaign.DEFAULT_STEPS)
     shrink_s: float = 30.0  # --target hand: time for deleting steps from a finding's program (0: none)
+    accepts: tuple[str, ...] = ()  # --target bridge on a bridge program: declared variants (rounding=...)
+    pace_hz: float | None = None  # --target bridge on a bridge program: commands per second at most
 
 
 @dataclass
@@ -118,6 +120,9 @@ class Campaign:
         self._last_sent = 0.0
         if cfg.hardware and cfg.target != "bridge":
             raise ValueError("--allow-hardware fuzzes the bridge only (the other targets move nothing)")
+        if (cfg.accepts or cfg.pace_hz) and not (cfg.target == "bridge" and _bridge_program(cfg.iut)):
+            raise ValueError("--accept and --pace apply to --target bridge on a bridge program (dds:role=bridge or "
+                             "sim:bridge)")
         self.iut: Any = None
         self.target: Any = None
         self.ops: frozenset[str] | None = None
@@ -243,6 +248,10 @@ class Campaign:
         self._t0 = time.monotonic()
         if self.cfg.target == "hand":
             return self._run_hand()
+        if type(self) is Campaign and self.cfg.target == "bridge" and _bridge_program(self.cfg.iut):
+            from conformance.fuzz.bridge_campaign import BridgeWireCampaign
+
+            return BridgeWireCampaign(self.cfg).run()  # HandCmd_ over DDS in, frames on a pty out
         self.open()
         runs, examples = 0, CI_EXAMPLES_PER_RUN
         try:
@@ -305,6 +314,12 @@ class Campaign:
         self._pending.clear()
 
 
+def _bridge_program(spec: str) -> bool:
+    from conformance.fuzz.bridge_target import is_bridge_program
+
+    return is_bridge_program(spec)
+
+
 def _jsonable(opts: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in opts.items() if isinstance(v, (str, int, float, bool)) or v is None}
 
@@ -315,6 +330,10 @@ def replay(finding: Finding, iut: str | None = None) -> Observation:
         from conformance.fuzz.hand_campaign import replay_program
 
         return Observation(Case.from_json(finding.case), replay_program(finding, iut), "hand.program")
+    if finding.case.get("op") == "bridge.wire":
+        from conformance.fuzz.bridge_campaign import replay_program as replay_wire
+
+        return Observation(Case.from_json(finding.case), replay_wire(finding, iut), "bridge.wire")
     cfg = CampaignConfig(iut=iut or finding.iut, iut_options=dict(finding.iut_options), target=finding.target,
                          profile=finding.profile, save=False, progress=False)
     c = Campaign(cfg)

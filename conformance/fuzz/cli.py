@@ -47,7 +47,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="hand side (hardware envelope; the hand --target hand drives)")
     p.add_argument("--steps", type=int, default=None, help="--target hand: steps per example (default 8)")
     p.add_argument("--shrink-budget", type=parse_budget, default=30.0,
-                   help="--target hand: time to shrink a finding's program by deleting steps (default 30s; 0 none)")
+                   help="--target hand, and bridge programs: time to shrink a finding by deleting steps or commands "
+                        "(default 30s; 0 none)")
+    p.add_argument("--accept", action="append", default=[], metavar="VARIANT",
+                   help="--target bridge on a bridge program: a declared variant (rounding=nearest-even...) whose "
+                        "frames are accepted too (repeatable)")
+    p.add_argument("--pace", type=float, default=None, metavar="HZ",
+                   help="--target bridge on a bridge program: send at most HZ commands per second (default: lockstep)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=_campaign)
     fsub = p.add_subparsers(dest="fuzz_verb", metavar="ACTION")
@@ -85,7 +91,8 @@ def _campaign(args: argparse.Namespace) -> int:
                          seed=args.seed, mode=args.mode, findings=args.findings, database=args.db,
                          profile=args.profile, batch=args.batch, timeout=args.timeout,
                          replay_database_only=args.replay_db, hardware=args.allow_hardware,
-                         side=args.side, steps=args.steps, shrink_s=args.shrink_budget)
+                         side=args.side, steps=args.steps, shrink_s=args.shrink_budget,
+                         accepts=tuple(args.accept), pace_hz=args.pace)
     try:
         camp = Campaign(cfg)
     except ValueError as exc:

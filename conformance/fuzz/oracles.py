@@ -1,6 +1,6 @@
 """The oracles: what makes one case a finding, and which class of finding. Pure.
 
-Five classes, reported apart (each has its own :class:`FindingClass`):
+Six classes, reported apart (each has its own :class:`FindingClass`):
 
 - ``crash``: the IUT died or raised (adapter verdict ``crashed``/``unreachable``);
 - ``hang``: no answer within the timeout (``timeout``);
@@ -11,7 +11,9 @@ Five classes, reported apart (each has its own :class:`FindingClass`):
   wins over ``differential`` when both apply;
 - ``differential``: any other disagreement with the reference (the comparison is the check
   catalogue's :func:`conformance.checks.compare.diff`, with the float rule the catalogue's checks
-  use for that op).
+  use for that op);
+- ``unsolicited``: a bridge program writing frames while no command is outstanding
+  (``conformance.fuzz.bridge_wire``).
 
 A flag's ``signature`` is stable across runs and inputs (class, op, what went wrong, CRC class):
 the campaign keeps one finding per signature.
@@ -36,6 +38,7 @@ class FindingClass(str, enum.Enum):
     PROTOCOL = "protocol-error"
     ACTUATION = "actuation-on-invalid"
     DIFFERENTIAL = "differential"
+    UNSOLICITED = "unsolicited"  # a bridge program's frames while no command was outstanding
 
 
 _FAILURE_CLASS = {"crashed": FindingClass.CRASH, "unreachable": FindingClass.CRASH,
