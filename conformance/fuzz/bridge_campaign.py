@@ -31,7 +31,7 @@ from hypothesis import strategies as st
 
 from conformance.fuzz.bridge_target import DEADLINE_S, BridgeWireTarget
 from conformance.fuzz.bridge_wire import CDR_HOWS, CDR_OP, CMD_OP, OP, program_commands
-from conformance.fuzz.campaign import Campaign, CampaignConfig, _jsonable
+from conformance.fuzz.campaign import Campaign, _jsonable
 from conformance.fuzz.cases import Case
 from conformance.fuzz.expand import expand
 from conformance.fuzz.findings import Finding
@@ -71,13 +71,6 @@ def malformed_cdr(case: Case, how: str, rng: random.Random) -> Case:
 
 class BridgeWireCampaign(Campaign):
     """``Campaign`` with the bridge program as its target (see the module docstring)."""
-
-    def __init__(self, cfg: CampaignConfig) -> None:
-        from conformance.suite.oracle import parse_variant
-
-        for text in cfg.accepts:
-            parse_variant(text)  # VariantError (a ValueError): a usage error
-        super().__init__(cfg)
 
     def open(self) -> None:
         cfg = self.cfg

@@ -123,6 +123,11 @@ class Campaign:
         if (cfg.accepts or cfg.pace_hz) and not (cfg.target == "bridge" and _bridge_program(cfg.iut)):
             raise ValueError("--accept and --pace apply to --target bridge on a bridge program (dds:role=bridge or "
                              "sim:bridge)")
+        if cfg.accepts:
+            from conformance.suite.oracle import parse_variant
+
+            for text in cfg.accepts:
+                parse_variant(text)  # VariantError (a ValueError): a usage error
         self.iut: Any = None
         self.target: Any = None
         self.ops: frozenset[str] | None = None

@@ -45,6 +45,14 @@ class Status:
 def entry_for(finding: Finding) -> dict[str, Any]:
     """The ``meta/promoted.json`` entry of a finding: its exact request, a comment, where it came from."""
     case = finding.case
+    if case.get("op") == "bridge.wire":  # a bridge program's finding: its single HandCmd_ as the shim request
+        from conformance.fuzz.bridge_wire import vector_request
+
+        try:
+            op, args = vector_request(case)
+        except ValueError as exc:
+            raise P.Unsupported(f"bridge program finding: {exc}") from None
+        case = {"op": op, "args": args, "tags": [t for c in case["args"]["commands"] for t in c.get("tags", [])]}
     op, args = case.get("op"), case.get("args")
     tags = list(case.get("tags", []))
     if "malformed" in tags:
