@@ -276,3 +276,33 @@ def test_each_bridge_wire_mutant_is_found_within_its_budget(tmp_path: Path, muta
     assert pro.returncode == 2 and "cannot promote" in pro.stderr, pro.stderr
     assert ("bridge vector file" in pro.stderr) if len(f.case["args"]["commands"]) == 1 else \
         ("single-command" in pro.stderr)
+
+
+# The oracles no wire mutant hits, with tests/_bridge_bugs.py: (bug, signature)
+BUGS = [
+    ("crash", "crash:bridge.wire:exited"),
+    ("hang", "hang:bridge.wire:no-frames"),
+    ("partial", "protocol-error:bridge.wire:partial"),
+    ("header", "protocol-error:bridge.wire:bad-header"),
+    ("twice", "unsolicited:bridge.wire:frames-while-idle"),
+]
+
+
+@pytest.mark.dds
+@pytest.mark.parametrize(("bug", "signature"), BUGS, ids=[b[0] for b in BUGS])
+def test_each_oracle_has_its_own_signature(tmp_path: Path, bug: str, signature: str) -> None:
+    from conformance.adapters.dds_domain import free_domain
+    from conformance.fuzz.campaign import Campaign, CampaignConfig
+
+    iut = _spec("tests._bridge_bugs", free_domain())
+    cfg = CampaignConfig(iut=iut, iut_options={"env": {"DEX3_BRIDGE_BUG": bug}, "cwd": str(ROOT)}, target="bridge",
+                         cases=150, seed=0, findings=str(tmp_path / "f"), timeout=0.3, shrink_s=10.0, progress=False)
+    res = Campaign(cfg).run()
+    sigs = {f.signature: f for f in res.findings}
+    assert signature in sigs, sorted(sigs)
+    f = sigs[signature]
+    assert len(f.case["args"]["commands"]) <= 2, f.case
+    if bug == "crash":
+        assert "bridge bug: crash" in f.detail and "exit" in f.got
+    if bug == "hang":
+        assert f.got["waited_s"] >= 0.3

@@ -129,9 +129,9 @@ class BridgeWireCampaign(Campaign):
                                 accepts=t.accepts, deadline_s=t.deadline_s, pace_hz=t.pace_hz,
                                 hardware=t.hardware)
 
-    def _fresh_run(self, cmds: list[Case], probe: bool) -> Flag | None:
+    def _fresh_run(self, cmds: list[Case], probe: bool, want: str) -> Flag | None:
         with self._fresh() as t:
-            return t.run_program(cmds, probe)
+            return t.run_program(cmds, probe, want)
 
     def _shrink(self, case: dict[str, Any], flag: Flag) -> tuple[dict[str, Any], Flag, bool]:
         """(case, its flag, finished): see the module docstring."""
@@ -140,21 +140,21 @@ class BridgeWireCampaign(Campaign):
         if sig.startswith("crash:"):
             self.target._restart() if self.target._crashed() else None
         deadline = time.monotonic() + max(0.0, self.cfg.shrink_s)
-        live = Shrinker(lambda c: self.target.run_program(c, probe), sig, deadline)
+        live = Shrinker(lambda c: self.target.run_program(c, probe, sig), sig, deadline)
         small, finished = live.shrink(cmds)
         if not self.target.launched:  # an external bridge: no fresh launch to confirm on
-            best = live.best or self.target.run_program(small, probe)
+            best = live.best or self.target.run_program(small, probe, sig)
             if best is None or best.signature != sig:
                 small, finished, best = cmds, False, flag
             return self._case(small, probe), best, finished
         self.target.suspend()  # one bridge on the domain at a time
         try:
-            again = self._fresh_run(small, probe)
+            again = self._fresh_run(small, probe, sig)
             if again is not None and again.signature == sig:
                 return self._case(small, probe), again, finished
-            fresh = Shrinker(lambda c: self._fresh_run(c, probe), sig, deadline)
+            fresh = Shrinker(lambda c: self._fresh_run(c, probe, sig), sig, deadline)
             small, finished = fresh.shrink(cmds)
-            best = fresh.best or self._fresh_run(small, probe)
+            best = fresh.best or self._fresh_run(small, probe, sig)
         finally:
             self.target.resume()
         if best is None or best.signature != sig:
@@ -199,7 +199,7 @@ class Shrinker:
             if size == 1 and not changed:
                 break
             size = max(1, size // 2) if not changed or size > 1 else 1
-        for patch in simplifications(cmds[-1]):
+        for patch in simplifications(cmds[-1]) if cmds else ():
             if time.monotonic() >= self.deadline:
                 return cmds, False
             cand = cmds[:-1] + [patch(cmds[-1])]
@@ -247,7 +247,7 @@ def replay_program(finding: Finding, iut: str | None = None) -> Flag | None:
     with BridgeWireTarget(iut or finding.iut, options, side=args.get("side", "left"),
                           profile=args.get("profile", finding.profile), accepts=tuple(args.get("accepts") or ()),
                           deadline_s=timing.get("deadline_s", DEADLINE_S), pace_hz=timing.get("pace_hz")) as t:
-        return t.run_program(program_commands(finding.case), bool(args.get("probe")))
+        return t.run_program(program_commands(finding.case), bool(args.get("probe")), finding.signature)
 
 
 __all__ = ["OP", "BridgeWireCampaign", "Shrinker", "malformed_cdr", "replay_program", "simplifications"]

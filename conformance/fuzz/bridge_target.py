@@ -113,6 +113,7 @@ class BridgeWireTarget:
         self._last_sent = 0.0
         self._expected: dict[str, Expected] = {}
         self._before: list[Expected] = []  # commands sent that must not actuate, not judged yet
+        self._last_batch: list[Case] = []
         self._open()
 
     # -- the IUT -----------------------------------------------------------------------------
@@ -281,20 +282,20 @@ class BridgeWireTarget:
             flag = Flag(FindingClass.CRASH, "crash:bridge.wire:unreachable",
                         f"the bridge is gone (restarted {self.restarts} times)", {}, {})
             return [Observation(self._program(cases[:1]), flag, "bridge.wire:gone")]
+        previous, self._last_batch = self._last_batch, cases
         for k, c in enumerate(cases):
             dead = self._crashed()
-            if dead is not None:
-                out.append(Observation(self._program(cases[:k]), dead, "bridge.wire:crash"))
+            if dead is not None:  # died after the last window: the commands since are the program
+                out.append(Observation(self._program(cases[:k] or previous), dead, "bridge.wire:crash"))
                 self._restart()
                 return out
             flag, w = self.command(c)
             behaviour = f"bridge.wire:{self.expected(c).why}:{'frames' if w and w.frames else 'none'}"
-            if flag is None:
-                dead = self._crashed()  # died answering this command: that is the crash
-                if dead is not None:
-                    out.append(Observation(self._program(cases[:k + 1]), dead, "bridge.wire:crash"))
-                    self._restart()
-                    return out
+            dead = self._crashed()  # died answering this command (a hang then is the crash)
+            if dead is not None:
+                out.append(Observation(self._program(cases[:k + 1]), dead, "bridge.wire:crash"))
+                self._restart()
+                return out
             out.append(Observation(self._program(cases[:k + 1]) if flag else c, flag, behaviour))
             if flag is not None and flag.signature not in self.known:
                 return out
@@ -304,14 +305,16 @@ class BridgeWireTarget:
             out.append(Observation(self._program(cases, probe=not pending), flag, "bridge.wire:probe"))
         return out
 
-    def run_program(self, cmds: list[Case], probe: bool = False) -> Flag | None:
-        """A finding's commands in order; the first flag (the crash, the first command's, or the
-        probe's), or None."""
+    def run_program(self, cmds: list[Case], probe: bool = False, want: str | None = None) -> Flag | None:
+        """A finding's commands in order, from a quiet window; the first flag (a crash, a command's,
+        or the closing quiet window's), or None. With ``want`` (a signature), flags with other
+        signatures do not stop the program (as in the campaign, where they were known already):
+        the first flag with ``want`` is returned if any comes, else the first flag."""
         if self.gone:
             return Flag(FindingClass.CRASH, "crash:bridge.wire:unreachable", "the bridge is gone", {}, {})
         self._before = []
         first = self.probe("before the first command")
-        if first is not None:
+        if first is not None and (want is None or first.signature == want):
             return first
         for c in cmds:
             flag, _ = self.command(c)
@@ -319,9 +322,15 @@ class BridgeWireTarget:
             if dead is not None:
                 self._restart()
                 return dead
-            if flag is not None:
+            if flag is not None and (want is None or flag.signature == want):
                 return flag
-        return self.probe("after the last command's answer") if probe or self._before else None
+            first = first or flag
+        if probe or self._before:
+            flag = self.probe("after the last command's answer")
+            if flag is not None and (want is None or flag.signature == want):
+                return flag
+            first = first or flag
+        return first
 
     def close(self) -> None:
         self.iut.close()

@@ -215,8 +215,8 @@ def judge_window(case: Case, exp: Expected, w: Window, side: str = "left",
     if extra and before:
         b = before[0]
         return _flag(FindingClass.ACTUATION, f"accepted-{b.why}",
-                     f"the reference does not actuate a command ({b.reason}); the bridge wrote {len(extra)} valid "
-                     f"frame(s) for it", b.to_json(), w.to_json())
+                     f"the reference does not actuate a command ({b.reason}); {len(extra)} valid frame(s) more than "
+                     f"the next answer needs followed it", b.to_json(), w.to_json())
     if extra and exp.frames is None:
         return _flag(FindingClass.ACTUATION, f"accepted-{exp.why}",
                      f"the reference does not actuate this command ({exp.reason}); the bridge wrote "

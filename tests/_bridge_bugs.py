@@ -1,0 +1,49 @@
+"""A bridge program with one bug chosen by ``DEX3_BRIDGE_BUG``, for the oracles no wire mutant hits.
+
+    DEX3_BRIDGE_BUG=crash python -m tests._bridge_bugs --domain N --side left --tty PATH [--profile dex3]
+
+``dex3-conformance bridge`` with the reference frames, except for a valid command whose first
+motor has q > 0 (about half of them): ``crash`` prints a line on stderr and exits 3; ``hang``
+writes nothing; ``partial`` writes the frames less their last 7 bytes; ``header`` writes two noise
+bytes first; ``twice`` writes the frames twice (the second set answers nothing). Used by
+tests/test_fuzz_bridge_wire.py.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import Any
+
+
+def make_frames(profile_name: str) -> Any:
+    from conformance.bridge import cmd_to_frames
+    from conformance.codec.scaling import load_profile
+
+    profile = load_profile(profile_name)
+    bug = os.environ.get("DEX3_BRIDGE_BUG", "")
+
+    def frames(cmd: Any) -> list[bytes]:
+        out = cmd_to_frames(cmd, profile)
+        if not cmd.motor_cmd[0].q > 0:
+            return out
+        if bug == "crash":
+            print("bridge bug: crash on a command with q > 0", file=sys.stderr, flush=True)
+            os._exit(3)
+        if bug == "hang":
+            return []
+        if bug == "partial":
+            return [b"".join(out)[:-7]]
+        if bug == "header":
+            return [b"\x01\x02" + b"".join(out)]
+        if bug == "twice":
+            return out + out
+        return out
+
+    return frames
+
+
+if __name__ == "__main__":
+    from conformance.sim.bridge_cli import main
+
+    sys.exit(main(sys.argv[1:], make_frames, f"bridge bug {os.environ.get('DEX3_BRIDGE_BUG', '')}"))
