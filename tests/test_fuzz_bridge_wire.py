@@ -13,9 +13,13 @@ promotion of a bridge finding is refused with the reason. Every wait is bounded.
 from __future__ import annotations
 
 import json
+import os
 import random
+import select
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -160,8 +164,6 @@ def test_malformed_cdr_never_decodes_as_a_current_hand_cmd() -> None:
 
 
 def test_shrinking_deletes_commands_and_zeroes_values() -> None:
-    import time
-
     bad = _with_mode(_cmd(q=0.3, kp=0.7, kd=0.2), 4, 0x74)  # undefined status at motor 4
     cmds = [_cmd(q=0.1 * i) for i in range(9)] + [bad] + [_cmd(q=-0.1)]
 
@@ -306,3 +308,68 @@ def test_each_oracle_has_its_own_signature(tmp_path: Path, bug: str, signature: 
         assert "bridge bug: crash" in f.detail and "exit" in f.got
     if bug == "hang":
         assert f.got["waited_s"] >= 0.3
+
+
+def _relay(src: int, dst: int, stop: threading.Event) -> None:
+    while not stop.is_set():
+        r, _, _ = select.select([src], [], [], 0.05)
+        if r:
+            try:
+                data = os.read(src, 4096)
+            except OSError:
+                return
+            os.write(dst, data)
+
+
+@pytest.mark.dds
+def test_an_external_bridge_on_hardware_gets_only_paced_commands_inside_the_envelope(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The reference bridge started by the test on one pty of a relayed pair (what ``socat pty pty``
+    does); the harness reads the other, which it did not create: --allow-hardware, so every command
+    sent is a valid one inside conformance.safety's envelope, at most its rate."""
+    from conformance.adapters.dds_domain import free_domain
+    from conformance.adapters.pty import PtyPair
+    from conformance.fuzz import bridge_target
+    from conformance.fuzz.campaign import Campaign, CampaignConfig
+    from conformance.idl.cyclone_config import loopback_config
+    from conformance.safety import ENVELOPE
+
+    sent: list[tuple[float, Case]] = []
+    write = bridge_target.BridgeWireTarget._write
+
+    def recording(self: bridge_target.BridgeWireTarget, case: Case) -> float | None:
+        t = write(self, case)
+        sent.append((time.monotonic(), case))
+        return t
+
+    monkeypatch.setattr(bridge_target.BridgeWireTarget, "_write", recording)
+    domain = free_domain()
+    a, b = PtyPair(), PtyPair()
+    stop = threading.Event()
+    relay = threading.Thread(target=_relay, args=(a.master_fd, b.master_fd, stop), daemon=True)
+    relay.start()
+    env = dict(os.environ, CYCLONEDDS_URI=loopback_config(domain))
+    proc = subprocess.Popen([PY, "-m", "conformance", "bridge", "--domain", str(domain), "--side", "left", "--tty",
+                             a.peer_path], env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        assert proc.stdout is not None and json.loads(proc.stdout.readline())["event"] == "ready"
+        cfg = CampaignConfig(iut=f"dds:role=bridge,side=left,domain={domain}",
+                             iut_options={"tty": b.peer_path, "allow_hardware": True}, target="bridge", cases=60,
+                             batch=30, seed=0, findings=str(tmp_path / "f"), hardware=True, progress=False)
+        res = Campaign(cfg).run()
+        proc.terminate()
+        out, err = proc.communicate(timeout=15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate(timeout=15)
+        stop.set()
+        relay.join(2)
+        a.close()
+        b.close()
+    assert res.findings == [] and len(sent) >= 60
+    assert all(c.op == CMD_OP and ENVELOPE.violations(c.args["hand_cmd"], "left") == [] for _, c in sent)
+    gaps = [t2 - t1 for (t1, _), (t2, _) in zip(sent, sent[1:])]
+    assert min(gaps) >= 0.9 / ENVELOPE.rate_hz_max
+    stopped = json.loads(out.splitlines()[-1])
+    assert stopped["received"] == stopped["actuated"] == len(sent) and stopped["frames"] == 7 * len(sent), err
