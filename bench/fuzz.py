@@ -6,7 +6,10 @@ Targets on this 2-core machine: >= 5 000 cases/s in-process, >= 2 000 cases/s ov
 shim. Also measured: the stream reader through a real pty pair (streams/s), and a hand over DDS
 (``--target hand`` against the simulator: stateful steps/s with its real silences, and HandCmd_
 cases/s in bursts, each judged from the HandState_ samples received), in-process and as a child
-process (``sim:process``). DDS hand mutants are timed with ``--target hand``.
+process (``sim:process``). DDS hand mutants are timed with ``--target hand``. Bridge programs
+(``--target bridge`` on ``sim:bridge`` and on a bridge built on the C implementation): commands/s
+judged (HandCmd_ over DDS in, frames read back from the pty), beside the shim-op bridge figure;
+the bridge wire mutants are timed to their first finding (launch included).
 """
 
 from __future__ import annotations
@@ -111,6 +114,57 @@ def first_hand_finding(mutant: dict, limit_s: float) -> tuple[float | None, int]
     return (hit[0] if hit else None), r.cases
 
 
+def bridge_program_rates(iut: str, seconds: float, options: dict | None = None) -> tuple[float, float]:
+    """(commands/s judged by the bridge-program target alone, cases/s of a whole campaign with
+    generation, shrinking off): HandCmd_ over DDS in, frames read back from the pty and judged."""
+    from conformance.fuzz.bridge_campaign import BridgeWireCampaign
+
+    camp = BridgeWireCampaign(CampaignConfig(iut=iut, iut_options=options or {}, target="bridge", seed=0,
+                                             findings="/tmp/dex3-bench-f", progress=False, save=False))
+    pool: list = []
+    gen = camp.genome()
+    while len(pool) < 512:  # batches of generated variants: valid, boundary, invalid, raw CDR
+        pool += camp.batch(gen.example())
+    camp.open()
+    try:
+        t0, n = time.monotonic(), 0
+        while time.monotonic() - t0 < seconds:
+            obs = camp.target.run(pool[n % len(pool):][:64] or pool[:64])
+            flagged = [o.flag for o in obs if o.flag is not None]
+            if flagged:
+                raise SystemExit(f"{iut}: {flagged[0].signature}: {flagged[0].detail}")
+            n += len(obs)
+        alone = n / (time.monotonic() - t0)
+    finally:
+        camp.close()
+    whole = Campaign(CampaignConfig(iut=iut, iut_options=options or {}, target="bridge", budget_s=seconds, seed=0,
+                                    findings="/tmp/dex3-bench-f", progress=False, save=False, shrink_s=0)).run()
+    return alone, whole.cases_per_s
+
+
+def first_bridge_program_finding(mutant: dict, limit_s: float) -> tuple[float | None, int, str]:
+    """Seconds to the first finding of a bridge wire mutant (launch included), cases, signature."""
+    from conformance.adapters.dds_domain import free_domain
+    from conformance.fuzz.bridge_campaign import BridgeWireCampaign
+
+    spec = mutant["iut"].replace("{domain}", str(free_domain()))
+    launch = mutant["launch"].replace("{python}", sys.executable)
+    camp = BridgeWireCampaign(CampaignConfig(iut=spec, iut_options={"launch": launch, "cwd": str(ROOT)},
+                                             target="bridge", budget_s=limit_s, seed=0, shrink_s=0,
+                                             findings="/tmp/dex3-bench-f", progress=False, save=False))
+    t0, hit = time.monotonic(), []
+    collect = camp._collect
+
+    def timed(run: int) -> None:
+        if camp._pending and not hit:
+            hit.append((time.monotonic() - t0, sorted(camp._pending)[0]))
+            camp._gone = True  # stop at the first finding
+        collect(run)
+    camp._collect = timed  # type: ignore[method-assign]
+    r = camp.run()
+    return (hit[0][0] if hit else None), r.cases, (hit[0][1] if hit else "")
+
+
 def _took(t: float | None) -> str:
     return f"{t:.2f} s" if t is not None else "not found"
 
@@ -139,6 +193,17 @@ def main() -> int:
         steps, cmds = hand_steps(iut, stateful_s)
         print(f"{name:36} {steps:16.1f} {cmds:11.1f} {hand_bursts(iut, a.seconds):14,.0f}")
     print()
+    bridge_s = max(a.seconds, 6.0)  # a launch and discovery first: a few seconds say little
+    print(f"{'bridge program (DDS in, pty out)':36} {'commands/s judged':>18} {'campaign cases/s':>17}")
+    c_bridge = f"{py} -m tests._c_bridge --domain {{domain}} --side {{side}} --tty {{tty}} --profile {{profile}}"
+    from conformance.adapters.dds_domain import free_domain
+
+    for name, iut, opts in (("sim:bridge (reference, child process)", "sim:bridge", None),
+                            ("C implementation bridge (child)", f"dds:role=bridge,side=left,domain={free_domain()}",
+                             {"launch": c_bridge, "cwd": str(ROOT)})):
+        alone, whole = bridge_program_rates(iut, bridge_s, opts)
+        print(f"{name:36} {alone:18,.0f} {whole:17,.0f}")
+    print()
     if a.skip_mutants:
         return 0
     print(f"{'mutant':34} {'target':7} {'first finding':>13} {'cases':>7}")
@@ -155,6 +220,9 @@ def main() -> int:
     for m in [m for m in dds if m.get("role") == "hand"]:
         t, n = first_hand_finding(m, 30.0)
         print(f"{m['id']:34} {'hand':7} {_took(t):>13} {n:7}")
+    for m in [m for m in dds if m.get("role") == "bridge"]:
+        t, n, sig = first_bridge_program_finding(m, 60.0)
+        print(f"{m['id']:34} {'bridge':7} {_took(t):>13} {n:7}  {sig}")
     return 0
 
 

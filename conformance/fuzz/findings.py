@@ -58,6 +58,9 @@ class Finding:
     def summary(self) -> str:
         """One line: class, signature and the case in short."""
         args = self.case.get("args", self.case.get("chunks"))
+        if self.case.get("op") == "bridge.wire" and isinstance(args, dict):  # a bridge program: its size, its last command
+            cmds = args.get("commands") or [{}]
+            args = {"commands": len(args.get("commands") or []), "last": cmds[-1].get("args", cmds[-1])}
         text = json.dumps(args, sort_keys=True)
         return f"[{self.cls}] {self.signature}: {text[:160]}{'...' if len(text) > 160 else ''}"
 
