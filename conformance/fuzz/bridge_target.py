@@ -13,7 +13,9 @@ Every frame is matched to the command it answers (callers may rely on it):
 2. write the command's bytes on ``rt/dex3/<side>/cmd`` and stamp the time;
 3. a command the reference does not actuate is not waited for: the bridge handles commands in
    order, so whatever it writes for it comes ahead of the next valid command's answer (or in the
-   quiet window that ends a batch). For a command the reference actuates, the line is read until
+   quiet window that ends a batch). Two such commands in a row get a valid *marker* command
+   between them (:meth:`BridgeWireTarget.marker`), so frames are always blamed on one command.
+   For a command the reference actuates, the line is read until
    the frames end with its 7 reference frames (or a declared variant's), or the line has been
    idle for ``idle_s`` after the first byte, or ``deadline_s`` has passed with no byte at all
    (then: ``hang``). A partial frame left at the end is waited for up to the serial adapter's
@@ -43,6 +45,7 @@ from conformance.adapters.spec import IutSpecError, open_iut, split_spec
 from conformance.codec.scaling import ScalingProfile, load_profile
 from conformance.fuzz.bridge_wire import (
     CDR_OP,
+    CMD_OP,
     Expected,
     Window,
     expected_for,
@@ -54,6 +57,7 @@ from conformance.fuzz.bridge_wire import (
 from conformance.fuzz.cases import Case
 from conformance.fuzz.oracles import FindingClass, Flag
 from conformance.fuzz.targets import Observation
+from conformance.idl.jsonmap import hand_cmd_to_json
 
 DEADLINE_S = 2.0  # no byte at all this long after a valid command: hang (--timeout)
 IDLE_S = 0.02  # an answer that has started is over once the line is idle this long
@@ -114,6 +118,7 @@ class BridgeWireTarget:
         self._expected: dict[str, Expected] = {}
         self._before: list[Expected] = []  # commands sent that must not actuate, not judged yet
         self._last_batch: list[Case] = []
+        self._marker: Case | None = None
         self._open()
 
     # -- the IUT -----------------------------------------------------------------------------
@@ -246,12 +251,15 @@ class BridgeWireTarget:
         not actuate sent since the last window); one that must not actuate is judged by the next
         window (the bridge answers in order), so it costs no waiting of its own."""
         exp = self.expected(case)
+        marked: tuple[Flag | None, Window | None] = (None, None)
+        if exp.frames is None and self._before:
+            marked = self.command(self.marker())  # at most one pending: frames are blamed on the right one
         t0 = self._write(case)
         if t0 is None:
-            return None, None
+            return marked
         if exp.frames is None:
             self._before.append(exp)
-            return None, None
+            return marked
         w = Window()
         self._collect(w, t0, self.deadline_s, [exp.frames, *exp.variants.values()])
         flag = judge_window(case, exp, w, self.side, self._before)
@@ -259,6 +267,18 @@ class BridgeWireTarget:
         if flag is not None:
             self._collect(w, time.monotonic(), self.idle_s)  # drain: the next command starts clean
         return flag, w
+
+    def marker(self) -> Case:
+        """The valid command sent between two commands that must not actuate (every motor LOCK,
+        values zero, timeout bit clear): its answer ends the first one's window, so each command's
+        frames are blamed on it alone. Sent by rule, so a replayed program sends it again."""
+        if self._marker is None:
+            from conformance.idl.types import STATUS_LOCK, make_hand_cmd
+
+            self._marker = Case(CMD_OP, {"profile": self.profile_arg,
+                                         "hand_cmd": hand_cmd_to_json(make_hand_cmd(status=STATUS_LOCK, timeout=False))},
+                                ("marker",))
+        return self._marker
 
     def probe(self, when: str) -> Flag | None:
         """A quiet window of ``probe_s``: judges the commands still pending, and frames nobody asked for."""

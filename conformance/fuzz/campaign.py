@@ -123,6 +123,9 @@ class Campaign:
         if (cfg.accepts or cfg.pace_hz) and not (cfg.target == "bridge" and _bridge_program(cfg.iut)):
             raise ValueError("--accept and --pace apply to --target bridge on a bridge program (dds:role=bridge or "
                              "sim:bridge)")
+        if cfg.target in ("codec", "reader") and _bridge_program(cfg.iut):
+            raise ValueError(f"{cfg.iut} is a bridge program (HandCmd_ over DDS in, frames on a serial line out): "
+                             "fuzz it with --target bridge")
         if cfg.accepts:
             from conformance.suite.oracle import parse_variant
 
