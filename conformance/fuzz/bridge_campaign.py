@@ -72,6 +72,8 @@ def malformed_cdr(case: Case, how: str, rng: random.Random) -> Case:
 class BridgeWireCampaign(Campaign):
     """``Campaign`` with the bridge program as its target (see the module docstring)."""
 
+    hypothesis_shrinks = False  # every example costs real time on a real line: findings are shrunk below
+
     def open(self) -> None:
         cfg = self.cfg
         self.target = BridgeWireTarget(cfg.iut, cfg.iut_options, side=cfg.side, profile=cfg.profile,
@@ -137,8 +139,6 @@ class BridgeWireCampaign(Campaign):
         """(case, its flag, finished): see the module docstring."""
         cmds, probe = program_commands(case), bool(case["args"].get("probe"))
         sig = flag.signature
-        if sig.startswith("crash:"):
-            self.target._restart() if self.target._crashed() else None
         deadline = time.monotonic() + max(0.0, self.cfg.shrink_s)
         live = Shrinker(lambda c: self.target.run_program(c, probe, sig), sig, deadline)
         small, finished = live.shrink(cmds)

@@ -102,6 +102,8 @@ class Progress:
 
 
 class Campaign:
+    hypothesis_shrinks = True  # False: a subclass shrinks its findings itself (bridge programs: real time)
+
     def __init__(self, cfg: CampaignConfig) -> None:
         if cfg.target not in TARGETS:
             raise ValueError(f"target must be one of {TARGETS}, not {cfg.target!r}")
@@ -239,6 +241,8 @@ class Campaign:
     def _test(self, run: int, examples: int) -> Any:
         base = settings_profile(self.cfg.mode)
         phases = (Phase.reuse,) if self.cfg.replay_database_only else base.phases
+        if not self.hypothesis_shrinks:
+            phases = tuple(p for p in phases if p is not Phase.shrink)
         s = settings(base, max_examples=examples, database=self.database, phases=phases)
 
         @s
