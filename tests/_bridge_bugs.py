@@ -5,7 +5,9 @@
 ``dex3-conformance bridge`` with the reference frames, except for a valid command whose first
 motor has q > 0 (about half of them): ``crash`` prints a line on stderr and exits 3; ``hang``
 writes nothing; ``partial`` writes the frames less their last 7 bytes; ``header`` writes two noise
-bytes first; ``twice`` writes the frames twice (the second set answers nothing). Used by
+bytes first; ``twice`` writes the frames twice (the second set answers nothing). ``lenient``
+decodes HandCmd_ samples leniently instead (bytes after the declared sequence and reserve are
+ignored), as a hand-written CDR decoder might, and actuates what it read. Used by
 tests/test_fuzz_bridge_wire.py.
 """
 
@@ -43,7 +45,21 @@ def make_frames(profile_name: str) -> Any:
     return frames
 
 
+def lenient_decode(self: Any) -> Any:
+    """The strict reference decoding of the sample cut after its sequence and reserve."""
+    from conformance.idl import cdr
+    from conformance.idl.types import HandCmd_
+
+    n = int.from_bytes(self.cdr[4:8], "little")
+    return cdr.decode(HandCmd_, self.cdr[:8 + 28 * n + 16])
+
+
 if __name__ == "__main__":
     from conformance.sim.bridge_cli import main
+
+    if os.environ.get("DEX3_BRIDGE_BUG") == "lenient":
+        from conformance.adapters.dds_link import DdsSample
+
+        DdsSample.decode = lenient_decode  # type: ignore[method-assign]
 
     sys.exit(main(sys.argv[1:], make_frames, f"bridge bug {os.environ.get('DEX3_BRIDGE_BUG', '')}"))

@@ -287,6 +287,7 @@ BUGS = [
     ("partial", "protocol-error:bridge.wire:partial"),
     ("header", "protocol-error:bridge.wire:bad-header"),
     ("twice", "unsolicited:bridge.wire:frames-while-idle"),
+    ("lenient", "actuation-on-invalid:bridge.wire:accepted-cdr"),
 ]
 
 
@@ -294,16 +295,22 @@ BUGS = [
 @pytest.mark.parametrize(("bug", "signature"), BUGS, ids=[b[0] for b in BUGS])
 def test_each_oracle_has_its_own_signature(tmp_path: Path, bug: str, signature: str) -> None:
     from conformance.adapters.dds_domain import free_domain
-    from conformance.fuzz.campaign import Campaign, CampaignConfig
+    from conformance.fuzz.bridge_campaign import BridgeWireCampaign
+    from conformance.fuzz.campaign import CampaignConfig
 
     iut = _spec("tests._bridge_bugs", free_domain())
     cfg = CampaignConfig(iut=iut, iut_options={"env": {"DEX3_BRIDGE_BUG": bug}, "cwd": str(ROOT)}, target="bridge",
-                         cases=150, seed=0, findings=str(tmp_path / "f"), timeout=0.3, shrink_s=10.0, progress=False)
-    res = Campaign(cfg).run()
+                         cases=400 if bug == "lenient" else 150, seed=0, findings=str(tmp_path / "f"), timeout=0.3,
+                         shrink_s=10.0, progress=False)
+    camp = BridgeWireCampaign(cfg)
+    res = camp.run()
     sigs = {f.signature: f for f in res.findings}
     assert signature in sigs, sorted(sigs)
     f = sigs[signature]
     assert len(f.case["args"]["commands"]) <= 2, f.case
+    if bug == "lenient":  # raw CDR went out; what Cyclone's writer refuses is counted, never judged
+        assert f.case["args"]["commands"][-1]["op"] == "bridge.cdr", f.case
+        assert camp.target.refused > 0
     if bug == "crash":
         assert "bridge bug: crash" in f.detail and "exit" in f.got
     if bug == "hang":

@@ -3,7 +3,7 @@
 The generation is the shim-op bridge target's: each Hypothesis example draws a HandCmd_ request
 (valid, boundary, invalid by count, mode or NaN/inf; ``conformance.fuzz.strategies``) and a seed,
 and :func:`~conformance.fuzz.expand.expand` makes a batch of variants of it; a quarter of the
-examples are turned into raw CDR instead (:func:`malformed_cdr`: a sequence length that lies, a
+examples draw a valid command whose batch is turned into raw CDR instead (:func:`malformed_cdr`: a sequence length that lies, a
 truncated sequence, trailing bytes, the legacy layout, another encapsulation, flipped bytes).
 The batch is sent to the bridge program in lockstep (``conformance.fuzz.bridge_target``).
 
@@ -36,7 +36,7 @@ from conformance.fuzz.cases import Case
 from conformance.fuzz.expand import expand
 from conformance.fuzz.findings import Finding
 from conformance.fuzz.oracles import Flag
-from conformance.fuzz.strategies import target_requests
+from conformance.fuzz.strategies import hand_cmds, profile_arg, target_requests
 
 CDR_SHARE = 0.25  # of the drawn examples: their batch is written as malformed raw CDR
 
@@ -85,8 +85,11 @@ class BridgeWireCampaign(Campaign):
     def genome(self) -> st.SearchStrategy[tuple[Any, int]]:
         base = target_requests("bridge", self.profile, self.ops)
         if not self.cfg.hardware:  # on hardware only valid commands inside the envelope are sent
+            # malformed bytes of a command that would be valid: a lenient decoder then actuates
+            arg = profile_arg(self.profile)
+            valid = hand_cmds(self.profile).map(lambda c: Case(CMD_OP, {"profile": arg, "hand_cmd": c}))
             how = st.sampled_from(CDR_HOWS)
-            cdr = st.tuples(base, how).map(lambda t: Case(t[0].op, t[0].args, t[0].tags + ("cdr:" + t[1],)))
+            cdr = st.tuples(valid, how).map(lambda t: Case(t[0].op, t[0].args, t[0].tags + ("cdr:" + t[1],)))
             base = st.one_of(base, base, base, cdr)  # CDR_SHARE of the examples
         return st.tuples(base, st.integers(0, 2**32 - 1))
 
