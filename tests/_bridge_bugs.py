@@ -7,7 +7,8 @@ motor has q > 0 (about half of them): ``crash`` prints a line on stderr and exit
 writes nothing; ``partial`` writes the frames less their last 7 bytes; ``header`` writes two noise
 bytes first; ``twice`` writes the frames twice (the second set answers nothing). ``lenient``
 decodes HandCmd_ samples leniently instead (bytes after the declared sequence and reserve are
-ignored), as a hand-written CDR decoder might, and actuates what it read. Used by
+ignored), as a hand-written CDR decoder might, and actuates what it read. ``slow`` answers
+right but 0.15 s late (inside the deadline: no finding). Used by
 tests/test_fuzz_bridge_wire.py.
 """
 
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from typing import Any
 
 
@@ -40,6 +42,8 @@ def make_frames(profile_name: str) -> Any:
             return [b"\x01\x02" + b"".join(out)]
         if bug == "twice":
             return out + out
+        if bug == "slow":  # late but inside the deadline: no bug at all
+            time.sleep(0.15)
         return out
 
     return frames

@@ -292,6 +292,18 @@ BUGS = [
 
 
 @pytest.mark.dds
+def test_a_late_answer_inside_the_deadline_is_no_finding(tmp_path: Path) -> None:
+    from conformance.adapters.dds_domain import free_domain
+    from conformance.fuzz.campaign import Campaign, CampaignConfig
+
+    cfg = CampaignConfig(iut=_spec("tests._bridge_bugs", free_domain()),
+                         iut_options={"env": {"DEX3_BRIDGE_BUG": "slow"}, "cwd": str(ROOT)}, target="bridge",
+                         cases=64, batch=32, seed=0, findings=str(tmp_path / "f"), progress=False)
+    res = Campaign(cfg).run()
+    assert res.findings == [] and res.cases >= 64
+
+
+@pytest.mark.dds
 @pytest.mark.parametrize(("bug", "signature"), BUGS, ids=[b[0] for b in BUGS])
 def test_each_oracle_has_its_own_signature(tmp_path: Path, bug: str, signature: str) -> None:
     from conformance.adapters.dds_domain import free_domain

@@ -309,8 +309,10 @@ class BridgeWireTarget:
                 out.append(Observation(self._program(cases[:k] or previous), dead, "bridge.wire:crash"))
                 self._restart()
                 return out
+            refused = self.refused
             flag, w = self.command(c)
-            behaviour = f"bridge.wire:{self.expected(c).why}:{'frames' if w and w.frames else 'none'}"
+            behaviour = f"bridge.wire:{self.expected(c).why}:" + \
+                ("refused-by-writer" if self.refused > refused else "frames" if w and w.frames else "none")
             dead = self._crashed()  # died answering this command (a hang then is the crash)
             if dead is not None:
                 out.append(Observation(self._program(cases[:k + 1]), dead, "bridge.wire:crash"))
