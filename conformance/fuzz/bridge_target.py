@@ -17,7 +17,8 @@ Every frame is matched to the command it answers (callers may rely on it):
    between them (:meth:`BridgeWireTarget.marker`), so frames are always blamed on one command.
    For a command the reference actuates, the line is read until
    the frames end with its 7 reference frames (or a declared variant's), or the line has been
-   idle for ``idle_s`` after the first byte, or ``deadline_s`` has passed with no byte at all
+   idle after the first byte for ``idle_s`` (0.1 s; ``DONE_IDLE_S``, 0.02 s, once 7 frames or more
+   have come), or ``deadline_s`` has passed with no byte at all
    (then: ``hang``). A partial frame left at the end is waited for up to the serial adapter's
    ``frame_timeout`` and then reported (``partial``). Every read is stamped (``frame_t_s``);
 4. the window is judged (:func:`conformance.fuzz.bridge_wire.judge_window`: frames ahead of the
@@ -30,9 +31,9 @@ Before and after each command the launched process is checked: an exit is a ``cr
 with its output tail, and the bridge is launched again for the rest of the campaign.
 
 What the timing cannot tell (documented, not guessed): frames that come more than ``idle_s``
-after the previous frame of the same answer, or later than ``probe_s`` after the last command,
-are counted in the next window (a valid bridge on loopback answers in well under a millisecond:
-docs/performance.md).
+after the previous frame of the same answer (``DONE_IDLE_S`` once it has 7 or more), or later
+than ``probe_s`` after the last command, are counted in the next window (a valid bridge on
+loopback answers in about a millisecond: docs/performance.md).
 """
 
 from __future__ import annotations
@@ -60,7 +61,8 @@ from conformance.fuzz.targets import Observation
 from conformance.idl.jsonmap import hand_cmd_to_json
 
 DEADLINE_S = 2.0  # no byte at all this long after a valid command: hang (--timeout)
-IDLE_S = 0.02  # an answer that has started is over once the line is idle this long
+IDLE_S = 0.1  # an answer short of its frames is over once the line is idle this long (a stalled writer)
+DONE_IDLE_S = 0.02  # ... and one with all of them (wrong ones: no frame can end it early) after this
 PROBE_S = 0.05  # the quiet window that ends a batch or program
 MAX_RESTARTS = 50  # relaunches of a crashed bridge per campaign
 
@@ -223,10 +225,10 @@ class BridgeWireTarget:
         n = len(done[0]) if done else 0
         while True:
             now = time.monotonic()
-            wait = self.idle_s if started else end - now
+            wait = (DONE_IDLE_S if len(w.frames) >= n else self.idle_s) if started else end - now
             if wait <= 0:
                 break
-            got = self.serial.read(frames=1, timeout=wait, idle=self.idle_s)
+            got = self.serial.read(frames=1, timeout=wait, idle=min(wait, self.idle_s))
             now = time.monotonic()
             if got.chunks:
                 started = True
