@@ -16,6 +16,7 @@ import json
 import os
 import random
 import select
+import shutil
 import subprocess
 import sys
 import threading
@@ -272,12 +273,18 @@ def test_each_bridge_wire_mutant_is_found_within_its_budget(tmp_path: Path, muta
     rep = subprocess.run([PY, "-m", "conformance", "fuzz", "--findings", str(tmp_path / "f"), "replay", f.id],
                          cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert rep.returncode == 1 and f"reproduces: [{f.cls}] {signature}" in rep.stdout, rep.stdout + rep.stderr
-    # promotion: a single command maps onto the bridge vector request; no bridge vector file here yet
-    pro = subprocess.run([PY, "-m", "conformance", "vectors", "promote", "--findings", str(tmp_path / "f"), f.id],
-                         cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert pro.returncode == 2 and "cannot promote" in pro.stderr, pro.stderr
-    assert ("bridge vector file" in pro.stderr) if len(f.case["args"]["commands"]) == 1 else \
-        ("single-command" in pro.stderr)
+    # promotion (into a copy of the vectors): a single command maps onto the bridge vector request,
+    # which a bridge vector file takes if there is one; several commands are refused as such
+    vectors = tmp_path / "vectors"
+    shutil.copytree(ROOT / "vectors", vectors)
+    pro = subprocess.run([PY, "-m", "conformance", "vectors", "promote", "--findings", str(tmp_path / "f"),
+                          "--vectors", str(vectors), f.id], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    if len(f.case["args"]["commands"]) > 1:
+        assert pro.returncode == 2 and "single-command" in pro.stderr, pro.stderr
+    elif list(vectors.glob("bridge*.json")):
+        assert pro.returncode == 0 and f"promoted finding {f.id}" in pro.stdout, pro.stdout + pro.stderr
+    else:
+        assert pro.returncode == 2 and "no bridge vector file" in pro.stderr, pro.stderr
 
 
 # The oracles no wire mutant hits, with tests/_bridge_bugs.py: (bug, signature)
