@@ -174,3 +174,26 @@ def test_a_run_without_its_vectors_is_an_incomplete_installation_not_conformant(
     assert proc.returncode == 2, proc.stdout[-3000:] + proc.stderr[-2000:]
     assert "INCOMPLETE INSTALLATION" in proc.stdout and "CONFORMANT" not in proc.stdout.replace("NOT CONFORMANT", "")
     assert "VEC-001" in proc.stdout and "no golden vector file mode.json" in proc.stdout
+
+
+def test_installed_vectors_for_a_profile_of_ones_own(user: dict[str, object]) -> None:
+    """Issue 19 from an installed wheel: generate the vectors of a user profile (rotor side, gear
+    ratio 10, nearest-even, strict), then run a Python shim under that profile with them: no VEC
+    check is skipped, and the profile-dependent files carry the profile."""
+    home = Path(str(user["home"]))
+    text = (ROOT / "conformance" / "data" / "profiles" / "dex3.toml").read_text("utf-8")
+    for key, value in (("name", '"my-rotor"'), ("side", '"rotor"'), ("gear_ratio", "10.0"),
+                       ("rounding", '"nearest-even"'), ("saturation", '"strict"')):
+        text = re.sub(rf"^{key} = .*$", f"{key} = {value}", text, count=1, flags=re.M)
+    (home / "my-rotor.toml").write_text(text, "utf-8")
+    gen = _installed(user, "vectors", "generate", "--profile", "my-rotor.toml", "--out", "my-vectors")
+    assert gen.returncode == 0, gen.stdout[-2000:] + gen.stderr[-2000:]
+    scaling = json.loads((home / "my-vectors" / "scaling_my-rotor.json").read_text())
+    assert scaling["profile"]["name"] == "my-rotor"
+    python = Path(str(user["bin"])) / "python"
+    proc = _installed(user, "run", "--iut", f"process:{shlex.quote(str(python))} -m conformance.shim_server",
+                      "--profile", "my-rotor.toml", "--vectors", "my-vectors", "-k", "VEC", "--no-progress",
+                      "--report-json", "rotor.json")
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
+    report = json.loads((home / "rotor.json").read_text())
+    assert report["counts"]["skipped"] == 0 and {r["id"] for r in report["results"]} >= {"VEC-004", "VEC-007"}
