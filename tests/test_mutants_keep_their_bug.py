@@ -136,6 +136,41 @@ def _degrees(name: str, mp: pytest.MonkeyPatch) -> tuple[Any, Any]:
     return _mod(name).state_values(s, params)[2], model.state_values(s, params)[2]  # motor 0's q
 
 
+def _beyond_limit(name: str, mp: pytest.MonkeyPatch) -> tuple[tuple[bool, bool], tuple[bool, bool]]:
+    """(motor 0's target beyond its upper limit, its position there 1 s later) after a command to
+    0.5 rad past the limit: the mutant's ``_inside`` patched into the model as its program does,
+    and the model as it is."""
+    from dataclasses import replace
+
+    from conformance.hand.model import limits
+    from conformance.sim import model
+
+    def drive() -> tuple[bool, bool]:
+        params = model.SimParams(side="left")
+        hi = limits("left")[1][0]
+        g = grip("left")
+        cmd = replace(g, motor_cmd=[replace(m, q=hi + 0.5) if i == 0 else m for i, m in enumerate(g.motor_cmd)])
+        s = model.advance(model.apply_command(model.initial_state(params), cmd, 0, params), NS, params)
+        return s.motors[0].target > hi, s.motors[0].q > hi
+
+    return _patched(model, "_inside", _mod(name)._inside, mp, drive), drive()
+
+
+def _state_topics(name: str, mp: pytest.MonkeyPatch) -> tuple[Any, Any]:
+    """The left hand's state topics as the run's default (the seed's name) asks for them."""
+    from conformance.sim import node
+
+    return _mod(name).sim_state_topics("left", "seed"), node.sim_state_topics("left", "seed")
+
+
+def _headers(name: str, mp: pytest.MonkeyPatch) -> tuple[Any, Any]:
+    """Each frame's first two bytes and whether its CRC word matches its own first 16 bytes."""
+    def answer(make: Callable[[str], Callable[[Any], list[bytes]]]) -> list[Any]:
+        return sorted({(f[:4], _crc_ok(f)) for f in _frames(make, [grip("left")])[0]})
+
+    return answer(_mod(name).make_frames), answer(_reference_make)
+
+
 # mutant id -> (a function giving (the mutant's answer, the correct piece's answer), the declared
 # answer of the mutant). The correct piece must not give the declared answer.
 BUGS: dict[str, tuple[Callable[[str, pytest.MonkeyPatch], tuple[Any, Any]], Any]] = {
@@ -147,6 +182,7 @@ BUGS: dict[str, tuple[Callable[[str, pytest.MonkeyPatch], tuple[Any, Any]], Any]
     "driver_six_motors": (_driver(lambda c: len(c.motor_cmd)), 6),
     "driver_mode_garbage": (_driver(lambda c: [m.mode >> 4 & 7 for m in c.motor_cmd]), [1, 7, 1, 7, 1, 7, 1]),
     "driver_uint8_mode": (_driver(lambda c: _ids_are_the_reference(type(c))), False),
+    "driver_mode_ids_shifted": (_driver(lambda c: [m.mode & 0x0F for m in c.motor_cmd]), [1, 2, 3, 4, 5, 6, 7]),
     "driver_sides_swapped": (lambda name, mp: (_mod(name).topic_side("left"), "left"), "right"),
     "driver_publishes_on_change": (
         # the bug is in how it publishes (fixtures/mutants/_driver.py run(on_change=True)): one
@@ -163,6 +199,9 @@ BUGS: dict[str, tuple[Callable[[str, pytest.MonkeyPatch], tuple[Any, Any]], Any]
     "hand_reports_degrees": (_degrees, math.degrees(0.25)),
     "hand_never_drives": (lambda name, mp: (_q_after(_mod(name)._respond), _q_after(_sim()._respond)), 0.0),
     "hand_state_stalls": (_stalls, 0.5),
+    "hand_no_clamp": (_beyond_limit, (True, True)),
+    "hand_state_other_side": (_state_topics, ("rt/dex3/right/state",)),
+    "hand_state_lf_family": (_state_topics, ("rt/lf/dex3/left/state",)),
     "bridge_wire_urdf_order": (_handler_bridge(lambda out: (sorted(out[0]), out[0] == sorted(out[0], key=lambda f: f[4:6])),
                                                lambda: [grip("left")]),
                                (sorted(_frames(_reference_make, [grip("left")])[0]), False)),
@@ -171,6 +210,8 @@ BUGS: dict[str, tuple[Callable[[str, pytest.MonkeyPatch], tuple[Any, Any]], Any]
     "bridge_wire_stale_crc": (lambda name, mp: ([_crc_ok(f) for f in _frames(_mod(name).make_frames, _moved_cmds())[1]],
                                                 [_crc_ok(f) for f in _frames(_reference_make, _moved_cmds())[1]]),
                               [True] + [False] * 6),  # motor 0 sits at q = 0, so its frame did not change
+    # FE EF on every frame, the CRC computed over it (so only the header is wrong)
+    "bridge_wire_bad_header": (_headers, [("feef", True)]),
 }
 
 
