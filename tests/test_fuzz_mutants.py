@@ -18,9 +18,13 @@ C_SHIM = ROOT / "fixtures" / "c" / "build" / "dex3_shim"
 C_SHIM_KNOWN = {"differential:hand_cmd.decode:error-invalid", "differential:hand_state.decode:error-invalid"}
 
 
+# the stream-reader mutants (a Reader, not a shim Handler): judged by the reader target below
+READERS = sorted(p.stem for p in MUTANTS.glob("fuzz_reader_*.py"))
+
+
 def _mutants():
     listed = tomllib.loads((MUTANTS / "mutants.toml").read_text())["mutant"]
-    own = [{"id": p.stem} for p in sorted(MUTANTS.glob("fuzz_*.py")) if p.stem != "fuzz_reader_skips"]
+    own = [{"id": p.stem} for p in sorted(MUTANTS.glob("fuzz_*.py")) if p.stem not in READERS]
     return listed + own
 
 
@@ -47,10 +51,11 @@ def test_every_mutant_is_found_within_the_budget(m, tmp_path):
     assert r.findings, f"{m['id']} survived {r.cases} cases"
 
 
-def test_the_stream_reader_mutant_is_found(tmp_path):
-    r = Campaign(CampaignConfig(iut="python:fixtures.mutants.fuzz_reader_skips:Reader", target="reader",
+@pytest.mark.parametrize("name", READERS)
+def test_the_stream_reader_mutants_are_found(name, tmp_path):
+    r = Campaign(CampaignConfig(iut=f"python:fixtures.mutants.{name}:Reader", target="reader",
                                 cases=400, seed=0, findings=str(tmp_path), progress=False)).run()
-    assert r.findings
+    assert r.findings, f"{name} survived {r.cases} cases"
 
 
 CORRECT = {
