@@ -198,6 +198,17 @@ def test_a_hand_that_does_not_clamp_fails_state_003_with_the_diagnosis() -> None
     assert ok.verdict == "passed" and ok.measurements["commands_beyond_limits"] > 0
 
 
+def test_a_hand_reporting_degrees_is_not_blamed_for_a_missing_clamp() -> None:
+    """Its positions lie far beyond the limits and beyond every commanded target: not following
+    a target past the limit, so STATE-002/003 fail without the clamp diagnosis."""
+    degrees = [(t, _state([math.degrees(m["q"]) for m in s["motor_state"]])) for t, s in _tracking()]
+    for check_id in ("STATE-002", "STATE-003"):
+        v = observation_impl(check_id)(_hand_obs(degrees), CTX)
+        assert v.verdict == "failed" and "clamp" not in (v.diagnosis or ""), (check_id, v.diagnosis)
+    v = observation_impl("STATE-002")(_hand_obs(degrees), CTX)
+    assert "approach and settle" in v.diagnosis
+
+
 @pytest.mark.parametrize("curve", [_first_order, _second_order, _dead_band_rate_limit])
 @pytest.mark.parametrize("check_id", ["STATE-002", "STATE-003"])
 def test_hands_that_are_not_first_order_approach_and_settle(curve, check_id: str) -> None:

@@ -84,8 +84,12 @@ def _clamped(side: str, target: list[float]) -> list[float]:
 
 
 def _unclamped(q: float, commanded: float, limit: float) -> bool:
-    """q lies past the limit a commanded target beyond it was clamped to, on the target's side."""
-    return commanded != limit and (commanded < limit and q < limit or commanded > limit and q > limit)
+    """q lies past the limit a commanded target beyond it was clamped to, on the target's side, and
+    near that target: no farther from it than the limit is (an overshoot of up to 100 %). A q far
+    beyond the commanded target is not following it: a unit or scale error (degrees, say) is not
+    diagnosed as a missing clamp."""
+    past = commanded < limit and q < limit or commanded > limit and q > limit
+    return commanded != limit and past and abs(q - commanded) <= abs(commanded - limit)
 
 
 @observation_check("STATE-002")
