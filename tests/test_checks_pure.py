@@ -209,6 +209,28 @@ def test_a_hand_reporting_degrees_is_not_blamed_for_a_missing_clamp() -> None:
     assert "approach and settle" in v.diagnosis
 
 
+@pytest.mark.parametrize("ends_near_the_target", [True, False])
+def test_the_clamp_is_blamed_by_where_the_joint_ends_its_phase(ends_near_the_target: bool) -> None:
+    """A correct hand except in the first phase commanding joint 0 below its limit: joint 0 is
+    first seen at the commanded target, past the limit; then it stays there (a missing clamp) or
+    goes far beyond every target (degrees): only the first is blamed on the clamp."""
+    p = plan_for("hand", "left")
+    start = next(c.at_s for c in p.commands if c.msg["motor_cmd"][0]["q"] < LO[0])
+    phase_end = next(c.at_s for c in p.commands if c.at_s > start and c.msg["motor_cmd"][0]["q"] >= LO[0])
+    commanded = next(c.msg["motor_cmd"][0]["q"] for c in p.commands if c.at_s == start)
+    states, first = [], True
+    for t, m in _tracking():
+        if start < t <= phase_end:
+            q = [x["q"] for x in m["motor_state"]]
+            q[0] = commanded if first or ends_near_the_target else math.degrees(LO[0])
+            first, m = False, _state(q)
+        states.append((t, m))
+    for check_id in ("STATE-002", "STATE-003"):
+        v = observation_impl(check_id)(_hand_obs(states), CTX)
+        assert v.verdict == "failed", check_id
+        assert ("without clamping" in (v.diagnosis or "")) is ends_near_the_target, (check_id, v.diagnosis)
+
+
 @pytest.mark.parametrize("curve", [_first_order, _second_order, _dead_band_rate_limit])
 @pytest.mark.parametrize("check_id", ["STATE-002", "STATE-003"])
 def test_hands_that_are_not_first_order_approach_and_settle(curve, check_id: str) -> None:

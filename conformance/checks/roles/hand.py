@@ -85,11 +85,31 @@ def _clamped(side: str, target: list[float]) -> list[float]:
 
 def _unclamped(q: float, commanded: float, limit: float) -> bool:
     """q lies past the limit a commanded target beyond it was clamped to, on the target's side, and
-    near that target: no farther from it than the limit is (an overshoot of up to 100 %). A q far
-    beyond the commanded target is not following it: a unit or scale error (degrees, say) is not
-    diagnosed as a missing clamp."""
+    near that target: no farther from it than the limit is (an overshoot of up to 100 %)."""
     past = commanded < limit and q < limit or commanded > limit and q > limit
     return commanded != limit and past and abs(q - commanded) <= abs(commanded - limit)
+
+
+def _phases(sent: list[Sample], end: float) -> list[tuple[float, float, list[float]]]:
+    """(start, end, commanded q) for each run of identical commanded targets."""
+    phases: list[tuple[float, float, list[float]]] = []
+    for k, s in enumerate(sent):
+        target = [num(m.get("q")) for m in s.msg.get("motor_cmd", [])]
+        until = sent[k + 1].t if k + 1 < len(sent) else end
+        if phases and phases[-1][2] == target:
+            phases[-1] = (phases[-1][0], until, target)
+        else:
+            phases.append((s.t, until, target))
+    return phases
+
+
+def _follows_past_limit(inside: list[Sample], i: int, commanded: float, limit: float) -> bool:
+    """Joint i ends its phase (the last state of ``inside``) past the limit, near the commanded
+    target beyond it (:func:`_unclamped`): a hand that does not clamp. Judged at the phase's end,
+    not at the first bad state: a hand reporting degrees passes near such a target on its way
+    (and is not following it), but ends far from it."""
+    q = _q(inside[-1])
+    return i < len(q) and _unclamped(q[i], commanded, limit)
 
 
 @observation_check("STATE-002")
@@ -104,16 +124,8 @@ def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     if not sent:
         return ObservationVerdict("skipped", "the harness sent no commands in this observation")
     motion = Motion.from_params(ctx.params)
-    phases: list[tuple[float, float, list[float]]] = []
-    for k, s in enumerate(sent):
-        target = [num(m.get("q")) for m in s.msg.get("motor_cmd", [])]
-        end = sent[k + 1].t if k + 1 < len(sent) else obs.window[1]
-        if phases and phases[-1][2] == target:
-            phases[-1] = (phases[-1][0], end, target)
-        else:
-            phases.append((s.t, end, target))
     judged = settled = 0
-    for start, end, commanded in phases:
+    for start, end, commanded in _phases(sent, obs.window[1]):
         inside = [s for s in states if start < s.t <= end]
         if not inside:
             continue
@@ -132,7 +144,7 @@ def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
                             f"{d:.3f} rad from it {since:.2f} s after it was set, farther than the {d0[i]:.3f} rad "
                             f"it started from plus {motion.approach_tolerance} rad")
                     diag = "the joint does not approach and settle at the commanded position"
-                    if _unclamped(q, commanded[i], target[i]):
+                    if _follows_past_limit(inside, i, commanded[i], target[i]):
                         diag = (f"the hand follows a target beyond the joint limit ({commanded[i]:.3f}) without "
                                 f"clamping it to {target[i]} (P-HAND-3)")
                     return ObservationVerdict("failed", f"joint {i} ({HAND.joints[i]}): target {target[i]:.3f}"
@@ -164,14 +176,17 @@ def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     sent = obs.sent()
     beyond = sum(any(not lo[i] <= num(m.get("q")) <= hi[i] for i, m in enumerate(c.msg.get("motor_cmd", [])[:HAND.motors]))
                  for c in sent)
+    phases = _phases(sent, obs.window[1])
     for k, s in enumerate(states):
         for i, q in enumerate(_q(s)[:HAND.motors]):
             if not lo[i] - tol <= q <= hi[i] + tol:
                 diag = None
                 c = _commanded_before(sent, s.t)
-                if c is not None and i < len(c.msg.get("motor_cmd", [])):
+                phase = next((p for p in phases if p[0] < s.t <= p[1]), None)
+                if c is not None and phase is not None and i < len(c.msg.get("motor_cmd", [])):
                     tq = num(c.msg["motor_cmd"][i].get("q"))
-                    if _unclamped(q, tq, lo[i] if q < lo[i] else hi[i]):
+                    inside = [x for x in states if phase[0] < x.t <= phase[1]]
+                    if _follows_past_limit(inside, i, tq, lo[i] if q < lo[i] else hi[i]):
                         diag = (f"the hand follows a target beyond the joint limit ({tq:.3f}) without clamping it "
                                 f"into [{lo[i]}, {hi[i]}] (P-HAND-3)")
                 return ObservationVerdict("failed", f"state {k}: motor_state[{i}].q = {q:.4f} outside "
