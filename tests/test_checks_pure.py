@@ -198,6 +198,39 @@ def test_a_hand_that_does_not_clamp_fails_state_003_with_the_diagnosis() -> None
     assert ok.verdict == "passed" and ok.measurements["commands_beyond_limits"] > 0
 
 
+def test_a_hand_reporting_degrees_is_not_blamed_for_a_missing_clamp() -> None:
+    """Its positions lie far beyond the limits and beyond every commanded target: not following
+    a target past the limit, so STATE-002/003 fail without the clamp diagnosis."""
+    degrees = [(t, _state([math.degrees(m["q"]) for m in s["motor_state"]])) for t, s in _tracking()]
+    for check_id in ("STATE-002", "STATE-003"):
+        v = observation_impl(check_id)(_hand_obs(degrees), CTX)
+        assert v.verdict == "failed" and "clamp" not in (v.diagnosis or ""), (check_id, v.diagnosis)
+    v = observation_impl("STATE-002")(_hand_obs(degrees), CTX)
+    assert "approach and settle" in v.diagnosis
+
+
+@pytest.mark.parametrize("ends_near_the_target", [True, False])
+def test_the_clamp_is_blamed_by_where_the_joint_ends_its_phase(ends_near_the_target: bool) -> None:
+    """A correct hand except in the first phase commanding joint 0 below its limit: joint 0 is
+    first seen at the commanded target, past the limit; then it stays there (a missing clamp) or
+    goes far beyond every target (degrees): only the first is blamed on the clamp."""
+    p = plan_for("hand", "left")
+    start = next(c.at_s for c in p.commands if c.msg["motor_cmd"][0]["q"] < LO[0])
+    phase_end = next(c.at_s for c in p.commands if c.at_s > start and c.msg["motor_cmd"][0]["q"] >= LO[0])
+    commanded = next(c.msg["motor_cmd"][0]["q"] for c in p.commands if c.at_s == start)
+    states, first = [], True
+    for t, m in _tracking():
+        if start < t <= phase_end:
+            q = [x["q"] for x in m["motor_state"]]
+            q[0] = commanded if first or ends_near_the_target else math.degrees(LO[0])
+            first, m = False, _state(q)
+        states.append((t, m))
+    for check_id in ("STATE-002", "STATE-003"):
+        v = observation_impl(check_id)(_hand_obs(states), CTX)
+        assert v.verdict == "failed", check_id
+        assert ("without clamping" in (v.diagnosis or "")) is ends_near_the_target, (check_id, v.diagnosis)
+
+
 @pytest.mark.parametrize("curve", [_first_order, _second_order, _dead_band_rate_limit])
 @pytest.mark.parametrize("check_id", ["STATE-002", "STATE-003"])
 def test_hands_that_are_not_first_order_approach_and_settle(curve, check_id: str) -> None:
