@@ -147,15 +147,22 @@ def test_stderr_flood_does_not_deadlock(tmp_path: Path) -> None:
         assert all(r.ok for r in replies)
 
 
-def test_restarts_are_bounded_then_unreachable(tmp_path: Path) -> None:
+def test_restarts_are_bounded_per_budget_then_crashed_not_unreachable(tmp_path: Path) -> None:
     # Without --once the shim crashes on its 2nd request every time: each restart crashes again.
+    # The first crash (5 in flight) is isolated in a fresh child (restart 1, which crashes too:
+    # restart 2); the second one finds the budget used up: the rest are charged, not sent.
     with open_iut(bad_shim("crash", tmp_path, on=2, once=False), max_restarts=2, timeout=0.5) as iut:
         replies = iut.call_many([("echo", {})] * 5)
         kinds = [type(r.error).__name__ for r in replies]
-        assert kinds == ["IutCrashed", "IutCrashed", "IutCrashed", "IutUnreachable", "IutUnreachable"]
+        assert kinds == ["IutCrashed", "IutCrashed"] + ["IutRestartsExhausted"] * 3
+        assert all(r.error.verdict == "crashed" for r in replies)
+        assert "restart budget used up" in str(replies[-1].error)
         assert iut.restarts == 2
         with pytest.raises(IutUnreachable):
             iut.hello()
+        iut.new_budget()  # the next check: a fresh child, a fresh budget
+        assert iut.hello().name == "misbehaving"
+        assert type(iut.call_many([("echo", {})])[0].error).__name__ == "IutCrashed"
 
 
 def test_hang_on_hello_is_unreachable_within_start_timeout(tmp_path: Path) -> None:

@@ -37,6 +37,15 @@ class IutTimeout(IutFailure):
     verdict = "timeout"
 
 
+UNSENT = "not sent: "  # how every IutRestartsExhausted message names itself (reports count them)
+
+
+class IutRestartsExhausted(IutCrashed):
+    """Not sent: the IUT broke so often within the current restart budget (one check, in the
+    suite) that the adapter stopped restarting it until the next budget begins. A verdict
+    (``crashed``) of the request it is charged to, not an unreachable IUT."""
+
+
 class IutProtocolError(IutFailure):
     verdict = "protocol-error"
 

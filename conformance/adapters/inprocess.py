@@ -15,7 +15,9 @@ What callers may rely on:
 - any exception other than IutError raised by ``handle`` is :class:`IutCrashed` carrying the
   request (``{"id", "op", "args"}``); a non-dict result is :class:`IutProtocolError`;
 - after a failure a class OBJECT is re-instantiated (a "restart"; an instance is kept), at most
-  ``max_restarts`` times, after which every call raises :class:`IutUnreachable`.
+  ``max_restarts`` times per budget (:meth:`InProcessIut.new_budget`; the suite begins one per
+  check), after which every call until the next budget raises :class:`IutRestartsExhausted`
+  (verdict ``crashed``); a handler that cannot be created at all is :class:`IutUnreachable`.
 """
 
 from __future__ import annotations
@@ -29,11 +31,13 @@ from collections.abc import Callable
 from typing import Any
 
 from conformance.adapters.base import (
+    UNSENT,
     Hello,
     IutCrashed,
     IutError,
     IutFailure,
     IutProtocolError,
+    IutRestartsExhausted,
     IutUnreachable,
 )
 from conformance.adapters.capture import failure_fields, open_capture
@@ -75,6 +79,8 @@ class InProcessIut(AdapterBase):
                  max_restarts: int = 100, capture: Any = None) -> None:
         self.label = label
         self.restarts = 0
+        self.budget_restarts = 0  # since the current budget began (new_budget)
+        self._exhausted = False
         self.max_restarts = max_restarts
         self._make = make_handler
         self._json = json_roundtrip
@@ -94,16 +100,28 @@ class InProcessIut(AdapterBase):
         return handler
 
     def _restart(self) -> None:
-        if self.restarts >= self.max_restarts:
+        if self.budget_restarts >= self.max_restarts:
             self._handler = None
+            self._exhausted = True
             return
         self.restarts += 1
+        self.budget_restarts += 1
         if self._capture is not None:
             self._capture.event("shim", "restart", restarts=self.restarts)
         try:
             self._handler = self._start()
         except IutUnreachable:
             self._handler = None
+
+    def new_budget(self) -> None:
+        """Begin a new restart budget (the suite calls this before each check)."""
+        self.budget_restarts = 0
+        if self._exhausted and not self._closed:
+            self._exhausted = False
+            try:
+                self._handler = self._start()
+            except IutUnreachable:
+                self._handler = None
 
     def hello(self) -> Hello:
         result = self.call("hello", {})
@@ -117,6 +135,9 @@ class InProcessIut(AdapterBase):
         self._next_id += 1
         self.last_request = req
         if self._handler is None:
+            if self._exhausted:
+                raise IutRestartsExhausted(f"{self.label}: {UNSENT}restart budget used up ({self.max_restarts} "
+                                           "restarts allowed per check)", req)
             raise IutUnreachable(f"{self.label}: gave up after {self.restarts} restarts", req)
         cap = self._capture
         if cap is not None:
@@ -160,7 +181,7 @@ class InProcessIut(AdapterBase):
         if self._json:
             try:
                 result = json.loads(json.dumps(result, allow_nan=False))
-            except (TypeError, ValueError) as exc:
+            except (TypeError, ValueError, RecursionError) as exc:
                 raise IutProtocolError(f"result is not JSON: {exc}", req) from None
         return result
 

@@ -23,14 +23,25 @@ What callers may rely on:
   request the failure is charged to (for a duplicate answer: the request answered twice).
 - After a failure the child is killed (SIGKILL to its process group), reaped, and restarted, and
   the batch goes on with the next request (requests in flight and unanswered are sent again to
-  the new child). At most ``max_restarts`` restarts (default 20, counted in ``restarts``);
-  then every remaining request fails with :class:`IutUnreachable`.
+  the new child).
+- A crash or hang is charged to the request that caused it, however the shim flushes: when the
+  child dies or stops answering with more than one request written to it and unanswered (a shim
+  may hold its replies until its input is drained), those requests are replayed one at a time to
+  a fresh child; the first one that crashes (or hangs) it on its own is the culprit and gets the
+  failure (its message says so), the ones before it get their real answers, and pipelining
+  resumes after it. If none of them fails alone, the first one is charged, with that said.
+- Restart budget: at most ``max_restarts`` restarts (default 20) between calls of
+  :meth:`ProcessIut.new_budget` (the suite calls it before each check; ``restarts`` counts
+  them all). When a budget is used up, every further request until the next budget fails with
+  :class:`IutRestartsExhausted` (verdict ``crashed``, the reason in its message); only a child
+  that cannot be spawned at all is :class:`IutUnreachable`.
 - :meth:`close` is idempotent and bounded (about 1.5 s at worst): it closes the child's stdin,
   waits briefly, then terminates and kills the group and reaps the child. No zombies are left.
 """
 
 from __future__ import annotations
 
+import bisect
 import errno
 import json
 import os
@@ -43,11 +54,13 @@ from collections import deque
 from typing import Any
 
 from conformance.adapters.base import (
+    UNSENT,
     Hello,
     IutCrashed,
     IutError,
     IutFailure,
     IutProtocolError,
+    IutRestartsExhausted,
     IutTimeout,
     IutUnreachable,
     Reply,
@@ -225,6 +238,8 @@ class ProcessIut(AdapterBase):
         self.window = int(window)
         self.max_restarts = int(max_restarts)
         self.restarts = 0
+        self.budget_restarts = 0  # restarts since the current budget began (new_budget)
+        self._exhausted = False  # the budget is used up: no restarts until new_budget()
         self.last_request: Request | None = None
         self._shell, self._env, self._cwd = shell, env, cwd
         self._next_id = 1
@@ -283,23 +298,39 @@ class ProcessIut(AdapterBase):
         child.stop((json.dumps(bye, separators=(",", ":")) + "\n").encode())
 
     def _restart(self) -> None:
-        """Kill the current child and start a new one; on giving up the adapter is dead."""
+        """Kill the current child and start a new one; on giving up the adapter is dead (until
+        the next budget when the budget ran out, for good when the shim cannot be spawned)."""
         self._shutdown_child()
-        while self.restarts < self.max_restarts:
+        last = ""
+        while self.budget_restarts < self.max_restarts:
             self.restarts += 1
+            self.budget_restarts += 1
             if self._cap is not None:
                 self._cap.event(_CHANNEL, "restart", restarts=self.restarts)
             try:
                 self._start()
                 return
             except IutUnreachable as exc:
+                self._shutdown_child()
                 self._dead_reason = str(exc)
-                break
+                return
             except IutFailure as exc:
-                self._dead_reason = f"restart failed: {exc}"
+                last = f"; the last restart failed: {exc}"
                 self._shutdown_child()
         self._shutdown_child()
-        self._dead_reason = self._dead_reason or f"gave up after {self.restarts} restarts"
+        self._exhausted = True
+        self._dead_reason = (f"restart budget used up: the shim broke {self.budget_restarts + 1} times "
+                             f"({self.max_restarts} restarts allowed per check){last}")
+
+    def new_budget(self) -> None:
+        """Begin a new restart budget (the suite calls this before each check); a shim stopped
+        because the last budget ran out is started again."""
+        self.budget_restarts = 0
+        if self._closed or self._child is not None or not self._exhausted:
+            return
+        self._exhausted = False
+        self._dead_reason = ""
+        self._restart()
 
     # -- the public interface ----------------------------------------------------------------
     def hello(self) -> Hello:
@@ -322,23 +353,52 @@ class ProcessIut(AdapterBase):
         while i < len(requests):
             if self._closed or self._child is None:
                 reason = "adapter is closed" if self._closed else self._dead_reason or "not running"
+                err = IutRestartsExhausted if self._exhausted and not self._closed else IutUnreachable
                 for j in range(i, len(requests)):
                     op, args = requests[j]
-                    replies[j] = Reply(error=IutUnreachable(f"{self.label}: {reason}",
-                                                            {"id": None, "op": op, "args": args}))
+                    replies[j] = Reply(error=err(f"{self.label}: {UNSENT}{reason}",
+                                                 {"id": None, "op": op, "args": args}))
                 break
             done, failure = self._exchange(requests, i, self.timeout)
             for j, r in enumerate(done):
                 replies[i + j] = r
             if failure is None:
                 break
-            index, exc = failure
-            replies[index] = Reply(error=exc)
+            index, exc, inflight = failure
             if self._cap is not None:
                 self._cap.event(_CHANNEL, "failure", **failure_fields(exc))
             self._restart()
-            i = max(index + 1, i + len(done))
+            if inflight > 1 and isinstance(exc, (IutCrashed, IutTimeout)):
+                index, exc = self._isolate(requests, index, inflight, exc, replies)
+            replies[index] = Reply(error=exc)
+            i = index + 1
         return replies  # type: ignore[return-value]
+
+    def _isolate(self, requests: list[tuple[str, dict[str, Any]]], first: int, inflight: int,
+                 failure: IutFailure, replies: list[Reply | None]) -> tuple[int, IutFailure]:
+        """Replay the ``inflight`` requests from ``first`` one at a time to fresh children; the
+        first that fails alone is the culprit: (its index, its failure). Replies of the requests
+        before it are filled in. If none fails alone, ``first`` is charged with ``failure``."""
+        for k in range(first, min(first + inflight, len(requests))):
+            if self._child is None:  # the budget ran out while looking
+                failure.args = (f"{failure} (not isolated: the restart budget ran out while the requests "
+                                "in flight were replayed one at a time)",)
+                return k, failure
+            done, again = self._exchange(requests, k, self.timeout, stop=k + 1)
+            if again is None:
+                replies[k] = done[0]
+                continue
+            exc = again[1]
+            if self._cap is not None:
+                self._cap.event(_CHANNEL, "failure", **failure_fields(exc))
+            self._restart()
+            if isinstance(exc, (IutCrashed, IutTimeout)):
+                exc.args = (f"{exc} (found by replaying the {inflight} requests in flight one at a time: "
+                            f"this one {exc.verdict} a fresh shim on its own)",)
+            return k, exc
+        failure.args = (f"{failure} ({inflight} requests were in flight; replayed one at a time, none "
+                        "failed on its own: the failure depends on what came before)",)
+        return first, failure
 
     def close(self) -> None:
         """Idempotent and bounded; leaves no process behind."""
@@ -360,19 +420,22 @@ class ProcessIut(AdapterBase):
             pass
 
     # -- the pipelined exchange --------------------------------------------------------------
-    def _exchange(self, requests: list[tuple[str, dict[str, Any]]], start: int,
-                  timeout: float) -> tuple[list[Reply], tuple[int, IutFailure] | None]:
-        """Send requests[start:] to the current child, pipelined; collect replies in order.
+    def _exchange(self, requests: list[tuple[str, dict[str, Any]]], start: int, timeout: float,
+                  stop: int | None = None) -> tuple[list[Reply], tuple[int, IutFailure, int] | None]:
+        """Send requests[start:stop] to the current child, pipelined; collect replies in order.
 
         Returns (replies for requests[start:start+k], failure) where failure is None when all
-        were answered, else (index into ``requests``, the IutFailure charged to it); replies
-        already collected for requests after that index are dropped (they are sent again)."""
+        were answered, else (index into ``requests``, the IutFailure charged to it, how many
+        requests from that index on had been written whole to the child); replies already
+        collected for requests after that index are dropped (they are sent again)."""
         child = self._child
         assert child is not None
-        n = len(requests)
+        n = len(requests) if stop is None else stop
         cap = self._cap
         out: list[Reply] = []
         sent_reqs: list[Request] = []  # sent_reqs[k] is the request for requests[start + k]
+        ends: list[int] = []  # ends[k]: stream offset just past request k's newline
+        queued = written = 0  # bytes queued for / written to the child in this exchange
         wbuf = bytearray()
         wpos = 0
         sent = start
@@ -380,9 +443,10 @@ class ProcessIut(AdapterBase):
         deadline = time.monotonic() + timeout
         encode = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
 
-        def fail(index: int, exc: IutFailure) -> tuple[list[Reply], tuple[int, IutFailure]]:
+        def fail(index: int, exc: IutFailure) -> tuple[list[Reply], tuple[int, IutFailure, int]]:
             self.last_request = exc.last_request
-            return out[: index - start], (index, exc)
+            reached = bisect.bisect_right(ends, written)  # requests the child could have read whole
+            return out[: index - start], (index, exc, max(0, reached - (index - start)))
 
         while expect < n:
             # Queue more requests while the window allows; ids are assigned as they are queued.
@@ -398,6 +462,8 @@ class ProcessIut(AdapterBase):
                     except (TypeError, ValueError) as exc:
                         raise ValueError(f"request {op!r} args are not JSON: {exc}") from None
                     batch.append(line)
+                    queued += len(line) + 1  # requests are ASCII: json escapes everything else
+                    ends.append(queued)
                     sent += 1
                     if cap is not None:
                         cap.message("tx", _CHANNEL, req)
@@ -409,7 +475,9 @@ class ProcessIut(AdapterBase):
             # Write as much as the pipe takes now.
             if wpos < len(wbuf) and child.stdin_open:
                 try:
-                    wpos += os.write(child.fd_in, memoryview(wbuf)[wpos:])
+                    wrote = os.write(child.fd_in, memoryview(wbuf)[wpos:])
+                    wpos += wrote
+                    written += wrote
                 except BlockingIOError:
                     pass
                 except OSError as exc:

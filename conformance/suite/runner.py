@@ -3,8 +3,12 @@
 Callers may rely on:
 - every selected check gets exactly one :class:`CheckResult`, in catalogue order;
 - a check needing an op the IUT's hello does not list is ``skipped`` (never passed);
-- an IUT failure (crash, hang, garbage) becomes that check's verdict and the run goes on;
-  :class:`~conformance.adapters.base.IutUnreachable` aborts the run (CLI exit code 3);
+- an IUT failure (crash, hang, garbage) becomes that check's verdict and the run goes on; the
+  adapter's restart budget begins anew with each check (``new_budget``), so a shim that crashes
+  on every case of one check fails that check (its remaining cases charged ``crashed``, with the
+  reason) and the other checks still run;
+  :class:`~conformance.adapters.base.IutUnreachable` (a shim that cannot be started at all)
+  aborts the run (CLI exit code 3);
 - each non-passing check carries one :class:`CaseFailure` whose ``replay`` command re-runs
   exactly that case.
 """
@@ -18,7 +22,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from conformance.adapters.base import IutError, IutFailure, IutUnreachable, Reply
+from conformance.adapters.base import UNSENT, IutError, IutFailure, IutUnreachable, Reply
 from conformance.checks.base import (
     Case,
     CheckContext,
@@ -153,6 +157,7 @@ class _Tally:
         self.failure: CaseFailure | None = None
         self.variant: str | None = None
         self.skip_reason = ""
+        self.unsent = 0  # cases charged crashed without being sent: the check's restart budget ran out
 
     def add(self, token: str, op: str, args: dict[str, Any], expected: Outcome, got: Outcome, j: Judgement,
             shrunk: bool = False) -> None:
@@ -163,6 +168,8 @@ class _Tally:
             self.skip_reason = self.skip_reason or j.detail
         if j.verdict.failing:
             self.failed += 1
+            if got.failure and UNSENT in got.message:
+                self.unsent += 1
         new = worse(self.verdict, j.verdict)
         if j.verdict.failing and (self.failure is None or new is not self.verdict):
             self.failure = CaseFailure(
@@ -177,6 +184,9 @@ class _Tally:
             msg = self.skip_reason
         elif self.failure is not None:
             msg = f"{self.failed} of {self.cases} cases: {self.failure.detail}"
+            if self.unsent:
+                msg = (f"{self.failed} of {self.cases} cases ({self.unsent} not sent: the IUT broke more often "
+                       f"than the check's restart budget allows): {self.failure.detail}")
         elif v is Verdict.ACCEPTABLE:
             msg = f"{self.cases} cases; some differ from the reference as declared ({self.variant})"
         else:
@@ -289,6 +299,9 @@ def run_suite(iut: Any, specs: list[CheckSpec], settings: RunSettings, progress:
     for spec in specs:
         if progress:
             progress(spec, None)
+        new_budget = getattr(iut, "new_budget", None)
+        if callable(new_budget):
+            new_budget()  # restart budgets are per check: a shim crashing on one check spends only its own
         t0 = time.perf_counter()
         if spec.kind == "observation":
             result = observations.result(spec)

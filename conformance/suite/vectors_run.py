@@ -20,7 +20,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from conformance.adapters.base import IutError, IutFailure, IutUnreachable
+from conformance.adapters.base import UNSENT, IutError, IutFailure, IutUnreachable
 from conformance.checks.catalogue import CheckSpec
 from conformance.checks.verdict import CaseFailure, CheckResult, Verdict, worse
 
@@ -71,6 +71,7 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
     variant_handlers: dict[str, Any] = {}
     accepted: dict[str, int] = {}
     tests = _tests_by_id(doc)
+    unsent = 0  # vectors charged crashed without being sent: the check's restart budget ran out
     for c, mine in replies_by_case(iut, runnable, CHUNK):
         broken = next((r.error for r in mine if isinstance(r.error, IutFailure)), None)
         if isinstance(broken, IutUnreachable):
@@ -78,6 +79,7 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
         this, detail = Verdict.PASSED, ""
         if broken is not None:
             this, detail = Verdict(broken.verdict), str(broken)
+            unsent += UNSENT in detail
         else:
             try:
                 c.judge(mine)
@@ -109,6 +111,9 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
                            f"(ops {', '.join(sorted({op for c in cases for op, _ in c.requests}))})")
     if failure is not None:
         msg = f"{failed} of {ran} vectors: {failure.detail}"
+        if unsent:
+            msg = (f"{failed} of {ran} vectors ({unsent} not sent: the IUT broke more often than the check's "
+                   f"restart budget allows): {failure.detail}")
     else:
         msg = f"{ran} vectors of {spec.vectors}" + (f", {skipped} skipped (op unsupported)" if skipped else "")
     if accepted:
