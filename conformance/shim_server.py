@@ -45,6 +45,8 @@ def answer(handler: Any, line: bytes) -> tuple[dict[str, Any], bool]:
         req = json.loads(line)
     except ValueError as exc:
         return _error(None, "invalid", f"request is not JSON: {exc}"), False
+    except RecursionError:  # nested too deep for the parser: not a request this server can read
+        return _error(None, "invalid", "request nests too deeply to be read"), False
     if not isinstance(req, dict):
         return _error(None, "invalid", "request is not a JSON object"), False
     req_id = req.get("id")

@@ -94,7 +94,7 @@ class NanQuieted(ReferenceHandler):
 
 
 class NoScaling(ReferenceHandler):
-    """Says `unsupported` for the scaling ops: skipped, not failed."""
+    """Says `unsupported` for the scaling ops and leaves them out of hello: skipped, not failed."""
 
     def _to_raw(self, a: dict[str, Any]) -> dict[str, Any]:
         from conformance.adapters.base import IutError
@@ -102,6 +102,16 @@ class NoScaling(ReferenceHandler):
         raise IutError("unsupported", "no scaling here")
 
     _from_raw = _to_raw
+
+    @property
+    def ops(self) -> list[str]:
+        return [op for op in super().ops if not op.startswith("scale.")]
+
+
+class DodgesScaling(NoScaling):
+    """Lists the scaling ops in hello but answers `unsupported` to them: dodging fails (issue 17.3)."""
+
+    ops = ReferenceHandler.ops
 
 
 def _failing(handler: type) -> dict[str, int]:
@@ -141,6 +151,13 @@ def test_unsupported_ops_are_skipped_not_failed():
     iut = InProcessIut(NoScaling)
     r = verify_iut(VECTORS / "scaling_dex3.json", iut, iut.hello().ops)
     assert r.ok and r.skipped == r.tests > 0 and r.passed == 0
+
+
+def test_an_op_listed_in_hello_that_answers_unsupported_fails():
+    iut = InProcessIut(DodgesScaling)
+    r = verify_iut(VECTORS / "scaling_dex3.json", iut, iut.hello().ops)
+    assert not r.ok and r.failed > 0 and "listed in hello" in r.problems[0].message
+    assert r.skipped > 0  # the vectors with an override: a shim may refuse those
 
 
 def test_the_cli_exit_codes(capsys):

@@ -43,7 +43,8 @@ UNSENT = "not sent: "  # how every IutRestartsExhausted message names itself (re
 class IutRestartsExhausted(IutCrashed):
     """Not sent: the IUT broke so often within the current restart budget (one check, in the
     suite) that the adapter stopped restarting it until the next budget begins. A verdict
-    (``crashed``) of the request it is charged to, not an unreachable IUT."""
+    (``crashed``, or the verdict of the failure that kept recurring, e.g. ``protocol-error``) of
+    the request it is charged to, not an unreachable IUT."""
 
 
 class IutProtocolError(IutFailure):

@@ -97,7 +97,7 @@ class _Child:
         self.fd_err = self.proc.stderr.fileno()
         for fd in (self.fd_in, self.fd_out, self.fd_err):
             os.set_blocking(fd, False)
-        self.rbuf = b""  # an incomplete last line
+        self.rbuf = bytearray()  # an incomplete last line (never much over _MAX_LINE)
         self.lines: deque[bytes] = deque()  # complete lines not yet consumed
         self.stderr_tail = bytearray()
         self.stdin_open = True
@@ -129,9 +129,11 @@ class _Child:
         self._reap(2.0)
 
     def read_stdout(self) -> None:
-        """Move what stdout has now into ``lines`` / ``rbuf``; EOF clears ``stdout_open``."""
-        chunks = []
-        while True:
+        """Move what stdout has now into ``lines`` / ``rbuf``; EOF clears ``stdout_open``.
+
+        Bounded: stops reading once an incomplete line is longer than ``_MAX_LINE`` (the caller
+        then reports it), and never copies the incomplete line again per read."""
+        while len(self.rbuf) <= _MAX_LINE:
             try:
                 data = os.read(self.fd_out, 1 << 16)
             except BlockingIOError:
@@ -139,13 +141,15 @@ class _Child:
             if not data:
                 self.stdout_open = False
                 break
-            chunks.append(data)
+            nl = data.rfind(b"\n")
+            if nl < 0:
+                self.rbuf += data
+            else:
+                self.rbuf += data[:nl]
+                self.lines.extend(bytes(self.rbuf).split(b"\n"))
+                self.rbuf = bytearray(data[nl + 1:])
             if len(data) < (1 << 16):
                 break
-        if chunks:
-            parts = (self.rbuf + b"".join(chunks)).split(b"\n")
-            self.rbuf = parts.pop()
-            self.lines.extend(parts)
 
     def stop(self, goodbye: bytes = b"") -> None:
         """Polite then firm: ``goodbye`` and EOF on stdin, SIGTERM, SIGKILL; about 1.5 s at worst."""
@@ -240,6 +244,7 @@ class ProcessIut(AdapterBase):
         self.restarts = 0
         self.budget_restarts = 0  # restarts since the current budget began (new_budget)
         self._exhausted = False  # the budget is used up: no restarts until new_budget()
+        self._last_verdict = "crashed"  # of the last failure: what requests not sent are charged as
         self.last_request: Request | None = None
         self._shell, self._env, self._cwd = shell, env, cwd
         self._next_id = 1
@@ -353,11 +358,14 @@ class ProcessIut(AdapterBase):
         while i < len(requests):
             if self._closed or self._child is None:
                 reason = "adapter is closed" if self._closed else self._dead_reason or "not running"
-                err = IutRestartsExhausted if self._exhausted and not self._closed else IutUnreachable
+                exhausted = self._exhausted and not self._closed
+                err = IutRestartsExhausted if exhausted else IutUnreachable
                 for j in range(i, len(requests)):
                     op, args = requests[j]
-                    replies[j] = Reply(error=err(f"{self.label}: {UNSENT}{reason}",
-                                                 {"id": None, "op": op, "args": args}))
+                    e = err(f"{self.label}: {UNSENT}{reason}", {"id": None, "op": op, "args": args})
+                    if exhausted:
+                        e.verdict = self._last_verdict  # charged as what kept happening
+                    replies[j] = Reply(error=e)
                 break
             done, failure = self._exchange(requests, i, self.timeout)
             for j, r in enumerate(done):
@@ -365,6 +373,7 @@ class ProcessIut(AdapterBase):
             if failure is None:
                 break
             index, exc, inflight = failure
+            self._last_verdict = exc.verdict
             if self._cap is not None:
                 self._cap.event(_CHANNEL, "failure", **failure_fields(exc))
             self._restart()
@@ -505,7 +514,7 @@ class ProcessIut(AdapterBase):
             if expect >= n:
                 break
             if len(child.rbuf) > _MAX_LINE:
-                child.rbuf = b""
+                child.rbuf = bytearray()
                 return fail(expect, IutProtocolError(f"reply line longer than {_MAX_LINE} bytes",
                                                      sent_reqs[expect - start]))
 
@@ -539,12 +548,12 @@ class ProcessIut(AdapterBase):
             if readable:
                 child.read_stdout()
             if child.lines or child.rbuf:
-                line = child.lines[0] if child.lines else child.rbuf
+                line = child.lines[0] if child.lines else bytes(child.rbuf)
                 last = sent_reqs[-1]
                 if cap is not None:
                     cap.line("rx", _CHANNEL, line)
                 child.lines.clear()
-                child.rbuf = b""
+                child.rbuf = bytearray()
                 return fail(n - 1, IutProtocolError(
                     f"{self.label}: unsolicited output after the reply to id {last['id']}: {line[:200]!r}", last))
         if sent_reqs:

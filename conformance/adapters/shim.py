@@ -8,11 +8,14 @@ A request is ``{"id": N, "op": NAME, "args": {...}}``; a reply is ``{"id": N, "o
 from __future__ import annotations
 
 import json
+import math
+import re
 from typing import Any
 
 from conformance.adapters.base import Hello, IutError, IutProtocolError
 
 Request = dict[str, Any]
+MAX_DEPTH = 64  # a reply nesting arrays/objects deeper than this is not a shim reply (results nest 5 deep)
 
 
 def make_request(req_id: int, op: str, args: dict[str, Any] | None) -> Request:
@@ -28,12 +31,47 @@ def encode_request(req: Request) -> bytes:
 def decode_reply_line(line: bytes | str, last_request: Request | None) -> dict[str, Any]:
     """Parse one reply line into a JSON object, or raise IutProtocolError naming the fault."""
     try:
-        obj = json.loads(line)
+        text = line.decode("utf-8") if isinstance(line, bytes) else line
+        obj = _DECODE_HUGE(text) if _HUGE.search(text) else _DECODE(text)
     except (ValueError, UnicodeDecodeError) as exc:
         raise IutProtocolError(f"reply is not JSON ({exc}): {_clip(line)!r}", last_request) from None
+    except RecursionError:
+        raise IutProtocolError(f"reply nests deeper than {MAX_DEPTH} levels: {_clip(line)!r}", last_request) from None
     if not isinstance(obj, dict):
         raise IutProtocolError(f"reply is not a JSON object: {_clip(line)!r}", last_request)
+    opens = line.count(b"[") + line.count(b"{") if isinstance(line, bytes) else line.count("[") + line.count("{")
+    if opens > MAX_DEPTH and _depth(obj) > MAX_DEPTH:  # counting first keeps the common case free
+        raise IutProtocolError(f"reply nests deeper than {MAX_DEPTH} levels: {_clip(line)!r}", last_request)
     return obj
+
+
+def _not_json(name: str) -> Any:
+    raise ValueError(f"{name} is not JSON (write \"nan\", \"inf\" or \"-inf\")")
+
+
+def _double(text: str) -> Any:
+    x = float(text)
+    return x if math.isfinite(x) else ("inf" if x > 0 else "-inf")  # docs section 4: beyond range is +-inf
+
+
+# Python's json reads NaN/Infinity literals (not JSON: refused) and numbers beyond the double range
+# as float inf, which no report could write: such a number means +-infinity, kept as "inf"/"-inf".
+_DECODE = json.JSONDecoder(parse_constant=_not_json).decode
+_DECODE_HUGE = json.JSONDecoder(parse_constant=_not_json, parse_float=_double).decode
+_HUGE = re.compile(r"[eE]\+?\d{3}|\d{309}")  # only such numbers can be beyond the double range
+
+
+def _depth(obj: Any) -> int:
+    """How deeply ``obj`` nests arrays and objects (iterative: any depth is safe)."""
+    deepest, stack = 0, [(obj, 1)]
+    while stack:
+        v, d = stack.pop()
+        if isinstance(v, (dict, list)):
+            deepest = max(deepest, d)
+            if deepest > MAX_DEPTH:
+                return deepest
+            stack.extend((x, d + 1) for x in (v.values() if isinstance(v, dict) else v))
+    return deepest
 
 
 def reply_outcome(obj: dict[str, Any], expected_id: int | None, last_request: Request | None) -> dict[str, Any] | IutError:
@@ -77,3 +115,64 @@ def hello_from_result(result: dict[str, Any], last_request: Request | None) -> H
 def _clip(value: Any, limit: int = 200) -> str:
     text = value if isinstance(value, str) else value.decode(errors="replace") if isinstance(value, bytes) else repr(value)
     return text if len(text) <= limit else text[:limit] + "..."
+
+
+# -- where ``unsupported`` is an answer (docs/iut-protocol.md section 5) -------------------------
+#: Optional arguments a shim may refuse with ``unsupported`` (it need not implement overrides).
+OPTIONAL_OVERRIDES = ("rounding", "saturation")
+#: The one profile every shim that lists a ``scale.*`` or ``bridge.*`` op must know.
+REQUIRED_PROFILE = "dex3"
+#: Every shim must hold DDS sequences of up to this many elements; longer ones may be ``unsupported``.
+SEQUENCE_CAPACITY = 64
+_SEQUENCES = {"hand_cmd": ("motor_cmd",), "hand_state": ("motor_state", "press_sensor_state")}
+
+
+def unsupported_allowed(op: str, args: dict[str, Any]) -> str | None:
+    """Why ``unsupported`` is an acceptable answer to this request of an op the shim lists in
+    ``hello`` (the case is then skipped, with this reason), or None: the protocol defines the
+    answer and the shim must give it (``unsupported`` fails the case)."""
+    if not isinstance(args, dict):
+        return None
+    present = [k for k in OPTIONAL_OVERRIDES if k in args]
+    if present and (op.startswith("scale.") or op.startswith("bridge.")):
+        return f"the optional {' and '.join(present)} override"
+    profile = args.get("profile", REQUIRED_PROFILE)
+    if profile != REQUIRED_PROFILE and (op.startswith("scale.") or op.startswith("bridge.")):
+        return f"profile {profile!r} (only {REQUIRED_PROFILE!r} is required)"
+    longest = _longest_sequence(op, args)
+    if longest > SEQUENCE_CAPACITY:
+        return f"a sequence of {longest} elements (shims must hold {SEQUENCE_CAPACITY})"
+    return None
+
+
+def _longest_sequence(op: str, args: dict[str, Any]) -> int:
+    kind, _, verb = op.partition(".")
+    if op == "bridge.cmd_to_frames":
+        kind, verb = "hand_cmd", "encode"
+    if kind not in _SEQUENCES:
+        return 0
+    msg: Any = args.get(kind)
+    if verb == "decode":
+        from conformance.idl import hand_cmd_to_json, hand_state_to_json
+        from conformance.idl.cdr import decode_hand_cmd, decode_hand_state
+
+        try:  # only a message the reference decodes can be "too long to hold" rather than invalid
+            raw = bytes.fromhex(args.get("cdr", ""))
+            msg = hand_cmd_to_json(decode_hand_cmd(raw)) if kind == "hand_cmd" else \
+                hand_state_to_json(decode_hand_state(raw))
+        except (ValueError, TypeError):
+            return 0
+    if not isinstance(msg, dict):
+        return 0
+    return max((len(msg[k]) for k in _SEQUENCES[kind] if isinstance(msg.get(k), list)), default=0)
+
+
+def dodged_unsupported(requests: list[tuple[str, dict[str, Any]]], replies: list[Any]) -> str | None:
+    """Why the ``unsupported`` answers among ``replies`` fail (one was to an input the protocol
+    defines for an op the shim lists), or None when each was to something a shim may refuse."""
+    for (op, args), r in zip(requests, replies, strict=True):
+        err = getattr(r, "error", None)
+        if isinstance(err, IutError) and err.kind == "unsupported" and unsupported_allowed(op, args) is None:
+            return (f"{op} is listed in hello but answered 'unsupported' to an input the protocol defines "
+                    f"for it: {err.message}")
+    return None

@@ -13,6 +13,11 @@ findings directory and turned into a finding there (replayable with ``fuzz repla
 - ``reader``: the first byte chooses how the rest is split across reads; the chunks go to the
   IUT reader class (default the reference :class:`~conformance.codec.reader.FrameReader`), whose
   events must equal the reference's and account for every byte once.
+- ``request`` (child only: ``python -m conformance.fuzz.engine_atheris --target request
+  [CORPUS]``): the input is one request line given to the Python shim's
+  :func:`conformance.shim_server.answer` over a handler (default the reference handler); the
+  property is that every line gets a reply object and nothing escapes (an exception is a crash).
+  :func:`request_seed_corpus` writes one valid request per op to start from.
 """
 
 from __future__ import annotations
@@ -59,6 +64,32 @@ def codec_one_input(iut: Any) -> Any:
     return one
 
 
+def request_one_input(handler: Any) -> Any:
+    """The property "every request line is answered with a result or an error, never raises"."""
+    import json
+
+    from conformance.shim_server import answer
+
+    def one(data: bytes) -> None:
+        reply, _stop = answer(handler, data)
+        if reply.get("ok") is not True and reply.get("ok") is not False:
+            raise Disagreement(f"line {data[:80]!r}: the reply has no boolean ok: {reply!r}")
+        json.dumps(reply, allow_nan=False)  # and the reply can be written
+    return one
+
+
+def request_seed_corpus(folder: Path) -> Path:
+    """One file per request of :func:`~conformance.adapters.op_round.every_op_round`."""
+    import json
+
+    from conformance.adapters.op_round import every_op_round
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for i, (op, args) in enumerate(every_op_round()):
+        (folder / f"seed-{i:02d}").write_text(json.dumps({"id": i, "op": op, "args": args}))
+    return folder
+
+
 def reader_chunks(data: bytes) -> tuple[bytes, ...]:
     """How a reader input is read: byte 0 says how many of the next bytes are cut offsets."""
     from conformance.fuzz.mutators import split
@@ -89,15 +120,21 @@ def child_main(argv: list[str]) -> None:
     import atheris
 
     ap = argparse.ArgumentParser()
-    ap.add_argument("--target", choices=["codec", "reader"])
+    ap.add_argument("--target", choices=["codec", "reader", "request"])
     ap.add_argument("--iut")
     ns, libfuzzer_args = ap.parse_known_args(argv)
     with atheris.instrument_imports(include=["conformance"]):
         import conformance.adapters.reference
         import conformance.codec.frame
-        import conformance.codec.reader  # noqa: F401
+        import conformance.codec.reader
+        import conformance.idl.jsonmap
+        import conformance.shim_server  # noqa: F401
     obj = _load(ns.iut)
-    one = codec_one_input(obj() if isinstance(obj, type) else obj) if ns.target == "codec" else reader_one_input(obj)
+    if ns.target == "reader":
+        one = reader_one_input(obj)
+    else:
+        handler = obj() if isinstance(obj, type) else obj
+        one = codec_one_input(handler) if ns.target == "codec" else request_one_input(handler)
     atheris.Setup([sys.argv[0], *libfuzzer_args], one)
     atheris.Fuzz()
 

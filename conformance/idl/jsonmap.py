@@ -25,6 +25,7 @@ from conformance.codec.errors import CodecError
 from conformance.idl.f32 import f32_bits, f32_from_bits
 from conformance.idl.layout import Array, Node, Prim, Seq, Struct, join_path, layout_of
 from conformance.idl.types import HandCmd_, HandState_
+from conformance.vectors.fmt import json_number_as_double
 
 T = TypeVar("T")
 
@@ -65,10 +66,13 @@ def float_from_json(value: Any) -> float:
     if isinstance(value, bool):
         raise JsonMappingError("expected a float (number or string), got a boolean")
     if isinstance(value, (int, float)):
-        if isinstance(value, float) and not math.isfinite(value):
-            raise JsonMappingError('non-finite numbers are not JSON: use "nan", "inf", "-inf" or "f32:HHHHHHHH"')
+        if isinstance(value, float) and math.isnan(value):
+            raise JsonMappingError('NaN is not a JSON number: use "nan" or "f32:HHHHHHHH"')
+        x = json_number_as_double(value)
+        if math.isinf(x):
+            return x  # a number beyond the double range is +-infinity (docs/iut-protocol.md section 4)
         try:
-            return f32_from_bits(f32_bits(float(value)))
+            return f32_from_bits(f32_bits(x))
         except OverflowError:
             raise JsonMappingError(f"{value!r} is outside float32 range") from None
     if isinstance(value, str):

@@ -125,6 +125,8 @@ def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> 
         for r in skipped:
             reasons.setdefault(r.message, []).append(r.check_id)
         lines.append("  skipped (never counted as passed):")
+        for op, n in sorted(report.skipped_by_op().items()):
+            lines.append(f"    {op} not implemented: {n} check{'s' if n != 1 else ''} skipped")
         for why, ids in reasons.items():
             lines.append(f"    {', '.join(ids)}: {why}")
     counts_all = report.counts()
@@ -133,6 +135,7 @@ def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> 
     if report.conformant:
         lines.append(paint("CONFORMANT", "32;1") + (" (SHOULD failures reported above)" if failing else ""))
     else:
-        why = "a MUST check failed" if report.must_failures else "no check could run"
+        why = ("a MUST check failed" if report.must_failures else
+               "every MUST check was skipped" if not report.must_ran else "no check could run")
         lines.append(paint(f"NOT CONFORMANT ({why})", "31;1"))
     return "\n".join(lines) + "\n"

@@ -23,6 +23,7 @@ from datetime import UTC, datetime
 from typing import Any
 
 from conformance.adapters.base import UNSENT, IutError, IutFailure, IutUnreachable, Reply
+from conformance.adapters.shim import unsupported_allowed
 from conformance.checks.base import (
     Case,
     CheckContext,
@@ -112,9 +113,29 @@ class SuiteReport:
         return [r for r in self.results if r.failing and self.specs[r.check_id].level == "MUST"]
 
     @property
+    def must_ran(self) -> bool:
+        """Some MUST check passed or was acceptable (True when no MUST check was selected)."""
+        musts = [r for r in self.results if self.specs[r.check_id].level == "MUST"]
+        return not musts or any(r.verdict in (Verdict.PASSED, Verdict.ACCEPTABLE) for r in musts)
+
+    @property
     def conformant(self) -> bool:
+        """No MUST check failing, something passed, and not every MUST check skipped."""
         ran = any(r.verdict in (Verdict.PASSED, Verdict.ACCEPTABLE) for r in self.results)
-        return ran and not self.must_failures
+        return ran and self.must_ran and not self.must_failures
+
+    def skipped_by_op(self) -> dict[str, int]:
+        """For each op the IUT's hello does not list: how many selected checks were skipped for it."""
+        if not self.iut_name:
+            return {}  # no hello: a DDS-only run
+        have = set(self.iut_ops)
+        out: dict[str, int] = {}
+        for r in self.results:
+            if r.verdict is Verdict.SKIPPED:
+                for op in self.specs[r.check_id].ops:
+                    if op not in have:
+                        out[op] = out.get(op, 0) + 1
+        return out
 
     def exit_code(self) -> int:
         return 0 if self.conformant else 1
@@ -137,13 +158,25 @@ def outcome_of(reply: Reply) -> Outcome:
     raise TypeError(f"adapter returned a Reply with a {type(exc).__name__}")
 
 
+def judge_unsupported(op: str, args: dict[str, Any], got: Outcome) -> Judgement:
+    """An ``unsupported`` answer where the reference gives another: skipped only where the protocol
+    lets a shim refuse (an optional override, another profile than dex3, an over-long sequence);
+    any other input of an op the shim lists in ``hello`` must be answered (no dodging)."""
+    allowed = unsupported_allowed(op, args)
+    if allowed is not None:
+        return Judgement(Verdict.SKIPPED, f"the IUT answered 'unsupported' to {allowed}: {got.message}")
+    return Judgement.failed(f"{op} is listed in hello but answered 'unsupported' to an input the protocol "
+                            f"defines for it (only optional overrides, other profiles and sequences over "
+                            f"the capacity may be refused so): {got.message}")
+
+
 def judge_case(impl: CodecCheck, args: dict[str, Any], expected: Outcome, got: Outcome,
-               variants: dict[str, Outcome], ctx: CheckContext) -> Judgement:
+               variants: dict[str, Outcome], ctx: CheckContext, op: str | None = None) -> Judgement:
     """The check's judgement, with the rules every check shares applied first."""
     if got.failure:
         return Judgement(Verdict(got.failure), got.message)
     if got.error_kind == "unsupported" and expected.error_kind != "unsupported":
-        return Judgement(Verdict.SKIPPED, f"the IUT answered 'unsupported': {got.message}")
+        return judge_unsupported(op or impl.op, args, got)
     return impl.judge(args, expected, got, variants, ctx)
 
 
@@ -205,7 +238,7 @@ def _run_cases(spec: CheckSpec, impl: CodecCheck, cases: list[Case], iut: Any, c
             got = outcome_of(reply)
             expected = oracle.expect(op, c.args)
             variants = oracle.alternatives(op, c.args, expected)
-            tally.add(c.id, op, c.args, expected, got, judge_case(impl, c.args, expected, got, variants, ctx))
+            tally.add(c.id, op, c.args, expected, got, judge_case(impl, c.args, expected, got, variants, ctx, op))
     return tally.result()
 
 

@@ -3,8 +3,10 @@ the vectors package's own judge against the file's expected result.
 
 The vector directory is ``RunSettings.vectors`` (``--vectors DIR``), else ``./vectors``, else
 the ``vectors/`` beside the installed package (a source checkout). A case's --case token is
-``tcN``; a vector whose op the IUT does not list, or that the IUT answers ``unsupported``, is
-counted as skipped, and a file with nothing runnable makes the check ``skipped``.
+``tcN``; a vector whose op the IUT does not list is counted as skipped, and so is one the IUT
+answers ``unsupported`` where the protocol lets a shim refuse (an optional override, another
+profile, an over-long sequence: :func:`conformance.adapters.shim.unsupported_allowed`); any other
+``unsupported`` answer fails the vector. A file with nothing runnable makes the check ``skipped``.
 
 Declared variants (``--accept``): a vector the IUT gets wrong, but whose answer equals the
 answer of a variant the IUT declared, is *acceptable* (the check is then acceptable if nothing
@@ -21,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from conformance.adapters.base import UNSENT, IutError, IutFailure, IutUnreachable
+from conformance.adapters.shim import dodged_unsupported
 from conformance.checks.catalogue import CheckSpec
 from conformance.checks.verdict import CaseFailure, CheckResult, Verdict, worse
 
@@ -84,8 +87,11 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
             try:
                 c.judge(mine)
             except Skipped:
-                skipped += 1
-                continue
+                dodged = dodged_unsupported(c.requests, mine)
+                if dodged is None:
+                    skipped += 1
+                    continue
+                this, detail = Verdict.FAILED, dodged
             except Mismatch as exc:
                 variant = _accepted_variant(c, mine, declared, variant_handlers)
                 if variant is not None:
@@ -115,7 +121,10 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
             msg = (f"{failed} of {ran} vectors ({unsent} not sent: the IUT broke more often than the check's "
                    f"restart budget allows): {failure.detail}")
     else:
-        msg = f"{ran} vectors of {spec.vectors}" + (f", {skipped} skipped (op unsupported)" if skipped else "")
+        msg = f"{ran} vectors of {spec.vectors}"
+        if skipped:
+            msg += (f", {skipped} skipped (an op not listed in hello, or 'unsupported' to an optional override, "
+                    "another profile or an over-long sequence)")
     if accepted:
         msg += "; " + ", ".join(f"{n} acceptable as declared ({v})" for v, n in sorted(accepted.items()))
     variant = ", ".join(sorted(accepted)) or None

@@ -38,12 +38,22 @@ def f64_json(x: float) -> float | str:
     return x
 
 
+def json_number_as_double(value: int | float) -> float:
+    """A JSON number as the nearest double; beyond the double range (a 400-digit integer, or a
+    literal like ``1e400``, which Python's json already reads as inf) it is +-infinity, as C's
+    ``strtod`` reads it (docs/iut-protocol.md section 4)."""
+    try:
+        return float(value)
+    except OverflowError:  # an int too large for a double
+        return math.inf if value > 0 else -math.inf
+
+
 def f64_from_json(value: Any) -> float:
     """Inverse of :func:`f64_json`; ``ValueError`` for anything else."""
     if isinstance(value, bool):
         raise ValueError("a boolean is not a number")  # noqa: TRY004 - callers catch one error type
     if isinstance(value, (int, float)):
-        return float(value)
+        return json_number_as_double(value)
     if value in ("nan", "inf", "-inf"):
         return float(value)
     raise ValueError(f"not a number or 'nan'/'inf'/'-inf': {value!r}")

@@ -17,6 +17,7 @@ from jsonschema import Draft202012Validator
 from jsonschema.exceptions import SchemaError
 
 from conformance.adapters.base import CodecIut
+from conformance.adapters.shim import dodged_unsupported
 from conformance.vectors.cases import IutCase, Mismatch, Problem, Skipped, replies_by_case
 from conformance.vectors.generate import SCHEMA_DIR
 from conformance.vectors.kinds import BY_ALGORITHM
@@ -160,12 +161,17 @@ def verify_iut(path: Path, iut: CodecIut, ops: frozenset[str] | None = None) -> 
         try:
             c.judge(mine)
         except Skipped:
-            report.skipped += 1
+            dodged = dodged_unsupported(c.requests, mine)
+            if dodged is None:
+                report.skipped += 1
+            else:
+                report.failed += 1
+                report.problems.append(Problem(path.name, c.tc_id, dodged))
         except Mismatch as exc:
             report.failed += 1
             report.problems.append(Problem(path.name, c.tc_id, str(exc)))
     if report.skipped:
-        report.note = f"{report.skipped} skipped (op unsupported)"
+        report.note = f"{report.skipped} skipped (op not listed, or 'unsupported' where a shim may refuse)"
     return report
 
 

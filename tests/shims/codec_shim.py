@@ -16,6 +16,8 @@ request's args, e.g. ``mode.pack:{"motor_id":5}``), repeatable:
   --hang SEL       stop answering (sleep 60 s)
   --deep SEL       answer with a reply nested 200 000 arrays deep
   --long SEL:N     (``--long OP=BYTES``) write BYTES bytes without a newline, then sleep
+  --reply OP=TEXT  answer every OP request with ``{"id":..,"ok":true,"result":TEXT}``, TEXT verbatim
+  --no-overrides   answer ``unsupported`` whenever ``rounding`` or ``saturation`` is given (allowed)
   --dodge-nan      answer ``unsupported`` to scale.to_raw with a non-finite input
   --crash-rate R   exit 3 on a fraction R of requests, chosen by a hash of op and args (so a
                    request crashes every fresh shim, or none)
@@ -337,14 +339,16 @@ class Shim:
         self.ops = list(ALL_OPS)
         self.rules: list[tuple[str, str, dict]] = []  # (action, op, args subset)
         self.long_bytes = 0
+        self.reply_text = b"{}"
         self.dodge = False
+        self.no_overrides = False
         self.crash_rate = 0.0
         it = iter(argv)
         for arg in it:
             if arg == "--flush":
                 self.flush_each = next(it) == "reply"
             elif arg == "--ops":
-                self.ops = ["hello", "shutdown"] + next(it).split(",")
+                self.ops = ["hello", "shutdown"] + [op for op in next(it).split(",") if op]
             elif arg in ("--crash", "--hang", "--deep"):
                 op, _, sub = next(it).partition(":")
                 self.rules.append((arg[2:], op, json.loads(sub) if sub else {}))
@@ -352,6 +356,12 @@ class Shim:
                 op, _, n = next(it).partition("=")
                 self.rules.append(("long", op, {}))
                 self.long_bytes = int(n)
+            elif arg == "--reply":
+                op, _, text = next(it).partition("=")
+                self.rules.append(("reply", op, {}))
+                self.reply_text = text.encode()
+            elif arg == "--no-overrides":
+                self.no_overrides = True
             elif arg == "--dodge-nan":
                 self.dodge = True
             elif arg == "--crash-rate":
@@ -385,6 +395,10 @@ class Shim:
                     self.out.append(b'{"id":' + json.dumps(rid).encode() + b',"ok":true,"result":{"x":'
                                     + b"[" * 200_000 + b"]" * 200_000 + b"}}\n")
                     return True
+                if action == "reply":
+                    self.out.append(b'{"id":' + json.dumps(rid).encode() + b',"ok":true,"result":'
+                                    + self.reply_text + b"}\n")
+                    return True
                 if action == "long":
                     self.flush()
                     chunk = b"x" * (1 << 20)
@@ -415,10 +429,14 @@ class Shim:
             self.write({"id": rid, "ok": False, "error": {"kind": "invalid", "message": "bad op or args"}})
             return False
         if self.misbehave(rid, op, args):
+            if self.flush_each:
+                self.flush()
             return False
         try:
             if op not in self.ops:
                 raise Fail("unsupported", f"unknown op {op}")
+            if self.no_overrides and ("rounding" in args or "saturation" in args):
+                raise Fail("unsupported", "rounding and saturation overrides are not implemented")
             result = self.dispatch(op, args)
         except Fail as f:
             self.write({"id": rid, "ok": False, "error": {"kind": f.kind, "message": f.message}})
