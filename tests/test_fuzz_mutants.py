@@ -1,5 +1,7 @@
 """Proof: within a small fixed budget the fuzzer finds every mutant in fixtures/mutants/, and
-nothing against the correct implementations (reference in-process, Python shim, C shim)."""
+nothing against the correct implementations (reference in-process, Python shim, C shim, and the
+strict independent Python shim tests/shims/codec_shim.py): the fuzzer judges like the suite, so a
+decoder refusing what A24 leaves open (non-zero CDR padding, as both shims do) is no finding."""
 
 import sys
 import tomllib
@@ -13,9 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 MUTANTS = ROOT / "fixtures" / "mutants"
 CASES = {"codec": 5000, "bridge": 800}  # the documented budget (docs/fuzzing.md), seed 0, ci mode
 C_SHIM = ROOT / "fixtures" / "c" / "build" / "dex3_shim"
-# Found by this fuzzer, reported to the C codec's owner: the C shim refuses CDR samples whose
-# padding bytes are non-zero; the reference (conformance/idl/cdr.py) accepts them, as CDR allows.
-C_SHIM_KNOWN = {"differential:hand_cmd.decode:error-invalid", "differential:hand_state.decode:error-invalid"}
+STRICT_SHIM = ROOT / "tests" / "shims" / "codec_shim.py"
 
 
 def _mutants():
@@ -57,6 +57,7 @@ CORRECT = {
     "reference": "python:conformance.adapters.reference:ReferenceHandler",
     "python-shim": f"process:{sys.executable} -m conformance.shim_server",
     "c-shim": f"process:{C_SHIM}",
+    "strict-python-shim": f"process:{sys.executable} {STRICT_SHIM}",
 }
 
 
@@ -66,9 +67,20 @@ def test_nothing_is_found_against_correct_implementations(name, target, tmp_path
     if name == "c-shim" and not C_SHIM.exists():
         pytest.skip("C shim not built (bootstrap.sh builds it: make -C fixtures/c)")
     r = run(tmp_path, CORRECT[name], target)
-    found = {f.signature for f in r.findings}
-    assert found <= (C_SHIM_KNOWN if name == "c-shim" else set()), [f.summary() for f in r.findings]
+    assert r.findings == [], [f.summary() for f in r.findings]
     assert r.cases >= CASES[target]
+
+
+def test_a_declared_variant_is_no_finding(tmp_path):
+    mutant = "python:fixtures.mutants.codec_rounds_nearest:Handler"
+    plain = run(tmp_path / "a", mutant, "codec")
+    assert any("scale.to_raw" in f.signature for f in plain.findings)
+    declared = Campaign(CampaignConfig(iut=mutant, target="codec", cases=CASES["codec"], seed=0,
+                                       findings=str(tmp_path / "b"), progress=False,
+                                       accepts=("rounding=nearest-away",))).run()
+    assert not [f for f in declared.findings if "scale.to_raw" in f.signature], \
+        [f.summary() for f in declared.findings]
+    assert all(f.accepts == ["rounding=nearest-away"] for f in declared.findings)
 
 
 def test_reader_reference_has_no_findings(tmp_path):

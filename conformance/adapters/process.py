@@ -249,6 +249,7 @@ class ProcessIut(AdapterBase):
         self._shell, self._env, self._cwd = shell, env, cwd
         self._next_id = 1
         self._child: _Child | None = None
+        self._spare: _Child | None = None  # started after a restart, taken by the next one
         self._hello: Hello | None = None
         self._closed = False
         self._dead_reason = ""
@@ -271,7 +272,7 @@ class ProcessIut(AdapterBase):
     def _start(self) -> None:
         """Spawn a child and get its hello; raises IutFailure (or IutUnreachable if it cannot spawn)."""
         try:
-            child = _Child(self._argv, shell=self._shell, env=self._env, cwd=self._cwd)
+            child = self._take_spare() or self._spawn()
         except OSError as exc:
             raise IutUnreachable(f"{self.label}: cannot start: {exc}") from None
         child.first_id = self._next_id
@@ -287,6 +288,28 @@ class ProcessIut(AdapterBase):
         if self._cap is not None:
             self._cap.event(_CHANNEL, "start", pid=child.proc.pid, hello={
                 "name": self._hello.name, "version": self._hello.version, "ops": sorted(self._hello.ops)})
+
+    def _spawn(self) -> _Child:
+        return _Child(self._argv, shell=self._shell, env=self._env, cwd=self._cwd)
+
+    def _take_spare(self) -> _Child | None:
+        """The spare child started after the last restart, if it is still running (it has read
+        nothing yet: its hello is the first request it gets, as for any child)."""
+        spare, self._spare = self._spare, None
+        if spare is not None and spare.proc.poll() is None:
+            return spare
+        if spare is not None:
+            spare.kill()
+        return None
+
+    def _keep_spare(self) -> None:
+        # After a restart, start the next child at once: a shim that crashed once will likely crash
+        # again, and its start-up (an interpreter importing a library) then overlaps useful work.
+        if self._spare is None and not self._closed:
+            try:
+                self._spare = self._spawn()
+            except OSError:
+                self._spare = None
 
     def _shutdown_child(self, polite: bool = False) -> None:
         child, self._child = self._child, None
@@ -314,6 +337,7 @@ class ProcessIut(AdapterBase):
                 self._cap.event(_CHANNEL, "restart", restarts=self.restarts)
             try:
                 self._start()
+                self._keep_spare()
                 return
             except IutUnreachable as exc:
                 self._shutdown_child()
@@ -414,6 +438,9 @@ class ProcessIut(AdapterBase):
         if self._closed:
             return
         self._closed = True
+        if self._spare is not None:
+            self._spare.kill()
+            self._spare = None
         self._shutdown_child(polite=True)
         if self._cap is not None:
             self._cap.event(_CHANNEL, "close", restarts=self.restarts)
@@ -425,6 +452,8 @@ class ProcessIut(AdapterBase):
         try:
             if not self._closed and self._child is not None:
                 self._child.kill()
+            if self._spare is not None:
+                self._spare.kill()
         except Exception:  # noqa: BLE001, S110 (interpreter shutdown: nothing left to report to)
             pass
 

@@ -15,12 +15,14 @@ from __future__ import annotations
 import sys
 import time
 import unittest
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from hypothesis import Phase, given, seed, settings
 from hypothesis import strategies as st
+from hypothesis.errors import HypothesisWarning
 
 from conformance.codec.scaling import load_profile
 from conformance.fuzz.cases import Case, StreamCase
@@ -28,6 +30,7 @@ from conformance.fuzz.database import KeepingDatabase, open_database
 from conformance.fuzz.expand import expand, expand_stream, pools
 from conformance.fuzz.findings import Finding, FindingStore
 from conformance.fuzz.mutators import mutated_streams
+from conformance.fuzz.oracles import FindingClass
 from conformance.fuzz.profiles import profile as settings_profile
 from conformance.fuzz.strategies import target_requests
 from conformance.fuzz.targets import CodecTarget, Observation, ReaderTarget
@@ -59,6 +62,7 @@ class CampaignConfig:
     side: str = "left"  # the hand whose joint limits bound q on hardware (and the hand --target hand drives)
     steps: int | None = None  # --target hand: steps per example (default hand_campaign.DEFAULT_STEPS)
     shrink_s: float = 30.0  # --target hand: time for deleting steps from a finding's program (0: none)
+    accepts: tuple[str, ...] = ()  # declared variants (--accept rounding=nearest-even...): judged as the suite does
 
 
 @dataclass
@@ -68,6 +72,7 @@ class CampaignResult:
     runs: int
     findings: list[Finding]
     behaviours: int
+    first_finding_s: float | None = None  # seconds from the start to the first new finding
 
     @property
     def cases_per_s(self) -> float:
@@ -79,23 +84,28 @@ class FindingRaised(Exception):
 
 
 class Progress:
-    """One status line on a terminal, redrawn at most 5 times a second."""
+    """On a terminal, one status line redrawn at most 5 times a second; elsewhere (CI logs, a pipe)
+    one plain line every ``LINE_EVERY_S`` seconds, so a long campaign shows it is alive."""
 
-    def __init__(self, enabled: bool, label: str) -> None:
-        self.enabled, self.label, self._last = enabled, label, 0.0
+    LINE_EVERY_S = 5.0
+
+    def __init__(self, enabled: bool, label: str, tty: bool = True) -> None:
+        self.enabled, self.label, self.tty, self._last = enabled, label, tty, time.monotonic()
 
     def show(self, cases: int, elapsed: float, findings: int, behaviours: int, budget: str, force: bool = False) -> None:
         now = time.monotonic()
-        if not self.enabled or (not force and now - self._last < 0.2):
+        every = 0.2 if self.tty else self.LINE_EVERY_S
+        if not self.enabled or (not force and now - self._last < every):
             return
         self._last = now
         rate = cases / elapsed if elapsed > 0 else 0.0
-        sys.stderr.write(f"\r{self.label}  cases {cases}  {rate:,.0f}/s  findings {findings}  "
-                         f"behaviours {behaviours}  {elapsed:5.1f}s{budget}\x1b[K")
+        text = (f"{self.label}  cases {cases}  {rate:,.0f}/s  findings {findings}  "
+                f"behaviours {behaviours}  {elapsed:5.1f}s{budget}")
+        sys.stderr.write(f"\r{text}\x1b[K" if self.tty else text + "\n")
         sys.stderr.flush()
 
     def done(self) -> None:
-        if self.enabled:
+        if self.enabled and self.tty:
             sys.stderr.write("\n")
 
 
@@ -103,6 +113,10 @@ class Campaign:
     def __init__(self, cfg: CampaignConfig) -> None:
         if cfg.target not in TARGETS:
             raise ValueError(f"target must be one of {TARGETS}, not {cfg.target!r}")
+        from conformance.suite.oracle import parse_variant
+
+        for text in cfg.accepts:
+            parse_variant(text)  # a VariantError (ValueError) names the known variants: a usage error
         self.cfg = cfg
         self.store = FindingStore(cfg.findings)
         self.profile = load_profile(cfg.profile)
@@ -115,6 +129,7 @@ class Campaign:
         self._types: dict[str, type[FindingRaised]] = {}
         self._raised = False
         self._gone = False
+        self.first_finding_s: float | None = None  # seconds from the start to the first new finding
         self._last_sent = 0.0
         if cfg.hardware and cfg.target != "bridge":
             raise ValueError("--allow-hardware fuzzes the bridge only (the other targets move nothing)")
@@ -122,8 +137,8 @@ class Campaign:
         self.target: Any = None
         self.ops: frozenset[str] | None = None
         self.database = self._database()
-        self.progress = Progress(sys.stderr.isatty() if cfg.progress is None else cfg.progress,
-                                 f"fuzz {cfg.target} {cfg.iut}")
+        tty = sys.stderr.isatty()
+        self.progress = Progress(True if cfg.progress is None else cfg.progress, f"fuzz {cfg.target} {cfg.iut}", tty)
 
     # -- setup ------------------------------------------------------------------------------
     def _database(self) -> Any:
@@ -150,7 +165,7 @@ class Campaign:
             del opts["max_restarts"]
         self.iut = open_iut(self.cfg.iut, **opts)
         self.ops = self.iut.hello().ops
-        self.target = CodecTarget(self.iut, timeout=self.cfg.timeout)
+        self.target = CodecTarget(self.iut, timeout=self.cfg.timeout, accepts=tuple(self.cfg.accepts))
 
     def close(self) -> None:
         if self.iut is not None:
@@ -217,11 +232,39 @@ class Campaign:
             if o.flag is not None and o.flag.signature.endswith(":unreachable"):
                 self._gone = True  # the IUT cannot be restarted any more: nothing more to learn
             if o.flag is not None and o.flag.signature not in self.known:
+                if self.first_finding_s is None:
+                    self.first_finding_s = time.monotonic() - self._t0
+                if o.flag.cls in (FindingClass.CRASH, FindingClass.HANG) and self.iut is not None:
+                    # The adapter already charged this to the one request that breaks a fresh IUT on
+                    # its own; shrink that request directly instead of re-running (and re-crashing)
+                    # whole batches under Hypothesis's shrinker.
+                    self._pending[o.flag.signature] = (self._shrink_failure(o), genome[1])
+                    self.known.add(o.flag.signature)
+                    continue
                 self._pending[o.flag.signature] = (o, genome[1])
                 self._raised = True
                 raise self._exception(o.flag.signature)(o.flag.signature)
         self.progress.show(self.cases, time.monotonic() - self._t0, len(self.findings), len(self.behaviours),
                            self._budget_text())
+
+    def _shrink_failure(self, obs: Observation, tries: int = 48, seconds: float = 5.0) -> Observation:
+        """Simplify the request that crashed (or hung) the IUT while it still does so alone, greedily
+        (an argument at a time: empty, halved, zero); bounded by ``tries`` and ``seconds``."""
+        assert obs.flag is not None and isinstance(obs.case, Case)
+        best, sig = obs, obs.flag.signature
+        deadline = time.monotonic() + seconds
+        improved = True
+        while improved and tries > 0 and time.monotonic() < deadline:
+            improved = False
+            for args in simpler_args(best.case.args):  # type: ignore[union-attr]
+                tries -= 1
+                again = self.target.run([Case(best.case.op, args, best.case.tags)])[0]
+                if again.flag is not None and again.flag.signature == sig:
+                    best, improved = again, True
+                    break
+                if tries <= 0 or time.monotonic() >= deadline:
+                    break
+        return best
 
     def _test(self, run: int, examples: int) -> Any:
         base = settings_profile(self.cfg.mode)
@@ -250,7 +293,10 @@ class Campaign:
                 t_run, before = time.monotonic(), self.cases
                 self._raised = False
                 try:
-                    self._test(runs, examples)()
+                    with warnings.catch_warnings():
+                        # e.g. "Generating overly large repr" for a 1 kB HandState_: noise on stderr
+                        warnings.simplefilter("ignore", HypothesisWarning)
+                        self._test(runs, examples)()
                 except (FindingRaised, BaseExceptionGroup):
                     pass
                 except unittest.SkipTest:
@@ -274,7 +320,8 @@ class Campaign:
             self.progress.show(self.cases, time.monotonic() - self._t0, len(self.findings), len(self.behaviours),
                                self._budget_text(), force=True)
             self.progress.done()
-        return CampaignResult(self.cases, time.monotonic() - self._t0, runs, self.findings, len(self.behaviours))
+        return CampaignResult(self.cases, time.monotonic() - self._t0, runs, self.findings, len(self.behaviours),
+                              self.first_finding_s)
 
     def _run_hand(self) -> CampaignResult:
         from conformance.fuzz.hand_campaign import HandCampaign
@@ -297,12 +344,39 @@ class Campaign:
             f = Finding(cls=flag.cls.value, signature=sig, detail=flag.detail, target=self.cfg.target,
                         iut=self.cfg.iut, case=obs.case.to_json(), expected=flag.expected, got=flag.got,
                         profile=self.cfg.profile, iut_options=_jsonable(self.cfg.iut_options),
+                        accepts=list(self.cfg.accepts),
                         seed=(self.cfg.seed or 0) + run if self.cfg.seed is not None or self.cfg.mode == "ci" else None,
                         mode=self.cfg.mode)
             if self.cfg.save:
                 self.store.save(f)
             self.findings.append(f)
         self._pending.clear()
+
+
+def simpler_args(args: dict[str, Any]) -> Any:
+    """Candidate simplifications of request args, one member changed each (nested objects and
+    arrays too): a string emptied or halved (hex stays even), a number zeroed, an array halved."""
+    def variants(v: Any) -> Any:
+        if isinstance(v, bool) or v is None:
+            return
+        if isinstance(v, str) and v:
+            yield ""
+            half = len(v) // 2
+            yield v[: half - half % 2]
+            if set(v) - {"0"}:
+                yield "0" * len(v)
+        elif isinstance(v, (int, float)) and v != 0:
+            yield 0
+        elif isinstance(v, list) and v:
+            yield v[: len(v) // 2]
+            for i, item in enumerate(v):
+                for w in variants(item):
+                    yield v[:i] + [w] + v[i + 1:]
+        elif isinstance(v, dict):
+            for k in sorted(v):
+                for w in variants(v[k]):
+                    yield {**v, k: w}
+    yield from variants(args)
 
 
 def _jsonable(opts: dict[str, Any]) -> dict[str, Any]:
@@ -316,7 +390,7 @@ def replay(finding: Finding, iut: str | None = None) -> Observation:
 
         return Observation(Case.from_json(finding.case), replay_program(finding, iut), "hand.program")
     cfg = CampaignConfig(iut=iut or finding.iut, iut_options=dict(finding.iut_options), target=finding.target,
-                         profile=finding.profile, save=False, progress=False)
+                         profile=finding.profile, save=False, progress=False, accepts=tuple(finding.accepts))
     c = Campaign(cfg)
     c.open()
     try:

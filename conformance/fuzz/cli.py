@@ -48,6 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, default=None, help="--target hand: steps per example (default 8)")
     p.add_argument("--shrink-budget", type=parse_budget, default=30.0,
                    help="--target hand: time to shrink a finding's program by deleting steps (default 30s; 0 none)")
+    p.add_argument("--accept", action="append", default=[], metavar="VARIANT",
+                   help="a declared variant, as for run (rounding=nearest-even, ...): its answers are no finding")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=_campaign)
     fsub = p.add_subparsers(dest="fuzz_verb", metavar="ACTION")
@@ -85,7 +87,7 @@ def _campaign(args: argparse.Namespace) -> int:
                          seed=args.seed, mode=args.mode, findings=args.findings, database=args.db,
                          profile=args.profile, batch=args.batch, timeout=args.timeout,
                          replay_database_only=args.replay_db, hardware=args.allow_hardware,
-                         side=args.side, steps=args.steps, shrink_s=args.shrink_budget)
+                         side=args.side, steps=args.steps, shrink_s=args.shrink_budget, accepts=tuple(args.accept))
     try:
         camp = Campaign(cfg)
     except ValueError as exc:
@@ -99,14 +101,17 @@ def _campaign(args: argparse.Namespace) -> int:
         print(json.dumps({"cases": result.cases, "seconds": round(result.seconds, 3),
                           "cases_per_s": round(result.cases_per_s), "runs": result.runs,
                           "behaviours": result.behaviours,
+                          "first_finding_s": None if result.first_finding_s is None
+                          else round(result.first_finding_s, 3),
                           "findings": [{"id": f.id, "class": f.cls, "signature": f.signature,
                                         "replay": f.replay_command(camp.store.root)} for f in result.findings]}))
     else:
         for f in result.findings:
             print(f.summary())
             print(f"    replay: {f.replay_command(camp.store.root)}")
+        first = "" if result.first_finding_s is None else f", the first after {result.first_finding_s:.2f} s"
         print(f"{result.cases} cases in {result.seconds:.1f} s ({result.cases_per_s:,.0f}/s), "
-              f"{len(result.findings)} finding(s), {result.behaviours} behaviours")
+              f"{len(result.findings)} finding(s){first}, {result.behaviours} behaviours")
     return EXIT_NONCONFORMANT if result.findings else EXIT_OK
 
 
@@ -141,5 +146,5 @@ def _list(args: argparse.Namespace) -> int:
 
     store = FindingStore(args.findings)
     for f in store.all():
-        print(f"{f.id}  {f.summary()}")
+        print(f"{f.id}  {f.iut}  {f.summary()}")
     return EXIT_OK

@@ -3,8 +3,9 @@
 The directory is ``--findings DIR``, else ``$DEX3_FINDINGS``, else ``.dex3-findings/`` in the
 working directory. A finding holds the IUT spec and options, the target, the profile, the
 campaign seed, the finding class and signature, the exact case (request or byte chunks), what
-the reference said and what the IUT said. Its id is a hash of the signature and the case, so the
-same bug on the same input is saved once however often it is found.
+the reference said and what the IUT said. Its id is a hash of the signature, the case and the IUT
+(spec and options), so the same bug on the same input is saved once per IUT however often it is
+found, and a finding on one IUT never overwrites (or replays as) the same finding on another.
 """
 
 from __future__ import annotations
@@ -40,13 +41,15 @@ class Finding:
     iut_options: dict[str, Any] = field(default_factory=dict)
     seed: int | None = None
     mode: str = "ci"
+    accepts: list[str] = field(default_factory=list)  # the campaign's declared --accept variants
     shrunk: bool = True
     created: float = field(default_factory=time.time)
     id: str = ""
 
     def __post_init__(self) -> None:
         if not self.id:
-            blob = json.dumps([self.signature, self.target, self.case], sort_keys=True).encode()
+            blob = json.dumps([self.signature, self.target, self.case, self.iut, self.iut_options],
+                              sort_keys=True).encode()
             self.id = hashlib.sha256(blob).hexdigest()[:12]
 
     def replay_command(self, root: Path | None = None) -> str:

@@ -106,14 +106,63 @@ def _catalogue_rules() -> dict[str, str]:
     return _RULES
 
 
+_DEATH = re.compile(r"killed by (SIG\w+)|exited with status (-?\d+)|raised (\w+)")
+
+
+def _how_it_died(message: str) -> str:
+    """``:SIGSEGV``, ``:exit-3`` or ``:ZeroDivisionError`` (in-process): two different crash bugs in
+    one op get two signatures (the adapters write these words in every crash message)."""
+    m = _DEATH.search(message)
+    if m is None:
+        return ""
+    sig, status, exc = m.groups()
+    return f":{sig}" if sig else f":exit-{status}" if status is not None else f":{exc}"
+
+
 def _path(detail: str) -> str:
     """The field a difference is in, list indices dropped (one bug, whichever motor or event)."""
     head = detail.split(":", 1)[0]
     return re.sub(r"\[\d+\]", "[]", head) if head.startswith("result") else "value"
 
 
-def judge(case: Case, expected: Outcome, got: Outcome) -> Flag | None:
-    """The finding ``got`` makes for ``case`` (``expected`` from the reference), or None."""
+def acceptable(case: Case, expected: Outcome, got: Outcome, alternatives: dict[str, Outcome] | None = None) -> bool:
+    """The suite's rules for answers that differ from the reference and are still right: a
+    declared ``--accept`` variant's answer (``alternatives``), and a decoder refusing as
+    ``invalid`` what docs/protocol.md A24 leaves to the decoder (non-zero CDR padding, a
+    big-endian header, encapsulation options)."""
+    rule = float_rule(case.op)
+    if alternatives and any(diff(alt, got, rule) is None for alt in alternatives.values()):
+        return True
+    if expected.ok and got.error_kind == "invalid" and case.op in _A24_OPS:
+        from conformance.idl import cdr
+
+        try:
+            data = bytes.fromhex(case.args.get("cdr", ""))
+        except (TypeError, ValueError):
+            return False
+        return cdr.acceptable_either_way(_A24_OPS[case.op](), data) is not None
+    return False
+
+
+def _hand_cmd() -> type:
+    from conformance.idl.types import HandCmd_
+
+    return HandCmd_
+
+
+def _hand_state() -> type:
+    from conformance.idl.types import HandState_
+
+    return HandState_
+
+
+_A24_OPS = {"hand_cmd.decode": _hand_cmd, "hand_state.decode": _hand_state}
+
+
+def judge(case: Case, expected: Outcome, got: Outcome, alternatives: dict[str, Outcome] | None = None) -> Flag | None:
+    """The finding ``got`` makes for ``case`` (``expected`` from the reference), or None.
+
+    ``alternatives``: the outcomes of the declared ``--accept`` variants (see :func:`acceptable`)."""
     crc = case.tag("crc")
     suffix = f"[crc:{crc}]" if crc else ""
 
@@ -123,7 +172,10 @@ def judge(case: Case, expected: Outcome, got: Outcome) -> Flag | None:
     if got.failure is not None:
         # A dead or stuck IUT is one bug whatever the CRC class of the input that hit it.
         cls = _FAILURE_CLASS.get(got.failure, FindingClass.CRASH)
-        return Flag(cls, f"{cls.value}:{case.op}:{got.failure}", got.message, expected.to_json(), got.to_json())
+        how = _how_it_died(got.message) if cls is FindingClass.CRASH and got.failure == "crashed" else ""
+        return Flag(cls, f"{cls.value}:{case.op}:{got.failure}{how}", got.message, expected.to_json(), got.to_json())
+    if acceptable(case, expected, got, alternatives):
+        return None
     if not expected.ok and got.ok and case.op in ACTUATING_OPS and _acts(case.op, got.result):
         return flag(FindingClass.ACTUATION, f"accepted-{expected.error_kind}",
                     f"reference refuses ({expected.error_kind}: {expected.message}); the IUT acted on it")

@@ -69,11 +69,16 @@ def _is_in_process(iut: Any) -> bool:
 class CodecTarget:
     """Shim requests against ``iut``, judged against ``reference`` (the reference handler)."""
 
-    def __init__(self, iut: Any, reference: Any | None = None, timeout: float = DEFAULT_TIMEOUT) -> None:
+    def __init__(self, iut: Any, reference: Any | None = None, timeout: float = DEFAULT_TIMEOUT,
+                 accepts: tuple[str, ...] = ()) -> None:
+        from conformance.suite.oracle import VariantHandler, parse_variant
+
         self.iut = iut
         self.reference = reference or ReferenceHandler()
         self.timeout = timeout
         self._in_process = _is_in_process(iut)
+        # declared --accept variants: an answer equal to one of theirs is acceptable, as in the suite
+        self.variants = {text: VariantHandler(*parse_variant(text)) for text in accepts}
 
     def replies(self, cases: list[Case]) -> list[Reply]:
         if not self._in_process:
@@ -95,7 +100,11 @@ class CodecTarget:
         out = []
         for c, r in zip(cases, got):
             expected = reference_outcome(self.reference, c)
-            out.append(Observation(c, judge(c, expected, outcome_of(r)), f"{c.op}:{expected.error_kind or 'ok'}"))
+            mine = outcome_of(r)
+            alternatives = None
+            if self.variants and not mine.failure and mine != expected:
+                alternatives = {name: reference_outcome(h, c) for name, h in self.variants.items()}
+            out.append(Observation(c, judge(c, expected, mine, alternatives), f"{c.op}:{expected.error_kind or 'ok'}"))
         return out
 
 

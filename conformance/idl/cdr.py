@@ -233,6 +233,25 @@ def decode(cls: type[T], data: bytes) -> T:
     return value
 
 
+def acceptable_either_way(cls: type, data: bytes) -> str | None:
+    """Why a strict decoder may refuse ``data`` although :func:`decode` accepts it (docs/protocol.md
+    A24: a big-endian header, encapsulation options, non-zero padding), or None when ``data`` is
+    the one encoding an encoder writes (or :func:`decode` refuses it: then everyone must)."""
+    try:
+        value = decode(cls, data)
+    except CdrError:
+        return None
+    data = bytes(data)
+    rep, options = struct.unpack_from(">HH", data, 0)
+    if rep == CDR_BE:
+        return "a big-endian encapsulation header (A24)"
+    if options:
+        return "encapsulation options (A24)"
+    if encode(value) != data:  # same values, other bytes: only padding can differ
+        return "non-zero padding (A24)"
+    return None
+
+
 def encode_hand_cmd(msg: HandCmd_) -> bytes:
     """XCDR1 little-endian bytes of a current-layout HandCmd_ (220 bytes for 7 motors)."""
     if type(msg) is not HandCmd_:
