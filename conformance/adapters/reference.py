@@ -142,23 +142,30 @@ class ReferenceHandler:
 
     @staticmethod
     def overrides(a: dict[str, Any]) -> dict[str, str]:
-        """The optional ``rounding`` / ``saturation`` arguments, checked (unknown -> unsupported)."""
+        """The optional ``rounding`` / ``saturation`` arguments, checked: not a string -> invalid,
+        an unknown string -> unsupported (docs/iut-protocol.md, error precedence)."""
         out = {}
         for key, allowed in (("rounding", ROUNDING_MODES), ("saturation", SATURATION_POLICIES)):
             if key in a:
                 value = a[key]
+                if not isinstance(value, str):
+                    raise IutError("invalid", f"{key} must be a string, not {value!r}")
                 if value not in allowed:
                     raise IutError("unsupported", f"{key} {value!r} is not one of {', '.join(allowed)}")
                 out[key] = value
         return out
 
+    # Error precedence (docs/iut-protocol.md section 5) for the three profile ops: the profile,
+    # then the overrides, then the op's own arguments in their documented order.
     def _to_raw(self, a: dict[str, Any]) -> dict[str, Any]:
         p = self.profile(a.get("profile", "dex3"))
+        overrides = self.overrides(a)
         phys = {k: float_from_json(a[k], k) for k in ("tau", "dq", "q", "kp", "kd")}
-        return p.to_raw(**phys, **self.overrides(a))
+        return p.to_raw(**phys, **overrides)
 
     def _from_raw(self, a: dict[str, Any]) -> dict[str, Any]:
         p = self.profile(a.get("profile", "dex3"))
+        self.overrides(a)  # checked like scale.to_raw's, then without effect
         return {k: float_to_json(v) for k, v in p.to_physical(**{r: _int(a, r) for r in RAW_FIELDS}).items()}
 
     def _cmd_to_frames(self, a: dict[str, Any]) -> dict[str, Any]:
@@ -166,8 +173,9 @@ class ReferenceHandler:
         from conformance.idl import hand_cmd_from_json
 
         p = self.profile(a.get("profile", "dex3"))
+        overrides = self.overrides(a)
         cmd = hand_cmd_from_json(a["hand_cmd"])
-        return {"frames": [f.hex() for f in cmd_to_frames(cmd, p, **self.overrides(a))]}
+        return {"frames": [f.hex() for f in cmd_to_frames(cmd, p, **overrides)]}
 
     def _hand_cmd_encode(self, a: dict[str, Any]) -> dict[str, Any]:
         from conformance.idl import encode_hand_cmd, hand_cmd_from_json

@@ -12,7 +12,9 @@ all-zero fields all the same.
 
 from __future__ import annotations
 
+import math
 import struct
+import sys
 from typing import Any
 
 from hypothesis import strategies as st
@@ -87,7 +89,15 @@ def _beyond(profile: ScalingProfile, raw: str) -> st.SearchStrategy[float]:
     count = 1.0 / profile.scale(raw)
     over = st.floats(hi + count, max(hi * 1e6, hi + 1e6 * count), allow_nan=False)
     under = st.floats(min(lo * 1e6, lo - 1e6 * count), lo - count, allow_nan=False)
-    return st.one_of(over, under, st.sampled_from([1e300, -1e300]))
+    parts = [over, under, st.sampled_from([1e300, -1e300])]
+    factor = profile.scale(raw)
+    if factor > 1.0:
+        # A25: finite values whose product with the factor overflows a double (x = +-inf, out of range)
+        edge = sys.float_info.max / factor
+        far = st.floats(min_value=math.nextafter(edge, math.inf) * (1 + 1e-12), max_value=sys.float_info.max,
+                        allow_nan=False, allow_infinity=False)
+        parts += [far, far.map(lambda x: -x), st.sampled_from([sys.float_info.max, -sys.float_info.max])]
+    return st.one_of(*parts)
 
 
 def physical_inside(profile: ScalingProfile, profile_arg: str) -> st.SearchStrategy[dict[str, Any]]:

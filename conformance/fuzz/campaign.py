@@ -234,10 +234,11 @@ class Campaign:
             if o.flag is not None and o.flag.signature not in self.known:
                 if self.first_finding_s is None:
                     self.first_finding_s = time.monotonic() - self._t0
-                if o.flag.cls in (FindingClass.CRASH, FindingClass.HANG) and self.iut is not None:
+                if o.flag.cls in (FindingClass.CRASH, FindingClass.HANG) and self._restarts_cost():
                     # The adapter already charged this to the one request that breaks a fresh IUT on
-                    # its own; shrink that request directly instead of re-running (and re-crashing)
-                    # whole batches under Hypothesis's shrinker.
+                    # its own; shrink that request directly instead of re-running (and re-crashing,
+                    # a restart each time) whole batches under Hypothesis's shrinker. Such findings
+                    # are in the findings directory, not in the example database.
                     self._pending[o.flag.signature] = (self._shrink_failure(o), genome[1])
                     self.known.add(o.flag.signature)
                     continue
@@ -246,6 +247,10 @@ class Campaign:
                 raise self._exception(o.flag.signature)(o.flag.signature)
         self.progress.show(self.cases, time.monotonic() - self._t0, len(self.findings), len(self.behaviours),
                            self._budget_text())
+
+    def _restarts_cost(self) -> bool:
+        """A crash restarts a child process (not an in-process handler, re-created for nothing)."""
+        return self.iut is not None and not getattr(self.target, "_in_process", True)
 
     def _shrink_failure(self, obs: Observation, tries: int = 48, seconds: float = 5.0) -> Observation:
         """Simplify the request that crashed (or hung) the IUT while it still does so alone, greedily

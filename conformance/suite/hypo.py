@@ -44,6 +44,7 @@ class _State:
         self.first_fail_at: int | None = None
         self.infra: _Seen | None = None
         self.acceptable: _Seen | None = None
+        self.acceptable_cases = 0  # every generated case whose answer was a declared variant's
         self.skipped: _Seen | None = None
         self.unreachable: BaseException | None = None
 
@@ -98,8 +99,10 @@ def run_property(spec: CheckSpec, impl: CodecCheck, iut: Any, ctx: CheckContext,
                 if state.first_fail_at is None:
                     state.first_fail_at = state.cases
                 raise _CaseFailed()
-            if j.verdict is Verdict.ACCEPTABLE and state.acceptable is None:
-                state.acceptable = seen
+            if j.verdict is Verdict.ACCEPTABLE:
+                state.acceptable_cases += 1
+                if state.acceptable is None:
+                    state.acceptable = seen
 
     test = given(st.lists(impl.strategy(ctx), min_size=1, max_size=impl.batch))(body)
     test = hypothesis_settings(settings.max_examples, getattr(settings, "shrink", True))(test)
@@ -129,4 +132,7 @@ def run_property(spec: CheckSpec, impl: CodecCheck, iut: Any, ctx: CheckContext,
             if state.fail is not None else f"{result.failure.detail}"
     elif result.verdict is Verdict.PASSED:
         result.message = f"{state.cases} generated cases"
+    elif result.verdict is Verdict.ACCEPTABLE:
+        result.message = (f"{state.cases} generated cases, {state.acceptable_cases} acceptable: they differ from "
+                          f"the reference as declared ({result.variant})")
     return result

@@ -190,6 +190,7 @@ class _Tally:
         self.failure: CaseFailure | None = None
         self.variant: str | None = None
         self.skip_reason = ""
+        self.acceptable = 0  # cases whose answer is a declared variant's
         self.unsent = 0  # cases charged crashed without being sent: the check's restart budget ran out
 
     def add(self, token: str, op: str, args: dict[str, Any], expected: Outcome, got: Outcome, j: Judgement,
@@ -197,6 +198,7 @@ class _Tally:
         self.cases += 1
         if j.verdict is Verdict.ACCEPTABLE:
             self.variant = self.variant or j.variant
+            self.acceptable += 1
         if j.verdict is Verdict.SKIPPED:
             self.skip_reason = self.skip_reason or j.detail
         if j.verdict.failing:
@@ -221,7 +223,7 @@ class _Tally:
                 msg = (f"{self.failed} of {self.cases} cases ({self.unsent} not sent: the IUT broke more often "
                        f"than the check's restart budget allows): {self.failure.detail}")
         elif v is Verdict.ACCEPTABLE:
-            msg = f"{self.cases} cases; some differ from the reference as declared ({self.variant})"
+            msg = f"{self.cases} cases, {self.acceptable} acceptable: they differ from the reference as declared ({self.variant})"
         else:
             msg = f"{self.cases} cases"
         return CheckResult(self.spec.id, v, msg, self.cases, self.failed, self.failure, self.variant)

@@ -18,6 +18,7 @@ request's args, e.g. ``mode.pack:{"motor_id":5}``), repeatable:
   --long SEL:N     (``--long OP=BYTES``) write BYTES bytes without a newline, then sleep
   --reply OP=TEXT  answer every OP request with ``{"id":..,"ok":true,"result":TEXT}``, TEXT verbatim
   --no-overrides   answer ``unsupported`` whenever ``rounding`` or ``saturation`` is given (allowed)
+  --crash-overflow exit 3 when a finite scale.to_raw input times its factor overflows a double
   --dodge-nan      answer ``unsupported`` to scale.to_raw with a non-finite input
   --crash-rate R   exit 3 on a fraction R of requests, chosen by a hash of op and args (so a
                    request crashes every fresh shim, or none)
@@ -44,6 +45,7 @@ DEX3 = [("tor_des", "tau", 256000.0, 16), ("spd_des", "dq", 0.4074366543152521, 
 ROUNDINGS = ("truncate", "nearest-even", "nearest-away")
 SATURATIONS = ("clamp", "strict")
 MAX_SEQ = 64
+CRASH_ON_OVERFLOW = False
 
 
 class Fail(Exception):
@@ -224,6 +226,9 @@ def to_raw(values: dict, rounding: str, saturation: str) -> dict:
         lo, hi = -(1 << (bits - 1)), (1 << (bits - 1)) - 1
         x = v * c
         if math.isinf(x):
+            if CRASH_ON_OVERFLOW:
+                os.write(2, b"codec_shim: the scaled value overflowed\n")
+                os._exit(3)
             r = x
         elif rounding == "truncate":
             r = math.trunc(x)
@@ -242,8 +247,8 @@ def to_raw(values: dict, rounding: str, saturation: str) -> dict:
 
 def op_to_raw(a: dict, dodge: bool) -> dict:
     profile(a)
-    values = {si: double(get(a, si), si) for _f, si, _c, _b in DEX3}
     rounding, saturation = policies(a)
+    values = {si: double(get(a, si), si) for _f, si, _c, _b in DEX3}
     if dodge and not all(math.isfinite(v) for v in values.values()):
         raise Fail("unsupported", "non-finite input not supported")
     return to_raw(values, rounding, saturation)
@@ -251,6 +256,7 @@ def op_to_raw(a: dict, dodge: bool) -> dict:
 
 def op_from_raw(a: dict) -> dict:
     profile(a)
+    policies(a)  # checked as for scale.to_raw, then without effect
     out = {}
     for field, si, c, bits in DEX3:
         out[si] = integer(a, field, -(1 << (bits - 1)), (1 << (bits - 1)) - 1) / c
@@ -312,11 +318,11 @@ def op_hand_cmd_decode(a: dict) -> dict:
 
 def op_cmd_to_frames(a: dict) -> dict:
     profile(a)
+    rounding, saturation = policies(a)
     msg = get(a, "hand_cmd")
     if not isinstance(msg, dict) or not isinstance(msg.get("motor_cmd"), list) or len(msg["motor_cmd"]) != 7:
         raise Fail("invalid", "motor_cmd must have 7 elements")
     motors, _reserve = hand_cmd_in(a)
-    rounding, saturation = policies(a)
     for i, (mode, _f, _r) in enumerate(motors):
         if mode & 15 != i or (mode >> 4) & 7 not in (0, 1):
             raise Fail("invalid", f"motor {i}: bad mode")
@@ -360,6 +366,9 @@ class Shim:
                 op, _, text = next(it).partition("=")
                 self.rules.append(("reply", op, {}))
                 self.reply_text = text.encode()
+            elif arg == "--crash-overflow":
+                global CRASH_ON_OVERFLOW
+                CRASH_ON_OVERFLOW = True
             elif arg == "--no-overrides":
                 self.no_overrides = True
             elif arg == "--dodge-nan":

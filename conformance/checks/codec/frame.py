@@ -44,6 +44,11 @@ def frame_diagnosis(fields: dict[str, int], got: bytes) -> str | None:
             (crc32_bytes(body[:12]), "CRC covers 12 bytes, not the 16 before the CRC word"),
             (crc32_bytes(body, word_order="big"), "CRC reads the words big-endian"),
             (int.from_bytes(crc32_bytes(body).to_bytes(4, "big"), "little"), "CRC word stored big-endian"),
+            # A frame written big-endian throughout: with fields that read the same in either byte
+            # order (a shrunk case: all zero) only the CRC shows it, but the bug is the byte order.
+            (int.from_bytes(crc32_bytes(body, word_order="big").to_bytes(4, "big"), "little"),
+             "byte order: the frame is written big-endian throughout (the CRC over big-endian words, stored "
+             "big-endian); this case's fields read the same either way, so only the CRC shows it"),
         ]
         return next((why for value, why in known if value == crc), "CRC differs from crc32_core over bytes 0..15")
     big = _BIG.pack(b"\xfe\xee", f.mode.byte, 0, f.tor_des, f.spd_des, f.pos_des, f.k_pos, f.k_spd, 0)
