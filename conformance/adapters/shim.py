@@ -32,7 +32,7 @@ def decode_reply_line(line: bytes | str, last_request: Request | None) -> dict[s
     """Parse one reply line into a JSON object, or raise IutProtocolError naming the fault."""
     try:
         text = line.decode("utf-8") if isinstance(line, bytes) else line
-        obj = _DECODE_HUGE(text) if _HUGE.search(text) else _DECODE(text)
+        obj = _DECODE_HUGE(text) if _maybe_huge(text) else _DECODE(text)
     except (ValueError, UnicodeDecodeError) as exc:
         raise IutProtocolError(f"reply is not JSON ({exc}): {_clip(line)!r}", last_request) from None
     except RecursionError:
@@ -58,7 +58,14 @@ def _double(text: str) -> Any:
 # as float inf, which no report could write: such a number means +-infinity, kept as "inf"/"-inf".
 _DECODE = json.JSONDecoder(parse_constant=_not_json).decode
 _DECODE_HUGE = json.JSONDecoder(parse_constant=_not_json, parse_float=_double).decode
-_HUGE = re.compile(r"[eE]\+?\d{3}|\d{309}")  # only such numbers can be beyond the double range
+# Only such numbers can be beyond the double range: a 3-digit exponent, or 309 digits in a row
+# (the second scan only for lines that long; the lookbehind keeps it linear).
+_EXPONENT = re.compile(r"[eE]\+?\d{3}")
+_DIGITS = re.compile(r"(?<!\d)\d{309}")
+
+
+def _maybe_huge(text: str) -> bool:
+    return _EXPONENT.search(text) is not None or (len(text) > 309 and _DIGITS.search(text) is not None)
 
 
 def _depth(obj: Any) -> int:
