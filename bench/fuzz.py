@@ -11,7 +11,8 @@ process (``sim:process``). DDS hand mutants are timed with ``--target hand``.
 Crash recovery: codec cases/s against tests/shims/codec_shim.py (an independent Python shim)
 that exits on 1 % of cases (chosen by a hash of the request, so each crash reproduces), once
 flushing only when its input is drained (as the C shim does) and once per reply, beside the same
-shim without crashes in the same run. Every crash costs a restart, plus one to isolate the culprit.
+shim without crashes in the same run (5 s each at least: the first seconds shrink the findings).
+Every crash costs a restart, plus one to isolate the culprit.
 """
 
 from __future__ import annotations
@@ -137,7 +138,7 @@ def main() -> int:
     print(f"{'crash recovery (codec_shim.py)':36} {'codec cases/s':>14}")
     for name, extra in (("no crashes (baseline)", ""), ("1 % crashes, flushes when drained", " --crash-rate 0.01"),
                         ("1 % crashes, flushes each reply", " --flush reply --crash-rate 0.01")):
-        print(f"  {name:34} {rate(f'process:{shim}{extra}', 'codec', a.seconds):14,.0f}")
+        print(f"  {name:34} {rate(f'process:{shim}{extra}', 'codec', max(a.seconds, 5.0)):14,.0f}")
     reader = rate("python:conformance.codec.reader:FrameReader", "reader", a.seconds)
     print(f"{'reader (in-process)':36} {reader:14,.0f}  (streams/s)")
     print(f"{'reader through a pty pair':36} "

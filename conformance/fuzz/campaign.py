@@ -257,6 +257,8 @@ class Campaign:
         (an argument at a time: empty, halved, zero); bounded by ``tries`` and ``seconds``."""
         assert obs.flag is not None and isinstance(obs.case, Case)
         best, sig = obs, obs.flag.signature
+        if self.cfg.budget_s is not None:  # a time budget bounds shrinking too (at least half a second)
+            seconds = min(seconds, max(0.5, self.cfg.budget_s - (time.monotonic() - self._t0)))
         deadline = time.monotonic() + seconds
         improved = True
         while improved and tries > 0 and time.monotonic() < deadline:
