@@ -12,6 +12,7 @@ from conformance.adapters.base import (
     IutCrashed,
     IutError,
     IutProtocolError,
+    IutRestartsExhausted,
     IutUnreachable,
 )
 from conformance.adapters.spec import (
@@ -150,8 +151,11 @@ def test_instance_object_is_kept_across_failures() -> None:
         assert iut.call("echo", {"x": 1}) == {"echo": {"x": 1}, "calls": calls + 2}
         with pytest.raises(IutCrashed):
             iut.call("crash", {})
-        with pytest.raises(IutUnreachable, match="gave up"):
+        # The budget is used up: calls are charged as crashed (not sent) until the next budget
+        with pytest.raises(IutRestartsExhausted, match="restart budget used up"):
             iut.call("echo", {})
+        iut.new_budget()
+        assert iut.call("echo", {})["echo"] == {}
 
 
 def test_python_modules_in_the_current_directory_are_importable(tmp_path):
