@@ -8,6 +8,12 @@ findings directory and their signatures are known: later runs do not stop for th
 generation moves on to new bugs. Runs are seeded ``seed + run`` (deterministic under ``--seed``
 and always in ``ci`` mode), and the database is keyed by target, profile and the IUT's ops, so
 another worker or a later campaign replays what this one found.
+
+Crashes and hangs of a child process are the exception: the adapter has already charged them to
+the one request that breaks a fresh child on its own, so that request is shrunk directly
+(:meth:`Campaign._shrink_failure`) instead of by Hypothesis re-running, and re-crashing, whole
+batches. Judging follows the suite: declared ``accepts`` variants and the A24 encodings a
+decoder may refuse are no finding (:func:`conformance.fuzz.oracles.acceptable`).
 """
 
 from __future__ import annotations

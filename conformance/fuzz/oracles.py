@@ -24,7 +24,7 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-from conformance.adapters.base import IutError, IutFailure, Reply
+from conformance.adapters.base import IutError, IutFailure, IutRestartsExhausted, Reply
 from conformance.checks.compare import diff
 from conformance.checks.verdict import Outcome
 from conformance.fuzz.cases import Case
@@ -63,6 +63,8 @@ def outcome_of(reply: Reply) -> Outcome:
     e = reply.error
     if isinstance(e, IutError):
         return Outcome(error_kind=e.kind, message=e.message)
+    if isinstance(e, IutRestartsExhausted):  # the campaign's restart budget is gone: it cannot go on
+        return Outcome(failure="unreachable", message=str(e), last_request=e.last_request)
     if isinstance(e, IutFailure):
         return Outcome(failure=e.verdict, message=str(e), last_request=e.last_request)
     return Outcome(failure="crashed", message=f"{type(e).__name__}: {e}")
