@@ -74,3 +74,21 @@ def test_the_cli_prints_the_first_finding_time_progress_lines_and_no_hypothesis_
     lines = [ln for ln in r.stderr.splitlines() if "cases" in ln and "/s" in ln]
     assert len(lines) >= 2 and "\r" not in r.stderr  # stderr is a pipe: plain lines, every few seconds
     assert "HypothesisWarning" not in r.stderr
+
+
+def test_a_signature_names_the_field_so_one_finding_cannot_hide_another() -> None:
+    from conformance.adapters.reference import ReferenceHandler
+    from conformance.checks.verdict import Outcome
+    from conformance.fuzz.cases import Case
+    from conformance.fuzz.oracles import judge, reference_outcome
+
+    ref = ReferenceHandler()
+    base = {"profile": "dex3", "tau": 0.0, "dq": 0.0, "q": 0.0, "kp": 0.0, "kd": 0.0}
+    accepted = Outcome(result={"tor_des": 0, "spd_des": 0, "pos_des": 0, "k_pos": 0, "k_spd": 0})
+    sigs = set()
+    for field in ("tau", "dq"):  # an IUT that forgets the NaN check of two different fields: two bugs
+        case = Case("scale.to_raw", {**base, field: "nan"})
+        flag = judge(case, reference_outcome(ref, case), accepted)
+        assert flag is not None and flag.signature.endswith(f"@{field}")
+        sigs.add(flag.signature)
+    assert len(sigs) == 2

@@ -14,8 +14,9 @@ from typing import Any, Protocol
 class IutError(Exception):
     """The IUT answered with an error reply: ``kind`` is its error kind (``crc``, ``nan``...)."""
 
-    def __init__(self, kind: str, message: str = "") -> None:
+    def __init__(self, kind: str, message: str = "", where: str = "") -> None:
         self.kind, self.message = kind, message
+        self.where = where  # the reference's own errors: the field or path at fault ("" if none)
         super().__init__(f"{kind}: {message}" if message else kind)
 
 

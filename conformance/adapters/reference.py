@@ -104,7 +104,8 @@ class ReferenceHandler:
         try:
             return fn(args)
         except CodecError as exc:
-            raise IutError(exc.kind, str(exc)) from None
+            where = getattr(exc, "field", None) or getattr(exc, "path", None) or ""
+            raise IutError(exc.kind, str(exc), where if isinstance(where, str) else "") from None
         except (KeyError, TypeError) as exc:
             raise IutError("invalid", f"bad arguments for {op}: {exc}") from None
 

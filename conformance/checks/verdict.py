@@ -47,6 +47,7 @@ class Outcome:
     message: str = ""
     failure: str | None = None
     last_request: dict[str, Any] | None = None
+    where: str = field(default="", compare=False)  # the reference's field or path at fault (errors)
 
     @property
     def ok(self) -> bool:

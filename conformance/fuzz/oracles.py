@@ -75,7 +75,7 @@ def reference_outcome(reference: Any, case: Case) -> Outcome:
     try:
         return Outcome(result=reference.handle(case.op, case.args))
     except IutError as exc:
-        return Outcome(error_kind=exc.kind, message=exc.message)
+        return Outcome(error_kind=exc.kind, message=exc.message, where=getattr(exc, "where", ""))
 
 
 def float_rule(op: str) -> str:
@@ -186,10 +186,13 @@ def judge(case: Case, expected: Outcome, got: Outcome, alternatives: dict[str, O
     d = diff(expected, got, float_rule(case.op))
     if d is None:
         return None
+    # Where the reference found the fault (a field, a message path; list indices dropped), so one
+    # finding cannot hide a different bug in another field behind the same error kind.
+    at = "@" + re.sub(r"\[\d+\]", "[]", expected.where) if expected.where else ""
     if expected.ok != got.ok:
-        what = f"error-{got.error_kind}" if expected.ok else f"ok-not-{expected.error_kind}"
+        what = f"error-{got.error_kind}" if expected.ok else f"ok-not-{expected.error_kind}{at}"
     elif not expected.ok:
-        what = f"kind-{expected.error_kind}-got-{got.error_kind}"
+        what = f"kind-{expected.error_kind}-got-{got.error_kind}{at}"
     else:
         what = _path(d)
     return flag(FindingClass.DIFFERENTIAL, what, d)
