@@ -85,7 +85,7 @@ def test_suite_charges_the_crash_to_its_case_and_goes_on(tmp_path: Path, flush: 
     crashed = [x for x in r.values() if x["verdict"] == "crashed"]
     for x in crashed:  # every check that sends the culprit: charged to it alone, the others answered
         assert x["failed_cases"] == 1 and x["failure"]["last_request"]["args"] == CULPRIT, x["id"]
-    assert {x["verdict"] for x in r.values() if x not in crashed} == {"passed"}
+    assert {x["verdict"] for x in r.values() if x not in crashed} <= {"passed", "acceptable"}
     assert {"CRC-001", "FRAME-001"} <= {i for i, x in r.items() if x["verdict"] == "passed"}
     assert ET.parse(tmp_path / "j.xml").getroot().get("failures") == str(len(crashed))
     assert "MODE-002" in (tmp_path / "r.html").read_text()

@@ -170,3 +170,10 @@ def test_atheris_finds_no_request_the_reference_cannot_answer(tmp_path: Path) ->
                        env=env, capture_output=True, text=True, timeout=90)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "stat::number_of_executed_units" in r.stderr and not list(tmp_path.glob("crash-*"))
+
+
+def test_a_profile_name_no_file_system_can_look_up_is_unsupported() -> None:
+    # found by the atheris request target: os.stat raised "File name too long" out of the reference
+    with pytest.raises(IutError) as e:
+        ReferenceHandler().handle("scale.to_raw", {"profile": "d" * 5000, "tau": 0, "dq": 0, "q": 0, "kp": 0, "kd": 0})
+    assert e.value.kind == "unsupported"

@@ -20,12 +20,14 @@ default ``dex3``; ``dex3-conformance run`` sets it to its ``--profile``), ``disc
 
 :meth:`BridgeIut.observe` (callers may rely on it): discovery first (bounded: the bridge's HandCmd_
 reader must match; a wrong announced type is ``IutTypeMismatch``, a reference-type reader that
-never matches ``IutProtocolError``, nothing ``IutTimeout``, a launched bridge that died
-``IutCrashed``), then each planned command at its offset while the serial line is read for
-``plan.duration_s``. Every frame the reader found becomes a ``WireFrame(t, hex, after_command)``
-(``t``: ``time.monotonic()`` when the read returned it; ``after_command``: the index of the last
-command sent before ``t``); every discarded run too, with its ``reason`` (``noise``, ``crc``,
-``truncated``), and it is also listed in ``Observation.problems``. With ``allow_hardware`` a
+never matches ``IutProtocolError``, nothing ever ``IutUnreachable`` (exit 3; ``IutTimeout`` when
+the bridge was discovered before), a launched bridge that exited before any endpoint appeared
+``IutUnreachable``, after ``IutCrashed``; failures carry ``details``), then each planned command at
+its offset while the serial line is read for ``plan.duration_s``. Every frame the reader found
+becomes a ``WireFrame(t, hex, after_command)`` (``t``: ``time.monotonic()`` when the read returned
+it; ``after_command``: the index of the last command sent before ``t``); every discarded run too,
+with its ``reason`` (``noise``, ``crc``, ``truncated``), and it is also listed in
+``Observation.problems``. With ``allow_hardware`` a
 command outside ``conformance.safety``'s envelope (the plan's invalid ones) is not sent; that is
 noted in ``problems`` and its ``after_command`` slot stays empty (the checks say skipped).
 """
@@ -37,7 +39,6 @@ import time
 from typing import Any, Self
 
 from conformance.adapters.base import (
-    IutCrashed,
     IutProtocolError,
     IutTimeout,
     IutUnreachable,
@@ -45,7 +46,15 @@ from conformance.adapters.base import (
 from conformance.adapters.capture import open_capture
 from conformance.adapters.dds_config import DdsTarget, target_from_body
 from conformance.adapters.dds_link import DdsLink, DdsSample
-from conformance.adapters.dds_peer import LaunchesPeer, check_discovery_timeout, check_envelope, construct
+from conformance.adapters.dds_peer import (
+    LaunchesPeer,
+    check_discovery_timeout,
+    check_envelope,
+    construct,
+    discovery_details,
+    exited_error,
+    silence_causes,
+)
 from conformance.adapters.dds_types import IutTypeMismatch, judge_announced
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import IutSpecError, reject_unknown
@@ -77,6 +86,7 @@ class BridgeIut(LaunchesPeer):
         self.discovery_timeout = float(discovery_timeout)
         self.profile = profile
         self._closed = False
+        self._seen = False  # an endpoint of the bridge was discovered at least once (exit 3 vs a verdict)
         self._peer: LaunchedPeer | None = None
         self._config_dir: tempfile.TemporaryDirectory[str] | None = None
         self.link: DdsLink | None = None
@@ -89,7 +99,8 @@ class BridgeIut(LaunchesPeer):
                 self.serial = open_serial(tty, allow_hardware=allow_hardware, **line)
             else:
                 self.serial = open_serial("pty", **line)
-            self.link = DdsLink(target.domain, target.cyclone_xml(), capture=self._capture)
+            self._choose_sandbox(bool(target.launch))
+            self.link = DdsLink(target.domain, target.cyclone_xml(), capture=self._capture, sandbox=self.sandbox)
             self.link.add_writer(self.cmd_topic, "HandCmd_")
             self.link.start()
             if target.launch:
@@ -113,8 +124,7 @@ class BridgeIut(LaunchesPeer):
         if rc is None:
             return
         assert self._peer is not None
-        raise IutCrashed(f"{self.label}: the launched bridge {self._peer.describe_exit()}; output: "
-                         f"{self._peer.output_tail()[-1500:] or '(none)'}")
+        raise exited_error(self.label, self._peer, self._seen)
 
     def discover(self, timeout: float | None = None) -> Any:
         """Wait (bounded) until the bridge's HandCmd_ reader has matched the harness's writer."""
@@ -130,6 +140,7 @@ class BridgeIut(LaunchesPeer):
             self._check_peer()
             matched = [m for m in self.link.matched() if m.topic == self.cmd_topic and m.kind == "reader"]
             findings = judge_announced(self.link.announced(), expected)
+            self._seen = self._seen or bool(matched or findings)
             bad = [f for f in findings if f.mismatch]
             now = time.monotonic()
             if matched and not bad:
@@ -142,12 +153,17 @@ class BridgeIut(LaunchesPeer):
                 break
             time.sleep(min(_POLL_S, max(0.0, deadline - now)))
         need = f"a HandCmd_ reader on {self.cmd_topic}"
+        announced = [a for a in self.link.announced() if a.topic_name == self.cmd_topic]
         if findings:
             raise IutProtocolError(f"{self.label}: the bridge announces {len(findings)} endpoint(s) of the reference "
                                    f"type but none matched within {wait:g} s (needed: {need}): incompatible QoS? "
-                                   "The harness writes RELIABLE, VOLATILE")
-        raise IutTimeout(f"{self.label}: silence: no endpoint of the bridge was discovered on {self.cmd_topic} "
-                         f"within {wait:g} s (needed: {need})")
+                                   "The harness writes RELIABLE, VOLATILE",
+                                   details=discovery_details("protocol-error", announced, need, wait))
+        silence = (f"{self.label}: silence: no endpoint of the bridge was discovered on {self.cmd_topic} "
+                   f"within {wait:g} s (needed: {need}); {silence_causes(self.target.domain, self._peer is not None)}")
+        if not self._seen:
+            raise IutUnreachable(silence)  # nothing at all ever: not reached (exit 3)
+        raise IutTimeout(silence, details=discovery_details("timeout", announced, need, wait))
 
     # -- traffic -----------------------------------------------------------------------------
     def publish(self, msg: Any) -> DdsSample:
@@ -166,6 +182,7 @@ class BridgeIut(LaunchesPeer):
         """Run the ``bridge`` plan and return the Observation (see the module docstring)."""
         from conformance.adapters.dds_observe import announced_of, to_samples
         from conformance.checks.observation import Observation, WireFrame
+        from conformance.checks.roles.wire import split_run
 
         if self._closed or self.link is None:
             raise IutUnreachable(f"{self.label}: adapter is closed")
@@ -199,13 +216,16 @@ class BridgeIut(LaunchesPeer):
         for t, ev in sorted(events, key=lambda te: te[1].offset):
             after = max((k for k, ts in enumerate(sent) if ts is not None and ts <= t), default=None)
             reason = getattr(ev, "reason", None)
-            data = ev.raw if reason is None else ev.data
-            frames.append(WireFrame(t, data.hex(), after, reason))
-            if reason is not None:
+            if reason is None:
+                frames.append(WireFrame(t, ev.raw.hex(), after, None))
+                continue
+            # the reader merges adjacent runs; frame-shaped pieces are kept apart, one per frame
+            for offset, data in split_run(ev.offset, ev.data):
+                frames.append(WireFrame(t, data.hex(), after, reason))
                 problems.append(f"{len(data)} bytes discarded by the frame reader ({reason}) at stream offset "
-                                f"{ev.offset}, after command {after}: {data[:24].hex()}{'...' if len(data) > 24 else ''}")
+                                f"{offset}, after command {after}: {data[:24].hex()}{'...' if len(data) > 24 else ''}")
         unsent = tuple(k for k, ts in enumerate(sent) if ts is None)
-        return Observation(plan, (t0, t1), to_samples(recorded), frames, announced_of(disc), problems, unsent)
+        return Observation(plan, (t0, t1), to_samples(recorded), frames, announced_of(disc.findings), problems, unsent)
 
     def _pump(self, until: float, events: list[tuple[float, Any]]) -> None:
         """Read the serial line until ``until``, stamping what each read returns."""

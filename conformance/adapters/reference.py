@@ -139,6 +139,8 @@ class ReferenceHandler:
                 self._profiles[name] = load_profile(name)
             except CodecError as exc:
                 raise IutError("unsupported", str(exc)) from None
+            except OSError as exc:  # a name no file system can look up (found by the atheris request target)
+                raise IutError("unsupported", f"unknown profile: {exc.strerror}") from None
         return self._profiles[name]
 
     @staticmethod

@@ -11,7 +11,8 @@ The contract with the DDS / simulator adapters (they do the I/O; the checks stay
   every sample it saw with its monotonic timestamp, the samples it sent, the RS485 frames it read,
   and the type name and XTypes identifiers each remote endpoint announced in discovery.
 - It raises the adapter failures of ``conformance.adapters.base`` (``IutUnreachable`` when
-  nothing could be started, ``IutTimeout`` when no peer was discovered within its bound).
+  nothing could be started or nothing was ever discovered within its bound, ``IutTimeout`` when a
+  peer discovered before is gone); a failure's ``details`` go into the report.
 
 :func:`plan_for` builds the plans the catalogue's observation checks name (``observe:PLAN``).
 """
@@ -58,6 +59,7 @@ class AnnouncedType:
     minimal: str | None = None
     complete: str | None = None
     kind: str = "writer"  # writer | reader
+    names: tuple[str, ...] | None = None  # only the complete identifier differs: the names that do (None: unknown)
 
 
 @dataclass(frozen=True)
@@ -142,7 +144,7 @@ def plan_for(name: str, side: str, *, rate_hz: float = 100.0) -> ObservationPlan
         good = hold_command(side, 0.5)
         bad_count = dict(good, motor_cmd=good["motor_cmd"][:6])
         bad_nan = dict(good, motor_cmd=[dict(good["motor_cmd"][0], q="nan"), *good["motor_cmd"][1:]])
-        status6 = RisMode(5, 6, 0).byte  # A3: known but unnamed, never actuated
+        status6 = RisMode(5, 6, 0).byte  # A3: known but unnamed: refused or forwarded (conformance.checks.status6)
         bad_mode = dict(good, motor_cmd=[*good["motor_cmd"][:5], dict(good["motor_cmd"][5], mode=status6),
                                          good["motor_cmd"][6]])
         cmds = (PlannedCommand(0.0, good, True, "hold-mid"), PlannedCommand(0.2, bad_count, False, "6-motors"),

@@ -64,7 +64,7 @@ class RunSettings:
     max_examples: int | None = None
     seed: int | None = None
     case: str | None = None
-    vectors: str | None = None  # golden vector directory (None: ./vectors or the checkout's)
+    vectors: str | None = None  # golden vector directory (None: the ones shipped with the harness)
     shrink: bool = True  # False: report a property check's first failing case as found (quick triage)
 
     def context(self) -> CheckContext:
@@ -101,6 +101,8 @@ class SuiteReport:
     specs: dict[str, CheckSpec] = field(default_factory=dict)
     started: str = ""
     duration_s: float = 0.0
+    # the observations the checks judged, by plan name (the HTML report draws them)
+    observations: dict[str, Any] = field(default_factory=dict)
 
     def counts(self) -> dict[str, int]:
         out = {v.value: 0 for v in Verdict}
@@ -122,7 +124,7 @@ class SuiteReport:
     def conformant(self) -> bool:
         """No MUST check failing, something passed, and not every MUST check skipped."""
         ran = any(r.verdict in (Verdict.PASSED, Verdict.ACCEPTABLE) for r in self.results)
-        return ran and self.must_ran and not self.must_failures
+        return ran and self.must_ran and not self.must_failures and not self.installation_problems
 
     def skipped_by_op(self) -> dict[str, int]:
         """For each op the IUT's hello does not list: how many selected checks were skipped for it."""
@@ -137,7 +139,19 @@ class SuiteReport:
                         out[op] = out.get(op, 0) + 1
         return out
 
+    @property
+    def installation_problems(self) -> list[CheckResult]:
+        """MUST checks skipped because the harness lacks its own data (never the IUT's fault)."""
+        return [r for r in self.results
+                if r.verdict is Verdict.SKIPPED and r.missing and self.specs[r.check_id].level == "MUST"]
+
     def exit_code(self) -> int:
+        """1 when a MUST check failed (whatever else happened), 2 when a MUST check could not run
+        for want of the harness's own data (an incomplete installation), 0 when conformant."""
+        if self.must_failures:
+            return 1
+        if self.installation_problems:
+            return 2
         return 0 if self.conformant else 1
 
 
@@ -192,6 +206,7 @@ class _Tally:
         self.skip_reason = ""
         self.acceptable = 0  # cases whose answer is a declared variant's
         self.unsent = 0  # cases charged crashed without being sent: the check's restart budget ran out
+        self.accept_detail = ""
 
     def add(self, token: str, op: str, args: dict[str, Any], expected: Outcome, got: Outcome, j: Judgement,
             shrunk: bool = False) -> None:
@@ -199,6 +214,7 @@ class _Tally:
         if j.verdict is Verdict.ACCEPTABLE:
             self.variant = self.variant or j.variant
             self.acceptable += 1
+            self.accept_detail = self.accept_detail or j.detail
         if j.verdict is Verdict.SKIPPED:
             self.skip_reason = self.skip_reason or j.detail
         if j.verdict.failing:
@@ -223,7 +239,8 @@ class _Tally:
                 msg = (f"{self.failed} of {self.cases} cases ({self.unsent} not sent: the IUT broke more often "
                        f"than the check's restart budget allows): {self.failure.detail}")
         elif v is Verdict.ACCEPTABLE:
-            msg = f"{self.cases} cases, {self.acceptable} acceptable: they differ from the reference as declared ({self.variant})"
+            msg = (f"{self.cases} cases, {self.acceptable} acceptable: they differ from the reference as declared "
+                   f"({self.variant})") + (f": {self.accept_detail}" if self.accept_detail else "")
         else:
             msg = f"{self.cases} cases"
         return CheckResult(self.spec.id, v, msg, self.cases, self.failed, self.failure, self.variant)
@@ -274,12 +291,25 @@ def _run_codec(spec: CheckSpec, iut: Any, ops: frozenset[str], ctx: CheckContext
     return run_property(spec, impl, iut, ctx, oracle, settings)
 
 
+_STRUCTURED = frozenset({Verdict.TYPE_MISMATCH, Verdict.PROTOCOL_ERROR, Verdict.TIMEOUT})
+
+
+def relative_times(evidence: Any, t0: float) -> Any:
+    """An observation check's evidence with its monotonic ``t`` as seconds since the window opened
+    (``t_s``), the time base every message uses."""
+    if not isinstance(evidence, dict) or not isinstance(evidence.get("t"), (int, float)):
+        return evidence
+    out = {k: v for k, v in evidence.items() if k != "t"}
+    return {"t_s": round(evidence["t"] - t0, 6), **out}
+
+
 class _Observations:
     """Runs each observation plan once, when its first check comes up, and judges its checks."""
 
     def __init__(self, iut: Any, ctx: CheckContext, settings: RunSettings) -> None:
         self.iut, self.ctx, self.settings = iut, ctx, settings
         self.cache: dict[str, Any] = {}
+        self.causes: dict[tuple[str, str], dict[str, Any]] = {}
 
     def result(self, spec: CheckSpec) -> CheckResult:
         from conformance.checks.observation import plan_for
@@ -299,17 +329,28 @@ class _Observations:
                 self.cache[plan_name] = exc
         obs = self.cache[plan_name]
         if isinstance(obs, IutFailure):
-            return CheckResult(spec.id, Verdict(obs.verdict), f"observation {plan_name!r}: {obs}")
+            # one cause for every check it fails (across plans: the same failure seen again by a
+            # later plan is the same cause): they share one details dict listing them all
+            key = (obs.verdict, str(obs))
+            details = self.causes.get(key)
+            if details is None:
+                details = self.causes[key] = {"cause": obs.verdict, "plan": plan_name, "plans": [],
+                                              "message": str(obs), **(obs.details or {}), "affects": []}
+            if plan_name not in details["plans"]:
+                details["plans"].append(plan_name)
+            details["affects"].append(spec.id)
+            return CheckResult(spec.id, Verdict(obs.verdict), f"observation {plan_name!r}: {obs}", details=details)
         v = observation_impl(spec.id)(obs, self.ctx)
         verdict = Verdict(v.verdict)
         failure = None
         if verdict.failing:
             token = f"observe:{plan_name}"
             failure = CaseFailure(case=token, input={"plan": plan_name, "side": self.settings.side},
-                                  expected=spec.title, got=v.evidence, detail=v.detail, diagnosis=v.diagnosis,
-                                  replay=self.settings.replay_command(spec.id, token))
+                                  expected=spec.title, got=relative_times(v.evidence, obs.window[0]), detail=v.detail,
+                                  diagnosis=v.diagnosis, replay=self.settings.replay_command(spec.id, token))
         return CheckResult(spec.id, verdict, v.detail, failed_cases=int(verdict.failing), failure=failure,
-                           measurements=v.measurements, duration_s=time.perf_counter() - t0)
+                           measurements=v.measurements, duration_s=time.perf_counter() - t0,
+                           details=v.evidence if verdict in _STRUCTURED else None)
 
 
 def run_suite(iut: Any, specs: list[CheckSpec], settings: RunSettings, progress: Progress | None = None) -> SuiteReport:
@@ -347,4 +388,5 @@ def run_suite(iut: Any, specs: list[CheckSpec], settings: RunSettings, progress:
         if progress:
             progress(spec, result)
     report.duration_s = time.perf_counter() - t_start
+    report.observations = {k: v for k, v in observations.cache.items() if not isinstance(v, IutFailure)}
     return report
