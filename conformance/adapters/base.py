@@ -14,8 +14,9 @@ from typing import Any, Protocol
 class IutError(Exception):
     """The IUT answered with an error reply: ``kind`` is its error kind (``crc``, ``nan``...)."""
 
-    def __init__(self, kind: str, message: str = "") -> None:
+    def __init__(self, kind: str, message: str = "", where: str = "") -> None:
         self.kind, self.message = kind, message
+        self.where = where  # the reference's own errors: the field or path at fault ("" if none)
         super().__init__(f"{kind}: {message}" if message else kind)
 
 
@@ -39,6 +40,16 @@ class IutCrashed(IutFailure):
 
 class IutTimeout(IutFailure):
     verdict = "timeout"
+
+
+UNSENT = "not sent: "  # how every IutRestartsExhausted message names itself (reports count them)
+
+
+class IutRestartsExhausted(IutCrashed):
+    """Not sent: the IUT broke so often within the current restart budget (one check, in the
+    suite) that the adapter stopped restarting it until the next budget begins. A verdict
+    (``crashed``, or the verdict of the failure that kept recurring, e.g. ``protocol-error``) of
+    the request it is charged to, not an unreachable IUT."""
 
 
 class IutProtocolError(IutFailure):

@@ -52,8 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="--target hand, and bridge programs: time to shrink a finding by deleting steps or commands "
                         "(default 30s; 0 none)")
     p.add_argument("--accept", action="append", default=[], metavar="VARIANT",
-                   help="--target bridge on a bridge program: a declared variant (rounding=nearest-even...) whose "
-                        "frames are accepted too (repeatable)")
+                   help="a declared variant, as for run (rounding=nearest-even, ...): its answers are no finding "
+                        "(bridge programs: its frames are accepted too; repeatable)")
     p.add_argument("--pace", type=float, default=None, metavar="HZ",
                    help="--target bridge on a bridge program: send at most HZ commands per second (default: lockstep)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -111,14 +111,17 @@ def _campaign(args: argparse.Namespace) -> int:
         print(json.dumps({"cases": result.cases, "seconds": round(result.seconds, 3),
                           "cases_per_s": round(result.cases_per_s), "runs": result.runs,
                           "behaviours": result.behaviours,
+                          "first_finding_s": None if result.first_finding_s is None
+                          else round(result.first_finding_s, 3),
                           "findings": [{"id": f.id, "class": f.cls, "signature": f.signature,
                                         "replay": f.replay_command(camp.store.root)} for f in result.findings]}))
     else:
         for f in result.findings:
             print(f.summary())
             print(f"    replay: {f.replay_command(camp.store.root)}")
+        first = "" if result.first_finding_s is None else f", the first after {result.first_finding_s:.2f} s"
         print(f"{result.cases} cases in {result.seconds:.1f} s ({result.cases_per_s:,.0f}/s), "
-              f"{len(result.findings)} finding(s), {result.behaviours} behaviours")
+              f"{len(result.findings)} finding(s){first}, {result.behaviours} behaviours")
     return EXIT_NONCONFORMANT if result.findings else EXIT_OK
 
 
@@ -153,5 +156,5 @@ def _list(args: argparse.Namespace) -> int:
 
     store = FindingStore(args.findings)
     for f in store.all():
-        print(f"{f.id}  {f.summary()}")
+        print(f"{f.id}  {f.iut}  {f.summary()}")
     return EXIT_OK

@@ -26,7 +26,7 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-from conformance.adapters.base import IutError, IutFailure, Reply
+from conformance.adapters.base import IutError, IutFailure, IutRestartsExhausted, Reply
 from conformance.checks.compare import diff
 from conformance.checks.verdict import Outcome
 from conformance.fuzz.cases import Case
@@ -66,6 +66,8 @@ def outcome_of(reply: Reply) -> Outcome:
     e = reply.error
     if isinstance(e, IutError):
         return Outcome(error_kind=e.kind, message=e.message)
+    if isinstance(e, IutRestartsExhausted):  # the campaign's restart budget is gone: it cannot go on
+        return Outcome(failure="unreachable", message=str(e), last_request=e.last_request)
     if isinstance(e, IutFailure):
         return Outcome(failure=e.verdict, message=str(e), last_request=e.last_request)
     return Outcome(failure="crashed", message=f"{type(e).__name__}: {e}")
@@ -76,7 +78,7 @@ def reference_outcome(reference: Any, case: Case) -> Outcome:
     try:
         return Outcome(result=reference.handle(case.op, case.args))
     except IutError as exc:
-        return Outcome(error_kind=exc.kind, message=exc.message)
+        return Outcome(error_kind=exc.kind, message=exc.message, where=getattr(exc, "where", ""))
 
 
 def float_rule(op: str) -> str:
@@ -109,14 +111,63 @@ def _catalogue_rules() -> dict[str, str]:
     return _RULES
 
 
+_DEATH = re.compile(r"killed by (SIG\w+)|exited with status (-?\d+)|raised (\w+)")
+
+
+def _how_it_died(message: str) -> str:
+    """``:SIGSEGV``, ``:exit-3`` or ``:ZeroDivisionError`` (in-process): two different crash bugs in
+    one op get two signatures (the adapters write these words in every crash message)."""
+    m = _DEATH.search(message)
+    if m is None:
+        return ""
+    sig, status, exc = m.groups()
+    return f":{sig}" if sig else f":exit-{status}" if status is not None else f":{exc}"
+
+
 def _path(detail: str) -> str:
     """The field a difference is in, list indices dropped (one bug, whichever motor or event)."""
     head = detail.split(":", 1)[0]
     return re.sub(r"\[\d+\]", "[]", head) if head.startswith("result") else "value"
 
 
-def judge(case: Case, expected: Outcome, got: Outcome) -> Flag | None:
-    """The finding ``got`` makes for ``case`` (``expected`` from the reference), or None."""
+def acceptable(case: Case, expected: Outcome, got: Outcome, alternatives: dict[str, Outcome] | None = None) -> bool:
+    """The suite's rules for answers that differ from the reference and are still right: a
+    declared ``--accept`` variant's answer (``alternatives``), and a decoder refusing as
+    ``invalid`` what docs/protocol.md A24 leaves to the decoder (non-zero CDR padding, a
+    big-endian header, encapsulation options)."""
+    rule = float_rule(case.op)
+    if alternatives and any(diff(alt, got, rule) is None for alt in alternatives.values()):
+        return True
+    if expected.ok and got.error_kind == "invalid" and case.op in _A24_OPS:
+        from conformance.idl import cdr
+
+        try:
+            data = bytes.fromhex(case.args.get("cdr", ""))
+        except (TypeError, ValueError):
+            return False
+        return cdr.acceptable_either_way(_A24_OPS[case.op](), data) is not None
+    return False
+
+
+def _hand_cmd() -> type:
+    from conformance.idl.types import HandCmd_
+
+    return HandCmd_
+
+
+def _hand_state() -> type:
+    from conformance.idl.types import HandState_
+
+    return HandState_
+
+
+_A24_OPS = {"hand_cmd.decode": _hand_cmd, "hand_state.decode": _hand_state}
+
+
+def judge(case: Case, expected: Outcome, got: Outcome, alternatives: dict[str, Outcome] | None = None) -> Flag | None:
+    """The finding ``got`` makes for ``case`` (``expected`` from the reference), or None.
+
+    ``alternatives``: the outcomes of the declared ``--accept`` variants (see :func:`acceptable`)."""
     crc = case.tag("crc")
     suffix = f"[crc:{crc}]" if crc else ""
 
@@ -126,7 +177,10 @@ def judge(case: Case, expected: Outcome, got: Outcome) -> Flag | None:
     if got.failure is not None:
         # A dead or stuck IUT is one bug whatever the CRC class of the input that hit it.
         cls = _FAILURE_CLASS.get(got.failure, FindingClass.CRASH)
-        return Flag(cls, f"{cls.value}:{case.op}:{got.failure}", got.message, expected.to_json(), got.to_json())
+        how = _how_it_died(got.message) if cls is FindingClass.CRASH and got.failure == "crashed" else ""
+        return Flag(cls, f"{cls.value}:{case.op}:{got.failure}{how}", got.message, expected.to_json(), got.to_json())
+    if acceptable(case, expected, got, alternatives):
+        return None
     if not expected.ok and got.ok and case.op in ACTUATING_OPS and _acts(case.op, got.result):
         return flag(FindingClass.ACTUATION, f"accepted-{expected.error_kind}",
                     f"reference refuses ({expected.error_kind}: {expected.message}); the IUT acted on it")
@@ -135,10 +189,13 @@ def judge(case: Case, expected: Outcome, got: Outcome) -> Flag | None:
     d = diff(expected, got, float_rule(case.op))
     if d is None:
         return None
+    # Where the reference found the fault (a field, a message path; list indices dropped), so one
+    # finding cannot hide a different bug in another field behind the same error kind.
+    at = "@" + re.sub(r"\[\d+\]", "[]", expected.where) if expected.where else ""
     if expected.ok != got.ok:
-        what = f"error-{got.error_kind}" if expected.ok else f"ok-not-{expected.error_kind}"
+        what = f"error-{got.error_kind}" if expected.ok else f"ok-not-{expected.error_kind}{at}"
     elif not expected.ok:
-        what = f"kind-{expected.error_kind}-got-{got.error_kind}"
+        what = f"kind-{expected.error_kind}-got-{got.error_kind}{at}"
     else:
         what = _path(d)
     return flag(FindingClass.DIFFERENTIAL, what, d)

@@ -144,6 +144,8 @@ def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> 
         for r in skipped:
             reasons.setdefault(r.message, []).append(r.check_id)
         lines.append("  skipped (never counted as passed):")
+        for op, n in sorted(report.skipped_by_op().items()):
+            lines.append(f"    {op} not implemented: {n} check{'s' if n != 1 else ''} skipped")
         for why, ids in reasons.items():
             lines.append(f"    {', '.join(ids)}: {why}")
     counts_all = report.counts()
@@ -156,6 +158,7 @@ def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> 
         lines.append(paint(f"INCOMPLETE INSTALLATION: {len(missing)} MUST check(s) could not run for want of the "
                            f"harness's own data ({', '.join(r.check_id for r in missing)}); no verdict", "33;1"))
     else:
-        why = "a MUST check failed" if report.must_failures else "no check could run"
+        why = ("a MUST check failed" if report.must_failures else
+               "every MUST check was skipped" if not report.must_ran else "no check could run")
         lines.append(paint(f"NOT CONFORMANT ({why})", "31;1"))
     return "\n".join(lines) + "\n"

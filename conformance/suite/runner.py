@@ -3,8 +3,12 @@
 Callers may rely on:
 - every selected check gets exactly one :class:`CheckResult`, in catalogue order;
 - a check needing an op the IUT's hello does not list is ``skipped`` (never passed);
-- an IUT failure (crash, hang, garbage) becomes that check's verdict and the run goes on;
-  :class:`~conformance.adapters.base.IutUnreachable` aborts the run (CLI exit code 3);
+- an IUT failure (crash, hang, garbage) becomes that check's verdict and the run goes on; the
+  adapter's restart budget begins anew with each check (``new_budget``), so a shim that crashes
+  on every case of one check fails that check (its remaining cases charged ``crashed``, with the
+  reason) and the other checks still run;
+  :class:`~conformance.adapters.base.IutUnreachable` (a shim that cannot be started at all)
+  aborts the run (CLI exit code 3);
 - each non-passing check carries one :class:`CaseFailure` whose ``replay`` command re-runs
   exactly that case.
 """
@@ -18,7 +22,8 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from conformance.adapters.base import IutError, IutFailure, IutUnreachable, Reply
+from conformance.adapters.base import UNSENT, IutError, IutFailure, IutUnreachable, Reply
+from conformance.adapters.shim import unsupported_allowed
 from conformance.checks.base import (
     Case,
     CheckContext,
@@ -110,9 +115,29 @@ class SuiteReport:
         return [r for r in self.results if r.failing and self.specs[r.check_id].level == "MUST"]
 
     @property
+    def must_ran(self) -> bool:
+        """Some MUST check passed or was acceptable (True when no MUST check was selected)."""
+        musts = [r for r in self.results if self.specs[r.check_id].level == "MUST"]
+        return not musts or any(r.verdict in (Verdict.PASSED, Verdict.ACCEPTABLE) for r in musts)
+
+    @property
     def conformant(self) -> bool:
+        """No MUST check failing, something passed, and not every MUST check skipped."""
         ran = any(r.verdict in (Verdict.PASSED, Verdict.ACCEPTABLE) for r in self.results)
-        return ran and not self.must_failures and not self.installation_problems
+        return ran and self.must_ran and not self.must_failures and not self.installation_problems
+
+    def skipped_by_op(self) -> dict[str, int]:
+        """For each op the IUT's hello does not list: how many selected checks were skipped for it."""
+        if not self.iut_name:
+            return {}  # no hello: a DDS-only run
+        have = set(self.iut_ops)
+        out: dict[str, int] = {}
+        for r in self.results:
+            if r.verdict is Verdict.SKIPPED:
+                for op in self.specs[r.check_id].ops:
+                    if op not in have:
+                        out[op] = out.get(op, 0) + 1
+        return out
 
     @property
     def installation_problems(self) -> list[CheckResult]:
@@ -147,13 +172,25 @@ def outcome_of(reply: Reply) -> Outcome:
     raise TypeError(f"adapter returned a Reply with a {type(exc).__name__}")
 
 
+def judge_unsupported(op: str, args: dict[str, Any], got: Outcome) -> Judgement:
+    """An ``unsupported`` answer where the reference gives another: skipped only where the protocol
+    lets a shim refuse (an optional override, another profile than dex3, an over-long sequence);
+    any other input of an op the shim lists in ``hello`` must be answered (no dodging)."""
+    allowed = unsupported_allowed(op, args)
+    if allowed is not None:
+        return Judgement(Verdict.SKIPPED, f"the IUT answered 'unsupported' to {allowed}: {got.message}")
+    return Judgement.failed(f"{op} is listed in hello but answered 'unsupported' to an input the protocol "
+                            f"defines for it (only optional overrides, other profiles and sequences over "
+                            f"the capacity may be refused so): {got.message}")
+
+
 def judge_case(impl: CodecCheck, args: dict[str, Any], expected: Outcome, got: Outcome,
-               variants: dict[str, Outcome], ctx: CheckContext) -> Judgement:
+               variants: dict[str, Outcome], ctx: CheckContext, op: str | None = None) -> Judgement:
     """The check's judgement, with the rules every check shares applied first."""
     if got.failure:
         return Judgement(Verdict(got.failure), got.message)
     if got.error_kind == "unsupported" and expected.error_kind != "unsupported":
-        return Judgement(Verdict.SKIPPED, f"the IUT answered 'unsupported': {got.message}")
+        return judge_unsupported(op or impl.op, args, got)
     return impl.judge(args, expected, got, variants, ctx)
 
 
@@ -167,6 +204,8 @@ class _Tally:
         self.failure: CaseFailure | None = None
         self.variant: str | None = None
         self.skip_reason = ""
+        self.acceptable = 0  # cases whose answer is a declared variant's
+        self.unsent = 0  # cases charged crashed without being sent: the check's restart budget ran out
         self.accept_detail = ""
 
     def add(self, token: str, op: str, args: dict[str, Any], expected: Outcome, got: Outcome, j: Judgement,
@@ -174,11 +213,14 @@ class _Tally:
         self.cases += 1
         if j.verdict is Verdict.ACCEPTABLE:
             self.variant = self.variant or j.variant
+            self.acceptable += 1
             self.accept_detail = self.accept_detail or j.detail
         if j.verdict is Verdict.SKIPPED:
             self.skip_reason = self.skip_reason or j.detail
         if j.verdict.failing:
             self.failed += 1
+            if got.failure and UNSENT in got.message:
+                self.unsent += 1
         new = worse(self.verdict, j.verdict)
         if j.verdict.failing and (self.failure is None or new is not self.verdict):
             self.failure = CaseFailure(
@@ -193,9 +235,12 @@ class _Tally:
             msg = self.skip_reason
         elif self.failure is not None:
             msg = f"{self.failed} of {self.cases} cases: {self.failure.detail}"
+            if self.unsent:
+                msg = (f"{self.failed} of {self.cases} cases ({self.unsent} not sent: the IUT broke more often "
+                       f"than the check's restart budget allows): {self.failure.detail}")
         elif v is Verdict.ACCEPTABLE:
-            msg = f"{self.cases} cases; some differ from the reference as declared ({self.variant})" + (
-                f": {self.accept_detail}" if self.accept_detail else "")
+            msg = (f"{self.cases} cases, {self.acceptable} acceptable: they differ from the reference as declared "
+                   f"({self.variant})") + (f": {self.accept_detail}" if self.accept_detail else "")
         else:
             msg = f"{self.cases} cases"
         return CheckResult(self.spec.id, v, msg, self.cases, self.failed, self.failure, self.variant)
@@ -212,7 +257,7 @@ def _run_cases(spec: CheckSpec, impl: CodecCheck, cases: list[Case], iut: Any, c
             got = outcome_of(reply)
             expected = oracle.expect(op, c.args)
             variants = oracle.alternatives(op, c.args, expected)
-            tally.add(c.id, op, c.args, expected, got, judge_case(impl, c.args, expected, got, variants, ctx))
+            tally.add(c.id, op, c.args, expected, got, judge_case(impl, c.args, expected, got, variants, ctx, op))
     return tally.result()
 
 
@@ -331,6 +376,9 @@ def run_suite(iut: Any, specs: list[CheckSpec], settings: RunSettings, progress:
     for spec in specs:
         if progress:
             progress(spec, None)
+        new_budget = getattr(iut, "new_budget", None)
+        if callable(new_budget):
+            new_budget()  # restart budgets are per check: a shim crashing on one check spends only its own
         t0 = time.perf_counter()
         if spec.kind == "observation":
             result = observations.result(spec)

@@ -11,8 +11,10 @@ lacks makes the check ``skipped`` with ``missing`` set: the harness's own data i
 MUST check so skipped makes the run an installation error (exit 2), never CONFORMANT; the file of
 a profile of the user's own (a TOML path) that the directory lacks is a plain skip with the
 command that generates it (those vectors are the user's, not the harness's). A case's --case token is
-``tcN``; a vector whose op the IUT does not list, or that the IUT answers ``unsupported``, is
-counted as skipped, and a file with nothing runnable makes the check ``skipped``.
+``tcN``; a vector whose op the IUT does not list is counted as skipped, and so is one the IUT
+answers ``unsupported`` where the protocol lets a shim refuse (an optional override, another
+profile, an over-long sequence: :func:`conformance.adapters.shim.unsupported_allowed`); any other
+``unsupported`` answer fails the vector. A file with nothing runnable makes the check ``skipped``.
 
 Declared variants (``--accept``): a vector the IUT gets wrong, but whose answer equals the
 answer of a variant the IUT declared, is *acceptable* (the check is then acceptable if nothing
@@ -27,7 +29,8 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from conformance.adapters.base import IutError, IutFailure, IutUnreachable
+from conformance.adapters.base import UNSENT, IutError, IutFailure, IutUnreachable
+from conformance.adapters.shim import dodged_unsupported
 from conformance.checks.catalogue import CheckSpec
 from conformance.checks.verdict import CaseFailure, CheckResult, Verdict, worse
 
@@ -117,6 +120,7 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
     variant_handlers: dict[str, Any] = {}
     accepted: dict[str, int] = {}
     tests = _tests_by_id(doc)
+    unsent = 0  # vectors charged crashed without being sent: the check's restart budget ran out
     for c, mine in replies_by_case(iut, runnable, CHUNK):
         broken = next((r.error for r in mine if isinstance(r.error, IutFailure)), None)
         if isinstance(broken, IutUnreachable):
@@ -124,12 +128,16 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
         this, detail = Verdict.PASSED, ""
         if broken is not None:
             this, detail = Verdict(broken.verdict), str(broken)
+            unsent += UNSENT in detail
         else:
             try:
                 c.judge(mine)
             except Skipped:
-                skipped += 1
-                continue
+                dodged = dodged_unsupported(c.requests, mine)
+                if dodged is None:
+                    skipped += 1
+                    continue
+                this, detail = Verdict.FAILED, dodged
             except Mismatch as exc:
                 variant = _accepted_variant(c, mine, declared, variant_handlers)
                 if variant is not None:
@@ -155,8 +163,14 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
                            f"(ops {', '.join(sorted({op for c in cases for op, _ in c.requests}))})")
     if failure is not None:
         msg = f"{failed} of {ran} vectors: {failure.detail}"
+        if unsent:
+            msg = (f"{failed} of {ran} vectors ({unsent} not sent: the IUT broke more often than the check's "
+                   f"restart budget allows): {failure.detail}")
     else:
-        msg = f"{ran} vectors of {name}" + (f", {skipped} skipped (op unsupported)" if skipped else "")
+        msg = f"{ran} vectors of {name}"
+        if skipped:
+            msg += (f", {skipped} skipped (an op not listed in hello, or 'unsupported' to an optional override, "
+                    "another profile or an over-long sequence)")
     if accepted:
         msg += "; " + ", ".join(f"{n} acceptable as declared ({v})" for v, n in sorted(accepted.items()))
     variant = ", ".join(sorted(accepted)) or None
