@@ -208,3 +208,57 @@ def test_a_protocol_error_carries_what_was_discovered_with_its_qos(variant_peers
     writer = next(e for e in d["discovered"] if e["endpoint"] == "writer")
     assert writer["topic"] == "rt/dex3/left/state" and writer["qos"]["reliability"] == "best-effort"
     assert writer["minimal"] and writer["type_name"].endswith("HandState_")
+
+
+def _until(cond, bound_s: float = 5.0) -> bool:
+    end = time.monotonic() + bound_s
+    while not cond() and time.monotonic() < end:
+        time.sleep(0.01)
+    return bool(cond())
+
+
+def test_a_link_writes_the_legacy_layout_only_to_legacy_readers_and_its_writer_refuses_unreadable_bytes():
+    """The bridge fuzzer's two routes for raw CDR (docs/fuzzing.md): a legacy-layout writer on the
+    same topic reaches legacy-layout readers only (Cyclone matches type identifiers), and the
+    current-layout writer refuses bytes its type cannot read (cyclonedds-python normalizes the
+    serialized data before it writes: DDS_RETCODE_BAD_PARAMETER, -3) while it writes lying-short
+    lengths as they are."""
+    from conformance.adapters.dds_link import DdsLink
+    from conformance.idl import cdr, legacy
+    from conformance.idl.types import make_hand_cmd
+
+    topic, domain = "dex3test/raw/cmd", free_domain()
+    link = DdsLink(domain, loopback_config(domain))
+    try:
+        got: list = []
+        link.add_reader(topic, "HandCmd_")
+        link.add_reader(topic, "HandCmd_", "legacy")
+        link.add_writer(topic, "HandCmd_")
+        link.add_writer(topic, "HandCmd_", layout="legacy")
+        link.on_rx(got.append)
+        link.start()
+        assert _until(lambda: link.writer_matches(topic) and link.writer_matches(topic, "legacy"))
+        assert (link.writer_matches(topic), link.writer_matches(topic, "legacy")) == (1, 1)  # each its own layout
+        cur = cdr.encode(make_hand_cmd(q=0.5))
+        old = legacy.encode_legacy_hand_cmd(legacy.make_legacy_hand_cmd(q=0.25))
+        short = cur[:4] + (6).to_bytes(4, "little") + cur[8:]  # a length that lies short: readable, so written
+        assert link.write(topic, old, "legacy").layout == "legacy"
+        link.write(topic, cur)
+        link.write(topic, short)
+        assert _until(lambda: len(got) >= 3)
+        time.sleep(0.2)  # nothing more may come: no sample crosses to the other layout's reader
+        assert sorted((s.layout, s.cdr) for s in got) == sorted([("legacy", old), ("current", cur), ("current", short)])
+        unreadable = {
+            "length-long": cur[:4] + (8).to_bytes(4, "little") + cur[8:],
+            "length-huge": cur[:4] + b"\xff\xff\xff\xff" + cur[8:],
+            "truncated": cur[:-1],
+            "legacy layout": old,
+            "CDR_BE header": b"\x00\x00\x00\x00" + cur[4:],
+            "CDR2_LE header": b"\x00\x07\x00\x00" + cur[4:],
+        }
+        for what, raw in unreadable.items():
+            with pytest.raises(RuntimeError, match=r"failed: -3$"):
+                link.write(topic, raw)
+                pytest.fail(f"Cyclone's writer took {what}")
+    finally:
+        link.close()

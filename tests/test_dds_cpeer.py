@@ -176,3 +176,30 @@ def test_the_c_peer_built_from_a_wrong_idl_is_a_type_mismatch_not_silence(built)
     assert wrong.status == "mismatch" and "q and dq swapped" in wrong.diagnosis
     assert findings[("writer", "rt/dex3/left/state")].status == "match"  # HandState_ has no MotorCmd_
     assert exc.value.verdict == "type-mismatch"
+
+
+def test_a_legacy_layout_writer_reaches_no_current_type_reader_of_cyclone_0_10_2(built):
+    """What the bridge fuzzer's legacy-layout samples meet on a C program (docs/fuzzing.md): the C
+    hand's HandCmd_ reader (idlc 0.10.2 types) matches the current writer and not a legacy-layout
+    writer on the same topic, and the legacy sample written first never reaches it: the one
+    command it reads is the current one."""
+    import time
+
+    from conformance.adapters.dds_domain import free_domain
+    from conformance.idl import legacy
+
+    d, topic = free_domain(), "rt/dex3/left/cmd"
+    peer = run_peer(built, d, "hand", "--side", "left", "--count", "1")
+    with open_iut(f"dds:role=hand,side=left,domain={d},state_topic=rt/dex3/left/state",
+                  discovery_timeout=WAIT_S) as iut:
+        iut.discover()
+        iut.link.add_writer(topic, "HandCmd_", layout="legacy")
+        end = time.monotonic() + 1.0  # the fuzzer's LEGACY_MATCH_S
+        while not iut.link.writer_matches(topic, "legacy") and time.monotonic() < end:
+            time.sleep(0.01)
+        assert (iut.link.writer_matches(topic, "legacy"), iut.link.writer_matches(topic)) == (0, 1)
+        iut.link.write(topic, legacy.encode_legacy_hand_cmd(legacy.make_legacy_hand_cmd(q=0.25)), "legacy")
+        iut.publish(encode_hand_cmd(make_hand_cmd(q=0.5)))
+        events = finish(peer)
+    (c_cmd,) = [e["msg"] for e in events if e["event"] == "cmd"]
+    assert first_difference(hand_cmd_from_json(c_cmd), make_hand_cmd(q=0.5)) is None

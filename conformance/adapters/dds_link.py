@@ -138,6 +138,7 @@ class DdsLink:
         self._topics: dict[tuple[str, type], Topic] = {}
         self._readers: list[tuple[DataReader, str, Kind, Layout]] = []
         self._writers: dict[str, tuple[DataWriter, Kind]] = {}
+        self._legacy_writers: dict[str, tuple[DataWriter, Kind]] = {}
         self._callbacks: list[Callable[[DdsSample], None]] = []
         self._recording: list[DdsSample] | None = None
         self._rec_lock = threading.Lock()
@@ -165,12 +166,20 @@ class DdsLink:
         self._waitset.attach(ReadCondition(reader, _MASK))
         self._readers.append((reader, topic, kind, layout))
 
-    def add_writer(self, topic: str, kind: Kind, depth: int = WRITER_DEPTH) -> None:
-        """A writer of ``kind`` (current layout) on ``topic``."""
-        if topic in self._writers:
-            raise ValueError(f"a writer on {topic} exists already")
-        self._writers[topic] = (DataWriter(self.participant, self._topic(topic, CLASSES[(kind, "current")]),
-                                           qos=writer_qos(depth)), kind)
+    def add_writer(self, topic: str, kind: Kind, depth: int = WRITER_DEPTH, layout: Layout = "current") -> None:
+        """A writer of ``kind`` in ``layout`` on ``topic`` (at most one of each layout per topic).
+        A legacy writer matches only legacy-layout readers (Cyclone matches type identifiers:
+        docs/dds-notes.md), so a current-layout reader never sees its samples."""
+        writers = self._writers if layout == "current" else self._legacy_writers
+        if topic in writers:
+            raise ValueError(f"a {layout} writer on {topic} exists already")
+        writers[topic] = (DataWriter(self.participant, self._topic(topic, CLASSES[(kind, layout)]),
+                                     qos=writer_qos(depth)), kind)
+
+    def writer_matches(self, topic: str, layout: Layout = "current") -> int:
+        """How many readers (of other participants too) the ``layout`` writer on ``topic`` matches now."""
+        writers = self._writers if layout == "current" else self._legacy_writers
+        return len(writers[topic][0].get_matched_subscriptions())
 
     @property
     def writer_topics(self) -> list[str]:
@@ -190,14 +199,16 @@ class DdsLink:
             self._thread = threading.Thread(target=self._receive, name=f"dds-rx-{self.domain_id}", daemon=True)
             self._thread.start()
 
-    def write(self, topic: str, raw: bytes) -> DdsSample:
-        """Write serialized bytes as they are on ``topic``; RuntimeError if Cyclone refuses them."""
-        writer, kind = self._writers[topic]
+    def write(self, topic: str, raw: bytes, layout: Layout = "current") -> DdsSample:
+        """Write serialized bytes as they are on ``topic`` with the ``layout`` writer; RuntimeError
+        if Cyclone refuses them (cyclonedds-python checks them against the writer's type first:
+        ``dds_stream_normalize``; a refusal is DDS_RETCODE_BAD_PARAMETER, -3)."""
+        writer, kind = (self._writers if layout == "current" else self._legacy_writers)[topic]
         t = time.monotonic_ns()
         rc = ddspy_write(writer._ref, raw)
         if rc is not None and rc < 0:
             raise RuntimeError(f"dds write on {topic} failed: {rc}")
-        sample = DdsSample(t, "tx", topic, kind, "current", bytes(raw))
+        sample = DdsSample(t, "tx", topic, kind, layout, bytes(raw))
         self._record(sample)
         return sample
 
