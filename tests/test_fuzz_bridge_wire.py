@@ -327,7 +327,7 @@ def test_each_oracle_has_its_own_signature(tmp_path: Path, bug: str, signature: 
     assert signature in sigs, sorted(sigs)
     f = sigs[signature]
     assert len(f.case["args"]["commands"]) <= 2, f.case
-    if bug == "lenient":  # raw CDR went out; what Cyclone's writer refuses is counted, never judged
+    if bug == "lenient":  # raw CDR went out; what Cyclone cannot deliver is counted, never judged
         assert f.case["args"]["commands"][-1]["op"] == "bridge.cdr", f.case
         assert camp.target.refused > 0
     if bug == "crash":
@@ -399,3 +399,35 @@ def test_an_external_bridge_on_hardware_gets_only_paced_commands_inside_the_enve
     assert min(gaps) >= 0.9 / ENVELOPE.rate_hz_max
     stopped = json.loads(out.splitlines()[-1])
     assert stopped["received"] == stopped["actuated"] == len(sent) and stopped["frames"] == 7 * len(sent), err
+
+
+@pytest.mark.dds
+@pytest.mark.parametrize("bug", ["", "lenient"], ids=["reference", "lenient"])
+def test_raw_cdr_cyclone_cannot_deliver_is_counted_by_why_and_never_judged(bug: str) -> None:
+    """What no Cyclone participant can put in front of a current-type reader (docs/fuzzing.md):
+    a legacy-layout sample goes out on a writer of the legacy type, which no reader of the bridge
+    matches (``no-matching-reader``); a lying-long length, a truncated sample and an encapsulation
+    whose body the current type cannot read are refused by the writer (``refused-by-writer``).
+    Neither is a command sent or judged, on the reference bridge program and on a lenient one
+    alike; the valid command after them is answered and judged as usual."""
+    from conformance.adapters.dds_domain import free_domain
+    from conformance.fuzz.bridge_target import BridgeWireTarget
+    from conformance.fuzz.bridge_wire import CDR_OP
+    from conformance.idl import cdr
+
+    valid = Case(CMD_OP, {"profile": "dex3", "hand_cmd": hand_cmd_to_json(make_hand_cmd(q=0.5))})
+    raw = cdr.encode(hand_cmd_from_json(valid.args["hand_cmd"]))
+    bad = [malformed_cdr(valid, "legacy", random.Random(0)),
+           Case(CDR_OP, {"cdr": (raw[:4] + (8).to_bytes(4, "little") + raw[8:]).hex()}, ("cdr:length-long",)),
+           Case(CDR_OP, {"cdr": raw[:-5].hex()}, ("cdr:truncated",)),
+           Case(CDR_OP, {"cdr": (b"\x00\x00\x00\x00" + raw[4:]).hex()}, ("cdr:header",))]
+    spec = _spec("tests._bridge_bugs" if bug else "conformance bridge", free_domain())
+    options = {"env": {"DEX3_BRIDGE_BUG": bug}, "cwd": str(ROOT)} if bug else {"cwd": str(ROOT)}
+    with BridgeWireTarget(spec, options) as t:
+        obs = t.run([*bad, valid])
+        link, topic = t.bridge.link, t.bridge.cmd_topic
+        assert (link.writer_matches(topic, "legacy"), link.writer_matches(topic)) == (0, 1)
+    assert [o.flag for o in obs] == [None] * 5, [o.flag for o in obs if o.flag]
+    assert [o.behaviour for o in obs] == ["bridge.wire:cdr-legacy:no-matching-reader"] + \
+        ["bridge.wire:cdr:refused-by-writer"] * 3 + ["bridge.wire:ok:frames"]
+    assert (t.unmatched, t.refused, t.commands) == (1, 3, 1)

@@ -10,7 +10,9 @@ Every frame is matched to the command it answers (callers may rely on it):
 
 1. wait for the pace (``pace_hz``, commands per second at most; on hardware never faster than
    the safety envelope's rate);
-2. write the command's bytes on ``rt/dex3/<side>/cmd`` and stamp the time;
+2. write the command's bytes on ``rt/dex3/<side>/cmd`` and stamp the time (a legacy-layout
+   sample with a writer of the legacy type; bytes Cyclone's writer refuses, and legacy samples no
+   reader of the bridge matches, are counted in ``refused`` / ``unmatched`` and not judged);
 3. a command the reference does not actuate is not waited for: the bridge handles commands in
    order, so whatever it writes for it comes ahead of the next valid command's answer (or in the
    quiet window that ends a batch). Two such commands in a row get a valid *marker* command
@@ -64,6 +66,7 @@ DEADLINE_S = 2.0  # no byte at all this long after a valid command: hang (--time
 IDLE_S = 0.1  # an answer short of its frames is over once the line is idle this long (a stalled writer)
 DONE_IDLE_S = 0.02  # ... and one with all of them (wrong ones: no frame can end it early) after this
 PROBE_S = 0.05  # the quiet window that ends a batch or program
+LEGACY_MATCH_S = 1.0  # once per opened bridge: how long a new legacy-layout writer may take to match
 MAX_RESTARTS = 50  # relaunches of a crashed bridge per campaign
 
 
@@ -115,6 +118,7 @@ class BridgeWireTarget:
         self.restarts = 0
         self.commands = 0
         self.refused = 0  # raw CDR samples Cyclone's writer refused to send
+        self.unmatched = 0  # legacy-layout samples no reader of the bridge could receive (none matched)
         self.gone = False
         self._last_sent = 0.0
         self._expected: dict[str, Expected] = {}
@@ -125,6 +129,7 @@ class BridgeWireTarget:
 
     # -- the IUT -----------------------------------------------------------------------------
     def _open(self) -> None:
+        self._legacy_writer = False  # made on the new link at the first legacy sample
         self.iut = open_iut(self.spec, **self.options)
         try:
             self.bridge = bridge_endpoint(self.iut, self.side)
@@ -202,20 +207,40 @@ class BridgeWireTarget:
             bad = ["raw CDR"] if case.op == CDR_OP else ENVELOPE.violations(case.args["hand_cmd"], self.side)
             if bad:
                 raise RuntimeError(f"harness bug: a command outside the safety envelope reached the sender: {bad[:2]}")
+        layout = "legacy" if case.op == CDR_OP and case.tag("cdr") == "legacy" else "current"
+        if layout == "legacy" and not self._legacy_matched():
+            # A legacy-layout sample is written as a legacy controller would: by a writer of the
+            # legacy type on the same topic. Cyclone matches type identifiers, so a bridge whose
+            # reader has the current type never sees it (nor would it on a robot). Counted, not judged.
+            self.unmatched += 1
+            return None
         self._pace()
         try:
-            sample = self.bridge.link.write(self.bridge.cmd_topic, raw)
+            sample = self.bridge.link.write(self.bridge.cmd_topic, raw, layout)
         except RuntimeError:
             if case.op != CDR_OP:
                 raise
-            # Cyclone's writer checks serialized data it is given (a lying sequence length, a
-            # truncated sample, the legacy layout, a foreign encapsulation): such bytes cannot reach
-            # a bridge through a Cyclone participant. Counted, never judged as sent.
+            # cyclonedds-python's writer checks the serialized data against the writer's type
+            # (dds_stream_normalize; DDS_RETCODE_BAD_PARAMETER): a sequence length longer than the
+            # bytes, a truncated sample, an encapsulation whose body it cannot read. Such bytes
+            # cannot reach a bridge through a Cyclone participant (docs/fuzzing.md). Counted, not judged.
             self.refused += 1
             return None
         self._last_sent = time.monotonic()
         self.commands += 1
         return sample.t_ns / 1e9
+
+    def _legacy_matched(self) -> bool:
+        """Whether the legacy-layout writer on the command topic (made at the first legacy sample,
+        then given up to ``LEGACY_MATCH_S`` once to match) matches a reader of the bridge now."""
+        link = self.bridge.link
+        if not self._legacy_writer:
+            link.add_writer(self.bridge.cmd_topic, "HandCmd_", layout="legacy")
+            self._legacy_writer = True
+            end = time.monotonic() + LEGACY_MATCH_S
+            while not link.writer_matches(self.bridge.cmd_topic, "legacy") and time.monotonic() < end:
+                time.sleep(0.01)
+        return link.writer_matches(self.bridge.cmd_topic, "legacy") > 0
 
     def _collect(self, w: Window, t0: float, first_wait: float, done: list[list[str]] | None = None) -> None:
         """Read into ``w`` until the frames end with one of ``done``, or the line has been idle
@@ -311,10 +336,11 @@ class BridgeWireTarget:
                 out.append(Observation(self._program(cases[:k] or previous), dead, "bridge.wire:crash"))
                 self._restart()
                 return out
-            refused = self.refused
+            refused, unmatched = self.refused, self.unmatched
             flag, w = self.command(c)
             behaviour = f"bridge.wire:{self.expected(c).why}:" + \
-                ("refused-by-writer" if self.refused > refused else "frames" if w and w.frames else "none")
+                ("refused-by-writer" if self.refused > refused else "no-matching-reader" if self.unmatched > unmatched
+                 else "frames" if w and w.frames else "none")
             dead = self._crashed()  # died answering this command (a hang then is the crash)
             if dead is not None:
                 out.append(Observation(self._program(cases[:k + 1]), dead, "bridge.wire:crash"))

@@ -13,7 +13,9 @@ Commands are :class:`~conformance.fuzz.cases.Case` objects of two ops:
   requests of the shim-op bridge target (valid, boundary, invalid by count, mode, NaN/inf, out of
   range), written as the reference CDR encoding of that mapping;
 - ``bridge.cdr`` (``{"cdr": HEX}``, tag ``cdr:<how>``): bytes written as they are: a sequence
-  length that lies, a truncated sequence, trailing bytes, the legacy layout, mutated bytes.
+  length that lies, a truncated sequence, trailing bytes, the legacy layout (by a writer of the
+  legacy type), mutated bytes; what Cyclone cannot deliver is counted, not judged
+  (``conformance.fuzz.bridge_target``, docs/fuzzing.md).
 
 The reference rule (docs/protocol.md, "The bridge"): the bytes are decoded by the strict reference
 codec (``conformance.idl.cdr``); a sample that does not decode, or a command the reference bridge
