@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pytest
 
+from conformance.checks.catalogue import CATALOGUE
 from conformance.cli import main
 
 pytestmark = [pytest.mark.dds]
@@ -29,8 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SDK = ROOT / "fixtures" / "sdk"
 VENV_PY = ROOT / ".venv-sdk" / "bin" / "python"
 DRIVER, HAND = SDK / "sdk_driver.py", SDK / "sdk_hand.py"
-CONTROLLER_CHECKS = {"TYPE-001", *(f"CMD-00{k}" for k in range(1, 9))}
-HAND_CHECKS = {"TYPE-002", *(f"STATE-00{k}" for k in range(1, 7))}
+CONTROLLER_CHECKS = {s.id for s in CATALOGUE if s.role == "controller"}
+HAND_CHECKS = {s.id for s in CATALOGUE if s.role == "hand"}  # every hand-role check of the catalogue
 FAST = ["--no-progress", "--color", "never"]
 
 # Run the rest of the command line only where this process's network namespace holds nothing but

@@ -79,7 +79,8 @@ def test_the_uint8_diagnosis_is_right_for_the_cyclonedds_python_version():
     assert f.mismatch and "0.11" in f.diagnosis and "0.10" in f.diagnosis and "TK_BYTE" in f.diagnosis
     assert "Unitree's Python SDK declaration" not in f.diagnosis
     docs = (Path(__file__).parents[1] / "docs" / "checks.md").read_text("utf-8")
-    line = next(line for line in docs.splitlines() if "`driver_uint8_mode`" in line)
+    # the mutant table's row (the per-check table names the mutant without its bug)
+    line = next(line for line in docs.splitlines() if line.startswith("| `driver_uint8_mode` |"))
     assert "as Unitree's Python SDK does |" not in line and "0.11" in line
 
 
