@@ -207,3 +207,35 @@ def test_every_observation_check_of_the_controller_and_bridge_roles_gets_its_pic
     want = {f"plot-{s.id}": s.plot for s in select(roles=(role,)) if s.plot}
     assert want and {k: v["plot"] for k, v in plots.sections.items()} == want
     assert "plot-error" not in out.read_text("utf-8")
+
+
+def test_a_fuzz_campaign_writes_its_html_summary(tmp_path: Path) -> None:
+    """fuzz --report-html: cases/s, behaviours and findings over time, and every finding with its
+    replay command, in the rendered DOM (the zlib-CRC mutant gives findings in a few seconds)."""
+    import json
+    import os
+    import sys
+
+    out = tmp_path / "fuzz.html"
+    proc = subprocess.run([sys.executable, "-m", "conformance", "fuzz", "--iut",
+                           "python:fixtures.mutants.codec_zlib_crc:Handler", "--budget", "3s", "--seed", "1",
+                           "--findings", str(tmp_path / "f"), "--json", "--report-html", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    found = json.loads(proc.stdout.strip().splitlines()[-1])["findings"]
+    assert found
+    done = _browser(tmp_path, "--dump-dom", out.as_uri())
+    assert done.returncode == 0, done.stderr[-2000:]
+    dom = Dom()
+    dom.feed(done.stdout)
+    assert {"timeline", "findings", "campaign"} <= dom.ids
+    for gid in ("cases-per-s", "behaviours", "findings"):
+        assert f'id="{gid}"' in done.stdout
+    for f in found:
+        assert f"finding-{f['id']}" in dom.ids and f["replay"] in html_unescape(done.stdout)
+
+
+def html_unescape(text: str) -> str:
+    import html
+
+    return html.unescape(text)

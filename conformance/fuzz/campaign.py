@@ -84,6 +84,8 @@ class CampaignResult:
     findings: list[Finding]
     behaviours: int
     first_finding_s: float | None = None  # seconds from the start to the first new finding
+    # (seconds, cases, findings, behaviours) about every TICK_S: the HTML summary's curves
+    timeline: list[tuple[float, int, int, int]] = field(default_factory=list)
 
     @property
     def cases_per_s(self) -> float:
@@ -99,11 +101,15 @@ class Progress:
     one plain line every ``LINE_EVERY_S`` seconds, so a long campaign shows it is alive."""
 
     LINE_EVERY_S = 5.0
+    TICK_S = 0.25  # the timeline's resolution (recorded whether or not anything is shown)
 
     def __init__(self, enabled: bool, label: str, tty: bool = True) -> None:
         self.enabled, self.label, self.tty, self._last = enabled, label, tty, time.monotonic()
+        self.timeline: list[tuple[float, int, int, int]] = [(0.0, 0, 0, 0)]
 
     def show(self, cases: int, elapsed: float, findings: int, behaviours: int, budget: str, force: bool = False) -> None:
+        if force or elapsed - self.timeline[-1][0] >= self.TICK_S:
+            self.timeline.append((round(elapsed, 3), cases, findings, behaviours))
         now = time.monotonic()
         every = 0.2 if self.tty else self.LINE_EVERY_S
         if not self.enabled or (not force and now - self._last < every):
@@ -364,7 +370,7 @@ class Campaign:
                                self._budget_text(), force=True)
             self.progress.done()
         return CampaignResult(self.cases, time.monotonic() - self._t0, runs, self.findings, len(self.behaviours),
-                              self.first_finding_s)
+                              self.first_finding_s, self.progress.timeline)
 
     def _run_hand(self) -> CampaignResult:
         from conformance.fuzz.hand_campaign import HandCampaign
@@ -377,7 +383,8 @@ class Campaign:
             self.progress.show(self.cases, time.monotonic() - self._t0, len(self.findings), len(hc.behaviours),
                                self._budget_text(), force=True)
             self.progress.done()
-        return CampaignResult(self.cases, time.monotonic() - self._t0, 1, self.findings, len(hc.behaviours))
+        return CampaignResult(self.cases, time.monotonic() - self._t0, 1, self.findings, len(hc.behaviours),
+                              timeline=self.progress.timeline)
 
     def _collect(self, run: int) -> None:
         for sig, (obs, _s) in sorted(self._pending.items()):

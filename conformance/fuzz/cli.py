@@ -57,6 +57,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--pace", type=float, default=None, metavar="HZ",
                    help="--target bridge on a bridge program: send at most HZ commands per second (default: lockstep)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--report-html", metavar="PATH", default=None,
+                   help="write an HTML summary: cases/s, distinct behaviours and findings over time, every "
+                        "finding with its replay command (one offline file)")
     p.set_defaults(func=_campaign)
     fsub = p.add_subparsers(dest="fuzz_verb", metavar="ACTION")
     r = fsub.add_parser("replay", help="replay one finding over the same transport")
@@ -107,6 +110,20 @@ def _campaign(args: argparse.Namespace) -> int:
         result = camp.run()
     except (IutSpecError, IutUnreachable) as exc:
         return iut_error_exit(exc, "dex3-conformance fuzz")
+    if args.report_html:
+        from conformance.report import fuzz_html
+
+        meta = {"iut": cfg.iut, "target": cfg.target, "engine": args.engine, "mode": cfg.mode, "seed": cfg.seed,
+                "profile": cfg.profile, "budget": args.budget if args.budget is not None else args.cases,
+                "cases": result.cases, "seconds": round(result.seconds, 2), "cases/s": round(result.cases_per_s),
+                "behaviours": result.behaviours,
+                "first finding after (s)": None if result.first_finding_s is None else round(result.first_finding_s, 2)}
+        try:
+            fuzz_html.write(args.report_html, meta, result.timeline, result.findings,
+                            {f.id: f.replay_command(camp.store.root) for f in result.findings})
+        except OSError as exc:
+            print(f"dex3-conformance fuzz: cannot write {args.report_html}: {exc.strerror}", file=sys.stderr)
+            return EXIT_USAGE
     if args.json:
         print(json.dumps({"cases": result.cases, "seconds": round(result.seconds, 3),
                           "cases_per_s": round(result.cases_per_s), "runs": result.runs,

@@ -42,7 +42,7 @@ def _num(x: Any) -> float:
         return math.nan
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("svg", force=False)
@@ -54,12 +54,12 @@ def _pyplot() -> Any:
 
 
 def _figure(rows: int, height: float = 1.25) -> tuple[Any, Any]:
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(rows, 1, sharex=True, figsize=(8.5, max(2.2, height * rows + 0.8)), squeeze=False)
     return fig, [row[0] for row in axes]
 
 
-def _svg(fig: Any) -> str:
+def svg_text(fig: Any) -> str:
     import matplotlib.pyplot as plt
 
     buf = io.StringIO()
@@ -139,26 +139,14 @@ def _evidence_joint(evidence: dict[str, Any] | None) -> int | None:
     return None
 
 
-def _evidence_time(obs: Observation, evidence: dict[str, Any] | None) -> float | None:
-    """When the evidence sample came, in seconds since the window opened (``t_s`` as the report
-    gives it, or a monotonic ``t``)."""
-    if not evidence:
-        return None
-    if isinstance(evidence.get("t_s"), (int, float)):
-        return float(evidence["t_s"])
-    if isinstance(evidence.get("t"), (int, float)):
-        return _rel(obs, float(evidence["t"]))
-    return None
-
-
 def _evidence_value(obs: Observation, evidence: dict[str, Any] | None) -> tuple[float, float | None] | None:
     """(relative time, the offending value if a q field) of the evidence sample."""
-    t = _evidence_time(obs, evidence)
-    if t is None:
+    if not evidence or "t" not in evidence:
         return None
+    t = _rel(obs, float(evidence["t"]))
     joint = _evidence_joint(evidence)
     for s in obs.samples:
-        if abs(_rel(obs, s.t) - t) < 1e-5 and s.topic == (evidence or {}).get("topic") and joint is not None:
+        if s.t == evidence["t"] and s.topic == evidence.get("topic") and joint is not None:
             for key in ("motor_state", "motor_cmd"):
                 motors = s.msg.get(key)
                 if isinstance(motors, list) and joint < len(motors) and isinstance(motors[joint], dict):
@@ -198,7 +186,7 @@ def joints(obs: Observation, check_id: str, evidence: dict[str, Any] | None, *, 
     axes[0].set_title(f"{check_id}: joint positions, {obs.plan.side} hand (band: joint limits; dashed: plan phases)",
                       fontsize=9)
     axes[-1].set_xlabel("time since the observation started [s]", fontsize=8)
-    return _svg(fig)
+    return svg_text(fig)
 
 
 def commands(obs: Observation, check_id: str, evidence: dict[str, Any] | None) -> str:
@@ -213,7 +201,7 @@ def _stream(obs: Observation, check_id: str) -> list[float]:
 
 def rate(obs: Observation, check_id: str, evidence: dict[str, Any] | None) -> str:
     """Samples per second over time (instantaneous and per 100 ms) and the histogram of intervals."""
-    fig, (ax_rate, ax_hist) = _pyplot().subplots(2, 1, figsize=(8.5, 4.2))
+    fig, (ax_rate, ax_hist) = pyplot().subplots(2, 1, figsize=(8.5, 4.2))
     ts = sorted(_stream(obs, check_id))
     gaps = [b - a for a, b in zip(ts, ts[1:])]
     if gaps:
@@ -236,10 +224,10 @@ def rate(obs: Observation, check_id: str, evidence: dict[str, Any] | None) -> st
     ax_hist.set_xlabel("interval between consecutive samples [ms]", fontsize=8)
     ax_hist.set_ylabel("count", fontsize=8)
     ax_rate.set_title(f"{check_id}: {len(ts)} samples from the IUT", fontsize=9)
-    if (t := _evidence_time(obs, evidence)) is not None:
-        _mark_failure(ax_rate, t, None, check_id)
+    if evidence and "t" in evidence:
+        _mark_failure(ax_rate, _rel(obs, float(evidence["t"])), None, check_id)
     fig.tight_layout()
-    return _svg(fig)
+    return svg_text(fig)
 
 
 def pressure(obs: Observation, check_id: str, evidence: dict[str, Any] | None) -> str:
@@ -277,9 +265,9 @@ def pressure(obs: Observation, check_id: str, evidence: dict[str, Any] | None) -
     ax.legend(fontsize=7)
     ax.set_title(f"{check_id}: pressure sensor values", fontsize=9)
     ax.set_xlabel("time since the observation started [s]", fontsize=8)
-    if (t := _evidence_time(obs, evidence)) is not None:
-        _mark_failure(ax, t, None, check_id)
-    return _svg(fig)
+    if evidence and "t" in evidence:
+        _mark_failure(ax, _rel(obs, float(evidence["t"])), None, check_id)
+    return svg_text(fig)
 
 
 def timeout(obs: Observation, check_id: str, evidence: dict[str, Any] | None) -> str:
@@ -309,9 +297,9 @@ def timeout(obs: Observation, check_id: str, evidence: dict[str, Any] | None) ->
     ax.legend(fontsize=7, loc="upper left")
     ax.set_title(f"{check_id}: timeout protection", fontsize=9)
     ax.set_xlabel("time since the observation started [s]", fontsize=8)
-    if (t := _evidence_time(obs, evidence)) is not None:
-        _mark_failure(ax, t, None, check_id)
-    return _svg(fig)
+    if evidence and "t" in evidence:
+        _mark_failure(ax, _rel(obs, float(evidence["t"])), None, check_id)
+    return svg_text(fig)
 
 
 def bridge(obs: Observation, check_id: str, evidence: dict[str, Any] | None) -> str:
@@ -339,9 +327,9 @@ def bridge(obs: Observation, check_id: str, evidence: dict[str, Any] | None) -> 
     ax.legend(fontsize=7, loc="lower right")
     ax.set_title(f"{check_id}: commands over DDS and frames on the serial line", fontsize=9)
     ax.set_xlabel("time since the observation started [s]", fontsize=8)
-    if (t := _evidence_time(obs, evidence)) is not None:
-        _mark_failure(ax, t, None, check_id)
-    return _svg(fig)
+    if evidence and "t" in evidence:
+        _mark_failure(ax, _rel(obs, float(evidence["t"])), None, check_id)
+    return svg_text(fig)
 
 
 PLOTS: dict[str, Callable[[Observation, str, dict[str, Any] | None], str]] = {
