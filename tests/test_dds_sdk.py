@@ -1,6 +1,6 @@
 """Unitree's own Python SDK (PyPI ``unitree-sdk2``, package ``unitree_sdk2py``, on its pinned
 cyclonedds-python 0.10.2 built against Debian's Cyclone DDS 0.10.2) as a real peer of the harness:
-a driver and a hand written the SDK's way (fixtures/sdk) are judged by ``dex3-conformance run``
+a driver and a hand written the SDK's way (examples/sdk) are judged by ``dex3-conformance run``
 through the ``dds:`` adapter, launched from the SDK's own virtual environment ``.venv-sdk``
 (fixtures/sdk/venv.sh builds it once; the README's test command builds it before the suite).
 
@@ -27,9 +27,10 @@ from conformance.cli import main
 pytestmark = [pytest.mark.dds]
 
 ROOT = Path(__file__).resolve().parents[1]
-SDK = ROOT / "fixtures" / "sdk"
+SDK = ROOT / "fixtures" / "sdk"  # venv.sh and the pins
+EXAMPLES = ROOT / "examples" / "sdk"  # the SDK peers, shipped as examples
 VENV_PY = ROOT / ".venv-sdk" / "bin" / "python"
-DRIVER, HAND = SDK / "sdk_driver.py", SDK / "sdk_hand.py"
+DRIVER, HAND = EXAMPLES / "driver.py", EXAMPLES / "hand.py"
 CONTROLLER_CHECKS = {s.id for s in CATALOGUE if s.role == "controller"}
 HAND_CHECKS = {s.id for s in CATALOGUE if s.role == "hand"}  # every hand-role check of the catalogue
 FAST = ["--no-progress", "--color", "never"]
@@ -73,7 +74,7 @@ def test_the_sdk_env_is_unitrees_sdk_on_cyclonedds_0_10_2_linked_to_debians_libr
              "import importlib.metadata as md, cyclonedds.__library__ as lib, cyclonedds.idl.types as t\n"
              "import os; print(md.version('cyclonedds'), md.version('unitree-sdk2'), os.path.realpath(lib.library_path),"
              " hasattr(t, 'byte'))")
-    out = subprocess.run([str(sdk_python), "-c", probe, str(SDK)], check=True, capture_output=True, text=True,
+    out = subprocess.run([str(sdk_python), "-c", probe, str(EXAMPLES)], check=True, capture_output=True, text=True,
                          timeout=60).stdout.split()
     assert out[:2] == ["0.10.2", "1.0.1"]
     assert out[2].startswith("/usr/lib/") and out[2].endswith("libddsc.so.0.10.2")  # Debian's, not a bundled one
