@@ -77,6 +77,21 @@ if [ "$job" = test ]; then
   fixtures/sdk/venv.sh >/dev/null || say "Unitree's Python SDK environment (.venv-sdk) could not be built: the SDK peer tests will fail"
 fi
 
+# --- a local wheelhouse of the harness's dependencies, for tests/test_wheel.py ---------------------
+# The wheel test installs the built wheel into a fresh virtual environment as a user would, but from
+# these files (pip --no-index), so it needs no network while it runs (tests may run in a private
+# network namespace). Refreshed when pyproject.toml changes.
+if [ "$job" = test ]; then
+  wh=.wheelhouse
+  if [ ! -f "$wh/.stamp" ] || [ "$(cat "$wh/.stamp")" != "$want" ]; then
+    say "downloading the dependencies' wheels into $wh (for the installed-wheel test)"
+    deps=$(.venv/bin/python -c 'import tomllib; print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["project"]["dependencies"]))')
+    # shellcheck disable=SC2086
+    .venv/bin/python -m pip download -q --disable-pip-version-check --only-binary=:all: -d "$wh" \
+      $deps pytest "setuptools>=68" wheel && echo "$want" > "$wh/.stamp"
+  fi
+fi
+
 # --- the job -----------------------------------------------------------------------------------
 case "$job" in
   suite)

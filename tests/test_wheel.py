@@ -3,7 +3,9 @@ from a directory outside the repository (issue 14).
 
 One module-scoped build (``python -m build``: the sdist, then the wheel from the sdist) and one
 fresh environment, made by running the README's "Use it in your own CI" script verbatim from an
-empty directory. Everything after that uses only the installed wheel: no editable install, no
+empty directory. Offline: the build runs without isolation (setuptools and wheel come from the
+test extras) and pip installs from ``.wheelhouse/``, the dependencies' wheels that
+``./bootstrap.sh test`` downloads (PIP_NO_INDEX, PIP_FIND_LINKS), so the test needs no network. Everything after that uses only the installed wheel: no editable install, no
 source tree on the path (each command runs with a clean environment and ``-I``-like settings so
 the checkout cannot leak in).
 """
@@ -25,6 +27,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 C_SHIM = ROOT / "fixtures" / "c" / "build" / "dex3_shim"
+WHEELHOUSE = ROOT / ".wheelhouse"  # made by ./bootstrap.sh test
 
 pytestmark = pytest.mark.slow
 
@@ -42,6 +45,7 @@ def _env(**extra: str) -> dict[str, str]:
     """A user's environment: no PYTHONPATH, no virtual environment of ours, not in the checkout."""
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTEST_ADDOPTS")}
     env["PATH"] = os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep) if not p.startswith(str(ROOT)))
+    env.update(PIP_NO_INDEX="1", PIP_FIND_LINKS=str(WHEELHOUSE), PIP_DISABLE_PIP_VERSION_CHECK="1")
     env.update(extra)
     return env
 
@@ -58,12 +62,14 @@ def _wheel_contents(path: Path) -> dict[str, str]:
 
 @pytest.fixture(scope="module")
 def dists(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    assert (WHEELHOUSE / ".stamp").is_file(), "no .wheelhouse: ./bootstrap.sh test downloads it"
     out = tmp_path_factory.mktemp("dist")
     # python -m build with no flags builds the sdist, then the wheel *from the sdist*
-    proc = _run([sys.executable, "-m", "build", "--outdir", str(out), str(ROOT)], out, 600)
+    proc = _run([sys.executable, "-m", "build", "--no-isolation", "--outdir", str(out), str(ROOT)], out, 600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     direct = tmp_path_factory.mktemp("direct")
-    proc = _run([sys.executable, "-m", "build", "--wheel", "--outdir", str(direct), str(ROOT)], direct, 600)
+    proc = _run([sys.executable, "-m", "build", "--no-isolation", "--wheel", "--outdir", str(direct), str(ROOT)],
+                direct, 600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     (wheel,), (sdist,), (direct_wheel,) = out.glob("*.whl"), out.glob("*.tar.gz"), direct.glob("*.whl")
     return {"wheel": wheel, "sdist": sdist, "direct": direct_wheel}
