@@ -99,7 +99,12 @@ case "$job" in
     ;;
   test)
     set +e
-    .venv/bin/python -m pytest "$@"
+    # Two workers, one test file each at a time (module fixtures stay single), each in a private
+    # network namespace (tests/conftest.py): most tests wait on DDS, pty and process timing, not
+    # the CPU. `./bootstrap.sh test -n 0` runs them in one process.
+    workers=(-n 2 --dist loadfile)
+    for a in "$@"; do case "$a" in -n|-n*|--numprocesses*) workers=() ;; esac; done
+    .venv/bin/python -m pytest "${workers[@]}" "$@"
     rc=$?
     set -e
     # pytest exits 5 when it collected no tests: that is a failure here, never a pass.

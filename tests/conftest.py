@@ -5,6 +5,12 @@ once, and tools that must be there.
 parallel workers from building into the same directory at once), so a test that needs the C shim
 gets it whichever test ran first and whether or not the file runs alone.
 
+Under pytest-xdist (``./bootstrap.sh test`` runs two workers) each worker moves its main thread,
+and so every socket, thread and process its tests make, into a network namespace of its own
+holding only loopback (:func:`pytest_configure`, as root): the many tests that use fixed DDS domains
+and loopback ports cannot see the other worker's participants, and nothing a test sends can leave
+the machine. A worker that cannot make one (not root) runs on the host's network and says so.
+
 ``require_tool(name)``: a missing external program (redis-server, chromium, idlc, ...) is a skip
 on a developer's machine, shown in pytest's summary, but a failure when ``CI`` is set (``.ci/run``
 runs with ``CI=true``), so CI cannot go green while silently testing less.
@@ -28,6 +34,22 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 C_DIR = ROOT / "fixtures" / "c"
 C_BUILD = C_DIR / "build"
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if not worker or os.environ.get("DEX3_TEST_NETNS") == "off":
+        return
+    import ctypes
+
+    from conformance.adapters.sandbox import bring_loopback_up
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.unshare(0x40000000) != 0:  # CLONE_NEWNET, for this (the main) thread and what it starts
+        print(f"{worker}: no private network namespace ({os.strerror(ctypes.get_errno())}): the workers share "
+              "the host's loopback", file=sys.stderr)
+        return
+    bring_loopback_up()
 
 
 def in_ci() -> bool:

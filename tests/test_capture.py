@@ -86,8 +86,13 @@ def test_misbehaving_shim_capture_fails_validation_and_replay_shows_the_verdict(
     assert any(mode_word in str(p) for p in report.problems for mode_word in ("protocol-error", "crashed"))
     items, _ = recorded_shim_requests(read_capture(cap)[1], "shim")
     outcomes = [(args.get("k"), o[0]) for _, _, args, o in items]
-    # The failing request keeps the adapter's verdict; the rest were answered.
-    assert outcomes == [(0, "ok"), (1, "failure"), (2, "ok"), (3, "ok")], outcomes
+    # The failing request keeps the adapter's verdict; the rest were answered. The capture also
+    # holds the adapter's isolation replays (the requests in flight at the crash, re-sent one at a
+    # time to a fresh child to find the culprit): each request's first record is what it got.
+    first: dict[object, str] = {}
+    for k, o in outcomes:
+        first.setdefault(k, o)
+    assert list(first.items()) == [(0, "ok"), (1, "failure"), (2, "ok"), (3, "ok")], outcomes
 
 
 def test_serial_capture_validates_and_replays_against_a_new_peer(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -282,7 +282,9 @@ def test_each_bridge_wire_mutant_is_found_within_its_budget(tmp_path: Path, muta
     if len(f.case["args"]["commands"]) > 1:
         assert pro.returncode == 2 and "single-command" in pro.stderr, pro.stderr
     elif list(vectors.glob("bridge*.json")):
-        assert pro.returncode == 0 and f"promoted finding {f.id}" in pro.stdout, pro.stdout + pro.stderr
+        # promoted, or already a test of the shipped bridge vectors (the same request: all-zero command)
+        assert pro.returncode == 0 and (f"promoted finding {f.id}" in pro.stdout
+                                        or "already makes the same requests" in pro.stdout), pro.stdout + pro.stderr
     else:
         assert pro.returncode == 2 and "no bridge vector file" in pro.stderr, pro.stderr
 

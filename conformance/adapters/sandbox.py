@@ -52,7 +52,8 @@ class SandboxUnavailable(IutSpecError):
     ``--no-sandbox``; the harness never goes on unsandboxed by itself."""
 
 
-def _bring_loopback_up() -> None:
+def bring_loopback_up() -> None:
+    """Set ``lo`` up in the calling thread's network namespace (a new one starts with it down)."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         req = struct.pack("16sH14x", b"lo", 0)
         flags = struct.unpack("16sH14x", fcntl.ioctl(s.fileno(), _SIOCGIFFLAGS, req))[1]
@@ -83,7 +84,7 @@ class NetSandbox:
             if libc.unshare(_CLONE_NEWNET) != 0:
                 err = ctypes.get_errno()
                 raise OSError(err, f"unshare(CLONE_NEWNET): {os.strerror(err)} (needs root / CAP_SYS_ADMIN)")
-            _bring_loopback_up()
+            bring_loopback_up()
             fd = os.open(f"/proc/self/task/{threading.get_native_id()}/ns/net", os.O_RDONLY | os.O_CLOEXEC)
         except BaseException as exc:  # noqa: BLE001 (handed to the constructor)
             ready.put(exc)

@@ -152,9 +152,8 @@ class Campaign:
         self._last_sent = 0.0
         if cfg.hardware and cfg.target != "bridge":
             raise ValueError("--allow-hardware fuzzes the bridge only (the other targets move nothing)")
-        if (cfg.accepts or cfg.pace_hz) and not (cfg.target == "bridge" and _bridge_program(cfg.iut)):
-            raise ValueError("--accept and --pace apply to --target bridge on a bridge program (dds:role=bridge or "
-                             "sim:bridge)")
+        if cfg.pace_hz and not (cfg.target == "bridge" and _bridge_program(cfg.iut)):
+            raise ValueError("--pace applies to --target bridge on a bridge program (dds:role=bridge or sim:bridge)")
         if cfg.target in ("codec", "reader") and _bridge_program(cfg.iut):
             raise ValueError(f"{cfg.iut} is a bridge program (HandCmd_ over DDS in, frames on a serial line out): "
                              "fuzz it with --target bridge")
