@@ -5,9 +5,9 @@ One module-scoped build (``python -m build``: the sdist, then the wheel from the
 fresh environment, made by running the README's "Use it in your own CI" script verbatim from an
 empty directory. Offline: the build runs without isolation (setuptools and wheel come from the
 test extras) and pip installs from ``.wheelhouse/``, the dependencies' wheels that
-``./bootstrap.sh test`` downloads (PIP_NO_INDEX, PIP_FIND_LINKS), so the test needs no network. Everything after that uses only the installed wheel: no editable install, no
-source tree on the path (each command runs with a clean environment and ``-I``-like settings so
-the checkout cannot leak in).
+``./bootstrap.sh test`` downloads (PIP_NO_INDEX, PIP_FIND_LINKS), so the test needs no network.
+Everything after that uses only the installed wheel: no editable install, no source tree on the
+path (each command runs with a clean environment, so the checkout cannot leak in).
 """
 
 from __future__ import annotations
