@@ -202,8 +202,9 @@ def test_bridge_programs_are_told_from_shim_iuts() -> None:
     assert not is_bridge_program("python:conformance.adapters.reference:ReferenceHandler")
 
 
-def test_accept_and_pace_are_refused_for_other_targets(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["fuzz", "--cases", "1", "--accept", "rounding=nearest-even"]) == 2
+def test_pace_is_refused_for_other_targets_and_accept_is_checked(capsys: pytest.CaptureFixture[str]) -> None:
+    # --accept is for every target (judged as the suite judges); --pace only paces a bridge program
+    assert main(["fuzz", "--cases", "1", "--pace", "50"]) == 2
     assert "bridge program" in capsys.readouterr().err
     assert main(["fuzz", "--target", "bridge", "--iut", "sim:bridge", "--accept", "rounding=sideways"]) == 2
     assert "unknown variant" in capsys.readouterr().err

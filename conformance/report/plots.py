@@ -139,14 +139,26 @@ def _evidence_joint(evidence: dict[str, Any] | None) -> int | None:
     return None
 
 
+def _evidence_time(obs: Observation, evidence: dict[str, Any] | None) -> float | None:
+    """When the evidence sample came, in seconds since the window opened (``t_s`` as the report
+    gives it, or a monotonic ``t``)."""
+    if not evidence:
+        return None
+    if isinstance(evidence.get("t_s"), (int, float)):
+        return float(evidence["t_s"])
+    if isinstance(evidence.get("t"), (int, float)):
+        return _rel(obs, float(evidence["t"]))
+    return None
+
+
 def _evidence_value(obs: Observation, evidence: dict[str, Any] | None) -> tuple[float, float | None] | None:
     """(relative time, the offending value if a q field) of the evidence sample."""
-    if not evidence or "t" not in evidence:
+    t = _evidence_time(obs, evidence)
+    if t is None:
         return None
-    t = _rel(obs, float(evidence["t"]))
     joint = _evidence_joint(evidence)
     for s in obs.samples:
-        if s.t == evidence["t"] and s.topic == evidence.get("topic") and joint is not None:
+        if abs(_rel(obs, s.t) - t) < 1e-5 and s.topic == (evidence or {}).get("topic") and joint is not None:
             for key in ("motor_state", "motor_cmd"):
                 motors = s.msg.get(key)
                 if isinstance(motors, list) and joint < len(motors) and isinstance(motors[joint], dict):
@@ -224,8 +236,8 @@ def rate(obs: Observation, check_id: str, evidence: dict[str, Any] | None) -> st
     ax_hist.set_xlabel("interval between consecutive samples [ms]", fontsize=8)
     ax_hist.set_ylabel("count", fontsize=8)
     ax_rate.set_title(f"{check_id}: {len(ts)} samples from the IUT", fontsize=9)
-    if evidence and "t" in evidence:
-        _mark_failure(ax_rate, _rel(obs, float(evidence["t"])), None, check_id)
+    if (t := _evidence_time(obs, evidence)) is not None:
+        _mark_failure(ax_rate, t, None, check_id)
     fig.tight_layout()
     return svg_text(fig)
 
@@ -265,8 +277,8 @@ def pressure(obs: Observation, check_id: str, evidence: dict[str, Any] | None) -
     ax.legend(fontsize=7)
     ax.set_title(f"{check_id}: pressure sensor values", fontsize=9)
     ax.set_xlabel("time since the observation started [s]", fontsize=8)
-    if evidence and "t" in evidence:
-        _mark_failure(ax, _rel(obs, float(evidence["t"])), None, check_id)
+    if (t := _evidence_time(obs, evidence)) is not None:
+        _mark_failure(ax, t, None, check_id)
     return svg_text(fig)
 
 
@@ -297,8 +309,8 @@ def timeout(obs: Observation, check_id: str, evidence: dict[str, Any] | None) ->
     ax.legend(fontsize=7, loc="upper left")
     ax.set_title(f"{check_id}: timeout protection", fontsize=9)
     ax.set_xlabel("time since the observation started [s]", fontsize=8)
-    if evidence and "t" in evidence:
-        _mark_failure(ax, _rel(obs, float(evidence["t"])), None, check_id)
+    if (t := _evidence_time(obs, evidence)) is not None:
+        _mark_failure(ax, t, None, check_id)
     return svg_text(fig)
 
 
@@ -327,8 +339,8 @@ def bridge(obs: Observation, check_id: str, evidence: dict[str, Any] | None) -> 
     ax.legend(fontsize=7, loc="lower right")
     ax.set_title(f"{check_id}: commands over DDS and frames on the serial line", fontsize=9)
     ax.set_xlabel("time since the observation started [s]", fontsize=8)
-    if evidence and "t" in evidence:
-        _mark_failure(ax, _rel(obs, float(evidence["t"])), None, check_id)
+    if (t := _evidence_time(obs, evidence)) is not None:
+        _mark_failure(ax, t, None, check_id)
     return svg_text(fig)
 
 
