@@ -95,7 +95,9 @@ def test_replay_db_brings_back_every_stored_finding(tmp_path):
     a = worker("a", "--cases", "4000")
     assert len(a) >= 2, f"worker A found {len(a)} bug(s): the test needs several to mean anything"
     b = worker("b", "--replay-db")
-    assert set(b) == set(a)  # every stored bug comes back
+    # every stored bug comes back (the replay passes may also surface another bug that a stored
+    # example holds beside the one it was stored for: more, never fewer)
+    assert set(a) <= set(b), set(a) - set(b)
     assert set(b.values()) & set(a.values())  # from the same exact inputs (B may meet a smaller one first)
 
 
