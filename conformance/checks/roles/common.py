@@ -104,10 +104,14 @@ def judge_rate(samples: list[Sample], what: str, floor_hz: float, tolerance: flo
     if n == 1:
         return ObservationVerdict("failed", f"1 {what} in the {window_s:.1f} s window: no rate can be computed from "
                                   f"one sample, and a stream at {floor_hz:g} Hz would have sent "
-                                  f"{max(2, math.floor(floor_hz * window_s))}", "the stream stalled after one "
-                                  f"{what} (or runs slower than once per {window_s:.0f} s)", measurements=r)
+                                  f"{max(2, math.floor(floor_hz * window_s))}", f"the {what} stream stalls: it "
+                                  f"stopped after one {what} (or runs slower than once per {window_s:.0f} s)",
+                                  measurements=r)
     low = floor_hz * (1 - tolerance)
     if r["rate_hz"] < low:
+        # one diagnosis for one sample or a few: how many land in the window is the IUT's timing
         return ObservationVerdict("failed", f"{n} {what}s, {r['rate_hz']} Hz (below {floor_hz:g} Hz, "
-                                  f"{low:g} Hz with the {tolerance:.0%} tolerance)", measurements=r)
+                                  f"{low:g} Hz with the {tolerance:.0%} tolerance)",
+                                  f"the {what} stream stalls: {r['rate_hz']} Hz, below the {floor_hz:g} Hz floor",
+                                  measurements=r)
     return ObservationVerdict("passed", f"{r['rate_hz']} Hz over {n} {what}s", measurements=r)
