@@ -92,7 +92,8 @@ def test_replay_db_brings_back_every_stored_finding(tmp_path):
         assert r.returncode in (0, 1), r.stderr[-2000:]
         return {f["signature"]: f["id"] for f in json.loads(r.stdout.strip().splitlines()[-1])["findings"]}
 
-    a = worker("a", "--cases", "4000")
+    # random (nightly) exploration: 4000 cases once found none of this mutant's bugs in CI, so more
+    a = worker("a", "--cases", "16000")
     assert len(a) >= 2, f"worker A found {len(a)} bug(s): the test needs several to mean anything"
     b = worker("b", "--replay-db")
     # every stored bug comes back (the replay passes may also surface another bug that a stored
