@@ -32,6 +32,9 @@ have idlc || missing+=(cyclonedds-tools)
 if [ "$job" = test ]; then
   have redis-server || missing+=(redis-server)
   have chromium || missing+=(chromium)
+  # real captures (docs/capture.md): tcpdump records the tests' DDS traffic on lo, tshark reads it back
+  have tcpdump || missing+=(tcpdump)
+  have tshark || missing+=(tshark)
   # Unitree's Python SDK peers (examples/sdk): cyclonedds 0.10.2 builds from source (Python headers),
   # and the SDK-without-an-interface test makes a network namespace of its own (unshare, ip).
   if [ -z "$PY" ] || ! "$PY" -c 'import os, sys, sysconfig; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))'; then
