@@ -12,7 +12,8 @@ import time
 from conformance.adapters.spec import open_iut
 from conformance.checks.catalogue import select
 from conformance.report import html
-from conformance.suite.runner import RunSettings, run_suite
+from conformance.suite.results import RunSettings
+from conformance.suite.runner import run_suite
 
 
 def main() -> int:

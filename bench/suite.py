@@ -19,7 +19,8 @@ sys.path.insert(0, str(ROOT))
 
 from conformance.adapters.spec import open_iut  # noqa: E402 - after the sys.path line, run as a script
 from conformance.checks.catalogue import select  # noqa: E402
-from conformance.suite.runner import RunSettings, run_suite  # noqa: E402
+from conformance.suite.results import RunSettings  # noqa: E402
+from conformance.suite.runner import run_suite  # noqa: E402
 
 TARGETS = {"in-process": 10.0, "python-shim": 30.0, "c-shim": 30.0}
 

@@ -113,8 +113,7 @@ def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config
 def _iut(config: pytest.Config) -> tuple[Any, Any]:
     if "iut" not in _STATE:
         from conformance.adapters.spec import open_iut, parse_options
-        from conformance.suite.runner import RunSettings
-        from conformance.suite.sim_fallback import ensure_sim_scheme
+        from conformance.suite.results import RunSettings
 
         settings = RunSettings(iut=config.getoption("dex3_iut"), profile=config.getoption("dex3_profile"),
                                side=config.getoption("dex3_side"), accepts=tuple(config.getoption("dex3_accept")),
@@ -123,7 +122,6 @@ def _iut(config: pytest.Config) -> tuple[Any, Any]:
                                iut_options=parse_options(config.getoption("dex3_iut_opt")))
         from conformance.adapters import sandbox
 
-        ensure_sim_scheme()
         sandbox.set_policy("off" if config.getoption("dex3_no_sandbox") else "on")
         _STATE["iut"] = open_iut(settings.iut, **settings.iut_options)
         _STATE["settings"] = settings

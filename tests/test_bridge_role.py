@@ -28,17 +28,19 @@ from conformance.adapters.dds_domain import free_domain
 from conformance.adapters.pty import PtyPair
 from conformance.adapters.spec import IutSpecError, open_iut
 from conformance.bridge import BridgeRejected, cmd_to_frames
-from conformance.checks.base import CheckContext, observation_impl
+from conformance.checks.base import CheckContext
 from conformance.checks.catalogue import PARAMS
 from conformance.checks.catalogue import select as select_checks
 from conformance.checks.observation import Observation, WireFrame, plan_for
+from conformance.checks.registry import observation_impl
 from conformance.cli import main
 from conformance.codec.crc import crc32_bytes
 from conformance.codec.frame import decode_frame
 from conformance.codec.scaling import load_profile
 from conformance.idl import hand_cmd_from_json
 from conformance.idl.cyclone_config import loopback_config
-from conformance.suite.runner import RunSettings, run_suite
+from conformance.suite.results import RunSettings
+from conformance.suite.runner import run_suite
 
 ROOT = Path(__file__).resolve().parents[1]
 BRIDGE = f"{sys.executable} -m conformance bridge --domain {{domain}} --side {{side}} --tty {{tty}} --profile {{profile}}"

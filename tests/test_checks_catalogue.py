@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 
-from conformance.checks.base import registered_ids
 from conformance.checks.catalogue import (
     CATALOGUE,
     ROLES,
@@ -19,6 +18,7 @@ from conformance.checks.catalogue import (
     select,
 )
 from conformance.checks.docs import render
+from conformance.checks.registry import registered_ids
 
 ROOT = Path(__file__).resolve().parents[1]
 

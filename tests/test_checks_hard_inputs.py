@@ -12,8 +12,9 @@ from pathlib import Path
 import pytest
 from hypothesis import Phase, find, settings
 
-from conformance.checks.base import CheckContext, codec_impl
+from conformance.checks.base import CheckContext
 from conformance.checks.codec.frame import frame_diagnosis
+from conformance.checks.registry import codec_impl
 from conformance.cli import main
 from conformance.codec.crc import crc32_bytes
 from conformance.codec.layout import RAW_FIELDS

@@ -9,7 +9,7 @@ import zlib
 
 import pytest
 
-from conformance.checks.base import CheckContext, observation_impl
+from conformance.checks.base import CheckContext
 from conformance.checks.catalogue import PARAMS
 from conformance.checks.codec.bridge import bridge_diagnosis
 from conformance.checks.codec.crc import crc_diagnosis
@@ -24,6 +24,7 @@ from conformance.checks.observation import (
     hold_command,
     plan_for,
 )
+from conformance.checks.registry import observation_impl
 from conformance.checks.verdict import Outcome
 from conformance.codec.crc import crc32_bytes
 from conformance.codec.scaling import load_profile

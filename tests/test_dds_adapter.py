@@ -29,7 +29,8 @@ from conformance.checks.catalogue import select
 from conformance.checks.observation import plan_for
 from conformance.hand.model import limits
 from conformance.idl.cyclone_config import loopback_config
-from conformance.suite.runner import RunSettings, run_suite
+from conformance.suite.results import RunSettings
+from conformance.suite.runner import run_suite
 
 pytestmark = pytest.mark.dds
 

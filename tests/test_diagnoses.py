@@ -16,9 +16,10 @@ import jsonschema
 from _docs_bridge import crc32_core, my_bridge  # tests/ is on sys.path (pytest's prepend import mode)
 
 from conformance.adapters.dds_types import IutTypeMismatch, judge_endpoint
-from conformance.checks.base import CheckContext, observation_impl
+from conformance.checks.base import CheckContext
 from conformance.checks.catalogue import PARAMS, select
 from conformance.checks.observation import Observation, Sample, WireFrame, hold_command, plan_for
+from conformance.checks.registry import observation_impl
 from conformance.checks.roles.wire import split_run
 from conformance.codec.scaling import load_profile
 from conformance.hand.model import cmd_topic
@@ -26,7 +27,8 @@ from conformance.idl.typeids import python_type_ids
 from conformance.idl.variants import Uint8HandCmd_
 from conformance.report.json_report import to_json
 from conformance.report.terminal import render
-from conformance.suite.runner import RunSettings, run_suite
+from conformance.suite.results import RunSettings
+from conformance.suite.runner import run_suite
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMA = json.loads((ROOT / "docs" / "report-schema.json").read_text())

@@ -17,7 +17,8 @@ import pytest
 from conformance.adapters.inprocess import InProcessIut
 from conformance.checks.catalogue import select
 from conformance.report.html import render
-from conformance.suite.runner import RunSettings, run_suite
+from conformance.suite.results import RunSettings
+from conformance.suite.runner import run_suite
 
 ROOT = Path(__file__).resolve().parents[1]
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",

@@ -12,9 +12,10 @@ from __future__ import annotations
 import pytest
 from _docs_bridge import my_bridge  # tests/ is on sys.path (pytest's prepend import mode)
 
-from conformance.checks.base import CheckContext, codec_impl, observation_impl
+from conformance.checks.base import CheckContext
 from conformance.checks.catalogue import PARAMS
 from conformance.checks.observation import Observation, Sample, WireFrame, hold_command, plan_for
+from conformance.checks.registry import codec_impl, observation_impl
 from conformance.checks.verdict import Outcome
 from conformance.codec.scaling import load_profile
 from conformance.hand.model import cmd_topic

@@ -14,7 +14,8 @@ import pytest
 from conformance.adapters.inprocess import InProcessIut
 from conformance.checks.catalogue import select
 from conformance.cli import main
-from conformance.suite.runner import RunSettings, run_suite
+from conformance.suite.results import RunSettings
+from conformance.suite.runner import run_suite
 
 ROOT = Path(__file__).resolve().parents[1]
 REF = "python:conformance.adapters.reference:ReferenceHandler"
@@ -244,23 +245,16 @@ def test_golden_vectors_run_and_replay_by_tcid(tmp_path: Path) -> None:
 
 
 def test_default_run_is_the_simulator_and_it_conforms(tmp_path: Path) -> None:
-    """`run` with no IUT (bootstrap.sh suite): the codec checks, and with the DDS simulator present
-    every hand-role check over real Cyclone DDS; without it the hand role is not selected."""
-    from conformance.suite.sim_fallback import real_sim_available
-
+    """`run` with no IUT (bootstrap.sh suite): the codec checks and every hand-role check over
+    real Cyclone DDS against the simulated hands."""
     code, report = run(tmp_path, *FAST)
     r = by_id(report)
     assert report["iut"]["spec"] == "sim"
     assert code == 0, {k: v["message"] for k, v in r.items() if v["verdict"] != "passed"}
     assert all(v["verdict"] == "passed" for k, v in r.items() if k != "BRIDGE-002")
     assert r["BRIDGE-002"]["verdict"] == "acceptable" and "A3" in r["BRIDGE-002"]["message"]  # status 6 refused
-    if real_sim_available():
-        assert 0.75 <= r["STATE-005"]["measurements"]["latency_s"] <= 1.25
-        assert r["STATE-006"]["measurements"]["rate_hz"] > 100
-    else:
-        assert "STATE-001" not in r
-        code, report = run(tmp_path, "--role", "hand", *FAST)  # asked for: skipped, with the reason
-        assert code == 1 and "observations" in by_id(report)["STATE-001"]["message"]
+    assert 0.75 <= r["STATE-005"]["measurements"]["latency_s"] <= 1.25
+    assert r["STATE-006"]["measurements"]["rate_hz"] > 100
 
 
 def test_no_shrink_reports_the_first_failing_case_as_found(tmp_path: Path) -> None:

@@ -16,7 +16,8 @@ import pytest
 from conformance.adapters.dds_domain import free_domain
 from conformance.adapters.spec import open_iut
 from conformance.checks.catalogue import select
-from conformance.suite.runner import RunSettings, run_suite
+from conformance.suite.results import RunSettings
+from conformance.suite.runner import run_suite
 
 pytestmark = pytest.mark.dds
 

@@ -173,3 +173,42 @@ def test_the_cli_exit_codes(capsys):
 def test_the_header_bug_is_real():
     bad = b"\x00\x00" + MotorCmdFrame(RisMode(1, 1, 0), 0, 0, 0, 0, 0).encode()[2:]
     assert HeaderUnchecked().handle("frame.decode", {"frame": bad.hex()})["motor_id"] == 1
+
+
+class DecodeWrongEncodeCrashes(ReferenceHandler):
+    """frame.decode gets every number one too high; frame.encode crashes (any exception: `crashed`)."""
+
+    def _frame_decode(self, a: dict[str, Any]) -> dict[str, Any]:
+        r = super()._frame_decode(a)
+        return {k: v + 1 if type(v) is int else v for k, v in r.items()}
+
+    def _frame_encode(self, a: dict[str, Any]) -> dict[str, Any]:
+        raise RuntimeError("segfault in encode")
+
+
+def test_the_suite_and_verify_judge_a_crashing_reply_alike():
+    """One vector-judging loop (conformance.vectors.cases.judge_vectors) for `vectors verify --iut`
+    and the suite's VEC checks: a vector one of whose replies is a transport failure fails with
+    that failure's verdict, in both, whatever the vector's judge would have said of the other
+    replies (here: a wrong decode, which `verify` used to report instead of the crash)."""
+    import json
+
+    from conformance.checks.catalogue import select
+    from conformance.suite.results import RunSettings
+    from conformance.suite.runner import run_suite
+    from conformance.vectors.cases import BROKEN, judge_vectors
+    from conformance.vectors.kinds import BY_ALGORITHM
+
+    doc = json.loads((VECTORS / "frame.json").read_text())
+    cases = BY_ALGORITHM[doc["algorithm"]].iut_cases(doc)
+    two = [c for c in cases if [op for op, _ in c.requests] == ["frame.decode", "frame.encode"]]
+    assert two  # the valid frames: decode, then encode back
+    iut = InProcessIut(DecodeWrongEncodeCrashes, max_restarts=10**6)
+    judged = list(judge_vectors(iut, two, 64))
+    assert [j.status for j in judged] == [BROKEN] * len(two)
+    assert all(j.detail.startswith("crashed: ") and "segfault in encode" in j.detail for j in judged)
+    r = verify_iut(VECTORS / "frame.json", iut, iut.hello().ops)
+    assert r.failed == len(two) and all(p.message.startswith("crashed: ") for p in r.problems)
+    report = run_suite(iut, select(ids=["VEC-003"]), RunSettings(iut="python:test_vectors_iut:DecodeWrongEncodeCrashes"))
+    (res,) = report.results
+    assert res.verdict.value == "crashed" and res.failed_cases == len(two), res.message

@@ -95,27 +95,3 @@ def observation_check(check_id: str) -> Callable[[ObservationJudge], Observation
         _OBSERVATION[check_id] = fn
         return fn
     return register
-
-
-def _load_all() -> None:
-    # Importing the modules runs their decorators.
-    from conformance.checks import codec as _codec  # noqa: F401
-    from conformance.checks import roles as _roles  # noqa: F401
-
-
-def codec_impl(check_id: str) -> CodecCheck:
-    _load_all()
-    return _CODEC[check_id]
-
-
-def observation_impl(check_id: str) -> ObservationJudge:
-    _load_all()
-    return _OBSERVATION[check_id]
-
-
-def registered_ids() -> set[str]:
-    """Ids with an implementation; vector checks share one (the vectors package's judges)."""
-    from conformance.checks.catalogue import CATALOGUE
-
-    _load_all()
-    return set(_CODEC) | set(_OBSERVATION) | {c.id for c in CATALOGUE if c.kind == "vectors"}

@@ -95,7 +95,7 @@ def _bridge_program(iut: str) -> bool:
 def _side(iut: str, side: str | None) -> str:
     """The run's hand: ``--side`` (or the config's), else the ``dds:`` spec's ``side=``, else left.
     A ``--side`` that contradicts the spec's ``side=`` is the user's mistake (exit 2)."""
-    from conformance.suite.runner import SuiteUsageError
+    from conformance.suite.results import SuiteUsageError
 
     spec_side = None
     scheme, _, body = iut.partition(":")
@@ -114,7 +114,7 @@ def settings_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     from conformance.adapters.spec import parse_options
     from conformance.suite.config import load_config
     from conformance.suite.oracle import parse_variant
-    from conformance.suite.runner import RunSettings
+    from conformance.suite.results import RunSettings
 
     cfg, _ = load_config()
 
@@ -152,9 +152,8 @@ def _run(args: argparse.Namespace) -> int:
     from conformance.suite.cases import CaseTokenError
     from conformance.suite.config import ConfigError
     from conformance.suite.oracle import VariantError
-    from conformance.suite.runner import SuiteUsageError
+    from conformance.suite.results import SuiteUsageError
     from conformance.suite.select import SelectionError, choose_checks
-    from conformance.suite.sim_fallback import ensure_sim_scheme
 
     try:
         settings, extras = settings_from(args)
@@ -163,7 +162,6 @@ def _run(args: argparse.Namespace) -> int:
         return _fail(str(exc))
     if settings.case is not None and len(extras["checks"]) != 1:
         return _fail("--case replays one case: give exactly one --check")
-    ensure_sim_scheme()
     if settings.iut_options.get("allow_hardware"):
         from conformance.safety import ENVELOPE
 

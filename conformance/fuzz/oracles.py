@@ -96,7 +96,7 @@ def _catalogue_rules() -> dict[str, str]:
     if _RULES is None:
         _RULES = {}
         try:
-            from conformance.checks.base import codec_impl, registered_ids
+            from conformance.checks.registry import codec_impl, registered_ids
 
             for cid in sorted(registered_ids()):
                 try:

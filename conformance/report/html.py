@@ -16,7 +16,7 @@ from typing import Any
 
 from conformance.checks.verdict import Verdict
 from conformance.report.json_report import to_json
-from conformance.suite.runner import SuiteReport
+from conformance.suite.results import SuiteReport
 
 _CSS = """
 body{font:14px/1.4 system-ui,sans-serif;margin:1.5em;color:#222}

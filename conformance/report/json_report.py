@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from conformance import __version__
-from conformance.suite.runner import SuiteReport
+from conformance.suite.results import SuiteReport
 
 SCHEMA_ID = "dex3-conformance-report"
 SCHEMA_VERSION = 1

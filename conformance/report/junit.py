@@ -9,7 +9,7 @@ import json
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from conformance.suite.runner import SuiteReport
+from conformance.suite.results import SuiteReport
 
 
 def to_xml(report: SuiteReport) -> str:

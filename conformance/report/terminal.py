@@ -14,7 +14,7 @@ from typing import IO, Any
 
 from conformance.checks.catalogue import CheckSpec
 from conformance.checks.verdict import CheckResult, Verdict
-from conformance.suite.runner import SuiteReport
+from conformance.suite.results import SuiteReport
 
 _COLOURS = {
     Verdict.PASSED: "32", Verdict.ACCEPTABLE: "36", Verdict.SKIPPED: "33", Verdict.FAILED: "31",

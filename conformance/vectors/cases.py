@@ -8,6 +8,10 @@ said ``unsupported`` for an op). The helpers below are the only ways judges read
 spelling) to a judge of the answer that variant gives, taken from the vector itself (the scaling
 vectors' ``rawByRounding``); a runner that was told the IUT declares it may call that judge after
 the main one raised :class:`Mismatch`, and a pass there makes the vector *acceptable*.
+
+:func:`judge_vectors` is the one loop that sends cases to an IUT and judges their replies; the
+suite's vector checks (``conformance.suite.kinds.vectors``) and ``vectors verify --iut``
+(``conformance.vectors.verify``) both fold its :class:`Judged` records.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from conformance.adapters.base import IutError, IutFailure, Reply
+from conformance.adapters.shim import dodged_unsupported
 from conformance.vectors.fmt import f64_bits, f64_from_json
 
 
@@ -84,6 +89,55 @@ def replies_by_case(iut: Any, cases: list[IutCase], chunk: int) -> Iterator[tupl
         for c in part:
             yield c, replies[i:i + len(c.requests)]
             i += len(c.requests)
+
+
+PASSED, SKIPPED, MISMATCH, DODGED, BROKEN = "passed", "skipped", "mismatch", "dodged", "broken"
+
+
+@dataclass
+class Judged:
+    """One vector judged on the IUT's replies. ``status``:
+
+    - ``passed``: the judge accepted the replies;
+    - ``skipped``: ``unsupported`` where a shim may refuse (an optional override, another profile,
+      an over-long sequence: ``conformance.adapters.shim.unsupported_allowed``);
+    - ``dodged``: ``unsupported`` to an input the protocol defines for a listed op (a failure);
+    - ``mismatch``: the replies disagree with the vector (a declared variant may still explain
+      them: ``IutCase.variants``);
+    - ``broken``: a reply is a transport failure (``broken``, its first such reply's error): the
+      vector is not judged, it fails with that failure's verdict.
+
+    ``detail`` says why for every status but ``passed`` and ``skipped``."""
+
+    case: IutCase
+    replies: list[Reply]
+    status: str
+    detail: str = ""
+    broken: IutFailure | None = None
+
+
+def judge_replies(case: IutCase, replies: list[Reply]) -> Judged:
+    """One vector's :class:`Judged` from its replies (see there)."""
+    broken = next((r.error for r in replies if isinstance(r.error, IutFailure)), None)
+    if broken is not None:
+        return Judged(case, replies, BROKEN, f"{broken.verdict}: {broken}", broken)
+    try:
+        case.judge(replies)
+    except Skipped:
+        dodged = dodged_unsupported(case.requests, replies)
+        if dodged is None:
+            return Judged(case, replies, SKIPPED)
+        return Judged(case, replies, DODGED, dodged)
+    except Mismatch as exc:
+        return Judged(case, replies, MISMATCH, str(exc))
+    return Judged(case, replies, PASSED)
+
+
+def judge_vectors(iut: Any, cases: list[IutCase], chunk: int) -> Iterator[Judged]:
+    """Each case sent to ``iut`` (pipelined ``chunk`` cases per ``call_many``, lazily:
+    :func:`replies_by_case`) and judged (:func:`judge_replies`), in order."""
+    for c, mine in replies_by_case(iut, cases, chunk):
+        yield judge_replies(c, mine)
 
 
 @dataclass(frozen=True)

@@ -17,10 +17,9 @@ from jsonschema import Draft202012Validator
 from jsonschema.exceptions import SchemaError
 
 from conformance.adapters.base import CodecIut
-from conformance.adapters.shim import dodged_unsupported
 from conformance.codec.scaling import ScalingProfile
 from conformance.vectors import profile_info
-from conformance.vectors.cases import IutCase, Mismatch, Problem, Skipped, replies_by_case, with_profile_arg
+from conformance.vectors.cases import PASSED, SKIPPED, IutCase, Problem, judge_vectors, with_profile_arg
 from conformance.vectors.generate import SCHEMA_DIR
 from conformance.vectors.kinds import BY_ALGORITHM, per_profile
 
@@ -185,7 +184,9 @@ def verify_iut(path: Path, iut: CodecIut, ops: frozenset[str] | None = None, pro
     """Run every test of a (schema-valid) file against ``iut``. ``ops``: the IUT's announced ops.
     ``profile``: a profile-dependent file must have been generated for it (else a file-level
     problem); ``profile_arg``: what the requests name as ``profile`` (the ``--profile`` text, as the
-    suite sends it), instead of the profile name the file holds."""
+    suite sends it), instead of the profile name the file holds. The vectors are judged by the
+    loop the suite's VEC checks use (:func:`~conformance.vectors.cases.judge_vectors`): a reply
+    that is a transport failure (crash, hang, garbage) fails its vector with that failure's verdict."""
     report = FileReport(path.name)
     doc = _load(path, report)
     if doc is None:
@@ -210,19 +211,12 @@ def verify_iut(path: Path, iut: CodecIut, ops: frozenset[str] | None = None, pro
         return report
     runnable = [c for c in cases if ops is None or all(op in ops for op, _ in c.requests)]
     report.skipped = len(cases) - len(runnable)
-    for c, mine in replies_by_case(iut, runnable, CHUNK):
-        try:
-            c.judge(mine)
-        except Skipped:
-            dodged = dodged_unsupported(c.requests, mine)
-            if dodged is None:
-                report.skipped += 1
-            else:
-                report.failed += 1
-                report.problems.append(Problem(path.name, c.tc_id, dodged))
-        except Mismatch as exc:
+    for j in judge_vectors(iut, runnable, CHUNK):
+        if j.status == SKIPPED:
+            report.skipped += 1
+        elif j.status != PASSED:  # a mismatch, a dodged 'unsupported' or a broken reply
             report.failed += 1
-            report.problems.append(Problem(path.name, c.tc_id, str(exc)))
+            report.problems.append(Problem(path.name, j.case.tc_id, j.detail))
     if report.skipped:
         report.note = f"{report.skipped} skipped (op not listed, or 'unsupported' where a shim may refuse)"
     return report

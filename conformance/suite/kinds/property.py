@@ -1,4 +1,4 @@
-"""Property checks: Hypothesis draws inputs, the reference is the oracle, failures are shrunk.
+"""Kind ``property``: Hypothesis draws inputs, the reference is the oracle, failures are shrunk.
 
 Each Hypothesis example is a *batch* of inputs sent through one pipelined ``call_many``; a
 failing batch shrinks like any list (toward one element) and that element toward the minimal
@@ -18,11 +18,17 @@ import hypothesis
 from hypothesis import HealthCheck, Phase, Verbosity, given
 from hypothesis import strategies as st
 
+from conformance.adapters.base import IutUnreachable
 from conformance.checks.base import CheckContext, CodecCheck
 from conformance.checks.catalogue import CheckSpec
+from conformance.checks.registry import codec_impl
 from conformance.checks.verdict import CheckResult, Judgement, Outcome, Verdict
 from conformance.suite.cases import encode_args
+from conformance.suite.kinds import Job
+from conformance.suite.kinds.cases import replayed, unlisted_ops
 from conformance.suite.oracle import Oracle
+from conformance.suite.results import RunSettings
+from conformance.suite.tally import Tally, judge_case, outcome_of
 
 
 class _CaseFailed(Exception):
@@ -66,11 +72,22 @@ def hypothesis_settings(max_examples: int | None, shrink: bool = True) -> hypoth
     )
 
 
-def run_property(spec: CheckSpec, impl: CodecCheck, iut: Any, ctx: CheckContext, oracle: Oracle,
-                 settings: Any) -> CheckResult:
-    from conformance.adapters.base import IutUnreachable
-    from conformance.suite.runner import _Tally, judge_case, outcome_of
+class PropertyKind:
+    def __init__(self, job: Job) -> None:
+        self.job = job
 
+    def result(self, spec: CheckSpec) -> CheckResult:
+        skipped = unlisted_ops(spec, self.job.ops)
+        if skipped is not None:
+            return skipped
+        if self.job.settings.case is not None:
+            return replayed(spec, self.job)  # a shrunk case's j: token
+        j = self.job
+        return run_property(spec, codec_impl(spec.id), j.iut, j.ctx, j.oracle, j.settings)
+
+
+def run_property(spec: CheckSpec, impl: CodecCheck, iut: Any, ctx: CheckContext, oracle: Oracle,
+                 settings: RunSettings) -> CheckResult:
     state = _State()
     op = impl.op
 
@@ -105,7 +122,7 @@ def run_property(spec: CheckSpec, impl: CodecCheck, iut: Any, ctx: CheckContext,
                     state.acceptable = seen
 
     test = given(st.lists(impl.strategy(ctx), min_size=1, max_size=impl.batch))(body)
-    test = hypothesis_settings(settings.max_examples, getattr(settings, "shrink", True))(test)
+    test = hypothesis_settings(settings.max_examples, settings.shrink)(test)
     if settings.seed is not None:
         test = hypothesis.seed(settings.seed)(test)
     try:
@@ -117,9 +134,9 @@ def run_property(spec: CheckSpec, impl: CodecCheck, iut: Any, ctx: CheckContext,
             raise
     if state.unreachable is not None:
         raise state.unreachable
-    tally = _Tally(spec, settings)
+    tally = Tally(spec, settings)
     for seen, shrunk in ((state.acceptable, False), (state.skipped, False), (state.infra, False),
-                         (state.fail, getattr(settings, "shrink", True))):
+                         (state.fail, settings.shrink)):
         if seen is not None:
             tally.add(encode_args(seen.args), op, seen.args, seen.expected, seen.got, seen.judgement, shrunk)
     result = tally.result()

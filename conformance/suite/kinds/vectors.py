@@ -1,5 +1,6 @@
-"""Vector checks (catalogue kind ``vectors``): every test of one golden vector file, judged by
-the vectors package's own judge against the file's expected result.
+"""Kind ``vectors``: every test of one golden vector file, judged by the vectors package's own
+judges (:func:`conformance.vectors.cases.judge_vectors`, the loop ``vectors verify --iut`` folds
+too) against the file's expected result.
 
 The vector directory is ``RunSettings.vectors`` (``--vectors DIR``), else the vectors shipped
 with the harness (:mod:`conformance.vectors.location`; never a folder that happens to be in the
@@ -29,18 +30,25 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from conformance.adapters.base import UNSENT, IutError, IutFailure, IutUnreachable
-from conformance.adapters.shim import dodged_unsupported
+from conformance.adapters.base import UNSENT, IutError, IutUnreachable
+from conformance.adapters.reference import ReferenceHandler
 from conformance.checks.catalogue import CheckSpec
 from conformance.checks.verdict import CaseFailure, CheckResult, Verdict, worse
+from conformance.codec.scaling import builtin_profiles, load_profile
+from conformance.suite.kinds import Job
+from conformance.suite.oracle import VariantHandler, _call, parse_variant
+from conformance.suite.results import RunSettings, SuiteUsageError
+from conformance.suite.tally import outcome_of
+from conformance.vectors.cases import BROKEN, MISMATCH, PASSED, SKIPPED, Mismatch, Skipped, judge_vectors, with_profile_arg
+from conformance.vectors.kinds import BY_ALGORITHM, per_profile
+from conformance.vectors.location import VectorDirError, VectorsMissing, vector_dir
+from conformance.vectors.profile_info import mismatch
 
 CHUNK = 512
 
 
 def _profile_name(profile: str) -> str:
     """A profile's name (its ``name`` key when given as a file), for messages."""
-    from conformance.codec import load_profile
-
     try:
         return load_profile(profile).name
     except (OSError, ValueError):
@@ -60,12 +68,15 @@ def _reply_json(reply: Any) -> Any:
     return {"failure": getattr(err, "verdict", "error"), "message": str(err)}
 
 
-def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -> CheckResult:
-    from conformance.suite.runner import SuiteUsageError
-    from conformance.vectors.cases import Mismatch, Skipped, replies_by_case, with_profile_arg
-    from conformance.vectors.kinds import BY_ALGORITHM, per_profile
-    from conformance.vectors.location import VectorDirError, VectorsMissing, vector_dir
+class VectorsKind:
+    def __init__(self, job: Job) -> None:
+        self.job = job
 
+    def result(self, spec: CheckSpec) -> CheckResult:
+        return run_vectors(spec, self.job.iut, self.job.ops, self.job.settings)
+
+
+def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: RunSettings) -> CheckResult:
     if spec.profile and settings.profile != spec.profile:
         why = (f"the vectors are for profile {spec.profile!r}; this run uses {_profile_name(settings.profile)!r} "
                "(give --vectors DIR holding vectors for that profile)")
@@ -73,15 +84,13 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
     profile = None
     name = spec.vectors
     if "{profile}" in name:
-        from conformance.codec.scaling import load_profile
-
         try:
             profile = load_profile(settings.profile)
         except ValueError as exc:
             raise SuiteUsageError(str(exc)) from None
         name = name.format(profile=profile.name)
     try:
-        folder = vector_dir(getattr(settings, "vectors", None))
+        folder = vector_dir(settings.vectors)
     except VectorDirError as exc:
         raise SuiteUsageError(str(exc)) from None
     except VectorsMissing as exc:
@@ -93,8 +102,6 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
             hint = (f"generate them with: dex3-conformance vectors generate --profile {settings.profile} --out DIR, "
                     "then give --vectors DIR")
         why = f"no golden vector file {name} in {folder} ({hint})"
-        from conformance.codec.scaling import builtin_profiles
-
         if profile is not None and settings.profile not in builtin_profiles():
             # vectors for a profile of the user's own are the user's to generate, not the harness's data
             return CheckResult(spec.id, Verdict.SKIPPED, why)
@@ -103,8 +110,6 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
     kind = BY_ALGORITHM[doc["algorithm"]]
     cases = kind.iut_cases(doc)
     if profile is not None and per_profile(kind):
-        from conformance.vectors.profile_info import mismatch
-
         why = mismatch(doc, profile, str(path))
         if why:
             raise SuiteUsageError(f"{spec.id}: refused: {why}")
@@ -116,35 +121,32 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
     runnable = [c for c in cases if all(op in ops for op, _ in c.requests)]
     skipped = len(cases) - len(runnable)
     verdict, failed, failure = Verdict.PASSED, 0, None
-    declared = _declared(getattr(settings, "accepts", ()))
+    declared = _declared(settings.accepts)
     variant_handlers: dict[str, Any] = {}
     accepted: dict[str, int] = {}
     tests = _tests_by_id(doc)
     unsent = 0  # vectors charged crashed without being sent: the check's restart budget ran out
-    for c, mine in replies_by_case(iut, runnable, CHUNK):
-        broken = next((r.error for r in mine if isinstance(r.error, IutFailure)), None)
+    for j in judge_vectors(iut, runnable, CHUNK):
+        c, mine, broken = j.case, j.replies, j.broken
         if isinstance(broken, IutUnreachable):
             raise broken
         this, detail = Verdict.PASSED, ""
-        if broken is not None:
+        if j.status == BROKEN:
+            assert broken is not None
             this, detail = Verdict(broken.verdict), str(broken)
             unsent += UNSENT in detail
-        else:
-            try:
-                c.judge(mine)
-            except Skipped:
-                dodged = dodged_unsupported(c.requests, mine)
-                if dodged is None:
-                    skipped += 1
-                    continue
-                this, detail = Verdict.FAILED, dodged
-            except Mismatch as exc:
-                variant = _accepted_variant(c, mine, declared, variant_handlers)
-                if variant is not None:
-                    accepted[variant] = accepted.get(variant, 0) + 1
-                    verdict = worse(verdict, Verdict.ACCEPTABLE)
-                    continue
-                this, detail = Verdict.FAILED, str(exc)
+        elif j.status == SKIPPED:
+            skipped += 1
+            continue
+        elif j.status == MISMATCH:
+            variant = _accepted_variant(c, mine, declared, variant_handlers)
+            if variant is not None:
+                accepted[variant] = accepted.get(variant, 0) + 1
+                verdict = worse(verdict, Verdict.ACCEPTABLE)
+                continue
+            this, detail = Verdict.FAILED, j.detail
+        elif j.status != PASSED:  # a dodged 'unsupported'
+            this, detail = Verdict.FAILED, j.detail
         if this.failing:
             failed += 1
             if failure is None or worse(verdict, this) is not verdict:
@@ -179,16 +181,11 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
 
 def _declared(accepts: Any) -> tuple[str, ...]:
     """The ``--accept`` values in the ``key=value`` spelling of ``IutCase.variants``."""
-    from conformance.suite.oracle import parse_variant
-
     return tuple("=".join(parse_variant(a)) for a in accepts or ())
 
 
 def _accepted_variant(case: Any, replies: list[Any], declared: tuple[str, ...], handlers: dict[str, Any]) -> str | None:
     """The first declared variant whose answer the replies match (see the module doc)."""
-    from conformance.suite.oracle import VariantHandler, parse_variant
-    from conformance.vectors.cases import Mismatch, Skipped
-
     for name in declared:
         judge = case.variants.get(name)
         if judge is not None:
@@ -207,10 +204,6 @@ def _accepted_variant(case: Any, replies: list[Any], declared: tuple[str, ...], 
 def _is_variant_answer(requests: list[tuple[str, dict[str, Any]]], replies: list[Any], variant: Any) -> bool:
     """Every reply is the variant reference's answer (same result, or same error kind), and the
     variant answers at least one request differently from the reference."""
-    from conformance.adapters.reference import ReferenceHandler
-    from conformance.suite.oracle import _call
-    from conformance.suite.runner import outcome_of
-
     reference, differs = ReferenceHandler(), False
     for (op, args), reply in zip(requests, replies, strict=True):
         want, got = _call(variant, op, args), outcome_of(reply)

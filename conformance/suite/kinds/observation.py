@@ -1,0 +1,76 @@
+"""Kind ``observation``: each observation plan runs once over DDS, when its first check comes
+up; each of its checks then judges the recorded ``Observation`` (a pure function of data). A
+failure of the plan itself (the IUT silent, a type mismatch...) is every such check's verdict, one
+cause shared by all the checks it affects."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from conformance.adapters.base import IutFailure, IutUnreachable
+from conformance.checks.catalogue import CheckSpec
+from conformance.checks.observation import plan_for
+from conformance.checks.registry import observation_impl
+from conformance.checks.verdict import CaseFailure, CheckResult, Verdict
+from conformance.suite.kinds import Job
+
+_STRUCTURED = frozenset({Verdict.TYPE_MISMATCH, Verdict.PROTOCOL_ERROR, Verdict.TIMEOUT})
+
+
+def relative_times(evidence: Any, t0: float) -> Any:
+    """An observation check's evidence with its monotonic ``t`` as seconds since the window opened
+    (``t_s``), the time base every message uses."""
+    if not isinstance(evidence, dict) or not isinstance(evidence.get("t"), (int, float)):
+        return evidence
+    out = {k: v for k, v in evidence.items() if k != "t"}
+    return {"t_s": round(evidence["t"] - t0, 6), **out}
+
+
+class ObservationKind:
+    """Runs each observation plan once, when its first check comes up, and judges its checks."""
+
+    def __init__(self, job: Job) -> None:
+        self.iut, self.ctx, self.settings = job.iut, job.ctx, job.settings
+        self.cache: dict[str, Any] = {}
+        self.causes: dict[tuple[str, str], dict[str, Any]] = {}
+
+    def result(self, spec: CheckSpec) -> CheckResult:
+        plan_name = spec.observation or ""
+        role = plan_name.split("-")[0]
+        if role not in getattr(self.iut, "roles", frozenset()) or not callable(getattr(self.iut, "observe", None)):
+            return CheckResult(spec.id, Verdict.SKIPPED, f"the IUT adapter records no {role!r} observations "
+                               "(needs a DDS adapter: --iut sim or dds:...)")
+        t0 = time.perf_counter()
+        if plan_name not in self.cache:
+            try:
+                plan = plan_for(plan_name, self.settings.side, hardware=bool(getattr(self.iut, "allow_hardware", False)))
+                self.cache[plan_name] = self.iut.observe(plan)
+            except IutUnreachable:
+                raise
+            except IutFailure as exc:
+                self.cache[plan_name] = exc
+        obs = self.cache[plan_name]
+        if isinstance(obs, IutFailure):
+            # one cause for every check it fails (across plans: the same failure seen again by a
+            # later plan is the same cause): they share one details dict listing them all
+            key = (obs.verdict, str(obs))
+            details = self.causes.get(key)
+            if details is None:
+                details = self.causes[key] = {"cause": obs.verdict, "plan": plan_name, "plans": [],
+                                              "message": str(obs), **(obs.details or {}), "affects": []}
+            if plan_name not in details["plans"]:
+                details["plans"].append(plan_name)
+            details["affects"].append(spec.id)
+            return CheckResult(spec.id, Verdict(obs.verdict), f"observation {plan_name!r}: {obs}", details=details)
+        v = observation_impl(spec.id)(obs, self.ctx)
+        verdict = Verdict(v.verdict)
+        failure = None
+        if verdict.failing:
+            token = f"observe:{plan_name}"
+            failure = CaseFailure(case=token, input={"plan": plan_name, "side": self.settings.side},
+                                  expected=spec.title, got=relative_times(v.evidence, obs.window[0]), detail=v.detail,
+                                  diagnosis=v.diagnosis, replay=self.settings.replay_command(spec.id, token))
+        return CheckResult(spec.id, verdict, v.detail, failed_cases=int(verdict.failing), failure=failure,
+                           measurements=v.measurements, duration_s=time.perf_counter() - t0,
+                           details=v.evidence if verdict in _STRUCTURED else None)
