@@ -128,7 +128,7 @@ class BridgeIut(LaunchesPeer):
 
     def discover(self, timeout: float | None = None) -> Any:
         """Wait (bounded) until the bridge's HandCmd_ reader has matched the harness's writer."""
-        from conformance.adapters.dds import Discovery
+        from conformance.adapters.dds_observe import Discovery
 
         assert self.link is not None
         wait = self.discovery_timeout if timeout is None else timeout

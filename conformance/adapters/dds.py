@@ -46,7 +46,8 @@ from __future__ import annotations
 
 import tempfile
 import time
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable
+from dataclasses import replace
 from typing import Any, Self
 
 from conformance.adapters.base import (
@@ -57,6 +58,7 @@ from conformance.adapters.base import (
 from conformance.adapters.capture import open_capture
 from conformance.adapters.dds_config import DdsTarget, target_from_body
 from conformance.adapters.dds_link import DdsLink, DdsSample, MatchedEndpoint
+from conformance.adapters.dds_observe import Discovery, run_plan
 from conformance.adapters.dds_peer import (
     LaunchesPeer,
     check_discovery_timeout,
@@ -74,25 +76,14 @@ from conformance.hand.model import SIDES, cmd_topic, state_topics
 OPTIONS = ("allow_hardware", "capture", "launch", "env", "cwd", "discovery_timeout", "sim_rate", "time_constant",
            "press_sensors")
 DEFAULT_DISCOVERY_TIMEOUT = 10.0
+
+#: ``(link, target, rate_hz, time_constant_s, press_sensors) -> loop``: the simulated hand the
+#: harness plays in role controller, publishing its state on ``link`` (``start()``/``stop()``).
+SimulatedHand = Callable[[DdsLink, DdsTarget, float, float, "int | None"], Any]
 _POLL_S = 0.05
 _MISMATCH_SETTLE_S = 0.3  # after a first wrong type is seen, let the peer's other endpoints show up
 _TYPE_LOOKUP_S = 0.5  # per type object, when only names differ
 _STRAY_SETTLE_S = 0.3  # a state writer matched on a wrong topic only: let one on the right topic show up
-
-
-@dataclass
-class Discovery:
-    """What discovery found: the matched IUT endpoints, a finding for every endpoint the IUT
-    announced on the role's topics, and the state topic(s) the IUT uses (A10)."""
-
-    matched: list[MatchedEndpoint]
-    findings: list[TypeFinding]
-    state_topics_used: tuple[str, ...]
-    elapsed_s: float
-    legacy_samples: int = 0
-    notes: list[str] = field(default_factory=list)
-    cmd_topics_used: tuple[str, ...] = ()  # role controller: the command topics the IUT writes (both hands')
-    stray_state_topics: tuple[str, ...] = ()  # role hand: state topics the run does not expect that the IUT writes
 
 
 class DdsIut(LaunchesPeer):
@@ -101,7 +92,8 @@ class DdsIut(LaunchesPeer):
     def __init__(self, target: DdsTarget, *, allow_hardware: bool = False, capture: Any = None,
                  discovery_timeout: float = DEFAULT_DISCOVERY_TIMEOUT, env: dict[str, str] | None = None,
                  cwd: str | None = None, sim_rate: float = 500.0, time_constant: float = 0.05,
-                 press_sensors: int | None = None, link: DdsLink | None = None, sandbox: Any = None) -> None:
+                 press_sensors: int | None = None, link: DdsLink | None = None, sandbox: Any = None,
+                 simulated_hand: SimulatedHand | None = None) -> None:
         self.target = target
         self.label = target.spec()
         self.roles = frozenset({target.role})
@@ -126,7 +118,7 @@ class DdsIut(LaunchesPeer):
         self._choose_sandbox(bool(target.launch), sandbox)
         self.link = link or DdsLink(target.domain, target.cyclone_xml(), capture=self._capture, sandbox=self.sandbox)
         try:
-            self._setup_endpoints(sim_rate, time_constant, press_sensors)
+            self._setup_endpoints(simulated_hand, sim_rate, time_constant, press_sensors)
             self.link.start()
             if self._sim is not None:
                 self._sim.start()
@@ -137,7 +129,8 @@ class DdsIut(LaunchesPeer):
             raise
 
     # -- set-up ------------------------------------------------------------------------------
-    def _setup_endpoints(self, sim_rate: float, time_constant: float, press_sensors: int | None) -> None:
+    def _setup_endpoints(self, simulated_hand: SimulatedHand | None, sim_rate: float, time_constant: float,
+                         press_sensors: int | None) -> None:
         t = self.target
         if t.role == "hand":  # the harness is the controller
             self.link.add_writer(self.cmd_topic, "HandCmd_")
@@ -148,17 +141,15 @@ class DdsIut(LaunchesPeer):
                 self.link.add_reader(topic, "HandState_", "current")
             return
         # the harness is the hand: the IUT's commands in, the simulated hand's state out
-        from conformance.sim.loop import HandSimulator, SimLoop
-        from conformance.sim.model import SimParams
-
+        if simulated_hand is None:
+            raise TypeError("role=controller needs the simulated hand the harness plays (simulated_hand=; the dds: "
+                            "scheme passes conformance.sim's)")
         for topic in self.cmd_topics:
             self.link.add_reader(topic, "HandCmd_", "current")
             self.link.add_reader(topic, "HandCmd_", "legacy")
         for topic in t.state_topics:
             self.link.add_writer(topic, "HandState_")
-        params = SimParams(side=t.side, time_constant_s=time_constant,
-                           **({"press_sensors": press_sensors} if press_sensors is not None else {}))
-        self._sim = SimLoop(self.link, [HandSimulator(params, t.state_topics)], sim_rate)
+        self._sim = simulated_hand(self.link, t, sim_rate, time_constant, press_sensors)
 
     def _launch(self, cmd: str, env: dict[str, str] | None, cwd: str | None) -> None:
         self._launch_peer(cmd, env, cwd, prefix="dex3-dds-", cmd_topic=self.cmd_topic,
@@ -347,8 +338,6 @@ class DdsIut(LaunchesPeer):
         """Run ``plan`` (``conformance.checks.observation.ObservationPlan``) and return the
         ``Observation``: discovery first (bounded), then the plan's commands at their offsets
         while recording, for ``plan.duration_s``."""
-        from conformance.adapters.dds_observe import run_plan
-
         if self._closed:
             raise IutUnreachable(f"{self.label}: adapter is closed")
         role = plan.name.split("-")[0]
@@ -393,9 +382,11 @@ def _sleep_checked(until: float, check: Any) -> None:
         time.sleep(min(left, 0.05))
 
 
-def open_dds(body: str, **options: Any) -> DdsIut:
+def open_dds(body: str, *, simulated_hand: SimulatedHand | None = None, **options: Any) -> DdsIut:
     """Factory for ``dds:...`` (options: see ``OPTIONS`` and docs/dds.md); ``role=bridge`` is
-    ``conformance.adapters.bridge_role.open_bridge``'s."""
+    ``conformance.adapters.bridge_role.open_bridge``'s. ``simulated_hand``: the hand the harness
+    plays for ``role=controller`` (the ``dds`` scheme is ``conformance.sim.adapter.open_dds``,
+    which passes the simulator's: adapters do not import the simulator)."""
     from conformance.adapters.dds_config import parse_body
 
     if parse_body(body).get("role") == "bridge":
@@ -406,4 +397,4 @@ def open_dds(body: str, **options: Any) -> DdsIut:
     allow = bool(options.pop("allow_hardware", False))
     target = target_from_body(body, launch=options.pop("launch", None), allow_hardware=allow)
     check_discovery_timeout(options, DEFAULT_DISCOVERY_TIMEOUT)
-    return construct(DdsIut, target, allow, options)
+    return construct(DdsIut, target, allow, {**options, "simulated_hand": simulated_hand})

@@ -19,15 +19,44 @@ raises ``IutTypeMismatch`` instead (:func:`legacy_evidence`).
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
-from conformance.adapters.dds_link import DdsSample
-
-if TYPE_CHECKING:
-    from conformance.adapters.dds import DdsIut, Discovery
+from conformance.adapters.dds_link import DdsLink, DdsSample, MatchedEndpoint
+from conformance.adapters.dds_types import IutTypeMismatch, TypeFinding
 
 _LINGER_S = 0.2
 _POLL_S = 0.05  # how often a prolonged observation asks whether enough has come
+
+
+@dataclass
+class Discovery:
+    """What discovery found: the matched IUT endpoints, a finding for every endpoint the IUT
+    announced on the role's topics, and the state topic(s) the IUT uses (A10)."""
+
+    matched: list[MatchedEndpoint]
+    findings: list[TypeFinding]
+    state_topics_used: tuple[str, ...]
+    elapsed_s: float
+    legacy_samples: int = 0
+    notes: list[str] = field(default_factory=list)
+    cmd_topics_used: tuple[str, ...] = ()  # role controller: the command topics the IUT writes (both hands')
+    stray_state_topics: tuple[str, ...] = ()  # role hand: state topics the run does not expect that the IUT writes
+
+
+class ObservedIut(Protocol):
+    """What :func:`run_plan` needs of the adapter it observes (``dds.DdsIut``)."""
+
+    link: DdsLink
+    target: Any
+    peer: Any
+    _names: dict[str, tuple[str, ...] | None]
+
+    def publish(self, msg: Any, topic: str | None = None) -> DdsSample: ...
+
+    def findings(self) -> list[TypeFinding]: ...
+
+    def _check_peer(self) -> None: ...
 
 
 def to_samples(recorded: list[DdsSample]) -> list[Any]:
@@ -95,7 +124,7 @@ def announced_of(findings: list[Any], names: dict[str, Any] | None = None) -> li
             for f in findings]
 
 
-def final_findings(iut: DdsIut, disc: Discovery) -> list[Any]:
+def final_findings(iut: ObservedIut, disc: Discovery) -> list[Any]:
     """Every endpoint announced up to the end of the window: an endpoint the IUT created after
     discovery (its reader after its writer, late) is judged the same as one created first. An
     endpoint that left keeps its discovery-time finding."""
@@ -105,7 +134,7 @@ def final_findings(iut: DdsIut, disc: Discovery) -> list[Any]:
                   if (f.topic, f.kind, f.participant, f.type_name, f.minimal, f.complete) not in keys]
 
 
-def run_plan(iut: DdsIut, plan: Any, disc: Discovery) -> Any:
+def run_plan(iut: ObservedIut, plan: Any, disc: Discovery) -> Any:
     """Send ``plan.commands`` at their offsets (harness as controller) while recording for
     ``plan.duration_s``, then on while ``observation_done`` says the IUT has not sent enough
     (bounded by ``plan.max_duration_s``; a launched IUT that has exited sends no more, so the
@@ -133,13 +162,11 @@ def run_plan(iut: DdsIut, plan: Any, disc: Discovery) -> Any:
     time.sleep(_LINGER_S)
     legacy = legacy_evidence(recorded)
     if legacy:
-        from conformance.adapters.dds_types import IutTypeMismatch
-
         raise IutTypeMismatch(disc.findings, legacy)
     return Observation(plan, (t0, t1), to_samples(recorded), [], announced_of(final_findings(iut, disc), iut._names))
 
 
-def _wait_until(t: float, iut: DdsIut) -> None:
+def _wait_until(t: float, iut: ObservedIut) -> None:
     while True:
         left = t - time.monotonic()
         if left <= 0:

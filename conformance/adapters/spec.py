@@ -37,8 +37,8 @@ _SCHEMES: dict[str, Factory | str] = {
     "python": "conformance.adapters.inprocess:open_python",
     "process": "conformance.adapters.process:open_process",
     "serial": "conformance.adapters.serial:open_serial",
-    # Pluggable: the DDS engineer provides conformance.adapters.dds:open_dds.
-    "dds": "conformance.adapters.dds:open_dds",
+    # conformance.adapters.dds:open_dds, with the simulated hand the harness plays as role=controller
+    "dds": "conformance.sim.adapter:open_dds",
     # Pluggable: the simulated hand's adapter, conformance.sim.adapter:open_sim.
     "sim": "conformance.sim.adapter:open_sim",
 }

@@ -31,7 +31,7 @@ from hypothesis import strategies as st
 
 from conformance.fuzz.bridge_target import DEADLINE_S, BridgeWireTarget
 from conformance.fuzz.bridge_wire import CDR_HOWS, CDR_OP, CMD_OP, OP, program_commands
-from conformance.fuzz.campaign import Campaign, _jsonable
+from conformance.fuzz.campaign_base import CampaignBase, _jsonable
 from conformance.fuzz.cases import Case
 from conformance.fuzz.expand import expand
 from conformance.fuzz.findings import Finding
@@ -69,7 +69,7 @@ def malformed_cdr(case: Case, how: str, rng: random.Random) -> Case:
     return Case(CDR_OP, {"cdr": bytes(raw).hex()}, ("cdr:" + how,))
 
 
-class BridgeWireCampaign(Campaign):
+class BridgeWireCampaign(CampaignBase):
     """``Campaign`` with the bridge program as its target (see the module docstring)."""
 
     hypothesis_shrinks = False  # every example costs real time on a real line: findings are shrunk below
@@ -243,7 +243,7 @@ def replay_program(finding: Finding, iut: str | None = None, allow_hardware: boo
     launch and a new pty); the flag they raise now, or None. A stored ``allow_hardware`` is dropped
     unless the replay itself says ``--allow-hardware`` (campaign.replay_options)."""
     from conformance.adapters.spec import split_spec
-    from conformance.fuzz.campaign import replay_options
+    from conformance.fuzz.campaign_base import replay_options
 
     args = finding.case["args"]
     same = iut is None or split_spec(iut)[0] == split_spec(finding.iut)[0]

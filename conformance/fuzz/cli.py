@@ -76,7 +76,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _campaign(args: argparse.Namespace) -> int:
     from conformance.adapters.base import IutUnreachable
     from conformance.adapters.spec import IutSpecError, iut_error_exit, parse_options
-    from conformance.fuzz.campaign import DEFAULT_IUT, Campaign, CampaignConfig
+    from conformance.fuzz.campaign import Campaign, CampaignConfig
+    from conformance.fuzz.campaign_base import DEFAULT_IUT
 
     try:
         opts = parse_options(args.iut_opt)

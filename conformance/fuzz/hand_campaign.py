@@ -180,7 +180,7 @@ class HandCampaign:
             better = again
         v = better
         flag = flag_of(v)
-        from conformance.fuzz.campaign import _jsonable
+        from conformance.fuzz.campaign_base import _jsonable
 
         f = Finding(cls=flag.cls.value, signature=flag.signature, detail=flag.detail, target="hand", iut=cfg.iut,
                     case=program_case(steps, cfg.side), expected=flag.expected, got=flag.got, profile=cfg.profile,
@@ -196,7 +196,7 @@ class HandCampaign:
 def replay_program(finding: Finding, iut: str | None = None, allow_hardware: bool = False) -> Flag | None:
     """Run a hand finding's program again (on ``iut`` if given); the flag it raises now, or None."""
     from conformance.adapters.spec import split_spec
-    from conformance.fuzz.campaign import replay_options
+    from conformance.fuzz.campaign_base import replay_options
 
     args = finding.case["args"]
     # the finding's adapter options belong to its transport (a launch= command...): not to another

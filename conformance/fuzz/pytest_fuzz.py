@@ -58,7 +58,8 @@ class FuzzItem(pytest.Item):
 
     def _config(self) -> Any:
         from conformance.adapters.spec import parse_options
-        from conformance.fuzz.campaign import DEFAULT_IUT, CampaignConfig
+        from conformance.fuzz.campaign import CampaignConfig
+        from conformance.fuzz.campaign_base import DEFAULT_IUT
         from conformance.fuzz.cli import parse_budget
 
         o = self.config.getoption

@@ -27,6 +27,7 @@ import shlex
 import sys
 from typing import Any, Self
 
+from conformance.adapters import dds
 from conformance.adapters.base import Hello, IutCrashed, IutUnreachable, Reply
 from conformance.adapters.capture import open_capture
 from conformance.adapters.dds import DdsIut
@@ -38,6 +39,7 @@ from conformance.adapters.lifecycle import AdapterBase
 from conformance.adapters.reference import ReferenceHandler
 from conformance.adapters.sandbox import sandbox_for_launch
 from conformance.adapters.spec import IutSpecError, reject_unknown
+from conformance.sim.loop import simulated_hand
 from conformance.sim.node import STATE_TOPIC_CHOICES, SimNode
 
 OPTIONS = ("rate", "state_topic", "time_constant", "press_sensors", "domain", "discovery_timeout", "capture",
@@ -199,3 +201,10 @@ def open_sim(body: str, **options: Any) -> Any:
         return SimIut(process=body == "process", **options)
     except ValueError as exc:
         raise IutSpecError(f"sim: {exc}") from None
+
+
+def open_dds(body: str, **options: Any) -> Any:
+    """Factory for ``dds:...`` (``conformance.adapters.dds.open_dds``, options there): registered
+    here, above both, so that in ``role=controller`` the harness plays this package's simulated
+    hand while the adapters never import the simulator."""
+    return dds.open_dds(body, simulated_hand=simulated_hand, **options)

@@ -119,3 +119,12 @@ class SimLoop:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
+
+
+def simulated_hand(link: DdsLink, target: Any, rate_hz: float, time_constant_s: float,
+                   press_sensors: int | None) -> SimLoop:
+    """The simulated hand of ``target.side`` publishing on ``target.state_topics`` over ``link``:
+    what the ``dds:`` adapter plays in role controller (``conformance.adapters.dds.SimulatedHand``)."""
+    params = SimParams(side=target.side, time_constant_s=time_constant_s,
+                       **({"press_sensors": press_sensors} if press_sensors is not None else {}))
+    return SimLoop(link, [HandSimulator(params, target.state_topics)], rate_hz)
