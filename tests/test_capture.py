@@ -13,9 +13,9 @@ from conformance.adapters.base import IutError
 from conformance.adapters.capture import CaptureWriter
 from conformance.adapters.op_round import error_round, every_op_round
 from conformance.adapters.reference import ReferenceHandler
-from conformance.adapters.replay import recorded_shim_requests
 from conformance.adapters.spec import open_iut
 from conformance.capture import read_capture, validate_capture
+from conformance.capture.replay import recorded_shim_requests
 from conformance.cli import main
 from conformance.codec.frame import MotorCmdFrame
 from conformance.codec.mode import RisMode

@@ -65,8 +65,8 @@ def _validate(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     from conformance.adapters.base import IutFailure, IutUnreachable
-    from conformance.adapters.replay import replay_capture
     from conformance.adapters.spec import IutSpecError, iut_error_exit, open_iut_from_args
+    from conformance.capture.replay import replay_capture
 
     loaded = _load(args.file)
     if loaded is None:

@@ -1,4 +1,5 @@
-"""Capture files, offline: the record format and the checks ``capture validate`` runs. No I/O
+"""Capture files, offline: the record format, the checks ``capture validate`` runs and the replay
+of a capture against an IUT through its adapter (``capture replay``, :mod:`.replay`). No I/O
 beyond reading the file given (docs/capture.md); recording lives in ``conformance.adapters.capture``."""
 
 from conformance.capture.format import (

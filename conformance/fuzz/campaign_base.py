@@ -158,11 +158,6 @@ class CampaignBase:
         if cfg.target in ("codec", "reader") and _bridge_program(cfg.iut):
             raise ValueError(f"{cfg.iut} is a bridge program (HandCmd_ over DDS in, frames on a serial line out): "
                              "fuzz it with --target bridge")
-        if cfg.accepts:
-            from conformance.suite.oracle import parse_variant
-
-            for text in cfg.accepts:
-                parse_variant(text)  # VariantError (a ValueError): a usage error
         self.iut: Any = None
         self.target: Any = None
         self.ops: frozenset[str] | None = None

@@ -9,6 +9,10 @@ ordinary exact widening.
 
 Callers may rely on: ``f32_bits(f32_from_bits(b)) == b`` for every 32-bit pattern b, and
 ``to_f32`` being the identity on values that came from ``f32_from_bits``.
+
+:func:`json_number_as_double` is how every JSON number becomes a float before any float32
+rounding (the JSON mapping of ``conformance.idl.jsonmap``, the shim's doubles in
+``conformance.vectors.fmt``).
 """
 
 import math
@@ -53,3 +57,13 @@ def to_f32(value: float) -> float:
 def same_f32(a: float, b: float) -> bool:
     """True when a and b are the same float32 bit pattern (NaN == NaN only if bits agree)."""
     return f32_bits(a) == f32_bits(b)
+
+
+def json_number_as_double(value: int | float) -> float:
+    """A JSON number as the nearest double; beyond the double range (a 400-digit integer, or a
+    literal like ``1e400``, which Python's json already reads as inf) it is +-infinity, as C's
+    ``strtod`` reads it (docs/iut-protocol.md section 4)."""
+    try:
+        return float(value)
+    except OverflowError:  # an int too large for a double
+        return math.inf if value > 0 else -math.inf

@@ -22,10 +22,9 @@ import re
 from typing import Any, TypeVar
 
 from conformance.codec.errors import CodecError
-from conformance.idl.f32 import f32_bits, f32_from_bits
+from conformance.idl.f32 import f32_bits, f32_from_bits, json_number_as_double
 from conformance.idl.layout import Array, Node, Prim, Seq, Struct, join_path, layout_of
 from conformance.idl.types import HandCmd_, HandState_
-from conformance.vectors.fmt import json_number_as_double
 
 T = TypeVar("T")
 

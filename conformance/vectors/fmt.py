@@ -16,6 +16,8 @@ import math
 import struct
 from typing import Any
 
+from conformance.idl.f32 import json_number_as_double
+
 
 def f64_bits(x: float) -> str:
     """The 64 IEEE-754 bits of ``x`` as 16 lowercase hex digits, most significant first."""
@@ -36,16 +38,6 @@ def f64_json(x: float) -> float | str:
     if math.isinf(x):
         return "inf" if x > 0 else "-inf"
     return x
-
-
-def json_number_as_double(value: int | float) -> float:
-    """A JSON number as the nearest double; beyond the double range (a 400-digit integer, or a
-    literal like ``1e400``, which Python's json already reads as inf) it is +-infinity, as C's
-    ``strtod`` reads it (docs/iut-protocol.md section 4)."""
-    try:
-        return float(value)
-    except OverflowError:  # an int too large for a double
-        return math.inf if value > 0 else -math.inf
 
 
 def f64_from_json(value: Any) -> float:
