@@ -169,8 +169,3 @@ def policy_from_args(args: Any) -> str:
     """``off`` with ``--allow-hardware`` (hardware runs need the real network) or ``--no-sandbox``,
     else ``on``: the rule the CLI applies to every verb."""
     return "off" if getattr(args, "allow_hardware", False) or getattr(args, "no_sandbox", False) else "on"
-
-
-def unavailable_reason() -> str | None:
-    """None if this machine can make the sandbox, else why not (for the start-of-run notice)."""
-    return None if _shared() is not None else _unavailable

@@ -2,11 +2,11 @@
 
 Grammar (``SCHEME`` alone, or ``SCHEME:BODY``; only the first colon separates them)::
 
-    sim                                   the project's simulated hand (default; adapter pluggable)
+    sim                                   the project's simulated hands (default; conformance.sim)
     python:MODULE:OBJECT                  in-process object with handle(op, args)   (inprocess.py)
     process:CMD                           child process speaking the shim protocol   (process.py)
     serial:PATH | serial:pty              RS485 frames over a serial device or a pty (serial.py)
-    dds:role=...,side=...,domain=N        Cyclone DDS participants (adapter pluggable)
+    dds:role=...,side=...,domain=N        Cyclone DDS participants                   (dds.py)
 
 Options (timeouts, baud rate, capture file, ``allow_hardware``...) are keyword arguments of
 :func:`open_iut`; each scheme's factory documents the ones it accepts and rejects the others with
@@ -39,7 +39,7 @@ _SCHEMES: dict[str, Factory | str] = {
     "serial": "conformance.adapters.serial:open_serial",
     # conformance.adapters.dds:open_dds, with the simulated hand the harness plays as role=controller
     "dds": "conformance.sim.adapter:open_dds",
-    # Pluggable: the simulated hand's adapter, conformance.sim.adapter:open_sim.
+    # the simulated hands (conformance.sim; the adapters never import it)
     "sim": "conformance.sim.adapter:open_sim",
 }
 

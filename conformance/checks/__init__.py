@@ -1,1 +1,1 @@
-"""The conformance check catalogue (see docs/checks.md once the suite lands)."""
+"""The conformance check catalogue and every check, pure functions of data (docs/checks.md)."""

@@ -101,11 +101,6 @@ def get(check_id: str) -> CheckSpec:
         raise CatalogueError(f"no check {check_id!r}; see `dex3-conformance checks`") from None
 
 
-def areas() -> list[str]:
-    """Areas in catalogue order."""
-    return list(dict.fromkeys(c.area for c in CATALOGUE))
-
-
 # -- -k expressions -------------------------------------------------------------------------------
 _TOKEN = re.compile(r"\(|\)|[^\s()]+")
 

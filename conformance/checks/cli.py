@@ -1,7 +1,7 @@
 """The ``run`` verb (the main job) and the ``checks`` verb (list the catalogue).
 
 ``dex3-conformance run`` with no arguments runs the suite against ``sim``: the built-in
-simulated hand (until the DDS simulator lands, its codec served in-process). Exit codes: 0
+simulated hands (``conformance.sim``: over DDS, with the reference codec). Exit codes: 0
 conformant, 1 not conformant, 2 usage or configuration error, 3 IUT unreachable.
 """
 

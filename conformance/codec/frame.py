@@ -12,7 +12,7 @@ raises nothing else, whatever the input.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 from conformance.codec.crc import crc32_bytes
 from conformance.codec.errors import (
@@ -72,9 +72,6 @@ class MotorCmdFrame:
 
     def encode(self) -> bytes:
         return encode_frame(self)
-
-
-FRAME_FIELD_NAMES = tuple(f.name for f in fields(MotorCmdFrame))
 
 
 def encode_frame(frame: MotorCmdFrame) -> bytes:

@@ -12,13 +12,12 @@ hand campaign (:class:`~conformance.fuzz.hand_campaign.HandCampaign`) for ``--ta
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 from conformance.fuzz.bridge_campaign import BridgeWireCampaign
 from conformance.fuzz.bridge_campaign import replay_program as replay_wire
 from conformance.fuzz.campaign_base import CampaignBase, CampaignConfig, CampaignResult, _bridge_program, replay_options
 from conformance.fuzz.cases import Case, StreamCase
-from conformance.fuzz.findings import Finding, FindingStore
+from conformance.fuzz.findings import Finding
 from conformance.fuzz.hand_campaign import HandCampaign, replay_program
 from conformance.fuzz.targets import Observation
 
@@ -63,7 +62,3 @@ def replay(finding: Finding, iut: str | None = None, allow_hardware: bool = Fals
         return c.target.run([case])[0]
     finally:
         c.close()
-
-
-def findings_root(explicit: str | None) -> Path:
-    return FindingStore(explicit).root

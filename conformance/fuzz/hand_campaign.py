@@ -31,7 +31,6 @@ from conformance.fuzz.stateful import HandViolation, hand_machine
 EXAMPLES_PER_RUN = 20
 DEFAULT_STEPS = 8  # steps per example (Hypothesis' stateful_step_count)
 DEFAULT_HAND_CASES = 200  # steps, when neither a time nor a case budget is given
-DEFAULT_SHRINK_S = 30.0
 EXPECTED = {"model": "docs/dds.md 'The simulated hand'; P-BRIDGE-2, P-STATE-3, P-TIMEOUT-1 (report in [1.0, 1.25] s)"}
 
 

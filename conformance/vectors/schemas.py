@@ -20,7 +20,6 @@ F64_JSON = {"oneOf": [{"type": "number"}, {"enum": ["nan", "inf", "-inf"]}]}
 INT = {"type": "integer"}
 STR = {"type": "string"}
 BOOL = {"type": "boolean"}
-NULLABLE_STR = {"type": ["string", "null"]}
 
 
 def int_range(lo: int, hi: int) -> dict[str, Any]:
