@@ -276,3 +276,11 @@ def test_a_module_in_no_layer_and_a_stale_allowance_fail(tmp_path: Path) -> None
     assert problems(import_graph(root), LAYERS, [("conformance.low", "conformance.high")]) == [
         "conformance.nowhere is in no layer of docs/architecture.md (add its package to the table)",
         "allowed upward import conformance.low -> conformance.high is gone: remove it from the allow-list"]
+
+
+def test_the_runner_has_one_kind_module_for_every_catalogue_kind() -> None:
+    from conformance.checks.catalogue import KINDS as CATALOGUE_KINDS
+    from conformance.suite.runner import KINDS
+
+    assert tuple(KINDS) == CATALOGUE_KINDS
+    assert {k: cls.__module__ for k, cls in KINDS.items()} == {k: f"conformance.suite.kinds.{k}" for k in KINDS}
