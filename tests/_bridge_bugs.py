@@ -59,7 +59,7 @@ def lenient_decode(self: Any) -> Any:
 
 
 if __name__ == "__main__":
-    from conformance.sim.bridge_cli import main
+    from conformance.cli.bridge import main
 
     if os.environ.get("DEX3_BRIDGE_BUG") == "lenient":
         from conformance.adapters.dds_link import DdsSample

@@ -36,6 +36,6 @@ def make_frames(profile: str) -> Any:
 
 
 if __name__ == "__main__":
-    from conformance.sim.bridge_cli import main
+    from conformance.cli.bridge import main
 
     sys.exit(main(sys.argv[1:], make_frames, "C bridge (fixtures/c dex3_shim)"))

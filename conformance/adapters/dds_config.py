@@ -25,6 +25,7 @@ import ipaddress
 from dataclasses import dataclass
 
 from conformance.adapters.spec import IutSpecError
+from conformance.errors import SafetyRefusal
 from conformance.hand.model import SIDES, state_topics
 from conformance.idl.cyclone_config import loopback_config
 
@@ -34,7 +35,7 @@ LOOPBACK_INTERFACES = ("lo", "127.0.0.1")
 MAX_DOMAIN = 232  # Cyclone's port mapping (7400 + 250 * domain) runs out of ports above this
 
 
-class NetworkEnvelopeError(IutSpecError):
+class NetworkEnvelopeError(IutSpecError, SafetyRefusal):
     """The spec asks for a domain, interface or peer outside the loopback safety envelope."""
 
 

@@ -158,19 +158,6 @@ def sandbox_for_launch(allow_hardware: bool = False) -> NetSandbox | None:
     return sandbox
 
 
-def add_arguments(parser: Any) -> None:
-    """``--no-sandbox`` for a verb that may launch an IUT (see :func:`policy_from_args`)."""
-    parser.add_argument("--no-sandbox", action="store_true",
-                        help="launch IUT programs on this machine's own network instead of a private network "
-                             "namespace holding only loopback (for machines without namespaces)")
-
-
-def policy_from_args(args: Any) -> str:
-    """``off`` with ``--allow-hardware`` (hardware runs need the real network) or ``--no-sandbox``,
-    else ``on``: the rule the CLI applies to every verb."""
-    return "off" if getattr(args, "allow_hardware", False) or getattr(args, "no_sandbox", False) else "on"
-
-
 def unavailable_reason() -> str | None:
     """None if this machine can make the sandbox, else why not (for the start-of-run notice)."""
     return None if _shared() is not None else _unavailable

@@ -11,7 +11,8 @@ Grammar (``SCHEME`` alone, or ``SCHEME:BODY``; only the first colon separates th
 Options (timeouts, baud rate, capture file, ``allow_hardware``...) are keyword arguments of
 :func:`open_iut`; each scheme's factory documents the ones it accepts and rejects the others with
 :class:`IutSpecError`. On the command line they are ``--iut-opt KEY=VALUE``
-(:func:`parse_options` turns those into keyword arguments).
+(:func:`parse_options` turns those into keyword arguments; the command line adds the arguments
+themselves).
 
 Adding a scheme takes one entry: ``register_scheme("name", factory)`` at run time, or one line in
 ``_SCHEMES`` below naming ``"module:function"`` (imported only when the scheme is opened, so the
@@ -22,11 +23,11 @@ registry costs nothing for adapters that are not used). A factory is called as
 from __future__ import annotations
 
 import importlib
-import sys
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from conformance.adapters.base import CodecIut, IutUnreachable
+from conformance.adapters.base import CodecIut
+from conformance.errors import UserError
 
 Factory = Callable[..., Any]
 
@@ -44,7 +45,7 @@ _SCHEMES: dict[str, Factory | str] = {
 }
 
 
-class IutSpecError(ValueError):
+class IutSpecError(UserError):
     """The spec string or its options are wrong: a configuration error (CLI exit code 2)."""
 
 
@@ -141,40 +142,3 @@ def reject_unknown(scheme: str, options: dict[str, Any], known: Iterable[str]) -
     if extra:
         raise IutSpecError(f"IUT scheme {scheme!r} does not take option(s) {', '.join(extra)}; "
                            f"it takes {', '.join(sorted(known)) or 'none'}")
-
-
-def add_iut_arguments(parser: Any, *, default: str | None = DEFAULT_SPEC) -> None:
-    """Add ``--iut SPEC``, ``--iut-opt KEY=VALUE`` (repeatable) and ``--allow-hardware`` to an
-    argparse parser; :func:`open_iut_from_args` then opens what they name."""
-    parser.add_argument("--iut", default=default, required=default is None, metavar="SPEC",
-                        help=f"implementation under test: {', '.join(s + ':...' for s in _SCHEMES)}"
-                             + (f" (default {default})" if default else ""))
-    parser.add_argument("--iut-opt", action="append", default=[], metavar="KEY=VALUE",
-                        help="an adapter option, e.g. timeout=0.5, baud=115200, launch='peer {tty}'")
-    parser.add_argument("--allow-hardware", action="store_true",
-                        help="allow real devices and networks (serial devices, DDS domain 0, non-loopback)")
-    from conformance.adapters.sandbox import add_arguments
-
-    add_arguments(parser)
-
-
-def open_iut_from_args(args: Any, **extra: Any) -> CodecIut:
-    """open_iut from the arguments :func:`add_iut_arguments` added (``extra`` options win)."""
-    options = parse_options(args.iut_opt)
-    if args.allow_hardware:
-        options["allow_hardware"] = True
-    options.update(extra)
-    return open_iut(args.iut, **options)
-
-
-def iut_error_exit(exc: Exception, prefix: str) -> int:
-    """What a verb does when its IUT cannot be opened or reached: print ``PREFIX: IUT unreachable:
-    ...`` and return 3 for an :class:`~conformance.adapters.base.IutUnreachable`, else (an
-    :class:`IutSpecError`) print ``PREFIX: ...`` and return 2 (the usage exit code)."""
-    from conformance.cli import EXIT_UNREACHABLE, EXIT_USAGE
-
-    if isinstance(exc, IutUnreachable):
-        print(f"{prefix}: IUT unreachable: {exc}", file=sys.stderr)
-        return EXIT_UNREACHABLE
-    print(f"{prefix}: {exc}", file=sys.stderr)
-    return EXIT_USAGE

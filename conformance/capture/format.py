@@ -8,13 +8,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from conformance.errors import UserError
+
 FORMAT = "dex3-conformance-capture"
 SUPPORTED_VERSIONS = (1,)
 DIRECTIONS = ("tx", "rx", "event")
 PAYLOADS = ("hex", "json", "text")
 
 
-class CaptureFormatError(ValueError):
+class CaptureFormatError(UserError):
     """The file is not a capture this harness can read (bad header, a line that is not JSON)."""
 
 

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any
 
+from conformance.errors import UserError
+
 ROLES = ("codec", "bridge", "controller", "hand")
 LEVELS = ("MUST", "SHOULD")
 KINDS = ("cases", "property", "vectors", "observation")
@@ -21,7 +23,7 @@ PLOTS = ("joints", "commands", "rate", "pressure", "timeout", "bridge")  # confo
 _ID = re.compile(r"[A-Z]+-\d{3}")
 
 
-class CatalogueError(ValueError):
+class CatalogueError(UserError):
     """The catalogue file, or a selection over it, is wrong (a configuration error)."""
 
 

@@ -31,6 +31,7 @@ from typing import Any
 
 from conformance.codec.errors import CodecError, FieldRangeError, NonFiniteError, ScalingRangeError
 from conformance.codec.layout import RAW_FIELDS, raw_range
+from conformance.errors import UserError
 
 ROUNDING_MODES = ("truncate", "nearest-even", "nearest-away")
 SATURATION_POLICIES = ("clamp", "strict")
@@ -40,7 +41,7 @@ PHYSICAL_NAMES = {"tor_des": "tau", "spd_des": "dq", "pos_des": "q", "k_pos": "k
 GEAR_EXPONENT = {"tau": -1, "dq": 1, "q": 1, "kp": -2, "kd": -2}
 
 
-class ProfileError(CodecError):
+class ProfileError(CodecError, UserError):
     """A profile file or declaration is invalid."""
 
 

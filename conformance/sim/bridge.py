@@ -5,7 +5,7 @@ reads HandCmd_ on ``rt/dex3/<side>/cmd`` (raw CDR, decoded by the strict referen
 for each command, writes the seven 20-byte frames the reference gives under the profile to the
 serial line, in motor order, in one write; a command the reference rejects (``BridgeRejected``:
 wrong count, bad mode, NaN, or out of range under a strict profile) and a sample that does not
-decode write nothing. Used by ``dex3-conformance bridge`` (``conformance.sim.bridge_cli``) and,
+decode write nothing. Used by ``dex3-conformance bridge`` (``conformance/cli/bridge.py``) and,
 with another ``frames`` function, by the bridge mutants of ``fixtures/mutants``.
 
 Order of start-up (callers may rely on it): the tty is open before the DDS reader exists, so a

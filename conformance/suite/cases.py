@@ -12,10 +12,12 @@ import json
 import zlib
 from typing import Any
 
+from conformance.errors import UserError
+
 PREFIX = "j:"
 
 
-class CaseTokenError(ValueError):
+class CaseTokenError(UserError):
     """A --case token that cannot be decoded (a usage error)."""
 
 

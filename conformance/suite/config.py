@@ -16,6 +16,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from conformance.errors import UserError
+
 TABLE = "dex3-conformance"
 _TYPES: dict[str, type | tuple[type, ...]] = {
     "iut": str, "iut-options": dict, "role": list, "side": str, "profile": str, "accept": list, "k": str,
@@ -46,7 +48,7 @@ def anchor_iut(spec: str, folder: Path) -> str:
     return spec
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError):
     """The configuration table is wrong (CLI exit code 2)."""
 
 

@@ -22,6 +22,7 @@ from conformance.codec.scaling import (
     SATURATION_POLICIES,
     ScalingProfile,
 )
+from conformance.errors import UserError
 
 VARIANTS: dict[str, tuple[str, ...]] = {
     "rounding": ROUNDING_MODES,
@@ -31,7 +32,7 @@ VARIANTS: dict[str, tuple[str, ...]] = {
 }
 
 
-class VariantError(ValueError):
+class VariantError(UserError):
     """An --accept value that names no known variant (a usage error)."""
 
 

@@ -41,13 +41,14 @@ from conformance.checks.verdict import (
     worse,
 )
 from conformance.codec.scaling import load_profile
+from conformance.errors import UserError
 from conformance.suite.cases import PREFIX, decode_args
 from conformance.suite.oracle import Oracle
 
 CHUNK = 256  # requests per pipelined call_many for enumerated cases
 
 
-class SuiteUsageError(ValueError):
+class SuiteUsageError(UserError):
     """The run was asked for something impossible (bad --case, unknown profile...): exit 2."""
 
 

@@ -11,9 +11,10 @@ from __future__ import annotations
 from typing import Any
 
 from conformance.checks.catalogue import CheckSpec, select
+from conformance.errors import UserError
 
 
-class SelectionError(ValueError):
+class SelectionError(UserError):
     """The selection is empty (a usage error)."""
 
 

@@ -20,6 +20,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from conformance.errors import UserError
+
 #: The package's resource folder holding the shipped vectors (a link to ``vectors/`` in a checkout).
 RESOURCE = "golden"
 
@@ -28,7 +30,7 @@ class VectorsMissing(RuntimeError):
     """The installed harness has no golden vectors (a broken installation, not a user mistake)."""
 
 
-class VectorDirError(ValueError):
+class VectorDirError(UserError):
     """An explicitly named vector directory does not exist (the user's mistake: exit 2)."""
 
 

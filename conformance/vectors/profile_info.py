@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from conformance.codec.scaling import ScalingProfile, load_profile
+from conformance.errors import UserError
 from conformance.vectors import schemas as S
 
 #: Top-level key of the profile block in a vector file.
@@ -64,7 +65,7 @@ def mismatch(doc: dict[str, Any], profile: ScalingProfile, file: str) -> str | N
             f"--profile {profile.source if not profile.source.startswith('builtin:') else profile.name} --out DIR")
 
 
-class NeedsProfile(ValueError):
+class NeedsProfile(UserError):
     """The file was generated for a profile this process cannot load by itself (a user's TOML)."""
 
 

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from conformance.adapters.base import IutError
+from conformance.errors import UserError
 from conformance.vectors import bridge_file, crc_file, dds_file, frame_file, mode_file, scaling_file, stream_file
 from conformance.vectors.fmt import dumps, f64_bits
 from conformance.vectors.spec import FileSpec, Note, TestSpec
@@ -49,7 +50,7 @@ _KEY_TEXT_MAX = 120
 SEQ_MAX = 64
 
 
-class Unsupported(ValueError):
+class Unsupported(UserError):
     """The entry (or finding) has no place in any vector file; the message says why."""
 
 

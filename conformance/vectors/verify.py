@@ -19,6 +19,7 @@ from jsonschema.exceptions import SchemaError
 from conformance.adapters.base import CodecIut
 from conformance.adapters.shim import dodged_unsupported
 from conformance.codec.scaling import ScalingProfile
+from conformance.errors import UserError
 from conformance.vectors import profile_info
 from conformance.vectors.cases import IutCase, Mismatch, Problem, Skipped, replies_by_case, with_profile_arg
 from conformance.vectors.generate import SCHEMA_DIR
@@ -123,7 +124,7 @@ def _count(report: FileReport, doc: dict[str, Any]) -> None:
         report.failed = report.tests
 
 
-class ProfileRefused(ValueError):
+class ProfileRefused(UserError):
     """A profile-dependent vector file was generated for another profile than the one given."""
 
 

@@ -6,8 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from conformance.adapters.sandbox import add_arguments as add_sandbox_arguments
-from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_UNREACHABLE, EXIT_USAGE
+from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_UNREACHABLE, EXIT_USAGE, add_sandbox_arguments
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -192,12 +191,13 @@ def _verify(args: argparse.Namespace) -> int:
         reports = [verify_reference(p, profile) for p in files]  # type: ignore[arg-type]
     else:
         from conformance.adapters.base import IutFailure, IutUnreachable
-        from conformance.adapters.spec import IutSpecError, iut_error_exit, open_iut, parse_options
+        from conformance.adapters.spec import IutSpecError, open_iut, parse_options
+        from conformance.cli import error_exit
 
         try:
             iut = open_iut(args.iut, **parse_options(args.iut_opt))
         except (IutSpecError, IutUnreachable) as exc:
-            return iut_error_exit(exc, "error")
+            return error_exit(exc, "error")
         try:
             try:
                 ops = iut.hello().ops

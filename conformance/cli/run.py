@@ -12,8 +12,7 @@ import json
 import sys
 from typing import Any
 
-from conformance.adapters.sandbox import add_arguments as add_sandbox_arguments
-from conformance.cli import EXIT_USAGE
+from conformance.cli import EXIT_USAGE, add_sandbox_arguments
 
 HARDWARE_SCHEMES = ("dds", "serial")  # the adapters that take allow_hardware (docs/dds.md, docs/adapters.md)
 
@@ -147,8 +146,9 @@ def settings_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
 
 def _run(args: argparse.Namespace) -> int:
     from conformance.adapters.base import IutUnreachable
-    from conformance.adapters.spec import IutSpecError, iut_error_exit, open_iut
+    from conformance.adapters.spec import IutSpecError, open_iut
     from conformance.checks.catalogue import CatalogueError
+    from conformance.cli import error_exit
     from conformance.suite.cases import CaseTokenError
     from conformance.suite.config import ConfigError
     from conformance.suite.oracle import VariantError
@@ -171,7 +171,7 @@ def _run(args: argparse.Namespace) -> int:
     try:
         iut = open_iut(settings.iut, **settings.iut_options)
     except (IutSpecError, IutUnreachable) as exc:
-        return iut_error_exit(exc, "dex3-conformance")
+        return error_exit(exc, "dex3-conformance")
     try:
         try:
             specs = choose_checks(iut, settings, extras["checks"], extras["keyword"])
@@ -181,7 +181,7 @@ def _run(args: argparse.Namespace) -> int:
     except (CaseTokenError, SuiteUsageError) as exc:
         return _fail(str(exc))
     except IutUnreachable as exc:
-        return iut_error_exit(exc, "dex3-conformance")
+        return error_exit(exc, "dex3-conformance")
     finally:
         iut.close()
 

@@ -47,8 +47,8 @@ def _run(args: argparse.Namespace, make_frames: MakeFrames | None = None, name: 
     import serial
 
     from conformance.adapters.spec import IutSpecError
+    from conformance.cli.sim import serve_until_stopped
     from conformance.sim.bridge import BridgeNode
-    from conformance.sim.cli import serve_until_stopped
 
     try:
         frames = make_frames(args.profile) if make_frames is not None else None

@@ -8,19 +8,20 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 
-from conformance.adapters.sandbox import add_arguments as add_sandbox_arguments
-from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_USAGE
+from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_USAGE, add_sandbox_arguments
 
 
 def parse_budget(text: str) -> float:
-    """``30s``, ``5m``, ``2h``, ``90`` (seconds) -> seconds."""
-    m = re.fullmatch(r"\s*(\d+(?:\.\d+)?)\s*([smh]?)\s*", text)
-    if not m:
-        raise argparse.ArgumentTypeError(f"budget must look like 30s, 5m or 2h, not {text!r}")
-    return float(m.group(1)) * {"": 1, "s": 1, "m": 60, "h": 3600}[m.group(2)]
+    """``--budget``/``--shrink-budget``: :func:`conformance.fuzz.budget.parse_budget`, its error as argparse's."""
+    from conformance.fuzz.budget import BudgetError
+    from conformance.fuzz.budget import parse_budget as parse
+
+    try:
+        return parse(text)
+    except BudgetError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -75,13 +76,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _campaign(args: argparse.Namespace) -> int:
     from conformance.adapters.base import IutUnreachable
-    from conformance.adapters.spec import IutSpecError, iut_error_exit, parse_options
+    from conformance.adapters.spec import IutSpecError, parse_options
+    from conformance.cli import error_exit
     from conformance.fuzz.campaign import DEFAULT_IUT, Campaign, CampaignConfig
 
     try:
         opts = parse_options(args.iut_opt)
     except IutSpecError as exc:
-        return iut_error_exit(exc, "dex3-conformance fuzz")
+        return error_exit(exc, "dex3-conformance fuzz")
     defaults = {"reader": "python:conformance.codec.reader:FrameReader", "hand": "sim"}
     iut = args.iut or defaults.get(args.target, DEFAULT_IUT)
     if args.engine == "atheris":
@@ -109,7 +111,7 @@ def _campaign(args: argparse.Namespace) -> int:
     try:
         result = camp.run()
     except (IutSpecError, IutUnreachable) as exc:
-        return iut_error_exit(exc, "dex3-conformance fuzz")
+        return error_exit(exc, "dex3-conformance fuzz")
     if args.report_html:
         from conformance.report import fuzz_html
 
@@ -144,7 +146,7 @@ def _campaign(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     from conformance.adapters.base import IutUnreachable
-    from conformance.adapters.spec import iut_error_exit
+    from conformance.cli import error_exit
     from conformance.fuzz.campaign import replay
     from conformance.fuzz.findings import FindingStore
 
@@ -157,7 +159,7 @@ def _replay(args: argparse.Namespace) -> int:
     try:
         obs = replay(finding, args.iut_override, allow_hardware=args.allow_hardware)
     except IutUnreachable as exc:
-        return iut_error_exit(exc, "dex3-conformance fuzz replay")
+        return error_exit(exc, "dex3-conformance fuzz replay")
     print(finding.summary())
     if obs.flag is None:
         print(f"does not reproduce on {args.iut_override or finding.iut}: the IUT now agrees with the reference")

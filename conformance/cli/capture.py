@@ -10,7 +10,7 @@ from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_USAGE
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from conformance.adapters.spec import add_iut_arguments
+    from conformance.cli import add_iut_arguments
 
     p = sub.add_parser("capture", help="check or replay a capture file (docs/capture.md)")
     verbs = p.add_subparsers(dest="capture_verb", metavar="ACTION", required=True)
@@ -66,7 +66,8 @@ def _validate(args: argparse.Namespace) -> int:
 def _replay(args: argparse.Namespace) -> int:
     from conformance.adapters.base import IutFailure, IutUnreachable
     from conformance.adapters.replay import replay_capture
-    from conformance.adapters.spec import IutSpecError, iut_error_exit, open_iut_from_args
+    from conformance.adapters.spec import IutSpecError
+    from conformance.cli import error_exit, open_iut_from_args
 
     loaded = _load(args.file)
     if loaded is None:
@@ -77,7 +78,7 @@ def _replay(args: argparse.Namespace) -> int:
     try:
         iut = open_iut_from_args(args)
     except (IutSpecError, IutUnreachable) as exc:
-        return iut_error_exit(exc, "capture replay")
+        return error_exit(exc, "capture replay")
     try:
         report = replay_capture(records, iut)
     except IutFailure as exc:
