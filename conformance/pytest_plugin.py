@@ -25,8 +25,9 @@ pytest_plugins = ["conformance.fuzz.pytest_fuzz"]
 def pytest_addoption(parser: pytest.Parser) -> None:
     g = parser.getgroup("dex3", "Dex3-1 conformance suite")
     g.addoption("--dex3-iut", default=None, metavar="SPEC", help="run the conformance checks against this IUT")
-    g.addoption("--dex3-profile", default="dex3", help="scaling profile name or TOML path")
-    g.addoption("--dex3-side", default="left", choices=["left", "right"])
+    g.addoption("--dex3-profile", default=None, help="scaling profile name or TOML path (default dex3)")
+    g.addoption("--dex3-side", default=None, choices=["left", "right"],
+                help="hand side (default: the dds: spec's side=, else left)")
     g.addoption("--dex3-accept", action="append", default=[], metavar="VARIANT")
     g.addoption("--dex3-role", action="append", default=[], help="only checks of this role (repeatable)")
     g.addoption("--dex3-max-examples", type=int, default=None)
@@ -112,19 +113,20 @@ def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config
 
 def _iut(config: pytest.Config) -> tuple[Any, Any]:
     if "iut" not in _STATE:
-        from conformance.adapters.spec import open_iut, parse_options
-        from conformance.suite.runner import RunSettings
+        from conformance.adapters import sandbox
+        from conformance.adapters.spec import open_iut
+        from conformance.suite.inputs import RunInputs, run_settings
         from conformance.suite.sim_fallback import ensure_sim_scheme
 
-        settings = RunSettings(iut=config.getoption("dex3_iut"), profile=config.getoption("dex3_profile"),
-                               side=config.getoption("dex3_side"), accepts=tuple(config.getoption("dex3_accept")),
-                               max_examples=config.getoption("dex3_max_examples"),
-                               vectors=config.getoption("dex3_vectors"),
-                               iut_options=parse_options(config.getoption("dex3_iut_opt")))
-        from conformance.adapters import sandbox
-
+        # the one path from user input to run settings that `dex3-conformance run` takes (its
+        # options only: the plugin reads no [tool.dex3-conformance] table)
+        o = config.getoption
+        settings, _ = run_settings(RunInputs(
+            iut=o("dex3_iut"), iut_opt=o("dex3_iut_opt"), role=o("dex3_role"), side=o("dex3_side"),
+            profile=o("dex3_profile"), accept=o("dex3_accept"), max_examples=o("dex3_max_examples"),
+            vectors=o("dex3_vectors")))
         ensure_sim_scheme()
-        sandbox.set_policy("off" if config.getoption("dex3_no_sandbox") else "on")
+        sandbox.set_policy("off" if o("dex3_no_sandbox") else "on")
         _STATE["iut"] = open_iut(settings.iut, **settings.iut_options)
         _STATE["settings"] = settings
     return _STATE["iut"], _STATE["settings"]

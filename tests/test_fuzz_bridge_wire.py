@@ -25,12 +25,12 @@ from pathlib import Path
 
 import pytest
 
+from conformance.adapters.spec import is_bridge_program
 from conformance.bridge import cmd_to_frames
 from conformance.cli import main
 from conformance.codec.crc import crc32_bytes
 from conformance.codec.scaling import load_profile
 from conformance.fuzz.bridge_campaign import Shrinker, malformed_cdr, simplifications
-from conformance.fuzz.bridge_target import is_bridge_program
 from conformance.fuzz.bridge_wire import (
     CDR_HOWS,
     CMD_OP,

@@ -62,3 +62,33 @@ def test_items_are_the_checks_run_selects(tmp_path: Path) -> None:
 def test_without_the_option_the_plugin_adds_nothing(tmp_path: Path) -> None:
     done = pytest_run(tmp_path)
     assert done.returncode == 5 and "no tests ran" in done.stdout  # pytest's "nothing collected"
+
+
+@pytest.mark.dds
+def test_a_launched_bridge_gets_the_runs_profile_as_under_run(tmp_path: Path) -> None:
+    """The plugin takes run's path from options to settings (conformance.suite.inputs): the bridge
+    program sim:bridge launches gets --dex3-profile as its {profile}. Under dex3-nearest the plan's
+    frames differ from dex3's, so BRIDGE-004 passes only if the profile reached the bridge (before,
+    the plugin launched it with dex3 and judged it under dex3-nearest: a false fail)."""
+    nearest = str(ROOT / "fixtures" / "mutants" / "profiles" / "dex3-nearest.toml")
+    done = pytest_run(tmp_path, "--dex3-iut", "sim:bridge", "--dex3-profile", nearest, "-k", "BRIDGE-004",
+                      f"--junitxml={tmp_path}/j.xml")
+    cases = {c.get("name"): c for c in ET.parse(tmp_path / "j.xml").getroot().iter("testcase")}
+    assert list(cases) == ["BRIDGE-004"], done.stdout[-3000:]
+    assert done.returncode == 0, done.stdout[-3000:]
+    props = {p.get("name"): p.get("value") for p in cases["BRIDGE-004"].iter("property")}
+    assert props["verdict"] == "passed"
+
+
+def test_the_plugin_and_run_share_one_path_from_options_to_settings() -> None:
+    """The rules run applies (conformance.suite.inputs.run_settings), as the plugin calls it."""
+    from conformance.suite.inputs import RunInputs, run_settings
+    from conformance.suite.runner import SuiteUsageError
+
+    bridge = "dds:role=bridge,side=right,domain=42,launch=./my_bridge --profile {profile} --tty {tty}"
+    settings, _ = run_settings(RunInputs(iut=bridge, profile="dex3-nearest.toml"))
+    assert settings.iut_options == {"profile": "dex3-nearest.toml"} and settings.side == "right"
+    shim, _ = run_settings(RunInputs(iut=REF, profile="dex3-nearest.toml"))
+    assert shim.iut_options == {} and shim.side == "left"  # a shim takes the profile per request
+    with pytest.raises(SuiteUsageError, match="contradicts the IUT spec's side=right"):
+        run_settings(RunInputs(iut=bridge, side="left"))

@@ -75,6 +75,19 @@ def split_spec(spec: str) -> tuple[str, str]:
     return scheme, body
 
 
+def is_bridge_program(spec: str) -> bool:
+    """True for the bridge programs an adapter drives over DDS and a serial line: ``sim:bridge`` and
+    ``dds:role=bridge,...`` (the specs whose launched bridge takes ``{profile}``)."""
+    scheme, _, body = spec.strip().partition(":")
+    if scheme == "sim":
+        return body.strip() == "bridge"
+    if scheme != "dds":
+        return False
+    items = body.split("launch=", 1)[0].split(",")  # launch= comes last and may hold anything
+    return any(key.strip() == "role" and value.strip() == "bridge"
+               for key, _, value in (item.partition("=") for item in items))
+
+
 def _resolve(scheme: str) -> Factory:
     try:
         target = _SCHEMES[scheme]

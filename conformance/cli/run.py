@@ -14,8 +14,6 @@ from typing import Any
 
 from conformance.cli import EXIT_USAGE, add_sandbox_arguments
 
-HARDWARE_SCHEMES = ("dds", "serial")  # the adapters that take allow_hardware (docs/dds.md, docs/adapters.md)
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="run the conformance suite (default: against the built-in simulated hand)",
@@ -56,10 +54,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_checks)
 
 
-def _split(values: list[str] | None) -> list[str]:
-    return [x.strip() for v in values or [] for x in v.split(",") if x.strip()]
-
-
 def _fail(msg: str, code: int = EXIT_USAGE) -> int:
     print(f"dex3-conformance: {msg}", file=sys.stderr)
     return code
@@ -67,9 +61,10 @@ def _fail(msg: str, code: int = EXIT_USAGE) -> int:
 
 def _checks(args: argparse.Namespace) -> int:
     from conformance.checks.catalogue import CatalogueError, select
+    from conformance.suite.inputs import split_list
 
     try:
-        specs = select(keyword=args.keyword, roles=_split(args.role))
+        specs = select(keyword=args.keyword, roles=split_list(args.role))
     except CatalogueError as exc:
         return _fail(str(exc))
     if args.format == "json":
@@ -85,82 +80,30 @@ def _checks(args: argparse.Namespace) -> int:
     return 0
 
 
-def _bridge_program(iut: str) -> bool:
-    """A bridge program the adapter launches with ``{profile}`` (``sim:bridge``, ``dds:role=bridge``)."""
-    scheme, _, body = iut.partition(":")
-    return (scheme == "sim" and body == "bridge") or (scheme == "dds" and "role=bridge" in body.split(",launch=")[0])
-
-
-def _side(iut: str, side: str | None) -> str:
-    """The run's hand: ``--side`` (or the config's), else the ``dds:`` spec's ``side=``, else left.
-    A ``--side`` that contradicts the spec's ``side=`` is the user's mistake (exit 2)."""
-    from conformance.suite.runner import SuiteUsageError
-
-    spec_side = None
-    scheme, _, body = iut.partition(":")
-    if scheme == "dds":
-        from conformance.adapters.dds_config import parse_body
-
-        spec_side = parse_body(body).get("side")
-    if side is not None and spec_side is not None and side != spec_side:
-        raise SuiteUsageError(f"--side {side} contradicts the IUT spec's side={spec_side} (drop --side: the run "
-                              "takes its side from the spec)")
-    return side or spec_side or "left"
-
-
 def settings_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
-    """Merge CLI options over [tool.dex3-conformance]; returns (RunSettings, extras)."""
-    from conformance.adapters.spec import parse_options
+    """The run's settings from its options over [tool.dex3-conformance] (conformance.suite.inputs,
+    the one path the pytest plugin takes too); returns (RunSettings, extras)."""
     from conformance.suite.config import load_config
-    from conformance.suite.oracle import parse_variant
-    from conformance.suite.runner import RunSettings
+    from conformance.suite.inputs import RunInputs, run_settings
 
     cfg, _ = load_config()
-
-    def pick(cli: Any, key: str, default: Any) -> Any:
-        return cli if cli not in (None, []) else cfg.get(key, default)
-
-    opts = dict(cfg.get("iut-options", {}))
-    opts.update(parse_options(args.iut_opt or []))
-    iut = pick(args.iut, "iut", "sim")
-    if getattr(args, "allow_hardware", False) and iut.split(":", 1)[0] in HARDWARE_SCHEMES:
-        opts["allow_hardware"] = True  # the transport's own opt-in; the other schemes reach no hardware
-    accepts = tuple(pick(args.accept, "accept", []))
-    for a in accepts:
-        parse_variant(a)
-    profile = pick(args.profile, "profile", "dex3")
-    if profile != "dex3" and "profile" not in opts and _bridge_program(iut):
-        opts["profile"] = profile  # the launched bridge's {profile}: the one the checks judge it by
-    settings = RunSettings(
-        iut=iut, iut_options=opts, profile=profile,
-        side=_side(iut, pick(args.side, "side", None)), accepts=accepts, roles=tuple(_split(pick(args.role, "role", []))),
-        max_examples=pick(args.max_examples, "max-examples", None), seed=pick(args.seed, "seed", None),
-        case=args.case, vectors=pick(args.vectors, "vectors", None), shrink=not args.no_shrink)
-    extras = {"keyword": pick(args.keyword, "k", None), "checks": _split(pick(args.check, "check", [])),
-              "report_json": pick(args.report_json, "report-json", None),
-              "report_junit": pick(args.report_junit, "report-junit", None),
-              "report_html": pick(args.report_html, "report-html", None),
-              "color": pick(args.color, "color", "auto")}
-    return settings, extras
+    given = RunInputs(iut=args.iut, iut_opt=args.iut_opt or [], allow_hardware=args.allow_hardware,
+                      role=args.role, side=args.side, profile=args.profile, accept=args.accept,
+                      keyword=args.keyword, check=args.check, case=args.case, report_json=args.report_json,
+                      report_junit=args.report_junit, report_html=args.report_html, vectors=args.vectors,
+                      max_examples=args.max_examples, seed=args.seed, shrink=not args.no_shrink, color=args.color)
+    return run_settings(given, cfg)
 
 
 def _run(args: argparse.Namespace) -> int:
-    from conformance.adapters.base import IutUnreachable
-    from conformance.adapters.spec import IutSpecError, open_iut
-    from conformance.checks.catalogue import CatalogueError
-    from conformance.cli import error_exit
-    from conformance.suite.cases import CaseTokenError
-    from conformance.suite.config import ConfigError
-    from conformance.suite.oracle import VariantError
-    from conformance.suite.runner import SuiteUsageError
-    from conformance.suite.select import SelectionError, choose_checks
+    """The suite against the IUT. A user's error (a bad option, spec, profile, --case or selection)
+    and an unreachable IUT are raised to ``main``, which reports each by whose fault it is."""
+    from conformance.adapters.spec import open_iut
+    from conformance.suite.select import choose_checks
     from conformance.suite.sim_fallback import ensure_sim_scheme
 
-    try:
-        settings, extras = settings_from(args)
-        settings.context()  # the profile must load before anything is started
-    except (ConfigError, VariantError, IutSpecError, SuiteUsageError) as exc:
-        return _fail(str(exc))
+    settings, extras = settings_from(args)
+    settings.context()  # the profile must load before anything is started
     if settings.case is not None and len(extras["checks"]) != 1:
         return _fail("--case replays one case: give exactly one --check")
     ensure_sim_scheme()
@@ -168,20 +111,10 @@ def _run(args: argparse.Namespace) -> int:
         from conformance.safety import ENVELOPE
 
         print(ENVELOPE.describe(), file=sys.stderr)
+    iut = open_iut(settings.iut, **settings.iut_options)
     try:
-        iut = open_iut(settings.iut, **settings.iut_options)
-    except (IutSpecError, IutUnreachable) as exc:
-        return error_exit(exc, "dex3-conformance")
-    try:
-        try:
-            specs = choose_checks(iut, settings, extras["checks"], extras["keyword"])
-        except (CatalogueError, SelectionError) as exc:
-            return _fail(str(exc))
+        specs = choose_checks(iut, settings, extras["checks"], extras["keyword"])
         return _run_selected(iut, specs, settings, extras, args)
-    except (CaseTokenError, SuiteUsageError) as exc:
-        return _fail(str(exc))
-    except IutUnreachable as exc:
-        return error_exit(exc, "dex3-conformance")
     finally:
         iut.close()
 

@@ -44,7 +44,7 @@ import time
 from typing import Any, Self
 
 from conformance.adapters.base import IutFailure, IutUnreachable
-from conformance.adapters.spec import IutSpecError, open_iut, split_spec
+from conformance.adapters.spec import IutSpecError, open_iut
 from conformance.codec.scaling import ScalingProfile, load_profile
 from conformance.fuzz.bridge_wire import (
     CDR_OP,
@@ -68,17 +68,6 @@ DONE_IDLE_S = 0.02  # ... and one with all of them (wrong ones: no frame can end
 PROBE_S = 0.05  # the quiet window that ends a batch or program
 LEGACY_MATCH_S = 1.0  # once per opened bridge: how long a new legacy-layout writer may take to match
 MAX_RESTARTS = 50  # relaunches of a crashed bridge per campaign
-
-
-def is_bridge_program(spec: str) -> bool:
-    """True for the specs this target drives: ``dds:role=bridge,...`` and ``sim:bridge``."""
-    try:
-        scheme, body = split_spec(spec)
-    except IutSpecError:
-        return False
-    if scheme == "sim":
-        return body == "bridge"
-    return scheme == "dds" and "role=bridge" in body.replace(" ", "").split(",")
 
 
 def bridge_endpoint(iut: Any, side: str) -> Any:

@@ -403,7 +403,7 @@ class Campaign:
 
 
 def _bridge_program(spec: str) -> bool:
-    from conformance.fuzz.bridge_target import is_bridge_program
+    from conformance.adapters.spec import is_bridge_program
 
     return is_bridge_program(spec)
 
