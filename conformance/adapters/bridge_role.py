@@ -58,6 +58,7 @@ from conformance.adapters.dds_peer import (
 from conformance.adapters.dds_types import IutTypeMismatch, judge_announced
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import IutSpecError, reject_unknown
+from conformance.errors import SafetyRefusal
 from conformance.hand.model import cmd_topic
 
 OPTIONS = ("tty", "baud", "frame_timeout", "profile", "discovery_timeout", "allow_hardware", "capture", "launch",
@@ -203,7 +204,7 @@ class BridgeIut(LaunchesPeer):
                 self._pump(t0 + c.at_s, events)
                 try:
                     sent.append(self.publish(c.msg).t_ns / 1e9)
-                except ValueError as exc:
+                except SafetyRefusal as exc:  # kept back by the envelope (allow_hardware); nothing else is
                     sent.append(None)
                     problems.append(f"command {k} ({c.label}) not sent: {exc}")
             self._pump(t0 + plan.duration_s, events)

@@ -24,8 +24,7 @@ from __future__ import annotations
 import ipaddress
 from dataclasses import dataclass
 
-from conformance.adapters.spec import IutSpecError
-from conformance.errors import SafetyRefusal
+from conformance.adapters.spec import HardwareRefused, IutSpecError
 from conformance.hand.model import SIDES, state_topics
 from conformance.idl.cyclone_config import loopback_config
 
@@ -35,7 +34,7 @@ LOOPBACK_INTERFACES = ("lo", "127.0.0.1")
 MAX_DOMAIN = 232  # Cyclone's port mapping (7400 + 250 * domain) runs out of ports above this
 
 
-class NetworkEnvelopeError(IutSpecError, SafetyRefusal):
+class NetworkEnvelopeError(HardwareRefused):
     """The spec asks for a domain, interface or peer outside the loopback safety envelope."""
 
 

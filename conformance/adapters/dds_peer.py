@@ -6,7 +6,7 @@
   folder and an own capture on close. The adapter sets ``target``, ``_capture``, ``_own_capture``,
   ``_peer`` (None) and ``_config_dir`` (None) first.
 - :func:`check_envelope`: with ``allow_hardware``, a command outside the safety envelope is
-  refused with ValueError before any byte goes out.
+  refused with a SafetyRefusal before any byte goes out.
 - :func:`check_discovery_timeout` and :func:`construct`: the factory's option check and its
   mapping of what the constructor raises (bad values: IutSpecError; Cyclone refusing the
   domain or config: IutUnreachable).
@@ -19,10 +19,14 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from cyclonedds.core import DDSException
+
 from conformance.adapters.base import IutCrashed, IutFailure, IutUnreachable
 from conformance.adapters.dds_config import DdsTarget
+from conformance.adapters.dds_domain import DomainConfigConflict
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import IutSpecError
+from conformance.errors import SafetyRefusal, UserError
 
 
 class LaunchesPeer:
@@ -80,12 +84,12 @@ class LaunchesPeer:
 
 
 def check_envelope(cmd_json: dict[str, Any], side: str) -> None:
-    """ValueError if the command (JSON mapping) lies outside ``conformance.safety.ENVELOPE``."""
+    """SafetyRefusal if the command (JSON mapping) lies outside ``conformance.safety.ENVELOPE``."""
     from conformance.safety import ENVELOPE
 
     problems = ENVELOPE.violations(cmd_json, side)
     if problems:
-        raise ValueError("refused: a command outside the safety envelope towards real hardware: "
+        raise SafetyRefusal("refused: a command outside the safety envelope towards real hardware: "
                          + "; ".join(problems[:3]))
 
 
@@ -101,9 +105,9 @@ def construct(cls: Any, target: DdsTarget, allow: bool, options: dict[str, Any])
         return cls(target, allow_hardware=allow, **options)
     except (IutSpecError, IutUnreachable):
         raise
-    except ValueError as exc:
+    except UserError as exc:  # an option out of range (the simulated hand's, a profile...); a bug stays a bug
         raise IutSpecError(f"dds: {exc}") from None
-    except Exception as exc:  # Cyclone refused the domain/config: nothing reachable
+    except (DDSException, OSError, DomainConfigConflict) as exc:  # Cyclone refused the domain/config: nothing reachable
         raise IutUnreachable(f"{target.spec()}: cannot create the DDS participant: {type(exc).__name__}: {exc}") from exc
 
 

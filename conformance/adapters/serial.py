@@ -52,7 +52,7 @@ from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.lifecycle import AdapterBase
 from conformance.adapters.pty import PtyPair
 from conformance.adapters.sandbox import sandbox_for_launch
-from conformance.adapters.spec import IutSpecError, reject_unknown
+from conformance.adapters.spec import HardwareRefused, IutSpecError, reject_unknown
 from conformance.codec.layout import FRAME_LENGTH
 from conformance.codec.reader import Discarded, Event, FrameEvent, FrameReader
 
@@ -350,7 +350,7 @@ def open_serial(body: str, **options: Any) -> SerialIut:
     if "launch" in options or "ready_timeout" in options:
         raise IutSpecError("launch and ready_timeout are for serial:pty; an existing device's IUT is started by its owner")
     if not options.get("allow_hardware"):
-        raise IutSpecError(f"serial:{body} is not a pty this harness created, so it may be real hardware: "
+        raise HardwareRefused(f"serial:{body} is not a pty this harness created, so it may be real hardware: "
                            "pass allow_hardware=True (CLI --allow-hardware) to use it")
     label = f"serial:{body}"
     try:

@@ -27,7 +27,7 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 from conformance.adapters.base import CodecIut
-from conformance.errors import UserError
+from conformance.errors import SafetyRefusal, UserError
 
 Factory = Callable[..., Any]
 
@@ -47,6 +47,11 @@ _SCHEMES: dict[str, Factory | str] = {
 
 class IutSpecError(UserError):
     """The spec string or its options are wrong: a configuration error (CLI exit code 2)."""
+
+
+class HardwareRefused(IutSpecError, SafetyRefusal):
+    """The spec or its options could reach real hardware (a robot's network, a serial line the harness did
+    not make) without ``allow_hardware``: refused before anything is started (CLI exit code 2)."""
 
 
 def register_scheme(name: str, factory: Factory | str, *, replace: bool = False) -> None:
@@ -130,7 +135,7 @@ def parse_options(pairs: Iterable[str]) -> dict[str, Any]:
         if not sep or not key.isidentifier():
             raise IutSpecError(f"IUT option {pair!r} is not KEY=VALUE")
         if key == "allow_hardware":
-            raise IutSpecError("allow_hardware is not an adapter option: pass --allow-hardware on the command line")
+            raise HardwareRefused("allow_hardware is not an adapter option: pass --allow-hardware on the command line")
         out[key] = _option_value(text.strip())
     return out
 

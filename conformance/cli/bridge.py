@@ -40,21 +40,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bridge", help="run the reference firmware bridge: HandCmd_ over DDS in, RS485 frames out",
                        description=__doc__.split("\n\n")[0])
     add_arguments(p)
-    p.set_defaults(func=_run)
+    p.set_defaults(func=_run, error_prefix="dex3-conformance bridge")
 
 
 def _run(args: argparse.Namespace, make_frames: MakeFrames | None = None, name: str = "reference") -> int:
     import serial
 
-    from conformance.adapters.spec import IutSpecError
     from conformance.cli.sim import serve_until_stopped
+    from conformance.errors import SafetyRefusal, UserError
     from conformance.sim.bridge import BridgeNode
 
     try:
         frames = make_frames(args.profile) if make_frames is not None else None
         node = BridgeNode(args.domain, args.tty, side=args.side, profile=args.profile, baud=args.baud, frames=frames,
                           interface=args.interface, allow_hardware=args.allow_hardware)
-    except (IutSpecError, ValueError) as exc:
+    except (UserError, SafetyRefusal) as exc:  # a bad setting or profile, a line or network outside the envelope
         print(f"dex3-conformance bridge: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except (OSError, serial.SerialException) as exc:

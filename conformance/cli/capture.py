@@ -19,13 +19,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("file")
     v.add_argument("--json", action="store_true", help="print the report as JSON")
     v.add_argument("--max-problems", type=int, default=50, help="problems to print (default 50)")
-    v.set_defaults(func=_validate)
+    v.set_defaults(func=_validate, error_prefix="capture")
 
     r = verbs.add_parser("replay", help="send a capture's tx traffic to an IUT and compare the replies")
     r.add_argument("file")
     add_iut_arguments(r, default=None)
     r.add_argument("--max-diffs", type=int, default=20, help="differences to print (default 20)")
-    r.set_defaults(func=_replay)
+    r.set_defaults(func=_replay, error_prefix="capture replay")
 
 
 def _load(path: str):  # -> (header, records, malformed) or None after printing why

@@ -14,13 +14,13 @@ from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_USAGE, add_sandbox
 
 
 def parse_budget(text: str) -> float:
-    """``--budget``/``--shrink-budget``: :func:`conformance.fuzz.budget.parse_budget`, its error as argparse's."""
-    from conformance.fuzz.budget import BudgetError
-    from conformance.fuzz.budget import parse_budget as parse
+    """``--budget``/``--shrink-budget``: :func:`conformance.fuzz.inputs.parse_budget`, its error as argparse's."""
+    from conformance.fuzz.inputs import FuzzUsageError
+    from conformance.fuzz.inputs import parse_budget as parse
 
     try:
         return parse(text)
-    except BudgetError as exc:
+    except FuzzUsageError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
@@ -61,7 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--report-html", metavar="PATH", default=None,
                    help="write an HTML summary: cases/s, distinct behaviours and findings over time, every "
                         "finding with its replay command (one offline file)")
-    p.set_defaults(func=_campaign)
+    p.set_defaults(func=_campaign, error_prefix="dex3-conformance fuzz")
     fsub = p.add_subparsers(dest="fuzz_verb", metavar="ACTION")
     r = fsub.add_parser("replay", help="replay one finding over the same transport")
     r.add_argument("id")
@@ -69,21 +69,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--allow-hardware", action="store_true",
                    help="the finding was made on hardware: replay it there (a findings file alone never can)")
     add_sandbox_arguments(r)
-    r.set_defaults(func=_replay)
+    r.set_defaults(func=_replay, error_prefix="dex3-conformance fuzz replay")
     ls = fsub.add_parser("list", help="list the saved findings")
-    ls.set_defaults(func=_list)
+    ls.set_defaults(func=_list, error_prefix="dex3-conformance fuzz list")
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    from conformance.adapters.base import IutUnreachable
-    from conformance.adapters.spec import IutSpecError, parse_options
-    from conformance.cli import error_exit
+    """A campaign. The user's errors (a bad option, spec, variant, profile or pairing of options)
+    and an unreachable IUT are raised to ``main``, which reports each by whose fault it is."""
+    from conformance.adapters.spec import parse_options
     from conformance.fuzz.campaign import DEFAULT_IUT, Campaign, CampaignConfig
 
-    try:
-        opts = parse_options(args.iut_opt)
-    except IutSpecError as exc:
-        return error_exit(exc, "dex3-conformance fuzz")
+    opts = parse_options(args.iut_opt)
     defaults = {"reader": "python:conformance.codec.reader:FrameReader", "hand": "sim"}
     iut = args.iut or defaults.get(args.target, DEFAULT_IUT)
     if args.engine == "atheris":
@@ -103,15 +100,8 @@ def _campaign(args: argparse.Namespace) -> int:
                          replay_database_only=args.replay_db, hardware=args.allow_hardware,
                          side=args.side, steps=args.steps, shrink_s=args.shrink_budget,
                          accepts=tuple(args.accept), pace_hz=args.pace)
-    try:
-        camp = Campaign(cfg)
-    except ValueError as exc:
-        print(f"dex3-conformance fuzz: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    try:
-        result = camp.run()
-    except (IutSpecError, IutUnreachable) as exc:
-        return error_exit(exc, "dex3-conformance fuzz")
+    camp = Campaign(cfg)
+    result = camp.run()
     if args.report_html:
         from conformance.report import fuzz_html
 

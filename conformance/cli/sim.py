@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--interface", default="lo")
     p.add_argument("--duration", type=float, default=None, help="stop after this many seconds (default: run until killed)")
     p.add_argument("--allow-hardware", action="store_true", help="allow domain 0 and non-loopback interfaces")
-    p.set_defaults(func=_run)
+    p.set_defaults(func=_run, error_prefix="dex3-conformance sim")
 
     c = sub.add_parser("cyclone-config", help="print the loopback Cyclone DDS config a standalone driver or peer needs",
                        description="Print the Cyclone DDS XML the harness uses on a domain (loopback, unicast "
@@ -51,7 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--interface", default="lo")
     c.add_argument("--export", action="store_true", help="print `export CYCLONEDDS_URI='<CycloneDDS>...'` instead")
     c.add_argument("--allow-hardware", action="store_true", help="allow domain 0 and non-loopback interfaces")
-    c.set_defaults(func=_cyclone_config)
+    c.set_defaults(func=_cyclone_config, error_prefix="dex3-conformance cyclone-config")
 
 
 def export_line(config: str) -> str:
@@ -61,13 +61,13 @@ def export_line(config: str) -> str:
 
 def _cyclone_config(args: argparse.Namespace) -> int:
     from conformance.adapters.dds_config import check_network_envelope
-    from conformance.adapters.spec import IutSpecError
+    from conformance.errors import SafetyRefusal, UserError
     from conformance.idl.cyclone_config import loopback_config
 
     peers = ("127.0.0.1",)
     try:
         check_network_envelope(args.domain, args.interface, peers, allow_hardware=args.allow_hardware)
-    except IutSpecError as exc:
+    except (UserError, SafetyRefusal) as exc:
         print(f"dex3-conformance cyclone-config: {exc}", file=sys.stderr)
         return EXIT_USAGE
     config = loopback_config(args.domain, args.interface, peers)
@@ -76,7 +76,7 @@ def _cyclone_config(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from conformance.adapters.spec import IutSpecError
+    from conformance.errors import SafetyRefusal, UserError
     from conformance.sim.node import SimNode
 
     sides = ("left", "right") if args.side == "both" else (args.side,)
@@ -84,7 +84,7 @@ def _run(args: argparse.Namespace) -> int:
         node = SimNode(args.domain, sides=sides, rate_hz=args.rate, state_topic=args.state_topic,
                        time_constant_s=args.time_constant, timeout_s=args.timeout, press_sensors=args.press_sensors,
                        interface=args.interface, allow_hardware=args.allow_hardware)
-    except (IutSpecError, ValueError) as exc:
+    except (UserError, SafetyRefusal) as exc:  # a bad setting, or a network outside the envelope
         print(f"dex3-conformance sim: {exc}", file=sys.stderr)
         return EXIT_USAGE
     from conformance.idl.cyclone_config import loopback_config

@@ -11,25 +11,25 @@ from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_USAGE
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("selfcheck", help="recompute the seed's and Unitree's numbers with the reference codec")
-    p.set_defaults(func=_selfcheck)
+    p.set_defaults(func=_selfcheck, error_prefix="error")
 
     p = sub.add_parser("mode", help="explain a mode byte (e.g. 0x93)")
     p.add_argument("byte", help="0..255, decimal or 0x-hex")
     p.add_argument("--direction", choices=["master->motor", "motor->master"], default="master->motor")
-    p.set_defaults(func=_mode)
+    p.set_defaults(func=_mode, error_prefix="error")
 
     p = sub.add_parser("frame", help="decode a 20-byte motor command frame given as hex")
     p.add_argument("hex")
     p.add_argument("--profile", default="dex3", help="scaling profile name or TOML path (default dex3)")
-    p.set_defaults(func=_frame)
+    p.set_defaults(func=_frame, error_prefix="error")
 
     p = sub.add_parser("crc", help="Unitree crc32_core over hex bytes read as little-endian words")
     p.add_argument("hex")
-    p.set_defaults(func=_crc)
+    p.set_defaults(func=_crc, error_prefix="error")
 
     p = sub.add_parser("profile", help="show a scaling profile (built-in name or TOML path)")
     p.add_argument("name", nargs="?", default="dex3")
-    p.set_defaults(func=_profile)
+    p.set_defaults(func=_profile, error_prefix="error")
 
 
 def _selfcheck(args: argparse.Namespace) -> int:

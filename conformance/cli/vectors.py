@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_UNREACHABLE, EXIT_USAGE, add_sandbox_arguments
+from conformance.errors import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="write the vectors for this scaling profile (a shipped name or a TOML file) into --out "
                         "(required): its profile-dependent files (scaling, bridge) generated with its name, source "
                         "and TOML digest, the other files copied from the project's vectors")
-    g.set_defaults(func=_generate)
+    g.set_defaults(func=_generate, error_prefix="error")
 
     v = vsub.add_parser("verify", help="check vector files against their schemas and the reference codec, "
                                        "or run them against an IUT")
@@ -43,12 +44,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the scaling profile (shipped name or TOML file) the profile-dependent files were generated "
                         "for; a file generated for another profile is refused (default: the shipped profile each "
                         "file names)")
-    v.set_defaults(func=_verify)
+    v.set_defaults(func=_verify, error_prefix="error")
 
     h = vsub.add_parser("history", help="hold the vector files against their previous version in git "
                                         "(tcId stability, errata)")
     h.add_argument("--dir", type=Path, default=Path("vectors"))
-    h.set_defaults(func=_history)
+    h.set_defaults(func=_history, error_prefix="error")
 
     pr = vsub.add_parser("promote", help="turn a saved fuzz finding into a golden vector with a new tcId",
                          description="Append the finding to meta/promoted.json of your own vector directory "
@@ -61,11 +62,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     pr.add_argument("--vectors", "--dir", dest="vectors", type=Path, default=Path("vectors"),
                     help="your vector directory to promote into, made if needed (default: ./vectors, which "
                          "must not be the harness's own: in its checkout give another)")
-    pr.set_defaults(func=_promote)
+    pr.set_defaults(func=_promote, error_prefix="error")
 
 
 def _load_profile(arg: str | None) -> object:
-    """The profile of ``--profile``, or None; a ValueError (exit 2) names what is wrong."""
+    """The profile of ``--profile``, or None; a ProfileError (a UserError, exit 2) names what is wrong."""
     if arg is None:
         return None
     from conformance.codec.scaling import load_profile
@@ -99,7 +100,7 @@ def _generate_profile(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     try:
         profile = _load_profile(args.profile)
-    except ValueError as exc:
+    except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     try:
@@ -113,7 +114,7 @@ def _generate_profile(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     try:
         written = generate_profile(profile, args.out, source)  # type: ignore[arg-type]
-    except ValueError as exc:
+    except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     for path in written:
@@ -147,7 +148,7 @@ def _verify(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     try:
         profile = _load_profile(args.profile)
-    except ValueError as exc:
+    except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     if profile is None:
@@ -257,7 +258,7 @@ def _promote(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     try:
         st = promote(finding, args.vectors)
-    except ValueError as exc:
+    except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     if st.state == "unsupported":

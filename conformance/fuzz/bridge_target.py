@@ -46,6 +46,7 @@ from typing import Any, Self
 from conformance.adapters.base import IutFailure, IutUnreachable
 from conformance.adapters.spec import IutSpecError, open_iut
 from conformance.codec.scaling import ScalingProfile, load_profile
+from conformance.errors import HarnessBug
 from conformance.fuzz.bridge_wire import (
     CDR_OP,
     CMD_OP,
@@ -195,7 +196,7 @@ class BridgeWireTarget:
 
             bad = ["raw CDR"] if case.op == CDR_OP else ENVELOPE.violations(case.args["hand_cmd"], self.side)
             if bad:
-                raise RuntimeError(f"harness bug: a command outside the safety envelope reached the sender: {bad[:2]}")
+                raise HarnessBug(f"harness bug: a command outside the safety envelope reached the sender: {bad[:2]}")
         layout = "legacy" if case.op == CDR_OP and case.tag("cdr") == "legacy" else "current"
         if layout == "legacy" and not self._legacy_matched():
             # A legacy-layout sample is written as a legacy controller would: by a writer of the

@@ -35,6 +35,7 @@ from conformance.fuzz.cases import Case, StreamCase
 from conformance.fuzz.database import KeepingDatabase, open_database
 from conformance.fuzz.expand import expand, expand_stream, pools
 from conformance.fuzz.findings import Finding, FindingStore
+from conformance.fuzz.inputs import FuzzUsageError
 from conformance.fuzz.mutators import mutated_streams
 from conformance.fuzz.oracles import FindingClass
 from conformance.fuzz.profiles import profile as settings_profile
@@ -131,7 +132,7 @@ class Campaign:
 
     def __init__(self, cfg: CampaignConfig) -> None:
         if cfg.target not in TARGETS:
-            raise ValueError(f"target must be one of {TARGETS}, not {cfg.target!r}")
+            raise FuzzUsageError(f"target must be one of {TARGETS}, not {cfg.target!r}")
         from conformance.suite.oracle import parse_variant
 
         for text in cfg.accepts:
@@ -151,11 +152,11 @@ class Campaign:
         self.first_finding_s: float | None = None  # seconds from the start to the first new finding
         self._last_sent = 0.0
         if cfg.hardware and cfg.target != "bridge":
-            raise ValueError("--allow-hardware fuzzes the bridge only (the other targets move nothing)")
+            raise FuzzUsageError("--allow-hardware fuzzes the bridge only (the other targets move nothing)")
         if cfg.pace_hz and not (cfg.target == "bridge" and _bridge_program(cfg.iut)):
-            raise ValueError("--pace applies to --target bridge on a bridge program (dds:role=bridge or sim:bridge)")
+            raise FuzzUsageError("--pace applies to --target bridge on a bridge program (dds:role=bridge or sim:bridge)")
         if cfg.target in ("codec", "reader") and _bridge_program(cfg.iut):
-            raise ValueError(f"{cfg.iut} is a bridge program (HandCmd_ over DDS in, frames on a serial line out): "
+            raise FuzzUsageError(f"{cfg.iut} is a bridge program (HandCmd_ over DDS in, frames on a serial line out): "
                              "fuzz it with --target bridge")
         if cfg.accepts:
             from conformance.suite.oracle import parse_variant

@@ -13,6 +13,8 @@ from pathlib import Path
 
 from hypothesis.database import DirectoryBasedExampleDatabase, ExampleDatabase
 
+from conformance.fuzz.inputs import FuzzUsageError
+
 
 class KeepingDatabase(ExampleDatabase):
     """Delegates saves and fetches; ignores deletes (a move becomes a save). ``saves`` counts what
@@ -51,6 +53,9 @@ def open_database(spec: str | None, default_dir: Path | None = None) -> ExampleD
         import redis
         from hypothesis.extra.redis import RedisExampleDatabase
 
-        client = redis.Redis.from_url(spec, socket_timeout=5, socket_connect_timeout=5)
+        try:
+            client = redis.Redis.from_url(spec, socket_timeout=5, socket_connect_timeout=5)
+        except ValueError as exc:  # redis-py's word for a URL it cannot read
+            raise FuzzUsageError(f"--db {spec}: {exc}") from None
         return RedisExampleDatabase(client, key_prefix=b"dex3-fuzz:")
     return DirectoryBasedExampleDatabase(spec)

@@ -58,8 +58,8 @@ class FuzzItem(pytest.Item):
 
     def _config(self) -> Any:
         from conformance.adapters.spec import parse_options
-        from conformance.fuzz.budget import parse_budget
         from conformance.fuzz.campaign import DEFAULT_IUT, CampaignConfig
+        from conformance.fuzz.inputs import parse_budget
 
         o = self.config.getoption
         target = o("dex3_fuzz")

@@ -38,6 +38,7 @@ from conformance.adapters.lifecycle import AdapterBase
 from conformance.adapters.reference import ReferenceHandler
 from conformance.adapters.sandbox import sandbox_for_launch
 from conformance.adapters.spec import IutSpecError, reject_unknown
+from conformance.sim.model import SimConfigError
 from conformance.sim.node import STATE_TOPIC_CHOICES, SimNode
 
 OPTIONS = ("rate", "state_topic", "time_constant", "press_sensors", "domain", "discovery_timeout", "capture",
@@ -197,5 +198,5 @@ def open_sim(body: str, **options: Any) -> Any:
         raise IutSpecError(f"sim: domain must be an integer in 1..232 (never 0, the robot's), not {domain!r}")
     try:
         return SimIut(process=body == "process", **options)
-    except ValueError as exc:
+    except SimConfigError as exc:  # a setting out of range; any other error is the harness's, not the spec's
         raise IutSpecError(f"sim: {exc}") from None

@@ -30,8 +30,10 @@ from conformance.adapters.dds_link import DdsLink, DdsSample
 from conformance.adapters.pty import is_pty_slave
 from conformance.bridge import BridgeRejected, cmd_to_frames
 from conformance.codec.scaling import ScalingProfile, load_profile
+from conformance.errors import SafetyRefusal
 from conformance.hand.model import SIDES, cmd_topic
 from conformance.idl.cyclone_config import loopback_config
+from conformance.sim.model import SimConfigError
 
 Frames = Callable[[Any], list[bytes]]  # HandCmd_ -> frames; raises BridgeRejected for "no frame"
 
@@ -48,15 +50,18 @@ class BridgeNode:
                  allow_hardware: bool = False) -> None:
         check_network_envelope(domain, interface, peers, allow_hardware=allow_hardware)
         if side not in SIDES:
-            raise ValueError(f"side must be one of {', '.join(SIDES)}, not {side!r}")
+            raise SimConfigError(f"side must be one of {', '.join(SIDES)}, not {side!r}")
         if not allow_hardware and not is_pty_slave(tty):
-            raise ValueError(f"{tty} is not a pseudo-terminal, so it may be a real RS485 bus with motors on it; "
-                             "pass --allow-hardware to write frames to it")
+            raise SafetyRefusal(f"{tty} is not a pseudo-terminal, so it may be a real RS485 bus with motors on it; "
+                                "pass --allow-hardware to write frames to it")
         self.side, self.tty = side, tty
         self.frames = frames or reference_frames(load_profile(profile))
         self.counts: Counter[str] = Counter()
         self._lock = threading.Lock()
-        self.port = serial.Serial(tty, baud, timeout=0, write_timeout=1.0)
+        try:
+            self.port = serial.Serial(tty, baud, timeout=0, write_timeout=1.0)
+        except ValueError as exc:  # pyserial's word for a setting it cannot use (a baud rate): the user's
+            raise SimConfigError(f"cannot open {tty} at {baud} baud: {exc}") from None
         try:
             self.link = DdsLink(domain, loopback_config(domain, interface, peers))
         except BaseException:

@@ -24,6 +24,7 @@ from conformance.adapters.dds_link import DdsLink, DdsSample
 from conformance.hand.model import cmd_topic
 from conformance.sim.model import (
     HandSim,
+    SimConfigError,
     SimParams,
     advance,
     apply_command,
@@ -81,7 +82,7 @@ class SimLoop:
 
     def __init__(self, link: DdsLink, hands: list[HandSimulator], rate_hz: float = DEFAULT_RATE_HZ) -> None:
         if not 0 < rate_hz <= 10_000:
-            raise ValueError(f"state rate {rate_hz} Hz outside (0, 10000]")
+            raise SimConfigError(f"state rate {rate_hz} Hz outside (0, 10000]")
         self.link, self.hands, self.rate_hz = link, hands, rate_hz
         for h in hands:
             link.on_rx(h.on_sample)

@@ -41,6 +41,7 @@ from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any, NamedTuple
 
+from conformance.errors import UserError
 from conformance.hand.model import HAND, limits
 from conformance.idl.f32 import f32_bits, f32_from_bits, to_f32
 from conformance.idl.types import (
@@ -60,6 +61,10 @@ NO_VALUE = HAND.pressure_no_value
 VALID_MIN = HAND.pressure_valid_min
 
 
+class SimConfigError(UserError):
+    """A simulated hand's (or bridge's) setting is out of range: the user's (exit 2)."""
+
+
 @dataclass(frozen=True)
 class SimParams:
     """What a simulated hand is configured with. ``initial_q`` None: every joint at mid-range."""
@@ -72,15 +77,15 @@ class SimParams:
 
     def __post_init__(self) -> None:
         if self.side not in HAND.sides:
-            raise ValueError(f"side must be left or right, not {self.side!r}")
+            raise SimConfigError(f"side must be left or right, not {self.side!r}")
         if not self.time_constant_s > 0 or not math.isfinite(self.time_constant_s):
-            raise ValueError(f"time constant must be > 0 s, not {self.time_constant_s!r}")
+            raise SimConfigError(f"time constant must be > 0 s, not {self.time_constant_s!r}")
         if not self.timeout_s > 0:
-            raise ValueError(f"timeout must be > 0 s, not {self.timeout_s!r}")
+            raise SimConfigError(f"timeout must be > 0 s, not {self.timeout_s!r}")
         if not 0 <= self.press_sensors <= 64:
-            raise ValueError(f"pressure sensor count {self.press_sensors} outside 0..64")
+            raise SimConfigError(f"pressure sensor count {self.press_sensors} outside 0..64")
         if self.initial_q is not None and len(self.initial_q) != HAND.motors:
-            raise ValueError(f"initial_q needs {HAND.motors} values")
+            raise SimConfigError(f"initial_q needs {HAND.motors} values")
 
 
 class MotorSim(NamedTuple):

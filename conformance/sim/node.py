@@ -18,13 +18,13 @@ from conformance.adapters.dds_link import DdsLink
 from conformance.hand.model import SIDES, state_topics
 from conformance.idl.cyclone_config import loopback_config
 from conformance.sim.loop import DEFAULT_RATE_HZ, HandSimulator, SimLoop
-from conformance.sim.model import SimParams
+from conformance.sim.model import SimConfigError, SimParams
 
 STATE_TOPIC_CHOICES = ("seed", "sdk", "both")
 
 
 def sim_state_topics(side: str, choice: str = "seed") -> tuple[str, ...]:
-    """The state topics one simulated hand publishes on (see the module doc); ValueError if bad."""
+    """The state topics one simulated hand publishes on (see the module doc); SimConfigError if bad."""
     seed, sdk = state_topics(side)
     if choice == "seed":
         return (seed,)
@@ -34,7 +34,7 @@ def sim_state_topics(side: str, choice: str = "seed") -> tuple[str, ...]:
         return (seed, sdk)
     if "{side}" in choice:
         return (choice.format(side=side),)
-    raise ValueError(f"state topic must be one of {', '.join(STATE_TOPIC_CHOICES)} or a template with {{side}}, "
+    raise SimConfigError(f"state topic must be one of {', '.join(STATE_TOPIC_CHOICES)} or a template with {{side}}, "
                      f"not {choice!r}")
 
 
@@ -47,7 +47,7 @@ class SimNode:
                  allow_hardware: bool = False, capture: Any = None) -> None:
         check_network_envelope(domain, interface, peers, allow_hardware=allow_hardware)
         if not sides or any(s not in SIDES for s in sides):
-            raise ValueError(f"sides must be among {SIDES}, not {sides!r}")
+            raise SimConfigError(f"sides must be among {SIDES}, not {sides!r}")
         self.domain = domain
         self.hands: list[HandSimulator] = []
         for side in sides:

@@ -202,12 +202,14 @@ def promote(finding: Finding, directory: Path) -> Status:
     schema/, meta/), made from the built-in one if it has no tcId registry yet.
 
     Returns the status after the fact: ``promoted`` with the new (or earlier) tcId, or ``covered``
-    / ``unsupported`` with nothing written. ``ValueError`` for a directory of the harness's own."""
+    / ``unsupported`` with nothing written. ``VectorDirError`` (a usage error) for a directory of the harness's own."""
     from conformance.vectors.generate import generate
 
     why = harness_owned(directory)
     if why:
-        raise ValueError(f"{why}; promote into a vector directory of your own (--vectors DIR, made if needed), "
+        from conformance.vectors.location import VectorDirError
+
+        raise VectorDirError(f"{why}; promote into a vector directory of your own (--vectors DIR, made if needed), "
                          "then run the suite with --vectors DIR")
     source = source_dir(directory)
     before = status(finding, source)
@@ -230,6 +232,8 @@ def promote(finding: Finding, directory: Path) -> Status:
     after.written = True
     after.profile = pv.profile
     if after.tc_id is None:  # pragma: no cover - the generator dropped it: a bug, say so
-        raise RuntimeError(f"finding {finding.id} was written to {P.FILE_NAME} but got no tcId in {after.file}")
+        from conformance.errors import HarnessBug
+
+        raise HarnessBug(f"finding {finding.id} was written to {P.FILE_NAME} but got no tcId in {after.file}")
     return after
 
