@@ -92,7 +92,9 @@ def _campaign(args: argparse.Namespace) -> int:
         from conformance.safety import ENVELOPE
 
         print(ENVELOPE.describe(), file=sys.stderr)
-        if args.iut and args.iut.split(":", 1)[0] in ("dds", "serial"):
+        from conformance.suite.inputs import HARDWARE_SCHEMES
+
+        if args.iut and args.iut.split(":", 1)[0] in HARDWARE_SCHEMES:
             opts["allow_hardware"] = True  # the transport's own opt-in (domain 0, a real device)
     cfg = CampaignConfig(iut=iut, iut_options=opts, target=args.target, budget_s=args.budget, cases=args.cases,
                          seed=args.seed, mode=args.mode, findings=args.findings, database=args.db,

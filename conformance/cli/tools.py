@@ -62,12 +62,16 @@ def _hex(text: str) -> bytes:
 def _frame(args: argparse.Namespace) -> int:
     from conformance.codec.errors import CodecError
     from conformance.codec.frame import decode_frame
-    from conformance.codec.scaling import load_profile
+    from conformance.codec.scaling import ProfileError, load_profile
 
     try:
         data = _hex(args.hex)
+    except ValueError as exc:  # bytes.fromhex: not hex
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
         profile = load_profile(args.profile)
-    except ValueError as exc:
+    except ProfileError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     try:
@@ -93,11 +97,11 @@ def _crc(args: argparse.Namespace) -> int:
 
 
 def _profile(args: argparse.Namespace) -> int:
-    from conformance.codec.scaling import load_profile
+    from conformance.codec.scaling import ProfileError, load_profile
 
     try:
         p = load_profile(args.name)
-    except ValueError as exc:
+    except ProfileError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     d = p.describe()

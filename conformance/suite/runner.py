@@ -71,7 +71,7 @@ class RunSettings:
     def context(self) -> CheckContext:
         try:
             profile = load_profile(self.profile)
-        except ValueError as exc:
+        except UserError as exc:  # the profile's own ProfileError; any other error is a bug, not the user's
             raise SuiteUsageError(str(exc)) from None
         return CheckContext(profile=profile, profile_arg=self.profile, side=self.side, accepts=self.accepts,
                             params=PARAMS)

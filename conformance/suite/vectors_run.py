@@ -73,11 +73,11 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
     profile = None
     name = spec.vectors
     if "{profile}" in name:
-        from conformance.codec.scaling import load_profile
+        from conformance.codec.scaling import ProfileError, load_profile
 
         try:
             profile = load_profile(settings.profile)
-        except ValueError as exc:
+        except ProfileError as exc:
             raise SuiteUsageError(str(exc)) from None
         name = name.format(profile=profile.name)
     try:
