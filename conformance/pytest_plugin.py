@@ -107,8 +107,13 @@ def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config
     # tryfirst: the catalogue's items are in the list before -k / -m deselection runs on it.
     if not config.getoption("dex3_iut"):
         return
+    from conformance.errors import SafetyRefusal, UserError
+
     collector = CatalogueCollector.from_parent(session, name="dex3-conformance")
-    items.extend(collector.collect())
+    try:
+        items.extend(collector.collect())
+    except (UserError, SafetyRefusal) as exc:  # the user's options: a usage error, as under `run` (not a traceback)
+        raise pytest.UsageError(f"dex3-conformance: {exc}") from None
 
 
 def _iut(config: pytest.Config) -> tuple[Any, Any]:

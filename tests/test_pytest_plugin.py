@@ -92,3 +92,12 @@ def test_the_plugin_and_run_share_one_path_from_options_to_settings() -> None:
     assert shim.iut_options == {} and shim.side == "left"  # a shim takes the profile per request
     with pytest.raises(SuiteUsageError, match="contradicts the IUT spec's side=right"):
         run_settings(RunInputs(iut=bridge, side="left"))
+
+
+def test_a_users_mistake_is_a_usage_error(tmp_path: Path) -> None:
+    """As under `run` (exit 2 there): pytest's usage error with the reason, not a traceback."""
+    done = pytest_run(tmp_path, "--dex3-iut", REF, "--dex3-accept", "status6=sometimes")
+    assert done.returncode == pytest.ExitCode.USAGE_ERROR, done.stdout[-2000:] + done.stderr[-2000:]
+    assert "dex3-conformance: " in done.stderr and "status6" in done.stderr and "Traceback" not in done.stderr
+    done = pytest_run(tmp_path, "--dex3-iut", "dds:role=hand,side=left,domain=0")
+    assert done.returncode == pytest.ExitCode.USAGE_ERROR and "outside the network safety envelope" in done.stderr
