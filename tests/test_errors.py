@@ -42,6 +42,11 @@ def test_the_mapping_is_one_table_in_main() -> None:
     codes = {kind: code for kind, code, _ in FAULTS}
     assert codes[UserError] == codes[SafetyRefusal] == EXIT_USAGE == 2
     assert EXIT_UNREACHABLE == 3 and EXIT_INTERNAL not in codes.values() and EXIT_INTERNAL not in (0, 1, 2, 3)
+    from conformance.adapters.base import IutCrashed, IutUnreachable
+
+    # an unreachable IUT is found before the broken one (today it is an IutFailure too)
+    assert [code for kind, code, _ in FAULTS if isinstance(IutUnreachable("x"), kind)][0] == 3
+    assert [code for kind, code, _ in FAULTS if isinstance(IutCrashed("x"), kind)][0] == 1
 
 
 @pytest.mark.parametrize("argv, said", [

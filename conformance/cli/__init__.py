@@ -9,7 +9,8 @@ the argument helpers the verbs share (``--iut``/``--iut-opt``/``--allow-hardware
 
 Exit codes: 0 conformant / success, 1 not conformant / check failed, 2 usage or configuration
 error (the user's: ``conformance.errors.UserError``) or a safety refusal
-(``conformance.errors.SafetyRefusal``), 3 implementation under test unreachable, 4 a bug in the
+(``conformance.errors.SafetyRefusal``), 3 implementation under test unreachable (an IUT that was
+reached and then broke the transport, where no verb turned that into a verdict, is 1), 4 a bug in the
 harness itself (``conformance.errors.HarnessBug`` or any other exception: the traceback is
 printed). :data:`FAULTS` is the one mapping from error to exit code and message prefix; a verb
 raises, or hands what it caught to :func:`error_exit`.
@@ -24,7 +25,7 @@ import traceback
 from collections.abc import Sequence
 from typing import Any
 
-from conformance.adapters.base import IutUnreachable
+from conformance.adapters.base import IutFailure, IutUnreachable
 from conformance.adapters.spec import DEFAULT_SPEC
 from conformance.errors import HarnessBug, SafetyRefusal, UserError
 
@@ -41,6 +42,7 @@ FAULTS: tuple[tuple[type[BaseException], int, str], ...] = (
     (SafetyRefusal, EXIT_USAGE, ""),
     (UserError, EXIT_USAGE, ""),
     (IutUnreachable, EXIT_UNREACHABLE, "IUT unreachable: "),
+    (IutFailure, EXIT_NONCONFORMANT, "the IUT failed: "),  # reached, and broke: a verdict no verb judged
 )
 INTERNAL = "internal error (a bug in the harness, not in your input or the IUT; please report it with the traceback above): "
 
