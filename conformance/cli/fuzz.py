@@ -1,7 +1,7 @@
 """The ``fuzz`` verb: campaigns, ``fuzz replay ID``, ``fuzz list``; and ``vectors promote ID``.
 
 Exit codes: 0 no finding (replay: the finding no longer reproduces), 1 findings (replay: it still
-reproduces), 2 usage or configuration error, 3 IUT unreachable.
+reproduces), 2 usage or configuration error, 3 IUT unreachable, 4 a bug in the harness.
 """
 
 from __future__ import annotations

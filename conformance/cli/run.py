@@ -2,7 +2,8 @@
 
 ``dex3-conformance run`` with no arguments runs the suite against ``sim``: the built-in
 simulated hand (until the DDS simulator lands, its codec served in-process). Exit codes: 0
-conformant, 1 not conformant, 2 usage or configuration error, 3 IUT unreachable.
+conformant, 1 not conformant, 2 usage or configuration error, 3 IUT unreachable, 4 a bug in the harness
+(conformance.cli.FAULTS).
 """
 
 from __future__ import annotations
