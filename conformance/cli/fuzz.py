@@ -79,10 +79,10 @@ def _campaign(args: argparse.Namespace) -> int:
     and an unreachable IUT are raised to ``main``, which reports each by whose fault it is."""
     from conformance.adapters.spec import parse_options
     from conformance.fuzz.campaign import DEFAULT_IUT, Campaign, CampaignConfig
+    from conformance.fuzz.inputs import TARGET_IUTS
 
     opts = parse_options(args.iut_opt)
-    defaults = {"reader": "python:conformance.codec.reader:FrameReader", "hand": "sim"}
-    iut = args.iut or defaults.get(args.target, DEFAULT_IUT)
+    iut = args.iut or TARGET_IUTS.get(args.target, DEFAULT_IUT)
     if args.engine == "atheris":
         from conformance.fuzz.engine_atheris import run_atheris
 

@@ -8,6 +8,9 @@ import re
 
 from conformance.errors import UserError
 
+# The IUT a target fuzzes when none is given (the other targets: conformance.fuzz.campaign.DEFAULT_IUT,
+# the in-process reference handler), for ``fuzz --target`` and ``pytest --dex3-fuzz``.
+TARGET_IUTS = {"reader": "python:conformance.codec.reader:FrameReader", "hand": "sim"}
 _BUDGET = re.compile(r"\s*(\d+(?:\.\d+)?)\s*([smh]?)\s*")
 _UNIT_S = {"": 1, "s": 1, "m": 60, "h": 3600}
 

@@ -59,12 +59,11 @@ class FuzzItem(pytest.Item):
     def _config(self) -> Any:
         from conformance.adapters.spec import parse_options
         from conformance.fuzz.campaign import DEFAULT_IUT, CampaignConfig
-        from conformance.fuzz.inputs import parse_budget
+        from conformance.fuzz.inputs import TARGET_IUTS, parse_budget
 
         o = self.config.getoption
         target = o("dex3_fuzz")
-        iut = o("dex3_fuzz_iut") or {"reader": "python:conformance.codec.reader:FrameReader",
-                                     "hand": "sim"}.get(target, DEFAULT_IUT)
+        iut = o("dex3_fuzz_iut") or TARGET_IUTS.get(target, DEFAULT_IUT)
         mode, base = o("dex3_fuzz_mode"), o("dex3_fuzz_seed")
         seed = (base or 0) + self.shard if base is not None or mode == "ci" else None
         budget = o("dex3_fuzz_budget")
