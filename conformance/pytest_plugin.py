@@ -25,8 +25,9 @@ pytest_plugins = ["conformance.fuzz.pytest_fuzz"]
 def pytest_addoption(parser: pytest.Parser) -> None:
     g = parser.getgroup("dex3", "Dex3-1 conformance suite")
     g.addoption("--dex3-iut", default=None, metavar="SPEC", help="run the conformance checks against this IUT")
-    g.addoption("--dex3-profile", default="dex3", help="scaling profile name or TOML path")
-    g.addoption("--dex3-side", default="left", choices=["left", "right"])
+    g.addoption("--dex3-profile", default=None, help="scaling profile name or TOML path (default dex3)")
+    g.addoption("--dex3-side", default=None, choices=["left", "right"],
+                help="hand side (default: the dds: spec's side=, else left)")
     g.addoption("--dex3-accept", action="append", default=[], metavar="VARIANT")
     g.addoption("--dex3-role", action="append", default=[], help="only checks of this role (repeatable)")
     g.addoption("--dex3-max-examples", type=int, default=None)
@@ -106,23 +107,29 @@ def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config
     # tryfirst: the catalogue's items are in the list before -k / -m deselection runs on it.
     if not config.getoption("dex3_iut"):
         return
+    from conformance.errors import SafetyRefusal, UserError
+
     collector = CatalogueCollector.from_parent(session, name="dex3-conformance")
-    items.extend(collector.collect())
+    try:
+        items.extend(collector.collect())
+    except (UserError, SafetyRefusal) as exc:  # the user's options: a usage error, as under `run` (not a traceback)
+        raise pytest.UsageError(f"dex3-conformance: {exc}") from None
 
 
 def _iut(config: pytest.Config) -> tuple[Any, Any]:
     if "iut" not in _STATE:
-        from conformance.adapters.spec import open_iut, parse_options
-        from conformance.suite.results import RunSettings
-
-        settings = RunSettings(iut=config.getoption("dex3_iut"), profile=config.getoption("dex3_profile"),
-                               side=config.getoption("dex3_side"), accepts=tuple(config.getoption("dex3_accept")),
-                               max_examples=config.getoption("dex3_max_examples"),
-                               vectors=config.getoption("dex3_vectors"),
-                               iut_options=parse_options(config.getoption("dex3_iut_opt")))
         from conformance.adapters import sandbox
+        from conformance.adapters.spec import open_iut
+        from conformance.suite.inputs import RunInputs, run_settings
 
-        sandbox.set_policy("off" if config.getoption("dex3_no_sandbox") else "on")
+        # the one path from user input to run settings that `dex3-conformance run` takes (its
+        # options only: the plugin reads no [tool.dex3-conformance] table)
+        o = config.getoption
+        settings, _ = run_settings(RunInputs(
+            iut=o("dex3_iut"), iut_opt=o("dex3_iut_opt"), role=o("dex3_role"), side=o("dex3_side"),
+            profile=o("dex3_profile"), accept=o("dex3_accept"), max_examples=o("dex3_max_examples"),
+            vectors=o("dex3_vectors")))
+        sandbox.set_policy("off" if o("dex3_no_sandbox") else "on")
         _STATE["iut"] = open_iut(settings.iut, **settings.iut_options)
         _STATE["settings"] = settings
     return _STATE["iut"], _STATE["settings"]

@@ -27,33 +27,6 @@ DOC = ROOT / "docs" / "architecture.md"
 #
 # (importer module, imported module): imports from a lower layer to a higher one.
 ALLOWED_UPWARD: dict[tuple[str, str], str] = {
-    # cli-errors: the CLI helpers of adapters/spec.py and the cli.py files inside library packages
-    # move to conformance/cli/ (the library never imports the CLI).
-    ("conformance.adapters.spec", "conformance.cli"): "cli-errors",
-    ("conformance.adapters.cli", "conformance.cli"): "cli-errors",
-    ("conformance.adapters.cli", "conformance.capture"): "cli-errors",
-    ("conformance.adapters.cli", "conformance.capture.replay"): "cli-errors",
-    ("conformance.codec.cli", "conformance.cli"): "cli-errors",
-    ("conformance.checks.cli", "conformance.cli"): "cli-errors",
-    ("conformance.checks.cli", "conformance.adapters.base"): "cli-errors",
-    ("conformance.checks.cli", "conformance.adapters.dds_config"): "cli-errors",
-    ("conformance.checks.cli", "conformance.adapters.sandbox"): "cli-errors",
-    ("conformance.checks.cli", "conformance.adapters.spec"): "cli-errors",
-    ("conformance.checks.cli", "conformance.suite.cases"): "cli-errors",
-    ("conformance.checks.cli", "conformance.suite.config"): "cli-errors",
-    ("conformance.checks.cli", "conformance.suite.oracle"): "cli-errors",
-    ("conformance.checks.cli", "conformance.suite.results"): "cli-errors",
-    ("conformance.checks.cli", "conformance.suite.runner"): "cli-errors",
-    ("conformance.checks.cli", "conformance.suite.select"): "cli-errors",
-    ("conformance.checks.cli", "conformance.report.html"): "cli-errors",
-    ("conformance.checks.cli", "conformance.report.json_report"): "cli-errors",
-    ("conformance.checks.cli", "conformance.report.junit"): "cli-errors",
-    ("conformance.checks.cli", "conformance.report.terminal"): "cli-errors",
-    ("conformance.fuzz.cli", "conformance.cli"): "cli-errors",
-    ("conformance.fuzz.cli", "conformance.report.fuzz_html"): "cli-errors",
-    ("conformance.sim.cli", "conformance.cli"): "cli-errors",
-    ("conformance.sim.bridge_cli", "conformance.cli"): "cli-errors",
-    ("conformance.vectors.cli", "conformance.cli"): "cli-errors",
     # shim-core: the f64 JSON convention of vectors/fmt.py and the oracle's reference variants
     # (suite/oracle.py) move into conformance/shim/.
     ("conformance.adapters.reference", "conformance.vectors.fmt"): "shim-core",
@@ -62,8 +35,6 @@ ALLOWED_UPWARD: dict[tuple[str, str], str] = {
 }
 # Module circles (the modules of one strongly connected component).
 ALLOWED_CIRCLES: dict[frozenset[str], str] = {
-    # cli-errors: iut_error_exit and the sandbox options leave adapters/spec.py for conformance/cli/.
-    frozenset({"conformance.adapters.sandbox", "conformance.adapters.spec", "conformance.cli"}): "cli-errors",
     # facts: fuzz/mutators.py and fuzz/strategies.py become one strategy library (conformance/strategies/).
     frozenset({"conformance.fuzz.mutators", "conformance.fuzz.strategies"}): "facts",
 }

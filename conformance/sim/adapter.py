@@ -40,6 +40,7 @@ from conformance.adapters.reference import ReferenceHandler
 from conformance.adapters.sandbox import sandbox_for_launch
 from conformance.adapters.spec import IutSpecError, reject_unknown
 from conformance.sim.loop import simulated_hand
+from conformance.sim.model import SimConfigError
 from conformance.sim.node import STATE_TOPIC_CHOICES, SimNode
 
 OPTIONS = ("rate", "state_topic", "time_constant", "press_sensors", "domain", "discovery_timeout", "capture",
@@ -199,7 +200,7 @@ def open_sim(body: str, **options: Any) -> Any:
         raise IutSpecError(f"sim: domain must be an integer in 1..232 (never 0, the robot's), not {domain!r}")
     try:
         return SimIut(process=body == "process", **options)
-    except ValueError as exc:
+    except SimConfigError as exc:  # a setting out of range; any other error is the harness's, not the spec's
         raise IutSpecError(f"sim: {exc}") from None
 
 

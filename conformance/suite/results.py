@@ -15,9 +15,10 @@ from conformance.checks.base import CheckContext
 from conformance.checks.catalogue import PARAMS, CheckSpec
 from conformance.checks.verdict import CheckResult, Verdict
 from conformance.codec.scaling import load_profile
+from conformance.errors import UserError
 
 
-class SuiteUsageError(ValueError):
+class SuiteUsageError(UserError):
     """The run was asked for something impossible (bad --case, unknown profile...): exit 2."""
 
 
@@ -40,7 +41,7 @@ class RunSettings:
     def context(self) -> CheckContext:
         try:
             profile = load_profile(self.profile)
-        except ValueError as exc:
+        except UserError as exc:  # the profile's own ProfileError; any other error is a bug, not the user's
             raise SuiteUsageError(str(exc)) from None
         return CheckContext(profile=profile, profile_arg=self.profile, side=self.side, accepts=self.accepts,
                             params=PARAMS)

@@ -1,26 +1,27 @@
 """The ``fuzz`` verb: campaigns, ``fuzz replay ID``, ``fuzz list``; and ``vectors promote ID``.
 
 Exit codes: 0 no finding (replay: the finding no longer reproduces), 1 findings (replay: it still
-reproduces), 2 usage or configuration error, 3 IUT unreachable.
+reproduces), 2 usage or configuration error, 3 IUT unreachable, 4 a bug in the harness.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 
-from conformance.adapters.sandbox import add_arguments as add_sandbox_arguments
-from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_USAGE
+from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_USAGE, add_sandbox_arguments
 
 
 def parse_budget(text: str) -> float:
-    """``30s``, ``5m``, ``2h``, ``90`` (seconds) -> seconds."""
-    m = re.fullmatch(r"\s*(\d+(?:\.\d+)?)\s*([smh]?)\s*", text)
-    if not m:
-        raise argparse.ArgumentTypeError(f"budget must look like 30s, 5m or 2h, not {text!r}")
-    return float(m.group(1)) * {"": 1, "s": 1, "m": 60, "h": 3600}[m.group(2)]
+    """``--budget``/``--shrink-budget``: :func:`conformance.fuzz.inputs.parse_budget`, its error as argparse's."""
+    from conformance.fuzz.inputs import FuzzUsageError
+    from conformance.fuzz.inputs import parse_budget as parse
+
+    try:
+        return parse(text)
+    except FuzzUsageError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -60,7 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--report-html", metavar="PATH", default=None,
                    help="write an HTML summary: cases/s, distinct behaviours and findings over time, every "
                         "finding with its replay command (one offline file)")
-    p.set_defaults(func=_campaign)
+    p.set_defaults(func=_campaign, error_prefix="dex3-conformance fuzz")
     fsub = p.add_subparsers(dest="fuzz_verb", metavar="ACTION")
     r = fsub.add_parser("replay", help="replay one finding over the same transport")
     r.add_argument("id")
@@ -68,23 +69,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--allow-hardware", action="store_true",
                    help="the finding was made on hardware: replay it there (a findings file alone never can)")
     add_sandbox_arguments(r)
-    r.set_defaults(func=_replay)
+    r.set_defaults(func=_replay, error_prefix="dex3-conformance fuzz replay")
     ls = fsub.add_parser("list", help="list the saved findings")
-    ls.set_defaults(func=_list)
+    ls.set_defaults(func=_list, error_prefix="dex3-conformance fuzz list")
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    from conformance.adapters.base import IutUnreachable
-    from conformance.adapters.spec import IutSpecError, iut_error_exit, parse_options
+    """A campaign. The user's errors (a bad option, spec, variant, profile or pairing of options)
+    and an unreachable IUT are raised to ``main``, which reports each by whose fault it is."""
+    from conformance.adapters.spec import parse_options
     from conformance.fuzz.campaign import Campaign, CampaignConfig
     from conformance.fuzz.campaign_base import DEFAULT_IUT
+    from conformance.fuzz.inputs import TARGET_IUTS
 
-    try:
-        opts = parse_options(args.iut_opt)
-    except IutSpecError as exc:
-        return iut_error_exit(exc, "dex3-conformance fuzz")
-    defaults = {"reader": "python:conformance.codec.reader:FrameReader", "hand": "sim"}
-    iut = args.iut or defaults.get(args.target, DEFAULT_IUT)
+    opts = parse_options(args.iut_opt)
+    iut = args.iut or TARGET_IUTS.get(args.target, DEFAULT_IUT)
     if args.engine == "atheris":
         from conformance.fuzz.engine_atheris import run_atheris
 
@@ -94,7 +93,9 @@ def _campaign(args: argparse.Namespace) -> int:
         from conformance.safety import ENVELOPE
 
         print(ENVELOPE.describe(), file=sys.stderr)
-        if args.iut and args.iut.split(":", 1)[0] in ("dds", "serial"):
+        from conformance.suite.inputs import HARDWARE_SCHEMES
+
+        if args.iut and args.iut.split(":", 1)[0] in HARDWARE_SCHEMES:
             opts["allow_hardware"] = True  # the transport's own opt-in (domain 0, a real device)
     cfg = CampaignConfig(iut=iut, iut_options=opts, target=args.target, budget_s=args.budget, cases=args.cases,
                          seed=args.seed, mode=args.mode, findings=args.findings, database=args.db,
@@ -102,15 +103,8 @@ def _campaign(args: argparse.Namespace) -> int:
                          replay_database_only=args.replay_db, hardware=args.allow_hardware,
                          side=args.side, steps=args.steps, shrink_s=args.shrink_budget,
                          accepts=tuple(args.accept), pace_hz=args.pace)
-    try:
-        camp = Campaign(cfg)
-    except ValueError as exc:
-        print(f"dex3-conformance fuzz: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    try:
-        result = camp.run()
-    except (IutSpecError, IutUnreachable) as exc:
-        return iut_error_exit(exc, "dex3-conformance fuzz")
+    camp = Campaign(cfg)
+    result = camp.run()
     if args.report_html:
         from conformance.report import fuzz_html
 
@@ -145,7 +139,7 @@ def _campaign(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     from conformance.adapters.base import IutUnreachable
-    from conformance.adapters.spec import iut_error_exit
+    from conformance.cli import error_exit
     from conformance.fuzz.campaign import replay
     from conformance.fuzz.findings import FindingStore
 
@@ -158,7 +152,7 @@ def _replay(args: argparse.Namespace) -> int:
     try:
         obs = replay(finding, args.iut_override, allow_hardware=args.allow_hardware)
     except IutUnreachable as exc:
-        return iut_error_exit(exc, "dex3-conformance fuzz replay")
+        return error_exit(exc, "dex3-conformance fuzz replay")
     print(finding.summary())
     if obs.flag is None:
         print(f"does not reproduce on {args.iut_override or finding.iut}: the IUT now agrees with the reference")

@@ -11,25 +11,25 @@ from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_USAGE
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("selfcheck", help="recompute the seed's and Unitree's numbers with the reference codec")
-    p.set_defaults(func=_selfcheck)
+    p.set_defaults(func=_selfcheck, error_prefix="error")
 
     p = sub.add_parser("mode", help="explain a mode byte (e.g. 0x93)")
     p.add_argument("byte", help="0..255, decimal or 0x-hex")
     p.add_argument("--direction", choices=["master->motor", "motor->master"], default="master->motor")
-    p.set_defaults(func=_mode)
+    p.set_defaults(func=_mode, error_prefix="error")
 
     p = sub.add_parser("frame", help="decode a 20-byte motor command frame given as hex")
     p.add_argument("hex")
     p.add_argument("--profile", default="dex3", help="scaling profile name or TOML path (default dex3)")
-    p.set_defaults(func=_frame)
+    p.set_defaults(func=_frame, error_prefix="error")
 
     p = sub.add_parser("crc", help="Unitree crc32_core over hex bytes read as little-endian words")
     p.add_argument("hex")
-    p.set_defaults(func=_crc)
+    p.set_defaults(func=_crc, error_prefix="error")
 
     p = sub.add_parser("profile", help="show a scaling profile (built-in name or TOML path)")
     p.add_argument("name", nargs="?", default="dex3")
-    p.set_defaults(func=_profile)
+    p.set_defaults(func=_profile, error_prefix="error")
 
 
 def _selfcheck(args: argparse.Namespace) -> int:
@@ -62,12 +62,16 @@ def _hex(text: str) -> bytes:
 def _frame(args: argparse.Namespace) -> int:
     from conformance.codec.errors import CodecError
     from conformance.codec.frame import decode_frame
-    from conformance.codec.scaling import load_profile
+    from conformance.codec.scaling import ProfileError, load_profile
 
     try:
         data = _hex(args.hex)
+    except ValueError as exc:  # bytes.fromhex: not hex
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
         profile = load_profile(args.profile)
-    except ValueError as exc:
+    except ProfileError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     try:
@@ -93,11 +97,11 @@ def _crc(args: argparse.Namespace) -> int:
 
 
 def _profile(args: argparse.Namespace) -> int:
-    from conformance.codec.scaling import load_profile
+    from conformance.codec.scaling import ProfileError, load_profile
 
     try:
         p = load_profile(args.name)
-    except ValueError as exc:
+    except ProfileError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     d = p.describe()

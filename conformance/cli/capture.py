@@ -10,7 +10,7 @@ from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_USAGE
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from conformance.adapters.spec import add_iut_arguments
+    from conformance.cli import add_iut_arguments
 
     p = sub.add_parser("capture", help="check or replay a capture file (docs/capture.md)")
     verbs = p.add_subparsers(dest="capture_verb", metavar="ACTION", required=True)
@@ -19,13 +19,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("file")
     v.add_argument("--json", action="store_true", help="print the report as JSON")
     v.add_argument("--max-problems", type=int, default=50, help="problems to print (default 50)")
-    v.set_defaults(func=_validate)
+    v.set_defaults(func=_validate, error_prefix="capture")
 
     r = verbs.add_parser("replay", help="send a capture's tx traffic to an IUT and compare the replies")
     r.add_argument("file")
     add_iut_arguments(r, default=None)
     r.add_argument("--max-diffs", type=int, default=20, help="differences to print (default 20)")
-    r.set_defaults(func=_replay)
+    r.set_defaults(func=_replay, error_prefix="capture replay")
 
 
 def _load(path: str):  # -> (header, records, malformed) or None after printing why
@@ -65,8 +65,9 @@ def _validate(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     from conformance.adapters.base import IutFailure, IutUnreachable
-    from conformance.adapters.spec import IutSpecError, iut_error_exit, open_iut_from_args
+    from conformance.adapters.spec import IutSpecError
     from conformance.capture.replay import replay_capture
+    from conformance.cli import error_exit, open_iut_from_args
 
     loaded = _load(args.file)
     if loaded is None:
@@ -77,7 +78,7 @@ def _replay(args: argparse.Namespace) -> int:
     try:
         iut = open_iut_from_args(args)
     except (IutSpecError, IutUnreachable) as exc:
-        return iut_error_exit(exc, "capture replay")
+        return error_exit(exc, "capture replay")
     try:
         report = replay_capture(records, iut)
     except IutFailure as exc:
