@@ -11,6 +11,8 @@ cannot be actuated safely produces no frame at all:
 
 Checks run in that order over the whole command (structure before values), so an invalid mode
 anywhere is reported before a NaN anywhere (docs/iut-protocol.md, ``bridge.cmd_to_frames``).
+The rule is :func:`conformance.hand.command.command_refusal`, shared with the simulated hand;
+negative gains are actuated here (A22: ``BRIDGE_NEGATIVE_GAINS``), refused by a hand.
 
 Values beyond a raw field's range follow the profile: ``dex3`` clamps, a strict profile rejects
 (``range``).
@@ -18,14 +20,13 @@ Values beyond a raw field's range follow the profile: ``dex3`` clamps, a strict 
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from conformance.codec.errors import CodecError, NonFiniteError
 from conformance.codec.frame import MotorCmdFrame
-from conformance.codec.mode import RisMode, StatusClass
+from conformance.codec.mode import RisMode
 from conformance.codec.scaling import ScalingProfile
-from conformance.hand.model import HAND
+from conformance.hand.command import BRIDGE_NEGATIVE_GAINS, command_refusal, mode_byte
 
 
 class BridgeRejected(CodecError):
@@ -36,29 +37,14 @@ class BridgeRejected(CodecError):
         super().__init__(message)
 
 
-def _mode_byte(m: Any) -> int:
-    return m[0] if isinstance(m, (bytes, bytearray)) else int(m)
-
-
 def cmd_to_frame_values(cmd: Any, profile: ScalingProfile, *, status6: str = "refuse",
                         **overrides: str) -> list[MotorCmdFrame]:
     """See :func:`cmd_to_frames`."""
+    refusal = command_refusal(cmd, negative_gains=BRIDGE_NEGATIVE_GAINS, status6=status6)
+    if refusal is not None:
+        raise BridgeRejected(refusal.kind, refusal.message)
     motors = list(cmd.motor_cmd)
-    if len(motors) != HAND.motors:
-        raise BridgeRejected("invalid", f"motor_cmd holds {len(motors)} commands, expected {HAND.motors}")
-    modes = []
-    for i, m in enumerate(motors):
-        mode = RisMode.from_byte(_mode_byte(m.mode))
-        if mode.motor_id != i:
-            raise BridgeRejected("invalid", f"motor_cmd[{i}].mode id is {mode.motor_id}, expected {i}")
-        forwarded = status6 == "forward" and mode.status_class is StatusClass.KNOWN_UNNAMED
-        if mode.status_class is not StatusClass.NAMED and not forwarded:
-            raise BridgeRejected("invalid", f"motor_cmd[{i}].mode status {mode.status} is not LOCK or FOC")
-        modes.append(mode)
-    for i, m in enumerate(motors):
-        for name in ("q", "dq", "tau", "kp", "kd"):
-            if not math.isfinite(getattr(m, name)):
-                raise BridgeRejected("nan", f"motor_cmd[{i}].{name} is not finite")
+    modes = [RisMode.from_byte(mode_byte(m.mode)) for m in motors]
     out = []
     for i, (m, mode) in enumerate(zip(motors, modes)):
         try:

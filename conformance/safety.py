@@ -19,24 +19,19 @@ Values and reasons (docs/fuzzing.md):
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from typing import Any
 
 from conformance.codec.layout import STATUS_NAMES
 from conformance.codec.mode import RisMode
+from conformance.data.checks_toml import PARAMS
 from conformance.hand.model import HAND, limits
 
 FLOAT_FIELDS = ("q", "dq", "tau", "kp", "kd")
 
 
 def _catalogue_envelope() -> dict[str, float]:
-    try:
-        text = resources.files("conformance.data").joinpath("checks.toml").read_text("utf-8")
-        return dict(tomllib.loads(text).get("params", {}).get("envelope", {}))
-    except (OSError, tomllib.TOMLDecodeError):
-        return {}
+    return dict(PARAMS.get("envelope", {}))
 
 
 @dataclass(frozen=True)

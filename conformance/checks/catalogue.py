@@ -8,11 +8,12 @@ reorders the catalogue.
 from __future__ import annotations
 
 import re
-import tomllib
 from collections.abc import Iterable
 from dataclasses import dataclass
-from importlib import resources
 from typing import Any
+
+from conformance.data.checks_toml import CHECKS_TOML
+from conformance.data.checks_toml import PARAMS as PARAMS  # the catalogue's [params], read there once
 
 ROLES = ("codec", "bridge", "controller", "hand")
 LEVELS = ("MUST", "SHOULD")
@@ -61,9 +62,8 @@ class CheckSpec:
         return {self.id, self.area, self.role, self.level, self.kind, self.clause, *self.needs}
 
 
-def _load() -> tuple[tuple[CheckSpec, ...], dict[str, Any]]:
-    text = resources.files("conformance.data").joinpath("checks.toml").read_text("utf-8")
-    data = tomllib.loads(text)
+def _load() -> tuple[CheckSpec, ...]:
+    data = CHECKS_TOML
     out: list[CheckSpec] = []
     for entry in data.get("check", []):
         spec = CheckSpec(
@@ -87,10 +87,10 @@ def _load() -> tuple[tuple[CheckSpec, ...], dict[str, Any]]:
     dup = {i for i in ids if ids.count(i) > 1}
     if dup:
         raise CatalogueError(f"duplicate check ids: {sorted(dup)}")
-    return tuple(out), data.get("params", {})
+    return tuple(out)
 
 
-CATALOGUE, PARAMS = _load()
+CATALOGUE = _load()  # PARAMS: checks.toml [params], from conformance.data.checks_toml
 _BY_ID = {c.id: c for c in CATALOGUE}
 
 

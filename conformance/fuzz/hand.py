@@ -5,7 +5,7 @@ it publishes and their timestamps. Pure: times are integers (ns of one monotonic
 time just before the write) and the states it received (with the time they were taken). It keeps
 a model of each motor (docs/dds.md, "The simulated hand"; docs/protocol.md P-BRIDGE-2, P-STATE-3,
 P-MODE-4, P-TIMEOUT-1, A13) and returns a :class:`Violation` for the first state that contradicts
-it. Command acceptance is the reference hand's rule (``conformance.sim.model.command_problem``: 7
+it. Command acceptance is the one rule (``conformance.hand.command.command_refusal``, a hand: 7
 motors, id == index, status LOCK/FOC, finite floats, kp, kd >= 0); a rejected command changes the
 model in nothing, not even the timeout timers.
 
@@ -38,27 +38,20 @@ until the timeout must have been reported (:meth:`HandJudge.hold_until`).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from typing import Any
 
 from conformance.checks.roles.common import Motion
+from conformance.codec.mode import RisMode, Status
+from conformance.data.checks_toml import PARAMS
+from conformance.hand.command import HAND_NEGATIVE_GAINS, command_refusal, mode_byte
 from conformance.hand.model import HAND, PressureClass, classify_pressure, limits
 
 NS = 1_000_000_000
-STATUS_LOCK, STATUS_FOC = 0, 1
+STATUS_LOCK, STATUS_FOC = Status.LOCK, Status.FOC
 
 
-def _catalogue_params() -> dict[str, Any]:
-    try:
-        text = resources.files("conformance.data").joinpath("checks.toml").read_text("utf-8")
-        return dict(tomllib.loads(text).get("params", {}))
-    except (OSError, tomllib.TOMLDecodeError):
-        return {}
-
-
-_PARAMS = _catalogue_params()
+_PARAMS = PARAMS
 TIMEOUT_S = float(_PARAMS.get("timing", {}).get("timeout_s", 1.0))  # seed: "Default 1s timeout"
 TOLERANCE_S = float(_PARAMS.get("timing", {}).get("timeout_tolerance_s", 0.25))  # A13: report within 1.25 s
 Q_TOLERANCE = float(_PARAMS.get("envelope", {}).get("q_tolerance", 0.01))
@@ -98,10 +91,10 @@ class MotorModel:
 
 
 def command_problem(cmd: Any) -> str | None:
-    """Why the hand must refuse HandCmd_ ``cmd`` (reference dataclass), or None."""
-    from conformance.sim.model import command_problem as reference_rule
-
-    return reference_rule(cmd)
+    """Why the hand must refuse HandCmd_ ``cmd`` (reference dataclass), or None: the one rule
+    (``conformance.hand.command``) with a hand's A22 choice, as the simulated hand applies it."""
+    refusal = command_refusal(cmd, negative_gains=HAND_NEGATIVE_GAINS)
+    return None if refusal is None else refusal.message
 
 
 class HandJudge:
@@ -166,8 +159,8 @@ class HandJudge:
         self.invalid_since_valid = 0
         self.last_accepted = t
         for i, (m, c) in enumerate(zip(self.motors, cmd.motor_cmd, strict=True)):
-            mode = int(c.mode) & 0xFF
-            bit, status = bool(mode & 0x80), (mode >> 4) & 0x07
+            mode = RisMode.from_byte(mode_byte(c.mode))
+            bit, status = bool(mode.timeout), mode.status
             timed_out = m.armed and m.armed_at is not None and t >= m.armed_at + self.timeout
             if timed_out and bit:
                 continue  # "needs control bit 0 to clear": still timed out, not driven
@@ -222,16 +215,17 @@ class HandJudge:
 
     def _motor(self, i: int, s: Any, t: int, ev: dict[str, Any]) -> Violation | None:
         m = self.motors[i]
-        mode = int(s.mode) & 0xFF
+        rm = RisMode.from_byte(mode_byte(s.mode))
+        mode = rm.byte
         ev = {**ev, "motor": i, "mode": f"0x{mode:02x}", "q": s.q}
-        if mode & 0x0F != i:
-            return Violation("mode-id", "differential", f"motor_state[{i}].mode 0x{mode:02x} has id {mode & 0x0F}", ev)
-        status = (mode >> 4) & 0x07
+        if rm.motor_id != i:
+            return Violation("mode-id", "differential", f"motor_state[{i}].mode 0x{mode:02x} has id {rm.motor_id}", ev)
+        status = rm.status
         if status != m.status:
             return Violation("mode-status", "differential",
                              f"motor_state[{i}].mode 0x{mode:02x} reports status {status}; the last accepted "
                              f"command gave status {m.status}", ev)
-        bit = bool(mode & 0x80)
+        bit = bool(rm.timeout)
         if not m.armed:
             if bit:
                 return Violation("timeout-unarmed", "differential",

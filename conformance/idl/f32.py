@@ -9,6 +9,9 @@ ordinary exact widening.
 
 Callers may rely on: ``f32_bits(f32_from_bits(b)) == b`` for every 32-bit pattern b, and
 ``to_f32`` being the identity on values that came from ``f32_from_bits``.
+
+This module is the one home of float32 rounding, stepping and bit casts in the package
+(tests/test_one_home.py holds every other module to it).
 """
 
 import math
@@ -16,6 +19,7 @@ import struct
 
 _F64_EXP_MASK = 0x7FF0000000000000
 _F32_QUIET = 0x00400000
+_F32 = struct.Struct("<f")
 
 
 def f32_from_bits(bits: int) -> float:
@@ -53,3 +57,47 @@ def to_f32(value: float) -> float:
 def same_f32(a: float, b: float) -> bool:
     """True when a and b are the same float32 bit pattern (NaN == NaN only if bits agree)."""
     return f32_bits(a) == f32_bits(b)
+
+
+def to_f32_finite(value: float) -> float:
+    """A finite ``value`` rounded to float32: the fast path for hot loops (a NaN comes back
+    quietened, which is why :func:`to_f32` is the general one). ``OverflowError`` beyond range."""
+    return _F32.unpack(_F32.pack(value))[0]
+
+
+def to_f32_or_inf(value: float) -> float:
+    """``value`` as a float32 field carries it: rounded, and beyond float32 range +-inf."""
+    try:
+        return to_f32(value)
+    except OverflowError:
+        return math.copysign(math.inf, value)
+
+
+F32_MAX = f32_from_bits(0x7F7FFFFF)
+F32_DENORMAL_MIN = f32_from_bits(0x00000001)
+F32_NORMAL_MIN = f32_from_bits(0x00800000)
+
+
+def f32_step(value: float, up: bool) -> float:
+    """The float32 next to float32 ``value``, upward or downward (from zero: +-the least denormal)."""
+    if value == 0:
+        return F32_DENORMAL_MIN if up else -F32_DENORMAL_MIN
+    bits = f32_bits(value)
+    return f32_from_bits(bits + 1 if (value > 0) == up else bits - 1)
+
+
+def f32_up(value: float) -> float:
+    """The smallest float32 >= ``value``."""
+    f = to_f32(value)
+    return f if f >= value else f32_step(f, True)
+
+
+def f32_down(value: float) -> float:
+    """The largest float32 <= ``value``."""
+    f = to_f32(value)
+    return f if f <= value else f32_step(f, False)
+
+
+def f32_inside(lo: float, hi: float) -> tuple[float, float]:
+    """The smallest and largest float32 values inside [lo, hi]."""
+    return f32_up(lo), f32_down(hi)

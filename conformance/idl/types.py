@@ -18,19 +18,21 @@ from dataclasses import dataclass
 from cyclonedds.idl import IdlStruct, types
 from cyclonedds.idl import annotations as annotate
 
+from conformance.codec.mode import RisMode, Status
+from conformance.hand.model import HAND
 from conformance.idl.f32 import to_f32
 
 # Prefix for ``typename=``: cyclonedds-python writes the dots as ``::`` on the wire.
 TYPENAME_PREFIX = "unitree_hg.msg.dds_."
 
-#: Motor commands / motor states of one Dex3-1 hand (seed: 7 DoF).
-MOTOR_COUNT = 7
+#: Motor commands / motor states of one Dex3-1 hand (seed: 7 DoF; declared in hand.toml).
+MOTOR_COUNT = HAND.motors
 #: Pressure sensors per hand as the Python SDK sizes them (the C++ example uses 9).
 DEFAULT_PRESS_SENSOR_COUNT = 7
 
-#: RIS_Mode status values (seed): bits 4-6 of the mode byte.
-STATUS_LOCK = 0
-STATUS_FOC = 1
+#: RIS_Mode status values (seed): bits 4-6 of the mode byte (the one enum: codec.mode.Status).
+STATUS_LOCK = Status.LOCK
+STATUS_FOC = Status.FOC
 
 
 @dataclass
@@ -113,12 +115,9 @@ def wire_type_name(cls: type[IdlStruct]) -> str:
 
 
 def ris_mode(motor_id: int, status: int = STATUS_FOC, timeout: bool = False) -> int:
-    """The RIS_Mode byte: id in bits 0-3, status in bits 4-6, timeout in bit 7 (seed)."""
-    if not 0 <= motor_id <= 15:
-        raise ValueError(f"motor id {motor_id} outside 0..15")
-    if not 0 <= status <= 7:
-        raise ValueError(f"status {status} outside 0..7")
-    return (motor_id & 0x0F) | ((status & 0x07) << 4) | (0x80 if timeout else 0)
+    """The RIS_Mode byte: id in bits 0-3, status in bits 4-6, timeout in bit 7 (seed); a field
+    out of range raises ``FieldRangeError`` (a ``ValueError``)."""
+    return RisMode(motor_id, status, int(bool(timeout))).byte
 
 
 def _f32(name: str, value: float) -> float:

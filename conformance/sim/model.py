@@ -36,13 +36,14 @@ Behaviour (docs/dds.md, "The simulated hand"; what callers and the hand-role che
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any, NamedTuple
 
+from conformance.codec.mode import RisMode, Status
+from conformance.hand.command import HAND_NEGATIVE_GAINS, command_refusal, mode_byte
 from conformance.hand.model import HAND, limits
-from conformance.idl.f32 import f32_bits, f32_from_bits, to_f32
+from conformance.idl.f32 import F32_MAX, f32_inside, to_f32_finite
 from conformance.idl.types import (
     HandState_,
     IMUState_,
@@ -51,7 +52,7 @@ from conformance.idl.types import (
 )
 
 NS = 1_000_000_000
-STATUS_LOCK, STATUS_FOC = 0, 1
+STATUS_LOCK, STATUS_FOC = Status.LOCK, Status.FOC
 _POWER_A = 0.30000001192092896  # 0.3 as a float32
 # IMU at rest (quaternion w x y z, gyroscope, accelerometer, rpy, temperature), then power_v, power_a,
 # system_v, device_v, error[2], reserve[2]: constant, in wire order.
@@ -112,23 +113,8 @@ class HandSim:
     last_rejection: str = ""
 
 
-_F32 = struct.Struct("<f")
-
-
-def _f32(x: float) -> float:
-    """A finite value rounded to float32 (faster than ``to_f32``, which also keeps NaN payloads)."""
-    return _F32.unpack(_F32.pack(x))[0]
-
-
-@lru_cache(maxsize=64)
-def _bounds32(lo: float, hi: float) -> tuple[float, float]:
-    """The float32 values nearest to lo and hi that still lie inside [lo, hi]."""
-    lo32, hi32 = to_f32(lo), to_f32(hi)
-    if lo32 < lo:
-        lo32 = f32_from_bits(f32_bits(lo32) + (1 if lo32 > 0 else -1))
-    if hi32 > hi:
-        hi32 = f32_from_bits(f32_bits(hi32) + (-1 if hi32 > 0 else 1))
-    return lo32, hi32
+_f32 = to_f32_finite  # finite values only in the 1 kHz loop
+_bounds32 = lru_cache(maxsize=64)(f32_inside)
 
 
 def _inside(x: float, lo: float, hi: float) -> float:
@@ -144,22 +130,10 @@ def initial_state(params: SimParams, t_ns: int = 0) -> HandSim:
 
 
 def command_problem(cmd: Any) -> str | None:
-    """Why a HandCmd_ (the reference dataclass) must not actuate anything, or None if it may."""
-    motors = getattr(cmd, "motor_cmd", None)
-    if motors is None or len(motors) != HAND.motors:
-        return f"{0 if motors is None else len(motors)} motor commands, not {HAND.motors}"
-    for i, m in enumerate(motors):
-        mode = int(m.mode) & 0xFF
-        if mode & 0x0F != i:
-            return f"motor_cmd[{i}].mode 0x{mode:02x} has id {mode & 0x0F}"
-        if (mode >> 4) & 0x07 not in (STATUS_LOCK, STATUS_FOC):
-            return f"motor_cmd[{i}].mode 0x{mode:02x} has status {(mode >> 4) & 0x07} (not LOCK/FOC)"
-        for f in ("q", "dq", "tau", "kp", "kd"):
-            if not math.isfinite(getattr(m, f)):
-                return f"motor_cmd[{i}].{f} is not finite"
-        if m.kp < 0 or m.kd < 0:
-            return f"motor_cmd[{i}] has a negative gain"
-    return None
+    """Why a HandCmd_ (the reference dataclass) must not actuate anything, or None if it may
+    (:func:`conformance.hand.command.command_refusal`, a hand's choice for A22: refuse)."""
+    refusal = command_refusal(cmd, negative_gains=HAND_NEGATIVE_GAINS)
+    return None if refusal is None else refusal.message
 
 
 def _advance_motor(m: MotorSim, t0: int, t1: int, params: SimParams, lo: float, hi: float) -> MotorSim:
@@ -205,8 +179,8 @@ def apply_command(state: HandSim, cmd: Any, t_ns: int, params: SimParams) -> Han
     lo, hi = limits(params.side)
     motors = []
     for i, (m, c) in enumerate(zip(state.motors, cmd.motor_cmd)):
-        mode = int(c.mode) & 0xFF
-        timeout_bit, status = bool(mode & 0x80), (mode >> 4) & 0x07
+        mode = RisMode.from_byte(mode_byte(c.mode))
+        timeout_bit, status = bool(mode.timeout), mode.status
         if m.timed_out and timeout_bit:
             motors.append(m)  # "needs control bit 0 to clear": still timed out, not driven
             continue
@@ -231,18 +205,17 @@ def pressure_cells(sensor: int, closure_value: float) -> list[float]:
             for n in range(12)]
 
 
-_F32_MAX = 3.4028234663852886e38
 
 
 def _tau_est(m: MotorSim) -> float:
     if m.target is None:
         return 0.0
     tau = m.kp * (m.target - m.q) + m.kd * (m.dq_des - m.dq) + m.tau
-    return _f32(min(max(tau, -_F32_MAX), _F32_MAX))
+    return _f32(min(max(tau, -F32_MAX), F32_MAX))
 
 
 def _mode(i: int, m: MotorSim) -> int:
-    return i | (m.status << 4) | (0x80 if m.timed_out else 0)
+    return RisMode(i, m.status, int(m.timed_out)).byte
 
 
 @lru_cache(maxsize=16)
