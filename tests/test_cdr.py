@@ -10,7 +10,7 @@ from conformance.idl import cdr, legacy, types
 from conformance.idl.cdr import CdrError
 from conformance.idl.compare import bitwise_equal, first_difference
 from conformance.idl.f32 import f32_bits, f32_from_bits
-from conformance.idl.strategies import messages
+from conformance.strategies.messages import messages
 
 SNAN = 0x7F800001
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -6,14 +6,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conformance.codec import load_profile
-from conformance.fuzz import strategies as S
 from conformance.fuzz.cases import Case
 from conformance.fuzz.expand import perturb, pools
 from conformance.safety import ENVELOPE
+from conformance.strategies import messages as SM
+from conformance.strategies import values as SV
 
 P = load_profile("dex3")
-ANY_CMD = st.one_of(S.hand_cmds(P), S.hand_cmds(P, value=S.physical_boundary), S.hand_cmds(P, value=S.physical_any),
-                    S.hand_cmds_invalid(P).map(lambda t: t[0]))
+ANY_CMD = st.one_of(SM.hand_cmds(P), SM.hand_cmds(P, value=SV.physical_boundary), SM.hand_cmds(P, value=SV.physical_any),
+                    SM.hand_cmds_invalid(P).map(lambda t: t[0]))
 
 
 @settings(max_examples=150)

@@ -5,8 +5,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from conformance.codec import FrameCrcError, FrameError, decode_frame
-from conformance.fuzz import mutators as M
-from conformance.fuzz.strategies import frames
+from conformance.strategies import mutators as M
+from conformance.strategies.frames import frames
 
 
 @given(frames(), M.mutations_st())

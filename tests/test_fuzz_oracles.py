@@ -8,9 +8,9 @@ from conformance.adapters.reference import ReferenceHandler
 from conformance.codec import CodecError, MotorCmdFrame, RisMode, decode_frame
 from conformance.codec.reader import FrameReader
 from conformance.fuzz.cases import Case, StreamCase
-from conformance.fuzz.mutators import Mutation, mutation_case
 from conformance.fuzz.oracles import FindingClass
 from conformance.fuzz.targets import CodecTarget, ReaderTarget
+from conformance.strategies.mutators import Mutation, mutation_case
 
 GOOD = MotorCmdFrame(RisMode(1, 1, 0), 10, 20, 30, 40, 50).encode()
 

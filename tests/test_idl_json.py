@@ -12,7 +12,7 @@ from conformance.idl import jsonmap, legacy, types
 from conformance.idl.compare import bitwise_equal
 from conformance.idl.f32 import f32_bits, f32_from_bits
 from conformance.idl.jsonmap import JsonMappingError
-from conformance.idl.strategies import messages
+from conformance.strategies.messages import messages
 
 SETTINGS = settings(max_examples=150, deadline=None)
 

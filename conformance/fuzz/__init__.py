@@ -2,8 +2,8 @@
 
 Layers, each a small module:
 
-- :mod:`~conformance.fuzz.strategies`: Hypothesis strategies read from the codec's declarations;
-- :mod:`~conformance.fuzz.mutators`: byte-level mutations of frames and streams, in two CRC classes;
+- :mod:`conformance.strategies` (below this package, shared with the checks): Hypothesis
+  strategies read from the declarations, and byte-level mutations of frames and streams;
 - :mod:`~conformance.fuzz.oracles`: the finding classes and the judge of one case;
 - :mod:`~conformance.fuzz.findings`: shrunk, saved, replayable findings;
 - :mod:`~conformance.fuzz.campaign`: budgets, progress, example databases, settings profiles;

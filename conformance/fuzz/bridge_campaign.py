@@ -1,7 +1,7 @@
 """A ``--target bridge`` campaign on a bridge program (``dds:role=bridge`` or ``sim:bridge``).
 
 The generation is the shim-op bridge target's: each Hypothesis example draws a HandCmd_ request
-(valid, boundary, invalid by count, mode or NaN/inf; ``conformance.fuzz.strategies``) and a seed,
+(valid, boundary, invalid by count, mode or NaN/inf; ``conformance.strategies``) and a seed,
 and :func:`~conformance.fuzz.expand.expand` makes a batch of variants of it; a quarter of the
 examples draw a valid command whose batch is turned into raw CDR instead (:func:`malformed_cdr`: a sequence length that lies, a
 truncated sequence, trailing bytes, the legacy layout, another encapsulation, flipped bytes).
@@ -36,7 +36,8 @@ from conformance.fuzz.cases import Case
 from conformance.fuzz.expand import expand
 from conformance.fuzz.findings import Finding
 from conformance.fuzz.oracles import Flag
-from conformance.fuzz.strategies import hand_cmds, profile_arg, target_requests
+from conformance.strategies.messages import hand_cmds
+from conformance.strategies.requests import profile_arg, target_requests
 
 CDR_SHARE = 0.25  # of the drawn examples: their batch is written as malformed raw CDR
 

@@ -35,11 +35,11 @@ from conformance.fuzz.cases import Case, StreamCase
 from conformance.fuzz.database import KeepingDatabase, open_database
 from conformance.fuzz.expand import expand, expand_stream, pools
 from conformance.fuzz.findings import Finding, FindingStore
-from conformance.fuzz.mutators import mutated_streams
 from conformance.fuzz.oracles import FindingClass
 from conformance.fuzz.profiles import profile as settings_profile
-from conformance.fuzz.strategies import target_requests
 from conformance.fuzz.targets import CodecTarget, Observation, ReaderTarget
+from conformance.strategies.mutators import mutated_streams
+from conformance.strategies.requests import target_requests
 
 TARGETS = ("codec", "bridge", "reader", "hand")
 DEFAULT_IUT = "python:conformance.adapters.reference:ReferenceHandler"

@@ -92,7 +92,7 @@ def request_seed_corpus(folder: Path) -> Path:
 
 def reader_chunks(data: bytes) -> tuple[bytes, ...]:
     """How a reader input is read: byte 0 says how many of the next bytes are cut offsets."""
-    from conformance.fuzz.mutators import split
+    from conformance.strategies.mutators import split
 
     return split(data[1:], list(data[1: 1 + data[0] % 8])) if data else ()
 

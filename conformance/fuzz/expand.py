@@ -20,9 +20,9 @@ from conformance.codec.layout import MODE_BITS, RAW_FIELDS, raw_range
 from conformance.codec.mode import RisMode
 from conformance.codec.scaling import PHYSICAL_NAMES, ScalingProfile
 from conformance.fuzz.cases import Case, StreamCase
-from conformance.fuzz.mutators import CRC_CLASSES, apply_all, mutation_case, random_mutations, split
-from conformance.fuzz.strategies import F32_DENORMAL_MIN, F32_MAX, json_float, to_f32_or_inf
-from conformance.idl.f32 import f32_from_bits
+from conformance.idl.f32 import F32_DENORMAL_MIN, F32_MAX, f32_from_bits, to_f32_or_inf
+from conformance.strategies.mutators import CRC_CLASSES, apply_all, mutation_case, random_mutations, split
+from conformance.strategies.values import json_float
 
 _INT_RANGES: dict[str, tuple[int, int]] = {
     "motor_id": (0, MODE_BITS["id"].max), "status": (0, MODE_BITS["status"].max),

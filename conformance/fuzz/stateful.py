@@ -30,12 +30,12 @@ from hypothesis.stateful import RuleBasedStateMachine, invariant, rule
 from conformance.adapters.base import IutError, IutFailure
 from conformance.adapters.reference import ReferenceHandler
 from conformance.codec.scaling import load_profile
-from conformance.fuzz.strategies import (
-    _hand_cmd_json,
-    _motor_json,
-    f32_inside,
+from conformance.idl.f32 import f32_inside
+from conformance.strategies.messages import (
+    hand_cmd_json,
     hand_cmds,
     hand_cmds_invalid,
+    motor_cmd_json,
 )
 
 PROFILE = load_profile("dex3")
@@ -143,11 +143,11 @@ def hand_commands(side: str = "left", timeout: bool | None = None) -> st.SearchS
             "tau": st.floats(*b["tau"], width=32),
             "kp": st.sampled_from([0.0, 1.5]) | st.floats(*b["kp"], width=32),
             "kd": st.sampled_from([0.0, 0.1]) | st.floats(*b["kd"], width=32)})
-        return st.builds(lambda s, t, v: _motor_json(RisMode(i, s, t).byte, v), st.sampled_from([0, 1]), bit, values)
+        return st.builds(lambda s, t, v: motor_cmd_json(RisMode(i, s, t).byte, v), st.sampled_from([0, 1]), bit, values)
 
     def with_bits(pattern: str) -> st.SearchStrategy[dict[str, Any]]:
         bit = {"all": st.just(1), "none": st.just(0)}.get(pattern, st.integers(0, 1))
-        return st.tuples(*[motor(i, bit) for i in range(HAND.motors)]).map(lambda ms: _hand_cmd_json(list(ms)))
+        return st.tuples(*[motor(i, bit) for i in range(HAND.motors)]).map(lambda ms: hand_cmd_json(list(ms)))
 
     if timeout is not None:
         return with_bits("all" if timeout else "none")

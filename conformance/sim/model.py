@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from functools import lru_cache
+from functools import cache, lru_cache
 from typing import Any, NamedTuple
 
 from conformance.codec.mode import RisMode, Status
@@ -214,8 +214,13 @@ def _tau_est(m: MotorSim) -> float:
     return _f32(min(max(tau, -F32_MAX), F32_MAX))
 
 
+@cache
+def _mode_of(i: int, status: int, timed_out: bool) -> int:
+    return RisMode(i, status, int(timed_out)).byte
+
+
 def _mode(i: int, m: MotorSim) -> int:
-    return RisMode(i, m.status, int(m.timed_out)).byte
+    return _mode_of(i, m.status, m.timed_out)
 
 
 @lru_cache(maxsize=16)

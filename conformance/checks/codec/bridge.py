@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from conformance.checks import status6, strategies
+from conformance.checks import status6
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
 from conformance.checks.verdict import Judgement, Outcome, Verdict
 from conformance.codec.mode import RisMode
 from conformance.hand.model import limits
+from conformance.strategies import messages
 
 
 def bridge_diagnosis(expected: list[str], got: Any, side: str) -> str | None:
@@ -59,7 +60,7 @@ class _Bridge(CodecCheck):
 @codec_check("BRIDGE-001")
 class ValidCommands(_Bridge):
     def strategy(self, ctx: CheckContext) -> Any:
-        return strategies.valid_hand_cmds(limits(ctx.side)).map(
+        return messages.valid_hand_cmds(limits(ctx.side)).map(
             lambda c: {"profile": ctx.profile_arg, "hand_cmd": c})
 
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from conformance.checks import strategies
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
 from conformance.checks.compare import diff
 from conformance.checks.verdict import Judgement, Outcome, Verdict
+from conformance.strategies import messages
 
 
 def legacy_hand_state_hex(state: dict[str, Any]) -> str | None:
@@ -75,7 +75,7 @@ class HandCmdEncode(_Encode):
         return legacy_hand_cmd_hex(msg)
 
     def strategy(self, ctx: CheckContext) -> Any:
-        return strategies.hand_cmds().map(lambda m: {"hand_cmd": m})
+        return messages.any_hand_cmds().map(lambda m: {"hand_cmd": m})
 
 
 def _hand_cmd_cdr(msg: dict[str, Any]) -> dict[str, str]:
@@ -95,7 +95,7 @@ class HandCmdDecode(_Decode):
     op = "hand_cmd.decode"
 
     def strategy(self, ctx: CheckContext) -> Any:
-        return strategies.hand_cmds().map(_hand_cmd_cdr)
+        return messages.any_hand_cmds().map(_hand_cmd_cdr)
 
 
 @codec_check("CDR-003")
@@ -108,7 +108,7 @@ class HandStateEncode(_Encode):
         return legacy_hand_state_hex(msg)
 
     def strategy(self, ctx: CheckContext) -> Any:
-        return strategies.hand_states().map(lambda m: {"hand_state": m})
+        return messages.any_hand_states().map(lambda m: {"hand_state": m})
 
 
 @codec_check("CDR-004")
@@ -117,7 +117,7 @@ class HandStateDecode(_Decode):
     batch = 3
 
     def strategy(self, ctx: CheckContext) -> Any:
-        return strategies.hand_states().map(_hand_state_cdr)
+        return messages.any_hand_states().map(_hand_state_cdr)
 
 
 @codec_check("CDR-005")

@@ -7,10 +7,10 @@ from typing import Any
 
 import crcmod
 
-from conformance.checks import strategies
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
 from conformance.checks.verdict import Judgement, Outcome
 from conformance.codec.crc import POLY, crc32_bytes, crc32_mpeg2
+from conformance.strategies import requests
 
 _init0 = crcmod.mkCrcFun(POLY | (1 << 32), initCrc=0, rev=False, xorOut=0)
 
@@ -56,7 +56,7 @@ class Differential(_Crc):
     batch = 16
 
     def strategy(self, ctx: CheckContext) -> Any:
-        return strategies.crc_data()
+        return requests.crc_data()
 
 
 @codec_check("CRC-003")

@@ -6,7 +6,6 @@ import struct
 import zlib
 from typing import Any
 
-from conformance.checks import strategies
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
 from conformance.checks.codec.crc import _init0
 from conformance.checks.verdict import Judgement, Outcome
@@ -14,6 +13,7 @@ from conformance.codec.crc import crc32_bytes
 from conformance.codec.frame import MotorCmdFrame
 from conformance.codec.layout import RAW_FIELDS, STRUCT, raw_range
 from conformance.codec.mode import RisMode
+from conformance.strategies import requests
 
 _BIG = struct.Struct(">" + STRUCT.format.lstrip("<"))
 
@@ -93,7 +93,7 @@ class _Decode(CodecCheck):
 @codec_check("FRAME-001")
 class EncodeDifferential(_Encode):
     def strategy(self, ctx: CheckContext) -> Any:
-        return strategies.frame_fields()
+        return requests.frame_fields()
 
 
 def _extremes() -> list[Case]:
@@ -118,7 +118,7 @@ class EncodeExtremes(_Encode):
 @codec_check("FRAME-003")
 class DecodeDifferential(_Decode):
     def strategy(self, ctx: CheckContext) -> Any:
-        return strategies.valid_frames()
+        return requests.valid_frames()
 
 
 def _sample_frames() -> list[bytes]:

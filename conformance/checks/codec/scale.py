@@ -5,12 +5,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from conformance.checks import strategies
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
 from conformance.checks.verdict import Outcome
 from conformance.codec.errors import CodecError
 from conformance.codec.layout import RAW_FIELDS
 from conformance.codec.scaling import ROUNDING_MODES, ScalingProfile
+from conformance.strategies import requests
 
 _PHYS = ("tau", "dq", "q", "kp", "kd")
 
@@ -73,7 +73,7 @@ def _zeros(ctx: CheckContext, **vals: float) -> dict[str, Any]:
 @codec_check("SCALE-001")
 class ToRawInside(_ToRaw):
     def strategy(self, ctx: CheckContext) -> Any:
-        return strategies.physical_inside(ctx.profile, ctx.profile_arg)
+        return requests.physical_inside(ctx.profile, ctx.profile_arg)
 
 
 def _exact_half(profile: ScalingProfile, raw: str, k: int) -> float:
@@ -106,7 +106,7 @@ class ToRawRounding(_ToRaw):
 @codec_check("SCALE-003")
 class ToRawSaturation(_ToRaw):
     def strategy(self, ctx: CheckContext) -> Any:
-        return strategies.physical_beyond(ctx.profile, ctx.profile_arg)
+        return requests.physical_beyond(ctx.profile, ctx.profile_arg)
 
 
 @codec_check("SCALE-004")
@@ -121,7 +121,7 @@ class FromRaw(CodecCheck):
     floats = "ulp4"
 
     def strategy(self, ctx: CheckContext) -> Any:
-        return strategies.raw_values().map(lambda d: {"profile": ctx.profile_arg, **d})
+        return requests.raw_args().map(lambda d: {"profile": ctx.profile_arg, **d})
 
 
 @codec_check("SCALE-006")

@@ -27,8 +27,8 @@ from hypothesis import strategies as st
 
 from conformance.codec.frame import frame_crc
 from conformance.codec.layout import CRC_SPAN, FIELDS, FRAME_LENGTH, HEADER
-from conformance.fuzz.cases import Case, StreamCase
-from conformance.fuzz.strategies import frames
+from conformance.fuzz.cases import Case, StreamCase  # TODO(lead): Case's home moves with the shim package
+from conformance.strategies.frames import frames
 
 CRC_CLASSES = ("recomputed", "stale")
 OPERATORS = ("bitflip", "insert", "delete", "truncate", "header", "concat", "set", "crcxor")
