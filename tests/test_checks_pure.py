@@ -16,7 +16,7 @@ from conformance.checks.codec.crc import crc_diagnosis
 from conformance.checks.codec.frame import frame_diagnosis
 from conformance.checks.codec.mode import mode_diagnosis
 from conformance.checks.codec.scale import scale_diagnosis
-from conformance.checks.compare import diff, diff_values
+from conformance.checks.compare import diff
 from conformance.checks.observation import (
     AnnouncedType,
     Observation,
@@ -28,6 +28,7 @@ from conformance.checks.verdict import Outcome
 from conformance.codec.crc import crc32_bytes
 from conformance.codec.scaling import load_profile
 from conformance.hand.model import cmd_topic, state_topics
+from conformance.idl.jsondiff import diff_values
 from conformance.idl.reference_ids import load_reference_ids
 
 CTX = CheckContext(profile=load_profile("dex3"), params=PARAMS)

@@ -147,8 +147,11 @@ def _perturb_cmd(cmd: dict[str, Any], rng: random.Random, p: Pools) -> dict[str,
     i = rng.randrange(len(motors))
     m = dict(motors[i])
     if r < 0.25:
-        m["mode"] = rng.choice((rng.randrange(256), (m.get("mode", 0) & 0x0F) | (rng.randrange(8) << 4)
-                                | (rng.randrange(2) << 7), m.get("mode", 0) ^ 0x80))
+        old = RisMode.from_byte(m.get("mode", 0))
+        m["mode"] = rng.choice((rng.randrange(256),
+                                RisMode(old.motor_id, rng.randrange(MODE_BITS["status"].max + 1),
+                                        rng.randrange(MODE_BITS["timeout"].max + 1)).byte,
+                                RisMode(old.motor_id, old.status, 1 - old.timeout).byte))
     else:
         key = rng.choice([k for k in m if k in p.floats] or ["q"])
         m[key] = json_float(to_f32_or_inf(p.float_value(key, rng)))

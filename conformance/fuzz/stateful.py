@@ -29,6 +29,7 @@ from hypothesis.stateful import RuleBasedStateMachine, invariant, rule
 
 from conformance.adapters.base import IutError, IutFailure
 from conformance.adapters.reference import ReferenceHandler
+from conformance.codec.mode import RisMode
 from conformance.codec.scaling import load_profile
 from conformance.idl.f32 import f32_inside
 from conformance.strategies.messages import (
@@ -81,7 +82,7 @@ def bridge_machine(open_iut: Any) -> type[RuleBasedStateMachine]:
                 return
             self.frames = got
             self.last_cmd_at = self.now
-            self.armed = all(m["mode"] >> 7 & 1 for m in cmd["motor_cmd"])
+            self.armed = all(RisMode.from_byte(m["mode"]).timeout for m in cmd["motor_cmd"])
 
         @rule(cmd=hand_cmds(PROFILE), dt=st.floats(0.0005, 0.05))
         def valid(self, cmd: dict[str, Any], dt: float) -> None:
@@ -132,7 +133,6 @@ def hand_commands(side: str = "left", timeout: bool | None = None) -> st.SearchS
     """HandCmd_ (JSON mapping) a hand must accept, inside the safety envelope of conformance.safety
     (q inside the joint limits less the margin, kp 0..5, kd 0..1, |dq| <= 2, |tau| <= 2): 7 motors,
     ids in order, LOCK or FOC, timeout bits all set, all clear or mixed (``timeout`` forces them)."""
-    from conformance.codec.mode import RisMode
     from conformance.hand.model import HAND
     from conformance.safety import ENVELOPE
 

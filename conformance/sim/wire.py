@@ -16,6 +16,7 @@ from __future__ import annotations
 import struct
 from itertools import chain
 
+from conformance.hand.model import HAND
 from conformance.idl.types import HandState_
 
 _HEADER = b"\x00\x01\x00\x00"  # CDR_LE, options 0
@@ -27,7 +28,7 @@ _TAIL = "4f3f3f3fh2x4f2I2I"  # imu (54 bytes), 2 padding bytes, power_v..device_
 class StatePacker:
     """Packs HandState_ messages with ``motors`` motor states and ``sensors`` pressure sensors."""
 
-    def __init__(self, motors: int = 7, sensors: int = 9) -> None:
+    def __init__(self, motors: int = HAND.motors, sensors: int = HAND.pressure_sensors) -> None:
         self.motors, self.sensors = motors, sensors
         self._struct = struct.Struct("<I" + _MOTOR * motors + "I" + _SENSOR * sensors + _TAIL)
 

@@ -17,6 +17,7 @@ from typing import Any
 from conformance.adapters.base import Reply
 from conformance.bridge import BridgeRejected, cmd_to_frames
 from conformance.codec.layout import RAW_FIELDS
+from conformance.codec.mode import RisMode
 from conformance.codec.scaling import (
     PHYSICAL_NAMES,
     ROUNDING_MODES,
@@ -28,12 +29,13 @@ from conformance.codec.scaling import (
 from conformance.hand.model import HAND
 from conformance.idl import hand_cmd_from_json, hand_cmd_to_json
 from conformance.idl.f32 import f32_from_bits, to_f32
+from conformance.idl.jsondiff import same_json
 from conformance.idl.layout import layout_of
 from conformance.idl.types import HandCmd_
 from conformance.vectors import profile_info
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import IutCase, Mismatch, Problem, Skipped, expect_error, result_of
-from conformance.vectors.dds_file import message_schema, same_json
+from conformance.vectors.dds_file import message_schema
 from conformance.vectors.spec import FileSpec, GroupSpec, Note, TestSpec
 
 ALGORITHM = "dex3-bridge"
@@ -152,22 +154,22 @@ def _valid_cases(p: ScalingProfile) -> list[tuple[str, str, Message, list[str]]]
     out = [
         ("zeros", "seven FOC commands (0x10 + i), every value zero", _seven(), []),
         ("unitree rotate", "Unitree's rotate example: mode 0x90 + i, q 0.3, kp 0.5, kd 0.1",
-         _cmd([_motor(i, 0x90 + i, q=_f32(0.3), kp=_f32(0.5), kd=_f32(0.1)) for i in range(7)]), ["UnitreeExample"]),
+         _cmd([_motor(i, 0x90 + i, q=_f32(0.3), kp=_f32(0.5), kd=_f32(0.1)) for i in range(HAND.motors)]), ["UnitreeExample"]),
         ("unitree grip", "Unitree's grip example: mid-range q per joint, kp 1.5, kd 0.1",
-         _cmd([_motor(i, q=_f32((lo[i] + hi[i]) / 2), kp=_f32(1.5), kd=_f32(0.1)) for i in range(7)]),
+         _cmd([_motor(i, q=_f32((lo[i] + hi[i]) / 2), kp=_f32(1.5), kd=_f32(0.1)) for i in range(HAND.motors)]),
          ["UnitreeExample", "MotorOrder"]),
         ("unitree stop", "Unitree's stop: mode 0x90 + i, every value zero",
-         _cmd([_motor(i, 0x90 + i) for i in range(7)]), ["UnitreeExample", "ModeByte"]),
-        ("lock", "LOCK status (0x00 + i)", _cmd([_motor(i, 0x00 + i) for i in range(7)]), ["ModeByte"]),
-        ("lock timeout", "LOCK status with the timeout bit (0x80 + i)", _cmd([_motor(i, 0x80 + i) for i in range(7)]),
+         _cmd([_motor(i, 0x90 + i) for i in range(HAND.motors)]), ["UnitreeExample", "ModeByte"]),
+        ("lock", "LOCK status (0x00 + i)", _cmd([_motor(i, 0x00 + i) for i in range(HAND.motors)]), ["ModeByte"]),
+        ("lock timeout", "LOCK status with the timeout bit (0x80 + i)", _cmd([_motor(i, 0x80 + i) for i in range(HAND.motors)]),
          ["ModeByte"]),
         ("reserve", "reserve fields set: 0xffffffff per motor, [1, 2, 3, 0xffffffff] per command",
-         _cmd([_motor(i, reserve=0xFFFFFFFF, q=_f32(0.1)) for i in range(7)], [1, 2, 3, 0xFFFFFFFF]),
+         _cmd([_motor(i, reserve=0xFFFFFFFF, q=_f32(0.1)) for i in range(HAND.motors)], [1, 2, 3, 0xFFFFFFFF]),
          ["ReserveIgnored"]),
     ]
     # Distinct small values per motor and field: a permutation or a field swap changes a frame.
     order = []
-    for i in range(7):
+    for i in range(HAND.motors):
         vals = {}
         for k, name in enumerate(VALUE_ORDER):
             field = next(f for f in RAW_FIELDS if PHYSICAL_NAMES[f] == name)
@@ -208,7 +210,7 @@ def _valid_cases(p: ScalingProfile) -> list[tuple[str, str, Message, list[str]]]
 
 
 def _invalid_cases() -> list[tuple[str, str, Message, list[str]]]:
-    zeros = [_motor(i) for i in range(7)]
+    zeros = [_motor(i) for i in range(HAND.motors)]
     nan = "f32:7fc00000"
     out = [
         ("count 0", "motor_cmd empty", _cmd([]), ["MotorCount"]),
@@ -217,16 +219,17 @@ def _invalid_cases() -> list[tuple[str, str, Message, list[str]]]:
         ("count 8", "eight motor commands (the eighth with id 7)", _cmd(zeros + [_motor(7)]), ["MotorCount"]),
         ("count 6 bad mode", "six commands, motor 2 with id 3: the count is reported first",
          _cmd([_motor(i, 0x13 if i == 2 else None) for i in range(6)]), ["MotorCount", "CheckOrder"]),
-        ("id 3 at 4", "motor 4 carries id 3", _cmd([_motor(i, 0x13 if i == 4 else None) for i in range(7)]),
+        ("id 3 at 4", "motor 4 carries id 3", _cmd([_motor(i, 0x13 if i == 4 else None) for i in range(HAND.motors)]),
          ["ModeId"]),
         ("id broadcast at 0", "motor 0 carries the broadcast id 15",
-         _cmd([_motor(i, 0x1F if i == 0 else None) for i in range(7)]), ["ModeId"]),
+         _cmd([_motor(i, 0x1F if i == 0 else None) for i in range(HAND.motors)]), ["ModeId"]),
         ("ids swapped", "motors 5 and 6 swapped (ids 6, 5)",
-         _cmd([_motor(i, {5: 0x16, 6: 0x15}.get(i)) for i in range(7)]), ["ModeId"]),
+         _cmd([_motor(i, {5: 0x16, 6: 0x15}.get(i)) for i in range(HAND.motors)]), ["ModeId"]),
     ]
     for status in range(2, 8):
         out.append((f"status {status}", f"motor 2 with status {status}",
-                    _cmd([_motor(i, (status << 4) | i if i == 2 else None) for i in range(7)]), ["ModeStatus"]))
+                    _cmd([_motor(i, RisMode(i, status, 0).byte if i == 2 else None) for i in range(HAND.motors)]),
+                    ["ModeStatus"]))
     for i, name, value, what in ((0, "q", nan, "quiet NaN"), (1, "dq", "inf", "+infinity"),
                                  (6, "tau", "-inf", "-infinity"), (4, "kp", "f32:7f800001", "signalling NaN"),
                                  (5, "kd", "f32:ffc00000", "negative quiet NaN"),

@@ -26,9 +26,10 @@ from conformance.idl import (
 )
 from conformance.idl.cdr import encode
 from conformance.idl.f32 import to_f32
+from conformance.idl.jsondiff import diff_values, same_json
 from conformance.idl.layout import Array, Node, Prim, Seq, layout_of
 from conformance.idl.legacy import make_legacy_hand_cmd, make_legacy_hand_state
-from conformance.idl.types import HandCmd_, HandState_
+from conformance.idl.types import DEFAULT_PRESS_SENSOR_COUNT, HandCmd_, HandState_
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import (
     IutCase,
@@ -105,21 +106,21 @@ def _cmd(motors: list[Message], reserve: list[int] | None = None) -> Message:
 
 def _grip() -> Message:
     lo, hi = HAND.sides["left"].q_min, HAND.sides["left"].q_max
-    return _cmd([_motor(i, 0x10 + i, q=_num((lo[i] + hi[i]) / 2), kp=_num(1.5), kd=_num(0.1)) for i in range(7)])
+    return _cmd([_motor(i, 0x10 + i, q=_num((lo[i] + hi[i]) / 2), kp=_num(1.5), kd=_num(0.1)) for i in range(HAND.motors)])
 
 
-def _specials(patterns: list[str], per_motor: int = 5, motors: int = 7) -> list[list[str]]:
+def _specials(patterns: list[str], per_motor: int = 5, motors: int = HAND.motors) -> list[list[str]]:
     flat = [patterns[k % len(patterns)] for k in range(per_motor * motors)]
     return [flat[i * per_motor:(i + 1) * per_motor] for i in range(motors)]
 
 
 def _cmd_valid() -> list[tuple[str, str, Message, list[str]]]:
-    rotate = _cmd([_motor(i, 0x90 + i, q=_num(0.3), kp=_num(0.5), kd=_num(0.1)) for i in range(7)])
-    stop = _cmd([_motor(i, 0x90 + i) for i in range(7)])
+    rotate = _cmd([_motor(i, 0x90 + i, q=_num(0.3), kp=_num(0.5), kd=_num(0.1)) for i in range(HAND.motors)])
+    stop = _cmd([_motor(i, 0x90 + i) for i in range(HAND.motors)])
     extreme = _cmd([_motor(i, 0x10 + i, *map(_f, v)) for i, v in enumerate(_specials(EXTREMES))])
     nans = _cmd([_motor(i, 0x10 + i, *map(_f, v)) for i, v in enumerate(_specials(NANS))])
     long_seq = _cmd([_motor(i, 0x10 + i % 16, q=_num(i / 64), kp=_num(0.5), kd=_num(0.01 * i)) for i in range(64)])
-    ints = _cmd([_motor(i, 0xFF, reserve=0xFFFFFFFF) for i in range(7)], [0xFFFFFFFF, 0, 0x80000000, 1])
+    ints = _cmd([_motor(i, 0xFF, reserve=0xFFFFFFFF) for i in range(HAND.motors)], [0xFFFFFFFF, 0, 0x80000000, 1])
     return [
         ("cmd grip", "Unitree's grip example, left hand: q mid-range, kp 1.5, kd 0.1 (220 bytes)", _grip(),
          ["UnitreeExample"]),
@@ -165,20 +166,21 @@ def _state(motors: list[Message], press: list[Message], imu: Message | None = No
 def _state_valid() -> list[tuple[str, str, Message, list[str]]]:
     q7 = [_num(x) for x in (0.1, 0.2, 0.9, -0.5, -0.8, -0.4, -1.0)]
     readings = [100000.0, 30000.0, 123456.0, 250000.0] * 3
-    typical = _state([_mstate(i, q7[i]) for i in range(7)], [_press(readings) for _ in range(7)])
-    cpp = _state([_mstate(i, q7[i]) for i in range(7)], [_press(readings) for _ in range(9)])
+    motors = [_mstate(i, q7[i]) for i in range(HAND.motors)]
+    typical = _state(motors, [_press(readings) for _ in range(DEFAULT_PRESS_SENSOR_COUNT)])
+    cpp = _state([_mstate(i, q7[i]) for i in range(HAND.motors)], [_press(readings) for _ in range(HAND.pressure_sensors)])
     ext = [_f(b) for b in EXTREMES]
     extreme = _state([_mstate(i, _f(EXTREMES[i]), dq=_f(EXTREMES[i + 1]), ddq=_f(EXTREMES[i + 2]),
-                              tau_est=_f(EXTREMES[i + 3]), vol=_f(EXTREMES[i + 4])) for i in range(7)],
+                              tau_est=_f(EXTREMES[i + 3]), vol=_f(EXTREMES[i + 4])) for i in range(HAND.motors)],
                      [_press(ext, list(reversed(ext)))],
                      _imu(quaternion=ext[:4], gyroscope=ext[4:7], accelerometer=ext[7:10], rpy=ext[9:12]),
                      volts=[_f(b) for b in EXTREMES[:4]])
     nan = [_f(b) for b in NANS]
-    nans = _state([_mstate(i, _f(NANS[i]), vol=_f(NANS[-1 - i])) for i in range(7)],
+    nans = _state([_mstate(i, _f(NANS[i]), vol=_f(NANS[-1 - i])) for i in range(HAND.motors)],
                   [_press((nan * 2)[:12], (nan * 2)[1:13])], _imu(quaternion=nan[:4], rpy=nan[4:7]),
                   volts=[_f(b) for b in NANS[:4]])
     ints = _state([_mstate(i, temperature=[-32768, 32767], sensor=[0xFFFFFFFF, 0], motorstate=0xFFFFFFFF,
-                           reserve=[0xFFFFFFFF] * 4, mode=0xFF) for i in range(7)],
+                           reserve=[0xFFFFFFFF] * 4, mode=0xFF) for i in range(HAND.motors)],
                   [_press(lost=0xFFFFFFFF, reserve=0xFFFFFFFF)], _imu(temperature=-32768),
                   error=[0xFFFFFFFF, 0x80000000], reserve=[1, 0xFFFFFFFF])
     long_seq = _state([_mstate(i, _num(i / 64)) for i in range(64)], [_press(readings) for _ in range(64)])
@@ -188,7 +190,7 @@ def _state_valid() -> list[tuple[str, str, Message, list[str]]]:
         ("state cpp 7+9", "7 motor states and 9 sensor arrays (1428 bytes, the C++ example's SENSOR_MAX)", cpp,
          ["UnitreeExample"]),
         ("state empty", "No motor states, no sensor arrays", _state([], []), ["EmptySequence"]),
-        ("state motors only", "7 motor states, no sensor arrays", _state([_mstate(i) for i in range(7)], []),
+        ("state motors only", "7 motor states, no sensor arrays", _state([_mstate(i) for i in range(HAND.motors)], []),
          ["EmptySequence"]),
         ("state long 64+64", "64 motor states and 64 sensor arrays", long_seq, ["LongSequence"]),
         ("state extreme floats", "float32 extremes in motor, pressure, IMU and power fields", extreme,
@@ -322,7 +324,7 @@ class CdrKind:
                 return
             got = result_of(r[0]).get(self.msg)
             if not same_json(got, message):
-                raise Mismatch(f"decodes to another message: {first_difference(got, message)}")
+                raise Mismatch(f"decodes to another message: {diff_values(message, got, floats='bits', extra_keys=False)}")
         return judge
 
     def _judge_both(self, message: Message, cdr: str) -> Callable[[list[Reply]], None]:
@@ -359,45 +361,6 @@ def _first_byte(a: Any, b: str) -> int:
     return -1
 
 
-def _same_number(a: Any, b: Any) -> bool:
-    if isinstance(a, bool) or isinstance(b, bool):
-        return a is b
-    if isinstance(a, int) and isinstance(b, int):
-        return a == b
-    return struct.pack(">d", float(a)) == struct.pack(">d", float(b))
-
-
-def same_json(a: Any, b: Any) -> bool:
-    """Equality of JSON values where numbers compare by their double's bits (so -0.0 != 0.0)."""
-    return first_difference(a, b) is None
-
-
-def first_difference(a: Any, b: Any, path: str = "") -> str | None:
-    """Where ``a`` first differs from ``b`` (e.g. ``motor_cmd[3].kp: 0.5 != 1.5``), or None."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        if a.keys() != b.keys():
-            return f"{path or '.'}: fields {sorted(a)} != {sorted(b)}"
-        for k in b:
-            d = first_difference(a[k], b[k], f"{path}.{k}" if path else k)
-            if d:
-                return d
-        return None
-    if isinstance(a, list) and isinstance(b, list):
-        if len(a) != len(b):
-            return f"{path}: {len(a)} elements != {len(b)}"
-        for i, (x, y) in enumerate(zip(a, b)):
-            d = first_difference(x, y, f"{path}[{i}]")
-            if d:
-                return d
-        return None
-    numbers = (int, float)
-    if isinstance(a, numbers) and isinstance(b, numbers) and not isinstance(a, bool) and not isinstance(b, bool):
-        ok = _same_number(a, b)
-    else:
-        ok = type(a) is type(b) and a == b
-    return None if ok else f"{path}: {a!r} != {b!r}"
-
-
 _CMD_HEADER = [
     "HandCmd_ (unitree_hg::msg::dds_, @final) as XCDR1 little endian: 'cdr' is the complete serialized sample,",
     "encapsulation header 00 01 00 00 included, alignment counted from the byte after it, padding zero.",
@@ -419,7 +382,7 @@ def _state_padding(good: bytes) -> int:
 
 
 HAND_CMD = CdrKind("hand_cmd", encode_hand_cmd, decode_hand_cmd, hand_cmd_to_json, hand_cmd_from_json, _cmd_valid,
-                   lambda: encode(make_legacy_hand_cmd(q=[_grip()["motor_cmd"][i]["q"] for i in range(7)],
+                   lambda: encode(make_legacy_hand_cmd(q=[_grip()["motor_cmd"][i]["q"] for i in range(HAND.motors)],
                                                        kp=1.5, kd=0.1)),
                    _cmd_padding, _CMD_HEADER)
 HAND_STATE = CdrKind("hand_state", encode_hand_state, decode_hand_state, hand_state_to_json, hand_state_from_json,

@@ -11,6 +11,7 @@ from conformance.codec.errors import FrameError, ReservedByteError
 from conformance.codec.frame import MotorCmdFrame, decode_frame
 from conformance.codec.layout import FIELDS, RAW_FIELDS, raw_range
 from conformance.codec.mode import RisMode
+from conformance.hand.model import HAND
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import (
     IutCase,
@@ -111,7 +112,7 @@ def _valid_tests() -> list[TestSpec]:
                       "Every raw field at its maximum, mode 0xff", ["Extreme", "ModeByte"]))
     out.append(_valid("sample", SAMPLE, "The sample frame (see the BitFlip tests)", []))
     for timeout in (0, 1):
-        for i in range(7):
+        for i in range(HAND.motors):
             f = MotorCmdFrame(RisMode(i, 1, timeout), 0, 0, 0, 0, 0)
             out.append(_valid(f"unitree mode {f.mode.byte:02x}", f,
                               f"Unitree {'stop' if timeout else 'command'} frame for motor {i}", ["UnitreeCommand"]))

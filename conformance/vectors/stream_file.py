@@ -18,6 +18,7 @@ from conformance.codec.frame import MotorCmdFrame
 from conformance.codec.layout import FRAME_LENGTH, HEADER
 from conformance.codec.mode import RisMode
 from conformance.codec.reader import Discarded, FrameEvent, FrameReader
+from conformance.hand.model import HAND
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import IutCase, Mismatch, Problem, problems_per_test
 from conformance.vectors.frame_file import BURST_BASE, BURSTS
@@ -71,7 +72,7 @@ def _with_crc(body16: bytes) -> bytes:
 
 
 def _streams() -> list[tuple[str, str, bytes, list[str]]]:
-    f = [_frame(i) for i in range(7)]
+    f = [_frame(i) for i in range(HAND.motors)]
     sample = _frame(2, tor_des=1234, spd_des=-77, pos_des=5215, k_pos=640, k_spd=-3)
     bad19 = bytearray(_broken(f[0]))
     bad19[19] = 0xFE

@@ -9,7 +9,7 @@ from conformance.checks import status6
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
 from conformance.checks.verdict import Judgement, Outcome, Verdict
 from conformance.codec.mode import RisMode
-from conformance.hand.model import limits
+from conformance.hand.model import HAND, limits
 from conformance.strategies import messages
 
 
@@ -72,7 +72,7 @@ class InvalidCommands(_Bridge):
     ``--accept status6=...`` pins one (``conformance.checks.status6``)."""
 
     def cases(self, ctx: CheckContext) -> list[Case]:
-        ok = [_motor(i, kp=0.5, kd=0.1) for i in range(7)]
+        ok = [_motor(i, kp=0.5, kd=0.1) for i in range(HAND.motors)]
         out = [Case(f"{n}-motors", _cmd(ctx, [_motor(i) for i in range(n)])) for n in (0, 1, 6, 8)]
         out.append(Case("id-not-index", _cmd(ctx, ok[:3] + [_motor(4)] + ok[4:])))
         out.append(Case("broadcast-id", _cmd(ctx, ok[:2] + [dict(_motor(2), mode=0x1F)] + ok[3:])))
@@ -124,7 +124,7 @@ class SeedDemos(_Bridge):
         mid = [(a + b) / 2 for a, b in zip(lo, hi)]
         amp = [(b - a) / 2 for a, b in zip(lo, hi)]
         rotate = [_motor(i, timeout=1, kp=0.5, kd=0.1,
-                         q=mid[i] + amp[i] * math.sin(5000 / 20000.0 * math.pi)) for i in range(7)]
-        grip = [_motor(i, kp=1.5, kd=0.1, q=mid[i]) for i in range(7)]
-        stop = [_motor(i, timeout=1) for i in range(7)]
+                         q=mid[i] + amp[i] * math.sin(5000 / 20000.0 * math.pi)) for i in range(HAND.motors)]
+        grip = [_motor(i, kp=1.5, kd=0.1, q=mid[i]) for i in range(HAND.motors)]
+        stop = [_motor(i, timeout=1) for i in range(HAND.motors)]
         return [Case("rotate", _cmd(ctx, rotate)), Case("grip", _cmd(ctx, grip)), Case("stop", _cmd(ctx, stop))]

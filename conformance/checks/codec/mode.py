@@ -7,14 +7,17 @@ from typing import Any
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
 from conformance.checks.verdict import Judgement, Outcome
 from conformance.codec.layout import MODE_BITS
+from conformance.codec.mode import RisMode
+from conformance.hand.model import HAND
 
 
 def mode_diagnosis(fields: dict[str, Any], got: int) -> str | None:
     """Name the packing bug a wrong mode byte shows, if it is a known one."""
     i, s, t = fields.get("motor_id", 0), fields.get("status", 0), fields.get("timeout", 0)
-    if t and got == (i | s << 4):
+    if t and got == RisMode(i, s, 0).byte:
         return "timeout bit dropped"
-    if got in ((i << 4 | s | t << 7) & 0xFF, (i << 4 | s) & 0xFF):
+    # The layout of a buggy packer, modelled on purpose (not RisMode's):
+    if got in ((i << 4 | s | t << 7) & 0xFF, (i << 4 | s) & 0xFF):  # one-home: a wrong layout, modelled
         return "id and status nibbles swapped (id packed into the high nibble)"
     return None
 
@@ -43,7 +46,7 @@ class SeedDemoModes(_Pack):
 
     def cases(self, ctx: CheckContext) -> list[Case]:
         return [Case(f"motor{i}-timeout{t}", {"motor_id": i, "status": 1, "timeout": t})
-                for t in (0, 1) for i in range(7)]
+                for t in (0, 1) for i in range(HAND.motors)]
 
 
 @codec_check("MODE-002")
@@ -62,7 +65,7 @@ class UnpackAll(CodecCheck):
     def diagnose(self, args: dict[str, Any], expected: Outcome, got: Outcome, ctx: CheckContext) -> str | None:
         if got.ok and expected.ok:
             e, g = expected.result, got.result
-            if g.get("motor_id") == e["status"] and g.get("status") == e["motor_id"] & 7:  # type: ignore[index,union-attr]
+            if g.get("motor_id") == e["status"] and g.get("status") == e["motor_id"] & MODE_BITS["status"].max:  # type: ignore[index,union-attr]
                 return "id and status nibbles swapped"
             if g.get("timeout") == 0 and e["timeout"] == 1:  # type: ignore[index,union-attr]
                 return "timeout bit dropped"

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 from itertools import pairwise
 from typing import Any
 
-from conformance.checks.compare import as_float
 from conformance.checks.observation import ObservationVerdict, Sample
+from conformance.idl.jsondiff import as_float
 
 
 def rate(samples: list[Sample]) -> dict[str, Any]:

@@ -14,6 +14,10 @@ from typing import Any
 
 from conformance.checks.base import CheckContext, observation_check
 from conformance.checks.observation import Observation, ObservationVerdict, WireFrame
+from conformance.codec.layout import FIELD_BY_NAME
+from conformance.codec.mode import RisMode
+
+_MODE_AT = FIELD_BY_NAME["mode"].offset
 
 
 def _reference(obs: Observation, ctx: CheckContext) -> list[list[str] | None]:
@@ -76,7 +80,7 @@ def _discard_diagnosis(obs: Observation, ctx: CheckContext, k: int, want: list[s
         same = [p for p in framed if p[:16].hex() in fields]
         if same and len(same) == len(framed):
             earlier = _earlier_crcs(obs, ctx, k)
-            stale = [(p[2] & 0x0F, earlier[p[16:].hex()]) for p in same if p[16:].hex() in earlier]
+            stale = [(RisMode.from_byte(p[_MODE_AT]).motor_id, earlier[p[16:].hex()]) for p in same if p[16:].hex() in earlier]
             if stale and len(stale) == len(same):
                 whose = sorted({f"motor {m}: {src}" for m, src in stale})
                 return (f"stale CRC: {len(same)} frame(s) carry the reference's fields with the CRC word of an earlier "
