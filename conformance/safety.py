@@ -87,10 +87,9 @@ class Envelope:
             m = motors[i] if i < len(motors) else {}
             b = self.bounds(side, i)
             mode = m.get("mode") if isinstance(m.get("mode"), int) and 0 <= m["mode"] <= 255 else 0
-            status = (mode >> 4) & 0x7
-            if status not in STATUS_NAMES.values():
-                status = STATUS_NAMES["LOCK"]
-            safe = {"mode": RisMode(i, status, mode >> 7 & 1).byte}
+            given = RisMode.from_byte(mode)
+            status = given.status if given.status in STATUS_NAMES.values() else STATUS_NAMES["LOCK"]
+            safe = {"mode": RisMode(i, status, given.timeout).byte}
             for k in FLOAT_FIELDS:
                 lo, hi = b[k]
                 try:

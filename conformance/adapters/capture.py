@@ -18,6 +18,8 @@ from typing import IO, Any
 
 from conformance import __version__
 
+#: The capture format's name and the version this writer produces: the one home of both
+#: (``conformance.capture.format`` reads them from here).
 FORMAT = "dex3-conformance-capture"
 FORMAT_VERSION = 1
 

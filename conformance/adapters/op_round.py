@@ -8,12 +8,14 @@ from __future__ import annotations
 
 from typing import Any
 
+from conformance.hand.model import HAND
+
 Request = tuple[str, dict[str, Any]]
 
 
 def _hand_cmd() -> dict[str, Any]:
     motors = [{"mode": 0x10 + i, "q": 0.25 * i, "dq": 0.0, "tau": 0.0, "kp": 1.5, "kd": 0.1, "reserve": 0}
-              for i in range(7)]
+              for i in range(HAND.motors)]
     return {"motor_cmd": motors, "reserve": [0, 0, 0, 4294967295]}
 
 

@@ -8,8 +8,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-FORMAT = "dex3-conformance-capture"
-SUPPORTED_VERSIONS = (1,)
+from conformance.adapters.capture import FORMAT
+
+SUPPORTED_VERSIONS = (1,)  # every format_version this reader understands (the writer's among them)
 DIRECTIONS = ("tx", "rx", "event")
 PAYLOADS = ("hex", "json", "text")
 

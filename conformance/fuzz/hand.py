@@ -132,7 +132,7 @@ class HandJudge:
             return None
         until = None
         for m, c in zip(self.motors, cmd.motor_cmd, strict=True):
-            if not (int(c.mode) & 0x80 and m.armed and m.armed_at is not None):
+            if not (RisMode.from_byte(mode_byte(c.mode)).timeout and m.armed and m.armed_at is not None):
                 continue
             due = m.armed_at + self.timeout
             if due - round(GUARD_BEFORE_S * NS) <= now < due + round(GUARD_AFTER_S * NS):

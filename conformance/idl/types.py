@@ -28,7 +28,7 @@ TYPENAME_PREFIX = "unitree_hg.msg.dds_."
 #: Motor commands / motor states of one Dex3-1 hand (seed: 7 DoF; declared in hand.toml).
 MOTOR_COUNT = HAND.motors
 #: Pressure sensors per hand as the Python SDK sizes them (the C++ example uses 9).
-DEFAULT_PRESS_SENSOR_COUNT = 7
+DEFAULT_PRESS_SENSOR_COUNT = 7  # one-home: the Python SDK's size, not hand.toml's (SENSOR_MAX 9)
 
 #: RIS_Mode status values (seed): bits 4-6 of the mode byte (the one enum: codec.mode.Status).
 STATUS_LOCK = Status.LOCK
@@ -120,7 +120,7 @@ def ris_mode(motor_id: int, status: int = STATUS_FOC, timeout: bool = False) -> 
     return RisMode(motor_id, status, int(bool(timeout))).byte
 
 
-def _f32(name: str, value: float) -> float:
+def _checked_f32(name: str, value: float) -> float:
     try:
         return to_f32(float(value))
     except OverflowError:
@@ -130,8 +130,8 @@ def _f32(name: str, value: float) -> float:
 def _per_motor(name: str, value: float | Sequence[float], count: int) -> list[float]:
     # A scalar applies to every motor; a sequence must give one value per motor.
     if isinstance(value, (int, float)):
-        return [_f32(name, value)] * count
-    values = [_f32(name, v) for v in value]
+        return [_checked_f32(name, value)] * count
+    values = [_checked_f32(name, v) for v in value]
     if len(values) != count:
         raise ValueError(f"{name}: expected {count} values, got {len(values)}")
     return values
@@ -203,7 +203,7 @@ def make_hand_state(
         motor_state=[make_motor_state(i, qs[i]) for i in range(motors)],
         press_sensor_state=[make_press_sensor_state() for _ in range(press_sensors)],
         imu_state=make_imu_state(),
-        power_v=_f32("power_v", power_v), power_a=_f32("power_a", power_a),
-        system_v=_f32("system_v", system_v), device_v=_f32("device_v", device_v),
+        power_v=_checked_f32("power_v", power_v), power_a=_checked_f32("power_a", power_a),
+        system_v=_checked_f32("system_v", system_v), device_v=_checked_f32("device_v", device_v),
         error=[0, 0], reserve=[0, 0],
     )

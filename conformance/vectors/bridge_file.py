@@ -84,9 +84,6 @@ def file_name(profile: str) -> str:
 
 # -- commands -------------------------------------------------------------------------------
 
-def _f32(x: float) -> float:
-    return to_f32(x)
-
 
 def _motor(i: int, mode: int | None = None, reserve: int = 0, **values: Any) -> Message:
     m: Message = {"mode": 0x10 + i if mode is None else mode}
@@ -123,12 +120,12 @@ def _half_counts(p: ScalingProfile, field: str) -> list[float]:
         target = k + 0.5
         if target > p.fields[field].max or k % 2 in found:
             continue
-        x = _f32(target / s)
+        x = to_f32(target / s)
         for _ in range(4):
             if x * s == target:
                 found[k % 2] = x
                 break
-            x = _f32(math.nextafter(x, math.inf))
+            x = to_f32(math.nextafter(x, math.inf))
     return [found[k] for k in sorted(found)]
 
 
@@ -136,7 +133,7 @@ def _above_count(p: ScalingProfile, field: str) -> float | None:
     """A float32 whose product lies strictly between k + 1/2 and k + 1 counts (k a few counts), in range."""
     s = p.scale(field)
     for k in (3, 1, 0):
-        x = _f32((k + 0.75) / s)
+        x = to_f32((k + 0.75) / s)
         prod = x * s
         if k + 0.5 < prod < k + 1 and k + 1 <= p.fields[field].max:
             return x
@@ -146,7 +143,7 @@ def _above_count(p: ScalingProfile, field: str) -> float | None:
 def _beyond(p: ScalingProfile, field: str) -> float:
     """A float32 far beyond the field's raw maximum (twice it), or the largest float32."""
     x = 2.0 * (p.fields[field].max + 1) / p.scale(field)
-    return _f32(x) if abs(x) < 3.4e38 else f32_from_bits(0x7F7FFFFF)
+    return to_f32(x) if abs(x) < 3.4e38 else f32_from_bits(0x7F7FFFFF)
 
 
 def _valid_cases(p: ScalingProfile) -> list[tuple[str, str, Message, list[str]]]:
@@ -154,9 +151,10 @@ def _valid_cases(p: ScalingProfile) -> list[tuple[str, str, Message, list[str]]]
     out = [
         ("zeros", "seven FOC commands (0x10 + i), every value zero", _seven(), []),
         ("unitree rotate", "Unitree's rotate example: mode 0x90 + i, q 0.3, kp 0.5, kd 0.1",
-         _cmd([_motor(i, 0x90 + i, q=_f32(0.3), kp=_f32(0.5), kd=_f32(0.1)) for i in range(HAND.motors)]), ["UnitreeExample"]),
+         _cmd([_motor(i, 0x90 + i, q=to_f32(0.3), kp=to_f32(0.5), kd=to_f32(0.1)) for i in range(HAND.motors)]),
+         ["UnitreeExample"]),
         ("unitree grip", "Unitree's grip example: mid-range q per joint, kp 1.5, kd 0.1",
-         _cmd([_motor(i, q=_f32((lo[i] + hi[i]) / 2), kp=_f32(1.5), kd=_f32(0.1)) for i in range(HAND.motors)]),
+         _cmd([_motor(i, q=to_f32((lo[i] + hi[i]) / 2), kp=to_f32(1.5), kd=to_f32(0.1)) for i in range(HAND.motors)]),
          ["UnitreeExample", "MotorOrder"]),
         ("unitree stop", "Unitree's stop: mode 0x90 + i, every value zero",
          _cmd([_motor(i, 0x90 + i) for i in range(HAND.motors)]), ["UnitreeExample", "ModeByte"]),
@@ -164,7 +162,7 @@ def _valid_cases(p: ScalingProfile) -> list[tuple[str, str, Message, list[str]]]
         ("lock timeout", "LOCK status with the timeout bit (0x80 + i)", _cmd([_motor(i, 0x80 + i) for i in range(HAND.motors)]),
          ["ModeByte"]),
         ("reserve", "reserve fields set: 0xffffffff per motor, [1, 2, 3, 0xffffffff] per command",
-         _cmd([_motor(i, reserve=0xFFFFFFFF, q=_f32(0.1)) for i in range(HAND.motors)], [1, 2, 3, 0xFFFFFFFF]),
+         _cmd([_motor(i, reserve=0xFFFFFFFF, q=to_f32(0.1)) for i in range(HAND.motors)], [1, 2, 3, 0xFFFFFFFF]),
          ["ReserveIgnored"]),
     ]
     # Distinct small values per motor and field: a permutation or a field swap changes a frame.
@@ -174,7 +172,7 @@ def _valid_cases(p: ScalingProfile) -> list[tuple[str, str, Message, list[str]]]
         for k, name in enumerate(VALUE_ORDER):
             field = next(f for f in RAW_FIELDS if PHYSICAL_NAMES[f] == name)
             counts = (i + 1) * 10 + k + 1
-            vals[name] = _f32((counts + 0.25) / p.scale(field)) if counts < p.fields[field].max else 0.0
+            vals[name] = to_f32((counts + 0.25) / p.scale(field)) if counts < p.fields[field].max else 0.0
         order.append(_motor(i, **vals))
     out.append(("motor order", "motor i, field k: about (i + 1) * 10 + k + 1.25 counts", _cmd(order), ["MotorOrder"]))
     for field in RAW_FIELDS:
