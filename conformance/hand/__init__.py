@@ -1,4 +1,5 @@
-"""The Dex3-1 hand model: joints, URDF names, limits, topics, pressure rules (data in hand.toml)."""
+"""The Dex3-1 hand model: joints, URDF names, limits, topics, pressure rules (data in hand.toml),
+and the one command-acceptance rule (``conformance.hand.command``)."""
 
 from conformance.hand.model import (
     HAND,

@@ -3,10 +3,12 @@ identifiers and the helpers to check them against Cyclone DDS 0.10.2.
 
 Modules: ``types`` (current layout, constructors), ``legacy`` (pre-2025 layout, same names),
 ``variants`` (deliberately wrong declarations), ``cdr`` (encode/decode, ``CdrError``),
-``jsonmap`` (shim JSON mapping, ``JsonMappingError``), ``f32`` (bit-exact float32), ``compare``
-(bitwise equality), ``typeids`` / ``reference_ids`` / ``idlc`` / ``gen_reference_ids`` (type
-identifiers), ``cyclone_config`` (loopback Cyclone XML), ``discovery`` (announced types of remote
-endpoints), ``strategies`` (Hypothesis).
+``jsonmap`` (shim JSON mapping, ``JsonMappingError``), ``f32`` (bit-exact float32: the one home of
+float32 rounding, stepping and bit casts), ``compare`` (bitwise equality of messages), ``jsondiff``
+(the one JSON differ), ``typeids`` / ``reference_ids`` / ``idlc`` / ``gen_reference_ids`` (type
+identifiers), ``type_judge`` (the one judgement of an announced type), ``cyclone_config`` (loopback
+Cyclone XML), ``discovery`` (announced types of remote endpoints). Hypothesis strategies for these
+types live in ``conformance.strategies``.
 
 Only ``idlc`` and ``discovery`` do I/O (a subprocess, DDS).
 """

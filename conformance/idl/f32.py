@@ -49,6 +49,14 @@ def f32_bits(value: float) -> int:
     return struct.unpack("<I", struct.pack("<f", value))[0]
 
 
+def f32_quieted(bits: int) -> int:
+    """The 32-bit pattern with the quiet bit set if it is a NaN (what a hardware conversion does
+    to a signalling NaN); any other pattern unchanged."""
+    if (bits & 0x7F800000) == 0x7F800000 and bits & 0x7FFFFF:
+        return bits | _F32_QUIET
+    return bits
+
+
 def to_f32(value: float) -> float:
     """``value`` rounded to the nearest float32, as a Python float (NaN payloads kept)."""
     return f32_from_bits(f32_bits(value))

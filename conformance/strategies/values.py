@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from conformance.codec.layout import MODE_BITS, STATUS_NAMES, raw_range
 from conformance.codec.mode import RisMode
 from conformance.codec.scaling import ScalingProfile
-from conformance.idl.f32 import F32_DENORMAL_MIN, F32_MAX, F32_NORMAL_MIN, f32_bits, f32_from_bits
+from conformance.idl.f32 import F32_DENORMAL_MIN, F32_MAX, F32_NORMAL_MIN, f32_bits, f32_from_bits, f32_quieted
 
 SearchStrategy = st.SearchStrategy
 
@@ -40,18 +40,12 @@ SPECIAL_F32_BITS = (
 )
 
 
-def _quieten(bits: int) -> int:
-    if (bits & 0x7F800000) == 0x7F800000 and bits & 0x7FFFFF:
-        return bits | 0x00400000
-    return bits
-
-
 def f32_values(*, signalling_nans: bool = True) -> st.SearchStrategy[float]:
     """float32 values (as Python floats) covering all bit-pattern classes. With
     ``signalling_nans=False`` every NaN has its quiet bit set (what cyclonedds-python can carry)."""
     bits = st.one_of(st.sampled_from(SPECIAL_F32_BITS), st.integers(0, 0xFFFFFFFF))
     if not signalling_nans:
-        bits = bits.map(_quieten)
+        bits = bits.map(f32_quieted)
     return st.one_of(bits.map(f32_from_bits), st.floats(width=32))
 
 
