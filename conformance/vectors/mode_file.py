@@ -6,7 +6,7 @@ from typing import Any
 
 from conformance.adapters.base import Reply
 from conformance.codec.errors import FieldRangeError
-from conformance.codec.mode import RisMode, StatusClass, pack_mode, status_name
+from conformance.codec.mode import RisMode, Status, StatusClass, pack_mode, status_name
 from conformance.hand.model import HAND
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import (
@@ -56,7 +56,7 @@ def _mode_test(byte: int) -> TestSpec:
         flags.append("StatusSix")
     elif cls is StatusClass.UNDEFINED:
         flags.append("UndefinedStatus")
-    if m.status == 1 and m.motor_id < HAND.motors:
+    if m.status == Status.FOC and m.motor_id < HAND.motors:
         flags.append("UnitreeStop" if m.timeout else "UnitreeCommand")
     return TestSpec(
         key=f"unpack {byte:02x}", comment=m.describe(), result=_RESULT[cls], flags=flags,
