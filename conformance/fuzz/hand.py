@@ -5,9 +5,9 @@ it publishes and their timestamps. Pure: times are integers (ns of one monotonic
 time just before the write) and the states it received (with the time they were taken). It keeps
 a model of each motor (docs/dds.md, "The simulated hand"; docs/protocol.md P-BRIDGE-2, P-STATE-3,
 P-MODE-4, P-TIMEOUT-1, A13) and returns a :class:`Violation` for the first state that contradicts
-it. Command acceptance is the one rule (``conformance.hand.command.command_refusal``, a hand: 7
-motors, id == index, status LOCK/FOC, finite floats, kp, kd >= 0); a rejected command changes the
-model in nothing, not even the timeout timers.
+it. Command acceptance is the one rule (``conformance.hand.command.command_refusal`` with a hand's
+A22 choice, as the simulated hand applies it: 7 motors, id == index, status LOCK/FOC, finite
+floats, kp, kd >= 0); a rejected command changes the model in nothing, not even the timeout timers.
 
 Per motor, after an accepted command (its status, timeout bit, target q clamped into the limits):
 

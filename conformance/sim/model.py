@@ -8,8 +8,9 @@ Behaviour (docs/dds.md, "The simulated hand"; what callers and the hand-role che
 
 - **Commands.** A HandCmd_ is accepted as a whole or not at all (P-BRIDGE-2, "an invalid command
   actuates nothing"): it needs exactly 7 motor commands, mode id == index, status LOCK (0) or
-  FOC (1), every float finite, kp >= 0 and kd >= 0. A rejected command changes nothing, not even
-  the timeout timers (it is not a command). Reserve words are ignored (A23).
+  FOC (1), every float finite, kp >= 0 and kd >= 0, judged in that order over the whole command
+  (``conformance.hand.command``, the bridge's rule with a hand's A22 choice). A rejected command
+  changes nothing, not even the timeout timers (it is not a command). Reserve words are ignored (A23).
 - **Joint response.** Per motor: FOC with kp > 0 drives the joint toward the commanded q, clamped
   into the joint limits, as a first-order system with time constant ``time_constant_s``
   (q(t) = target + (q0 - target) * exp(-t / T), dq = (target - q) / T, ddq = -dq / T). LOCK, or
