@@ -87,6 +87,8 @@ class RisMode:
     @classmethod
     def from_byte(cls, mode: int) -> RisMode:
         _check("mode", mode, 0xFF)
+        if cls is RisMode and _BY_BYTE:
+            return _BY_BYTE[mode]  # immutable: one instance per byte (hot in the 1 kHz loops)
         return cls(
             (mode & _ID.mask) >> _ID.lsb,
             (mode & _STATUS.mask) >> _STATUS.lsb,
@@ -107,6 +109,10 @@ class RisMode:
     def describe(self, direction: Direction = Direction.MASTER_TO_MOTOR) -> str:
         target = "broadcast" if self.is_broadcast else f"motor {self.motor_id}"
         return f"0x{self.byte:02x}: {target}, {status_name(self.status)}, {self.timeout_meaning(direction)}"
+
+
+_BY_BYTE: tuple[RisMode, ...] = ()
+_BY_BYTE = tuple(RisMode.from_byte(b) for b in range(0x100))
 
 
 def pack_mode(motor_id: int, status: int, timeout: int) -> int:
