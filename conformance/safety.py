@@ -19,24 +19,19 @@ Values and reasons (docs/fuzzing.md):
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from typing import Any
 
 from conformance.codec.layout import STATUS_NAMES
 from conformance.codec.mode import RisMode
+from conformance.data.checks_toml import PARAMS
 from conformance.hand.model import HAND, limits
 
 FLOAT_FIELDS = ("q", "dq", "tau", "kp", "kd")
 
 
 def _catalogue_envelope() -> dict[str, float]:
-    try:
-        text = resources.files("conformance.data").joinpath("checks.toml").read_text("utf-8")
-        return dict(tomllib.loads(text).get("params", {}).get("envelope", {}))
-    except (OSError, tomllib.TOMLDecodeError):
-        return {}
+    return dict(PARAMS.get("envelope", {}))
 
 
 @dataclass(frozen=True)
@@ -92,10 +87,9 @@ class Envelope:
             m = motors[i] if i < len(motors) else {}
             b = self.bounds(side, i)
             mode = m.get("mode") if isinstance(m.get("mode"), int) and 0 <= m["mode"] <= 255 else 0
-            status = (mode >> 4) & 0x7
-            if status not in STATUS_NAMES.values():
-                status = STATUS_NAMES["LOCK"]
-            safe = {"mode": RisMode(i, status, mode >> 7 & 1).byte}
+            given = RisMode.from_byte(mode)
+            status = given.status if given.status in STATUS_NAMES.values() else STATUS_NAMES["LOCK"]
+            safe = {"mode": RisMode(i, status, given.timeout).byte}
             for k in FLOAT_FIELDS:
                 lo, hi = b[k]
                 try:

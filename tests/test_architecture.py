@@ -35,8 +35,6 @@ ALLOWED_UPWARD: dict[tuple[str, str], str] = {
 }
 # Module circles (the modules of one strongly connected component).
 ALLOWED_CIRCLES: dict[frozenset[str], str] = {
-    # facts: fuzz/mutators.py and fuzz/strategies.py become one strategy library (conformance/strategies/).
-    frozenset({"conformance.fuzz.mutators", "conformance.fuzz.strategies"}): "facts",
 }
 # ---------------------------------------------------------------------------------------------
 

@@ -8,10 +8,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from conformance.adapters.capture import FORMAT
 from conformance.errors import UserError
 
-FORMAT = "dex3-conformance-capture"
-SUPPORTED_VERSIONS = (1,)
+SUPPORTED_VERSIONS = (1,)  # every format_version this reader understands (the writer's among them)
 DIRECTIONS = ("tx", "rx", "event")
 PAYLOADS = ("hex", "json", "text")
 

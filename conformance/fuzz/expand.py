@@ -20,9 +20,9 @@ from conformance.codec.layout import MODE_BITS, RAW_FIELDS, raw_range
 from conformance.codec.mode import RisMode
 from conformance.codec.scaling import PHYSICAL_NAMES, ScalingProfile
 from conformance.fuzz.cases import Case, StreamCase
-from conformance.fuzz.mutators import CRC_CLASSES, apply_all, mutation_case, random_mutations, split
-from conformance.fuzz.strategies import F32_DENORMAL_MIN, F32_MAX, json_float, to_f32_or_inf
-from conformance.idl.f32 import f32_from_bits
+from conformance.idl.f32 import F32_DENORMAL_MIN, F32_MAX, f32_from_bits, to_f32_or_inf
+from conformance.strategies.mutators import CRC_CLASSES, apply_all, mutation_case, random_mutations, split
+from conformance.strategies.values import json_float
 
 _INT_RANGES: dict[str, tuple[int, int]] = {
     "motor_id": (0, MODE_BITS["id"].max), "status": (0, MODE_BITS["status"].max),
@@ -147,8 +147,11 @@ def _perturb_cmd(cmd: dict[str, Any], rng: random.Random, p: Pools) -> dict[str,
     i = rng.randrange(len(motors))
     m = dict(motors[i])
     if r < 0.25:
-        m["mode"] = rng.choice((rng.randrange(256), (m.get("mode", 0) & 0x0F) | (rng.randrange(8) << 4)
-                                | (rng.randrange(2) << 7), m.get("mode", 0) ^ 0x80))
+        old = RisMode.from_byte(m.get("mode", 0))
+        m["mode"] = rng.choice((rng.randrange(256),
+                                RisMode(old.motor_id, rng.randrange(MODE_BITS["status"].max + 1),
+                                        rng.randrange(MODE_BITS["timeout"].max + 1)).byte,
+                                RisMode(old.motor_id, old.status, 1 - old.timeout).byte))
     else:
         key = rng.choice([k for k in m if k in p.floats] or ["q"])
         m[key] = json_float(to_f32_or_inf(p.float_value(key, rng)))

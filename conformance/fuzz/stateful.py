@@ -29,13 +29,14 @@ from hypothesis.stateful import RuleBasedStateMachine, invariant, rule
 
 from conformance.adapters.base import IutError, IutFailure
 from conformance.adapters.reference import ReferenceHandler
+from conformance.codec.mode import RisMode
 from conformance.codec.scaling import load_profile
-from conformance.fuzz.strategies import (
-    _hand_cmd_json,
-    _motor_json,
-    f32_inside,
+from conformance.idl.f32 import f32_inside
+from conformance.strategies.messages import (
+    hand_cmd_json,
     hand_cmds,
     hand_cmds_invalid,
+    motor_cmd_json,
 )
 
 PROFILE = load_profile("dex3")
@@ -81,7 +82,7 @@ def bridge_machine(open_iut: Any) -> type[RuleBasedStateMachine]:
                 return
             self.frames = got
             self.last_cmd_at = self.now
-            self.armed = all(m["mode"] >> 7 & 1 for m in cmd["motor_cmd"])
+            self.armed = all(RisMode.from_byte(m["mode"]).timeout for m in cmd["motor_cmd"])
 
         @rule(cmd=hand_cmds(PROFILE), dt=st.floats(0.0005, 0.05))
         def valid(self, cmd: dict[str, Any], dt: float) -> None:
@@ -132,7 +133,6 @@ def hand_commands(side: str = "left", timeout: bool | None = None) -> st.SearchS
     """HandCmd_ (JSON mapping) a hand must accept, inside the safety envelope of conformance.safety
     (q inside the joint limits less the margin, kp 0..5, kd 0..1, |dq| <= 2, |tau| <= 2): 7 motors,
     ids in order, LOCK or FOC, timeout bits all set, all clear or mixed (``timeout`` forces them)."""
-    from conformance.codec.mode import RisMode
     from conformance.hand.model import HAND
     from conformance.safety import ENVELOPE
 
@@ -143,11 +143,11 @@ def hand_commands(side: str = "left", timeout: bool | None = None) -> st.SearchS
             "tau": st.floats(*b["tau"], width=32),
             "kp": st.sampled_from([0.0, 1.5]) | st.floats(*b["kp"], width=32),
             "kd": st.sampled_from([0.0, 0.1]) | st.floats(*b["kd"], width=32)})
-        return st.builds(lambda s, t, v: _motor_json(RisMode(i, s, t).byte, v), st.sampled_from([0, 1]), bit, values)
+        return st.builds(lambda s, t, v: motor_cmd_json(RisMode(i, s, t).byte, v), st.sampled_from([0, 1]), bit, values)
 
     def with_bits(pattern: str) -> st.SearchStrategy[dict[str, Any]]:
         bit = {"all": st.just(1), "none": st.just(0)}.get(pattern, st.integers(0, 1))
-        return st.tuples(*[motor(i, bit) for i in range(HAND.motors)]).map(lambda ms: _hand_cmd_json(list(ms)))
+        return st.tuples(*[motor(i, bit) for i in range(HAND.motors)]).map(lambda ms: hand_cmd_json(list(ms)))
 
     if timeout is not None:
         return with_bits("all" if timeout else "none")
