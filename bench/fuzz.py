@@ -30,8 +30,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from conformance.adapters.base import IutUnreachable  # noqa: E402
 from conformance.fuzz.campaign import Campaign, CampaignConfig  # noqa: E402
+from conformance.iut import IutUnreachable  # noqa: E402
 
 
 def rate(iut: str, target: str, seconds: float) -> float:
@@ -183,7 +183,7 @@ def main() -> int:
     a = ap.parse_args()
     warnings.simplefilter("ignore")
     py = sys.executable
-    adapters = {"in-process (python:)": "python:conformance.adapters.reference:ReferenceHandler",
+    adapters = {"in-process (python:)": "python:conformance.shim.reference:ReferenceHandler",
                 "Python shim (process:, pipelined)": f"process:{py} -m conformance.shim_server",
                 "C shim (process:, pipelined)": f"process:{ROOT}/fixtures/c/build/dex3_shim"}
     print(f"{'adapter':36} {'codec cases/s':>14} {'bridge cases/s':>15}")

@@ -28,7 +28,7 @@ def iuts() -> dict[str, str]:
     c_shim = ROOT / "fixtures" / "c" / "build" / "dex3_shim"
     if not c_shim.exists():
         subprocess.run(["make", "-s", "-C", str(ROOT / "fixtures" / "c")], check=True, timeout=300)
-    return {"in-process": "python:conformance.adapters.reference:ReferenceHandler",
+    return {"in-process": "python:conformance.shim.reference:ReferenceHandler",
             "python-shim": f"process:{sys.executable} -m conformance.shim_server",
             "c-shim": f"process:{c_shim}"}
 

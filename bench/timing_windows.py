@@ -74,7 +74,7 @@ def _fuzz_budget(tmp: Path) -> Callable[[], float]:
     def once() -> float:
         n[0] += 1
         t = time.monotonic()
-        Campaign(CampaignConfig(iut="python:conformance.adapters.reference:ReferenceHandler", target="codec",
+        Campaign(CampaignConfig(iut="python:conformance.shim.reference:ReferenceHandler", target="codec",
                                 cases=None, budget_s=1.0, seed=n[0], findings=str(tmp / f"f{n[0]}"),
                                 progress=False)).run()
         return time.monotonic() - t

@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
 
     py = shlex.quote(sys.executable)
     print("Shim protocol (mode.unpack / frame.decode alternating)")
-    shim_figures("python: ReferenceHandler (in-process)", "python:conformance.adapters.reference:ReferenceHandler",
+    shim_figures("python: ReferenceHandler (in-process)", "python:conformance.shim.reference:ReferenceHandler",
                  args.requests)
     shim_figures("process: Python shim", f"process:{py} -m conformance.shim_server", args.requests)
     if args.skip_c:

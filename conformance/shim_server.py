@@ -1,7 +1,7 @@
 """The Python shim: serves a handler over stdin/stdout with the shim protocol (docs/iut-protocol.md).
 
 Run as ``python -m conformance.shim_server [--handler MODULE:OBJECT]`` (default: the reference
-handler, ``conformance.adapters.reference:ReferenceHandler``). OBJECT is a class (instantiated with
+handler, ``conformance.shim.reference:ReferenceHandler``). OBJECT is a class (instantiated with
 no arguments) or an instance with ``handle(op, args) -> dict`` raising IutError for error replies,
 exactly as for ``python:`` IUTs.
 
@@ -28,9 +28,9 @@ import sys
 import traceback
 from typing import Any
 
-from conformance.adapters.base import IutError
+from conformance.iut import IutError
 
-DEFAULT_HANDLER = "conformance.adapters.reference:ReferenceHandler"
+DEFAULT_HANDLER = "conformance.shim.reference:ReferenceHandler"
 EXIT_HANDLER_CRASHED = 70  # EX_SOFTWARE
 _READ = 1 << 16
 

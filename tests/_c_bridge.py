@@ -18,10 +18,10 @@ SHIM = Path(__file__).resolve().parents[1] / "fixtures" / "c" / "build" / "dex3_
 
 
 def make_frames(profile: str) -> Any:
-    from conformance.adapters.base import IutError
     from conformance.adapters.spec import open_iut
     from conformance.bridge import BridgeRejected
     from conformance.idl import hand_cmd_to_json
+    from conformance.iut import IutError
 
     shim = open_iut(f"process:{SHIM}")
 

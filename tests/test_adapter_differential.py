@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from conformance.adapters.op_round import error_round, every_op_round
 from conformance.adapters.spec import open_iut
+from conformance.shim.examples import error_round, every_op_round
 
 pytestmark = pytest.mark.cpeer
 

@@ -11,17 +11,17 @@ from pathlib import Path
 
 import pytest
 
-from conformance.adapters.base import (
+from conformance.adapters.process import ProcessIut
+from conformance.adapters.spec import IutSpecError, open_iut
+from conformance.iut import (
     IutCrashed,
     IutError,
     IutProtocolError,
     IutTimeout,
     IutUnreachable,
 )
-from conformance.adapters.op_round import error_round, every_op_round
-from conformance.adapters.process import ProcessIut
-from conformance.adapters.reference import ReferenceHandler
-from conformance.adapters.spec import IutSpecError, open_iut
+from conformance.shim.examples import error_round, every_op_round
+from conformance.shim.reference import ReferenceHandler
 
 PY = shlex.quote(sys.executable)
 SHIM = f"process:{PY} -m conformance.shim_server"

@@ -11,12 +11,12 @@ from pathlib import Path
 import pytest
 import serial as pyserial
 
-from conformance.adapters.base import IutCrashed, IutTimeout, IutUnreachable
 from conformance.adapters.pty import PtyPair, probe_pty_baud, read_speed
 from conformance.adapters.serial import SerialIut
 from conformance.adapters.spec import IutSpecError, open_iut
 from conformance.codec.frame import MotorCmdFrame
 from conformance.codec.mode import RisMode
+from conformance.iut import IutCrashed, IutTimeout, IutUnreachable
 
 PEER = Path(__file__).parent / "shims" / "serial_peer.py"
 

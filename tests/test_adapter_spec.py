@@ -8,13 +8,6 @@ from pathlib import Path
 import pytest
 
 from conformance.adapters import spec
-from conformance.adapters.base import (
-    IutCrashed,
-    IutError,
-    IutProtocolError,
-    IutRestartsExhausted,
-    IutUnreachable,
-)
 from conformance.adapters.spec import (
     IutSpecError,
     open_iut,
@@ -22,8 +15,15 @@ from conformance.adapters.spec import (
     register_scheme,
     split_spec,
 )
+from conformance.iut import (
+    IutCrashed,
+    IutError,
+    IutProtocolError,
+    IutRestartsExhausted,
+    IutUnreachable,
+)
 
-REF = "python:conformance.adapters.reference:ReferenceHandler"
+REF = "python:conformance.shim.reference:ReferenceHandler"
 
 
 class Flaky:
@@ -56,7 +56,7 @@ FLAKY_INSTANCE = Flaky()
 def test_split_spec() -> None:
     assert split_spec("sim") == ("sim", "")
     assert split_spec("process:./shim --a b:c") == ("process", "./shim --a b:c")
-    assert split_spec(REF) == ("python", "conformance.adapters.reference:ReferenceHandler")
+    assert split_spec(REF) == ("python", "conformance.shim.reference:ReferenceHandler")
     with pytest.raises(IutSpecError):
         split_spec(":x")
 
@@ -67,7 +67,7 @@ def test_unknown_scheme_and_unknown_option_are_configuration_errors() -> None:
     with pytest.raises(IutSpecError, match="does not take"):
         open_iut(REF, baud=9600)
     with pytest.raises(IutSpecError, match="MODULE:OBJECT"):
-        open_iut("python:conformance.adapters.reference")
+        open_iut("python:conformance.shim.reference")
 
 
 def test_pluggable_schemes_are_registered() -> None:
@@ -124,7 +124,7 @@ def test_unimportable_module_is_unreachable() -> None:
     with pytest.raises(IutUnreachable):
         open_iut("python:no_such_module_xyz:Handler")
     with pytest.raises(IutUnreachable):
-        open_iut("python:conformance.adapters.reference:NoSuchThing")
+        open_iut("python:conformance.shim.reference:NoSuchThing")
 
 
 def test_handler_exception_is_crash_with_request_and_restart() -> None:
@@ -167,7 +167,7 @@ def test_python_modules_in_the_current_directory_are_importable(tmp_path):
     import subprocess
 
     (tmp_path / "my_team_shim.py").write_text(
-        "from conformance.adapters.reference import ReferenceHandler\n"
+        "from conformance.shim.reference import ReferenceHandler\n"
         "class Handler(ReferenceHandler):\n    name = 'my team'\n")
     script = Path(sys.executable).with_name("dex3-conformance")
     r = subprocess.run([str(script), "run", "--iut", "python:my_team_shim:Handler", "-k", "MODE", "--no-progress"],

@@ -4,11 +4,11 @@ import math
 
 import pytest
 
-from conformance.adapters.base import IutError
-from conformance.adapters.reference import ReferenceHandler, float_from_json, float_to_json
 from conformance.bridge import BridgeRejected, cmd_to_frame_values, cmd_to_frames
 from conformance.codec import decode_frame, load_profile
 from conformance.idl import hand_cmd_to_json, make_hand_cmd
+from conformance.iut import IutError
+from conformance.shim.reference import ReferenceHandler, float_from_json, float_to_json
 
 DEX3 = load_profile("dex3")
 

@@ -22,7 +22,6 @@ from pathlib import Path
 
 import pytest
 
-from conformance.adapters.base import IutUnreachable
 from conformance.adapters.dds_config import NetworkEnvelopeError
 from conformance.adapters.dds_domain import free_domain
 from conformance.adapters.pty import PtyPair
@@ -38,6 +37,7 @@ from conformance.codec.frame import decode_frame
 from conformance.codec.scaling import load_profile
 from conformance.idl import hand_cmd_from_json
 from conformance.idl.cyclone_config import loopback_config
+from conformance.iut import IutUnreachable
 from conformance.suite.runner import RunSettings, run_suite
 
 ROOT = Path(__file__).resolve().parents[1]

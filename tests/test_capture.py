@@ -9,20 +9,20 @@ from pathlib import Path
 
 import pytest
 
-from conformance.adapters.base import IutError
 from conformance.adapters.capture import CaptureWriter
-from conformance.adapters.op_round import error_round, every_op_round
-from conformance.adapters.reference import ReferenceHandler
 from conformance.adapters.replay import recorded_shim_requests
 from conformance.adapters.spec import open_iut
 from conformance.capture import read_capture, validate_capture
 from conformance.cli import main
 from conformance.codec.frame import MotorCmdFrame
 from conformance.codec.mode import RisMode
+from conformance.iut import IutError
+from conformance.shim.examples import error_round, every_op_round
+from conformance.shim.reference import ReferenceHandler
 
 PY = shlex.quote(sys.executable)
 SHIM = f"process:{PY} -m conformance.shim_server"
-REF = "python:conformance.adapters.reference:ReferenceHandler"
+REF = "python:conformance.shim.reference:ReferenceHandler"
 SHIMS = Path(__file__).parent / "shims"
 
 

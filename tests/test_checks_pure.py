@@ -24,11 +24,11 @@ from conformance.checks.observation import (
     hold_command,
     plan_for,
 )
-from conformance.checks.verdict import Outcome
 from conformance.codec.crc import crc32_bytes
 from conformance.codec.scaling import load_profile
 from conformance.hand.model import cmd_topic, state_topics
 from conformance.idl.reference_ids import load_reference_ids
+from conformance.shim.outcome import Outcome
 
 CTX = CheckContext(profile=load_profile("dex3"), params=PARAMS)
 

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import pytest
 
-from conformance.adapters.base import IutCrashed, IutTimeout
 from conformance.adapters.spec import open_iut
 from conformance.cli import main
+from conformance.iut import IutCrashed, IutTimeout
 
 SHIM = Path(__file__).parent / "shims" / "codec_shim.py"
 FLUSHES = ["drain", "reply"]

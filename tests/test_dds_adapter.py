@@ -19,7 +19,6 @@ from pathlib import Path
 
 import pytest
 
-from conformance.adapters.base import IutProtocolError, IutUnreachable
 from conformance.adapters.dds_domain import free_domain
 from conformance.adapters.dds_types import IutTypeMismatch
 from conformance.adapters.spec import open_iut
@@ -29,6 +28,7 @@ from conformance.checks.catalogue import select
 from conformance.checks.observation import plan_for
 from conformance.hand.model import limits
 from conformance.idl.cyclone_config import loopback_config
+from conformance.iut import IutProtocolError, IutUnreachable
 from conformance.suite.runner import RunSettings, run_suite
 
 pytestmark = pytest.mark.dds

@@ -159,8 +159,8 @@ def test_hands_that_are_not_first_order_keep_the_fuzzers_invariants(kind: str) -
 
 
 def test_the_hand_fuzzer_refuses_a_hand_on_a_wrong_topic_and_says_where_its_states_are() -> None:
-    from conformance.adapters.base import IutUnreachable
     from conformance.fuzz.hand_target import HandTarget
+    from conformance.iut import IutUnreachable
 
     with pytest.raises(IutUnreachable, match="the left hand's states are published on rt/dex3/right/state"):
         HandTarget(f"dds:role=hand,side=left,domain={free_domain()}",

@@ -72,7 +72,7 @@ def test_the_profile_skip_names_the_profile_not_its_path(tmp_path, capsys):
 
     rotor = (ROOT / "conformance/data/profiles/dex3.toml").read_text("utf-8").replace('name = "dex3"', 'name = "ours"')
     (tmp_path / "ours.toml").write_text(rotor)
-    main(["run", "--iut", "python:conformance.adapters.reference:ReferenceHandler", "--check", "VEC-004",
+    main(["run", "--iut", "python:conformance.shim.reference:ReferenceHandler", "--check", "VEC-004",
           "--profile", str(tmp_path / "ours.toml"), "--no-progress"])
     # the file it lacks is named for the profile's name; the path appears only in the command that makes it
     [line] = [ln for ln in capsys.readouterr().out.splitlines() if "no golden vector file" in ln]

@@ -19,7 +19,7 @@ from conformance.adapters.spec import open_iut
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "iut-protocol.md"
 C_SHIM = ROOT / "fixtures" / "c" / "build" / "dex3_shim"
-IUTS = {"reference": "python:conformance.adapters.reference:ReferenceHandler",
+IUTS = {"reference": "python:conformance.shim.reference:ReferenceHandler",
         "c-shim": f"process:{C_SHIM}",
         "independent-shim": f"process:{sys.executable} {ROOT / 'tests' / 'shims' / 'codec_shim.py'}"}
 _ROW = re.compile(r"\| `([\w.]+)` \| `(.*)` \| `(\w+)` \| (.*) \|")

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from conformance.adapters.base import IutCrashed
 from conformance.adapters.dds_domain import free_domain
+from conformance.iut import IutCrashed
 
 pytestmark = pytest.mark.dds
 

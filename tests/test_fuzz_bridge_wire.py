@@ -199,7 +199,7 @@ def test_bridge_programs_are_told_from_shim_iuts() -> None:
     assert is_bridge_program("sim:bridge")
     assert is_bridge_program("dds:role=bridge,side=left,domain=5,launch=x {tty}")
     assert not is_bridge_program("dds:role=hand,side=left,domain=5")
-    assert not is_bridge_program("python:conformance.adapters.reference:ReferenceHandler")
+    assert not is_bridge_program("python:conformance.shim.reference:ReferenceHandler")
 
 
 def test_pace_is_refused_for_other_targets_and_accept_is_checked(capsys: pytest.CaptureFixture[str]) -> None:

@@ -12,7 +12,7 @@ from conformance.fuzz.findings import FindingStore
 ROOT = Path(__file__).resolve().parents[1]
 CRC16 = "python:fixtures.mutants.fuzz_crc16_gate:Handler"
 EMPTY_CRASH = "python:fixtures.mutants.fuzz_empty_frame_crash:Handler"
-REF = "python:conformance.adapters.reference:ReferenceHandler"
+REF = "python:conformance.shim.reference:ReferenceHandler"
 
 
 @pytest.fixture(autouse=True)

@@ -17,11 +17,11 @@ from pathlib import Path
 
 import pytest
 
-from conformance.adapters.base import IutCrashed
 from conformance.adapters.spec import open_iut
 from conformance.cli import main
 from conformance.fuzz.campaign import Campaign, CampaignConfig
 from conformance.fuzz.findings import Finding, FindingStore
+from conformance.iut import IutCrashed
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIM = Path(__file__).parent / "shims" / "codec_shim.py"
@@ -77,10 +77,10 @@ def test_the_cli_prints_the_first_finding_time_progress_lines_and_no_hypothesis_
 
 
 def test_a_signature_names_the_field_so_one_finding_cannot_hide_another() -> None:
-    from conformance.adapters.reference import ReferenceHandler
-    from conformance.checks.verdict import Outcome
     from conformance.fuzz.cases import Case
-    from conformance.fuzz.oracles import judge, reference_outcome
+    from conformance.fuzz.oracles import judge
+    from conformance.shim.outcome import Outcome, reference_outcome
+    from conformance.shim.reference import ReferenceHandler
 
     ref = ReferenceHandler()
     base = {"profile": "dex3", "tau": 0.0, "dq": 0.0, "q": 0.0, "kp": 0.0, "kd": 0.0}
@@ -88,7 +88,7 @@ def test_a_signature_names_the_field_so_one_finding_cannot_hide_another() -> Non
     sigs = set()
     for field in ("tau", "dq"):  # an IUT that forgets the NaN check of two different fields: two bugs
         case = Case("scale.to_raw", {**base, field: "nan"})
-        flag = judge(case, reference_outcome(ref, case), accepted)
+        flag = judge(case, reference_outcome(ref, case.op, case.args), accepted)
         assert flag is not None and flag.signature.endswith(f"@{field}")
         sigs.add(flag.signature)
     assert len(sigs) == 2

@@ -59,7 +59,7 @@ def test_the_stream_reader_mutants_are_found(name, tmp_path):
 
 
 CORRECT = {
-    "reference": "python:conformance.adapters.reference:ReferenceHandler",
+    "reference": "python:conformance.shim.reference:ReferenceHandler",
     "python-shim": f"process:{sys.executable} -m conformance.shim_server",
     "c-shim": f"process:{C_SHIM}",
     "strict-python-shim": f"process:{sys.executable} {STRICT_SHIM}",

@@ -4,13 +4,13 @@ import math
 import time
 
 from conformance.adapters.inprocess import InProcessIut
-from conformance.adapters.reference import ReferenceHandler
 from conformance.codec import CodecError, MotorCmdFrame, RisMode, decode_frame
 from conformance.codec.reader import FrameReader
 from conformance.fuzz.cases import Case, StreamCase
 from conformance.fuzz.mutators import Mutation, mutation_case
 from conformance.fuzz.oracles import FindingClass
 from conformance.fuzz.targets import CodecTarget, ReaderTarget
+from conformance.shim.reference import ReferenceHandler
 
 GOOD = MotorCmdFrame(RisMode(1, 1, 0), 10, 20, 30, 40, 50).encode()
 

@@ -25,7 +25,7 @@ S = settings(max_examples=15, stateful_step_count=12, deadline=None, database=No
 
 
 def test_reference_bridge_keeps_every_invariant():
-    run_state_machine_as_test(bridge_machine(lambda: open_iut("python:conformance.adapters.reference:ReferenceHandler")),
+    run_state_machine_as_test(bridge_machine(lambda: open_iut("python:conformance.shim.reference:ReferenceHandler")),
                               settings=S)
 
 
@@ -99,7 +99,7 @@ def test_a_hand_campaign_finding_is_shrunk_saved_and_replayed(tmp_path, monkeypa
 def test_the_hand_target_needs_a_hand_over_dds():
     from conformance.cli import main
 
-    assert main(["fuzz", "--target", "hand", "--iut", "python:conformance.adapters.reference:ReferenceHandler",
+    assert main(["fuzz", "--target", "hand", "--iut", "python:conformance.shim.reference:ReferenceHandler",
                  "--cases", "2"]) == 2
     assert main(["fuzz", "--target", "hand", "--allow-hardware", "--cases", "2"]) == 2  # hardware: bridge only
 

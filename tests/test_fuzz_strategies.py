@@ -7,14 +7,14 @@ import pytest
 from hypothesis import find, given, settings
 from hypothesis import strategies as st
 
-from conformance.adapters.base import IutError
-from conformance.adapters.reference import ReferenceHandler
 from conformance.bridge import BridgeRejected, cmd_to_frames
 from conformance.codec import FrameError, decode_frame, load_profile
 from conformance.codec.layout import RAW_FIELDS
 from conformance.fuzz import strategies as S
 from conformance.idl.f32 import f32_bits
 from conformance.idl.jsonmap import hand_cmd_from_json
+from conformance.iut import IutError
+from conformance.shim.reference import ReferenceHandler
 
 P = load_profile("dex3")
 REF = ReferenceHandler()

@@ -25,9 +25,9 @@ from pathlib import Path
 
 import pytest
 
-from conformance.adapters.base import IutError
-from conformance.adapters.reference import ReferenceHandler
 from conformance.checks.catalogue import CATALOGUE
+from conformance.iut import IutError
+from conformance.shim.reference import ReferenceHandler
 from fixtures.mutants import sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -143,7 +143,7 @@ def test_the_recorded_run_covers_every_mutant_and_met_every_declaration() -> Non
         assert set(rec["verdicts"]) <= CHECK_IDS, (m["id"], "recorded against another catalogue: re-run the sweep")
 
 
-CORRECT = [pytest.param("python:conformance.adapters.reference:ReferenceHandler", id="reference"),
+CORRECT = [pytest.param("python:conformance.shim.reference:ReferenceHandler", id="reference"),
            pytest.param(f"process:{sys.executable} -m conformance.shim_server", id="python-shim"),
            pytest.param("c-shim", id="c-shim")]
 

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from conformance.adapters.shim import SEQUENCE_CAPACITY, unsupported_allowed
 from conformance.cli import main
+from conformance.shim.protocol import SEQUENCE_CAPACITY, unsupported_allowed
 
 SHIM = Path(__file__).parent / "shims" / "codec_shim.py"
 

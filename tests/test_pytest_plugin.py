@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-REF = "python:conformance.adapters.reference:ReferenceHandler"
+REF = "python:conformance.shim.reference:ReferenceHandler"
 ZLIB = "python:fixtures.mutants.codec_zlib_crc:Handler"
 
 

@@ -15,10 +15,11 @@ from _docs_bridge import my_bridge  # tests/ is on sys.path (pytest's prepend im
 from conformance.checks.base import CheckContext, codec_impl, observation_impl
 from conformance.checks.catalogue import PARAMS
 from conformance.checks.observation import Observation, Sample, WireFrame, hold_command, plan_for
-from conformance.checks.verdict import Outcome
 from conformance.codec.scaling import load_profile
 from conformance.hand.model import cmd_topic
-from conformance.suite.oracle import Oracle, VariantError, parse_variant
+from conformance.shim.outcome import Outcome
+from conformance.shim.reference import VariantError, parse_variant
+from conformance.suite.oracle import Oracle
 
 
 def ctx(*accepts: str) -> CheckContext:

@@ -17,7 +17,7 @@ from conformance.cli import main
 from conformance.suite.runner import RunSettings, run_suite
 
 ROOT = Path(__file__).resolve().parents[1]
-REF = "python:conformance.adapters.reference:ReferenceHandler"
+REF = "python:conformance.shim.reference:ReferenceHandler"
 SCHEMA = json.loads((ROOT / "docs" / "report-schema.json").read_text())
 FAST = ["--max-examples", "10", "--no-progress", "--color", "never"]
 
@@ -273,7 +273,7 @@ def test_no_shrink_reports_the_first_failing_case_as_found(tmp_path: Path) -> No
 def test_hardware_needs_allow_hardware_and_without_it_nothing_starts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                                       capsys: pytest.CaptureFixture[str]) -> None:
     from conformance.adapters import dds
-    from conformance.adapters.base import IutUnreachable
+    from conformance.iut import IutUnreachable
 
     made: list[tuple[int, bool]] = []
 

@@ -21,17 +21,17 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conformance.adapters.base import IutError
-from conformance.adapters.op_round import every_op_round
-from conformance.adapters.reference import ReferenceHandler
 from conformance.cli import main
+from conformance.iut import IutError
+from conformance.shim.examples import every_op_round
+from conformance.shim.reference import ReferenceHandler
 from conformance.shim_server import answer
 from conformance.suite.cases import encode_args
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIM = Path(__file__).parent / "shims" / "codec_shim.py"
 C_SHIM = ROOT / "fixtures" / "c" / "build" / "dex3_shim"
-REF = "python:conformance.adapters.reference:ReferenceHandler"
+REF = "python:conformance.shim.reference:ReferenceHandler"
 HUGE = 10 ** 400  # a JSON integer no double can hold
 
 

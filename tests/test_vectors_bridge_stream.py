@@ -27,7 +27,7 @@ VECTORS = ROOT / "vectors"
 BRIDGE = VECTORS / "bridge_dex3.json"
 STREAM = VECTORS / "stream.json"
 C_DIR = ROOT / "fixtures" / "c"
-REF = "python:conformance.adapters.reference:ReferenceHandler"
+REF = "python:conformance.shim.reference:ReferenceHandler"
 
 
 @pytest.fixture(autouse=True)

@@ -9,11 +9,11 @@ from typing import Any
 import pytest
 
 from conformance.adapters.inprocess import InProcessIut
-from conformance.adapters.reference import ReferenceHandler, _hex
 from conformance.cli import main
 from conformance.codec.crc import crc32_mpeg2
 from conformance.codec.frame import MotorCmdFrame
 from conformance.codec.mode import RisMode
+from conformance.shim.reference import ReferenceHandler, _hex
 from conformance.vectors.verify import vector_files, verify_iut
 
 VECTORS = Path(__file__).resolve().parent.parent / "vectors"
@@ -57,7 +57,7 @@ class ReservedRejectedAsCrc(ReferenceHandler):
     """A non-zero reserved byte is reported as a CRC error (acceptable allows 'reserved', not 'crc')."""
 
     def _frame_decode(self, a: dict[str, Any]) -> dict[str, Any]:
-        from conformance.adapters.base import IutError
+        from conformance.iut import IutError
 
         r = super()._frame_decode(a)
         if r["res"]:
@@ -69,7 +69,7 @@ class ReservedRejected(ReferenceHandler):
     """Strict about the reserved byte, with the right kind: allowed by 'acceptable'."""
 
     def _frame_decode(self, a: dict[str, Any]) -> dict[str, Any]:
-        from conformance.adapters.base import IutError
+        from conformance.iut import IutError
 
         r = super()._frame_decode(a)
         if r["res"]:
@@ -97,7 +97,7 @@ class NoScaling(ReferenceHandler):
     """Says `unsupported` for the scaling ops and leaves them out of hello: skipped, not failed."""
 
     def _to_raw(self, a: dict[str, Any]) -> dict[str, Any]:
-        from conformance.adapters.base import IutError
+        from conformance.iut import IutError
 
         raise IutError("unsupported", "no scaling here")
 
@@ -162,7 +162,7 @@ def test_an_op_listed_in_hello_that_answers_unsupported_fails():
 
 def test_the_cli_exit_codes(capsys):
     assert main(["vectors", "verify", "--dir", str(VECTORS), "--iut",
-                 "python:conformance.adapters.reference:ReferenceHandler"]) == 0
+                 "python:conformance.shim.reference:ReferenceHandler"]) == 0
     assert main(["vectors", "verify", "--dir", str(VECTORS), "--iut", "python:test_vectors_iut:HeaderUnchecked"]) == 1
     out = capsys.readouterr().out
     assert "frame.json" in out and "FAIL" in out

@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 VECTORS = ROOT / "vectors"
 DEX3_TOML = ROOT / "conformance" / "data" / "profiles" / "dex3.toml"
 C_DIR = ROOT / "fixtures" / "c"
-REF = "python:conformance.adapters.reference:ReferenceHandler"
+REF = "python:conformance.shim.reference:ReferenceHandler"
 PROFILE_FILES = ("scaling_my-rotor.json", "bridge_my-rotor.json")
 
 

@@ -25,7 +25,7 @@ VECTORS = ROOT / "vectors"
 CRC16 = "python:fixtures.mutants.fuzz_crc16_gate:Handler"
 ROUNDS = "python:fixtures.mutants.codec_rounds_nearest:Handler"
 EMPTY_CRASH = "python:fixtures.mutants.fuzz_empty_frame_crash:Handler"
-REF = "python:conformance.adapters.reference:ReferenceHandler"
+REF = "python:conformance.shim.reference:ReferenceHandler"
 
 
 @pytest.fixture(autouse=True)

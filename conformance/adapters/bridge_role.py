@@ -38,11 +38,6 @@ import tempfile
 import time
 from typing import Any, Self
 
-from conformance.adapters.base import (
-    IutProtocolError,
-    IutTimeout,
-    IutUnreachable,
-)
 from conformance.adapters.capture import open_capture
 from conformance.adapters.dds_config import DdsTarget, target_from_body
 from conformance.adapters.dds_link import DdsLink, DdsSample
@@ -59,6 +54,11 @@ from conformance.adapters.dds_types import IutTypeMismatch, judge_announced
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import IutSpecError, reject_unknown
 from conformance.hand.model import cmd_topic
+from conformance.iut import (
+    IutProtocolError,
+    IutTimeout,
+    IutUnreachable,
+)
 
 OPTIONS = ("tty", "baud", "frame_timeout", "profile", "discovery_timeout", "allow_hardware", "capture", "launch",
            "env", "cwd")

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from conformance import __version__
+from conformance.iut import cause_of
 
 FORMAT = "dex3-conformance-capture"
 FORMAT_VERSION = 1
@@ -101,8 +102,8 @@ def open_capture(capture: Any, *, iut: str, adapter: str,
 
 
 def failure_fields(exc: BaseException) -> dict[str, Any]:
-    """What a ``failure`` event records about an IutFailure."""
-    out: dict[str, Any] = {"verdict": getattr(exc, "verdict", type(exc).__name__), "message": str(exc)}
+    """What a ``failure`` event records about an IutFailure (or IutUnreachable)."""
+    out: dict[str, Any] = {"verdict": cause_of(exc), "message": str(exc)}
     last = getattr(exc, "last_request", None)
     if last is not None:
         out["last_request"] = last

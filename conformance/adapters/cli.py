@@ -64,9 +64,9 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from conformance.adapters.base import IutFailure, IutUnreachable
     from conformance.adapters.replay import replay_capture
     from conformance.adapters.spec import IutSpecError, iut_error_exit, open_iut_from_args
+    from conformance.iut import IutFailure, IutUnreachable
 
     loaded = _load(args.file)
     if loaded is None:
@@ -83,6 +83,8 @@ def _replay(args: argparse.Namespace) -> int:
     except IutFailure as exc:
         print(f"capture replay: {exc.verdict}: {exc}", file=sys.stderr)
         return EXIT_NONCONFORMANT
+    except IutUnreachable as exc:  # not an IutFailure: exit 3, never a verdict
+        return iut_error_exit(exc, "capture replay")
     finally:
         iut.close()
     for name, n in sorted(report.counts.items()):

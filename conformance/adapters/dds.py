@@ -25,12 +25,12 @@ What callers may rely on:
   despite another name, is TYPE-001/002's to judge from the observation); it raises
   :class:`~conformance.adapters.dds_types.IutTypeMismatch` (verdict ``type-mismatch``) when an
   endpoint the role needs announces another type and so cannot match, or the samples arrive only
-  on the legacy layout; :class:`~conformance.adapters.base.IutProtocolError` when the IUT announces
+  on the legacy layout; :class:`~conformance.iut.IutProtocolError` when the IUT announces
   the reference type but nothing matches (incompatible QoS, e.g. a best-effort writer);
-  :class:`~conformance.adapters.base.IutCrashed` when a launched IUT exits after its endpoints were
-  discovered; :class:`~conformance.adapters.base.IutUnreachable` (exit 3) when it exits before any
+  :class:`~conformance.iut.IutCrashed` when a launched IUT exits after its endpoints were
+  discovered; :class:`~conformance.iut.IutUnreachable` (exit 3) when it exits before any
   appeared, or when nothing was ever announced ("silence", naming the likely causes); and
-  :class:`~conformance.adapters.base.IutTimeout` ("silence") when an IUT discovered before is gone.
+  :class:`~conformance.iut.IutTimeout` ("silence") when an IUT discovered before is gone.
   Failures carry ``details`` (endpoints, identifiers, QoS) for the report.
 - :meth:`DdsIut.observe` takes an ``ObservationPlan`` and returns an ``Observation``
   (``conformance.checks.observation``): every sample seen or sent in the window, as data.
@@ -49,11 +49,6 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Self
 
-from conformance.adapters.base import (
-    IutProtocolError,
-    IutTimeout,
-    IutUnreachable,
-)
 from conformance.adapters.capture import open_capture
 from conformance.adapters.dds_config import DdsTarget, target_from_body
 from conformance.adapters.dds_link import DdsLink, DdsSample, MatchedEndpoint
@@ -70,6 +65,11 @@ from conformance.adapters.dds_types import IutTypeMismatch, TypeFinding, judge_a
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import reject_unknown
 from conformance.hand.model import SIDES, cmd_topic, state_topics
+from conformance.iut import (
+    IutProtocolError,
+    IutTimeout,
+    IutUnreachable,
+)
 
 OPTIONS = ("allow_hardware", "capture", "launch", "env", "cwd", "discovery_timeout", "sim_rate", "time_constant",
            "press_sensors")

@@ -19,10 +19,10 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from conformance.adapters.base import IutCrashed, IutFailure, IutUnreachable
 from conformance.adapters.dds_config import DdsTarget
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import IutSpecError
+from conformance.iut import IutCrashed, IutUnreachable
 
 
 class LaunchesPeer:
@@ -116,7 +116,7 @@ def silence_causes(domain: int, launched: bool) -> str:
                ": point the IUT at a loopback Cyclone config") + ")")
 
 
-def exited_error(label: str, peer: LaunchedPeer, discovered: bool) -> IutFailure:
+def exited_error(label: str, peer: LaunchedPeer, discovered: bool) -> IutCrashed | IutUnreachable:
     """How a launched IUT's exit is reported: before any of its endpoints appeared it never
     reached the harness (IutUnreachable: a usage error, a missing library; exit 3); after, it
     crashed (IutCrashed, a verdict)."""

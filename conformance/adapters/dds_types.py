@@ -13,7 +13,6 @@ import dataclasses
 from collections.abc import Callable
 from typing import Any
 
-from conformance.adapters.base import IutFailure
 from conformance.idl.type_judge import (
     MISMATCHES,
     PREFIX,
@@ -22,6 +21,7 @@ from conformance.idl.type_judge import (
     judge_endpoint,
     reference_ids,
 )
+from conformance.iut import IutFailure
 
 __all__ = ["MISMATCHES", "PREFIX", "IutTypeMismatch", "Status", "TypeFinding", "judge_announced", "judge_endpoint",
            "reference_ids"]

@@ -3,9 +3,9 @@
 OBJECT (a dotted attribute path inside MODULE) is either a class, instantiated with no
 arguments, or an instance. Either way it must have ``handle(op: str, args: dict) -> dict``: return
 the result object of the shim protocol (docs/iut-protocol.md) or raise
-:class:`~conformance.adapters.base.IutError` for an error reply. One ``handle`` method rather than
+:class:`~conformance.iut.IutError` for an error reply. One ``handle`` method rather than
 one method per op, so the object is exactly what ``conformance.shim_server`` serves over a pipe
-(``ReferenceHandler`` works as ``python:conformance.adapters.reference:ReferenceHandler``).
+(``ReferenceHandler`` works as ``python:conformance.shim.reference:ReferenceHandler``).
 
 What callers may rely on:
 
@@ -30,7 +30,10 @@ import traceback
 from collections.abc import Callable
 from typing import Any
 
-from conformance.adapters.base import (
+from conformance.adapters.capture import failure_fields, open_capture
+from conformance.adapters.lifecycle import AdapterBase
+from conformance.adapters.spec import IutSpecError, reject_unknown
+from conformance.iut import (
     UNSENT,
     Hello,
     IutCrashed,
@@ -40,10 +43,7 @@ from conformance.adapters.base import (
     IutRestartsExhausted,
     IutUnreachable,
 )
-from conformance.adapters.capture import failure_fields, open_capture
-from conformance.adapters.lifecycle import AdapterBase
-from conformance.adapters.shim import Request, hello_from_result, make_request
-from conformance.adapters.spec import IutSpecError, reject_unknown
+from conformance.shim.protocol import Request, hello_from_result, make_request
 
 OPTIONS = ("json_roundtrip", "max_restarts", "capture")
 

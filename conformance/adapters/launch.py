@@ -20,9 +20,9 @@ import tempfile
 from collections.abc import Mapping
 from typing import Any
 
-from conformance.adapters.base import IutUnreachable
 from conformance.adapters.sandbox import NetSandbox
 from conformance.adapters.spec import IutSpecError
+from conformance.iut import IutUnreachable
 
 _TAIL = 4096
 

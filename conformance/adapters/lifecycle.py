@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Self
 
-from conformance.adapters.base import IutError, IutFailure, Reply
+from conformance.iut import IutBroken, IutError, Reply
 
 
 class AdapterBase:
@@ -24,6 +24,6 @@ class AdapterBase:
         for op, args in requests:
             try:
                 out.append(Reply(result=self.call(op, args)))  # type: ignore[attr-defined]
-            except (IutError, IutFailure) as exc:
+            except (IutError, *IutBroken) as exc:
                 out.append(Reply(error=exc))
         return out

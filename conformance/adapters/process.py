@@ -53,7 +53,11 @@ import time
 from collections import deque
 from typing import Any
 
-from conformance.adapters.base import (
+from conformance.adapters.capture import CaptureWriter, failure_fields, open_capture
+from conformance.adapters.lifecycle import AdapterBase
+from conformance.adapters.sandbox import sandbox_for_launch
+from conformance.adapters.spec import IutSpecError, reject_unknown
+from conformance.iut import (
     UNSENT,
     Hello,
     IutCrashed,
@@ -65,16 +69,12 @@ from conformance.adapters.base import (
     IutUnreachable,
     Reply,
 )
-from conformance.adapters.capture import CaptureWriter, failure_fields, open_capture
-from conformance.adapters.lifecycle import AdapterBase
-from conformance.adapters.sandbox import sandbox_for_launch
-from conformance.adapters.shim import (
+from conformance.shim.protocol import (
     Request,
     decode_reply_line,
     hello_from_result,
     reply_outcome,
 )
-from conformance.adapters.spec import IutSpecError, reject_unknown
 
 OPTIONS = ("timeout", "start_timeout", "window", "max_restarts", "capture", "shell", "env", "cwd")
 DEFAULT_TIMEOUT = 2.0
@@ -262,7 +262,7 @@ class ProcessIut(AdapterBase):
                                                 extra={"timeout": self.timeout, "window": self.window})
         try:
             self._start()
-        except IutFailure as exc:
+        except (IutFailure, IutUnreachable) as exc:
             self._shutdown_child()
             if self._cap is not None:
                 self._cap.event(_CHANNEL, "failure", **failure_fields(exc))

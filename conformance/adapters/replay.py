@@ -24,10 +24,10 @@ from collections import Counter, deque
 from dataclasses import dataclass, field
 from typing import Any
 
-from conformance.adapters.base import IutError, IutFailure, IutProtocolError, Reply
-from conformance.adapters.shim import reply_outcome
 from conformance.capture.format import Record
 from conformance.codec.reader import Discarded, FrameEvent, FrameReader
+from conformance.iut import IutError, IutProtocolError, Reply, cause_of
+from conformance.shim.protocol import reply_outcome
 
 Outcome = tuple[str, Any]  # ("ok", result) | ("error", kind) | ("failure", verdict)
 _SKIP_OPS = ("hello", "shutdown")
@@ -108,9 +108,7 @@ def _outcome(reply: Reply) -> Outcome:
         return ("ok", reply.result)
     if isinstance(reply.error, IutError):
         return ("error", reply.error.kind)
-    if isinstance(reply.error, IutFailure):
-        return ("failure", reply.error.verdict)
-    return ("failure", type(reply.error).__name__)
+    return ("failure", cause_of(reply.error))
 
 
 def replay_shim(records: list[Record], iut: Any, report: ReplayReport, channel: str = "shim") -> None:

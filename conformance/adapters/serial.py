@@ -40,13 +40,6 @@ from typing import Any
 import serial
 import serial.rs485
 
-from conformance.adapters.base import (
-    Hello,
-    IutCrashed,
-    IutError,
-    IutTimeout,
-    IutUnreachable,
-)
 from conformance.adapters.capture import CaptureWriter, failure_fields, open_capture
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.lifecycle import AdapterBase
@@ -55,6 +48,13 @@ from conformance.adapters.sandbox import sandbox_for_launch
 from conformance.adapters.spec import IutSpecError, reject_unknown
 from conformance.codec.layout import FRAME_LENGTH
 from conformance.codec.reader import Discarded, Event, FrameEvent, FrameReader
+from conformance.iut import (
+    Hello,
+    IutCrashed,
+    IutError,
+    IutTimeout,
+    IutUnreachable,
+)
 
 DEFAULT_BAUD = 4_000_000
 DEFAULT_TIMEOUT = 1.0

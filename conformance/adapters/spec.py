@@ -16,7 +16,7 @@ Options (timeouts, baud rate, capture file, ``allow_hardware``...) are keyword a
 Adding a scheme takes one entry: ``register_scheme("name", factory)`` at run time, or one line in
 ``_SCHEMES`` below naming ``"module:function"`` (imported only when the scheme is opened, so the
 registry costs nothing for adapters that are not used). A factory is called as
-``factory(body, **options)`` and returns an adapter (see ``conformance.adapters.base``).
+``factory(body, **options)`` and returns an adapter (see ``conformance.iut``).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import sys
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from conformance.adapters.base import CodecIut, IutUnreachable
+from conformance.iut import AnswersShimOps, IutUnreachable
 
 Factory = Callable[..., Any]
 
@@ -94,11 +94,11 @@ def _resolve(scheme: str) -> Factory:
     return factory
 
 
-def open_iut(spec: str = DEFAULT_SPEC, **options: Any) -> CodecIut:
+def open_iut(spec: str = DEFAULT_SPEC, **options: Any) -> AnswersShimOps:
     """Open the IUT ``spec`` names, with the scheme's ``options``.
 
     Raises :class:`IutSpecError` for a bad spec or option (nothing was started), and
-    :class:`~conformance.adapters.base.IutUnreachable` if the IUT could not be started or reached.
+    :class:`~conformance.iut.IutUnreachable` if the IUT could not be started or reached.
     The caller owns the adapter and must ``close()`` it (adapters are also context managers)."""
     scheme, body = split_spec(spec)
     return _resolve(scheme)(body, **options)
@@ -158,7 +158,7 @@ def add_iut_arguments(parser: Any, *, default: str | None = DEFAULT_SPEC) -> Non
     add_arguments(parser)
 
 
-def open_iut_from_args(args: Any, **extra: Any) -> CodecIut:
+def open_iut_from_args(args: Any, **extra: Any) -> AnswersShimOps:
     """open_iut from the arguments :func:`add_iut_arguments` added (``extra`` options win)."""
     options = parse_options(args.iut_opt)
     if args.allow_hardware:
@@ -169,7 +169,7 @@ def open_iut_from_args(args: Any, **extra: Any) -> CodecIut:
 
 def iut_error_exit(exc: Exception, prefix: str) -> int:
     """What a verb does when its IUT cannot be opened or reached: print ``PREFIX: IUT unreachable:
-    ...`` and return 3 for an :class:`~conformance.adapters.base.IutUnreachable`, else (an
+    ...`` and return 3 for an :class:`~conformance.iut.IutUnreachable`, else (an
     :class:`IutSpecError`) print ``PREFIX: ...`` and return 2 (the usage exit code)."""
     from conformance.cli import EXIT_UNREACHABLE, EXIT_USAGE
 

@@ -24,12 +24,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from conformance.adapters.base import IutError, IutProtocolError
-from conformance.adapters.shim import hello_from_result, reply_outcome
 from conformance.capture.dds import DdsCheck
 from conformance.capture.format import Record
 from conformance.codec.mode import StatusClass
 from conformance.codec.reader import Discarded, Event, FrameEvent, FrameReader
+from conformance.iut import IutError, IutProtocolError
+from conformance.shim.protocol import hello_from_result, reply_outcome
 
 
 @dataclass(frozen=True, slots=True)

@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from conformance.checks.compare import diff
-from conformance.checks.verdict import Judgement, Outcome, Verdict
+from conformance.checks.verdict import Judgement, Verdict
 from conformance.codec.scaling import ScalingProfile
+from conformance.shim.outcome import Outcome
 
 
 @dataclass(frozen=True)

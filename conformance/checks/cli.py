@@ -112,8 +112,8 @@ def _side(iut: str, side: str | None) -> str:
 def settings_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     """Merge CLI options over [tool.dex3-conformance]; returns (RunSettings, extras)."""
     from conformance.adapters.spec import parse_options
+    from conformance.shim.reference import parse_variant
     from conformance.suite.config import load_config
-    from conformance.suite.oracle import parse_variant
     from conformance.suite.runner import RunSettings
 
     cfg, _ = load_config()
@@ -146,12 +146,12 @@ def settings_from(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from conformance.adapters.base import IutUnreachable
     from conformance.adapters.spec import IutSpecError, iut_error_exit, open_iut
     from conformance.checks.catalogue import CatalogueError
+    from conformance.iut import IutUnreachable
+    from conformance.shim.reference import VariantError
     from conformance.suite.cases import CaseTokenError
     from conformance.suite.config import ConfigError
-    from conformance.suite.oracle import VariantError
     from conformance.suite.runner import SuiteUsageError
     from conformance.suite.select import SelectionError, choose_checks
     from conformance.suite.sim_fallback import ensure_sim_scheme

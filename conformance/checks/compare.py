@@ -21,7 +21,7 @@ import math
 import struct
 from typing import Any
 
-from conformance.checks.verdict import Outcome
+from conformance.shim.outcome import Outcome
 
 _SPECIAL = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
 

@@ -13,7 +13,7 @@ The contract with the DDS / simulator adapters (they do the I/O; the checks stay
   a fast one is not kept longer than ``duration_s``), and returns
   every sample it saw with its monotonic timestamp, the samples it sent, the RS485 frames it read,
   and the type name and XTypes identifiers each remote endpoint announced in discovery.
-- It raises the adapter failures of ``conformance.adapters.base`` (``IutUnreachable`` when
+- It raises the adapter failures of ``conformance.iut`` (``IutUnreachable`` when
   nothing could be started or nothing was ever discovered within its bound, ``IutTimeout`` when a
   peer discovered before is gone); a failure's ``details`` go into the report.
 

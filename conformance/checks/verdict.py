@@ -1,4 +1,5 @@
-"""Verdicts, outcomes and results: the data the checks produce and the reports consume. Pure.
+"""Verdicts and results: the data the checks produce and the reports consume (what one request
+came back with, :class:`~conformance.shim.outcome.Outcome`, is the shim's). Pure.
 
 Verdicts (``Verdict``), from best to worst: passed, acceptable, skipped, failed, type-mismatch,
 protocol-error, timeout, crashed. ``skipped`` is never a pass. A check result whose verdict is in
@@ -35,30 +36,6 @@ _RANK = {v: i for i, v in enumerate(Verdict)}
 def worse(a: Verdict, b: Verdict) -> Verdict:
     """The worse of two verdicts (declaration order of :class:`Verdict`)."""
     return a if _RANK[a] >= _RANK[b] else b
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """What one request came back with: a result, an error reply (``error_kind``), or a broken
-    transport (``failure``: the verdict name ``crashed``/``timeout``/``protocol-error``)."""
-
-    result: dict[str, Any] | None = None
-    error_kind: str | None = None
-    message: str = ""
-    failure: str | None = None
-    last_request: dict[str, Any] | None = None
-    where: str = field(default="", compare=False)  # the reference's field or path at fault (errors)
-
-    @property
-    def ok(self) -> bool:
-        return self.result is not None
-
-    def to_json(self) -> dict[str, Any]:
-        if self.failure:
-            return {"failure": self.failure, "message": self.message, "last_request": self.last_request}
-        if self.result is not None:
-            return {"result": self.result}
-        return {"error": {"kind": self.error_kind, "message": self.message}}
 
 
 @dataclass(frozen=True)

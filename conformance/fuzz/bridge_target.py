@@ -43,7 +43,6 @@ from __future__ import annotations
 import time
 from typing import Any, Self
 
-from conformance.adapters.base import IutFailure, IutUnreachable
 from conformance.adapters.spec import IutSpecError, open_iut, split_spec
 from conformance.codec.scaling import ScalingProfile, load_profile
 from conformance.fuzz.bridge_wire import (
@@ -61,6 +60,7 @@ from conformance.fuzz.cases import Case
 from conformance.fuzz.oracles import FindingClass, Flag
 from conformance.fuzz.targets import Observation
 from conformance.idl.jsonmap import hand_cmd_to_json
+from conformance.iut import IutFailure, IutUnreachable
 
 DEADLINE_S = 2.0  # no byte at all this long after a valid command: hang (--timeout)
 IDLE_S = 0.1  # an answer short of its frames is over once the line is idle this long (a stalled writer)
@@ -136,8 +136,6 @@ class BridgeWireTarget:
             self.bridge.discover()
         except IutFailure as exc:  # silence, a wrong type, a dead launch: nothing to fuzz (exit 3)
             self.iut.close()
-            if isinstance(exc, IutUnreachable):
-                raise
             raise IutUnreachable(f"{self.spec}: {exc.verdict}: {exc}") from exc
         except BaseException:
             self.iut.close()

@@ -42,7 +42,7 @@ from conformance.fuzz.strategies import target_requests
 from conformance.fuzz.targets import CodecTarget, Observation, ReaderTarget
 
 TARGETS = ("codec", "bridge", "reader", "hand")
-DEFAULT_IUT = "python:conformance.adapters.reference:ReferenceHandler"
+DEFAULT_IUT = "python:conformance.shim.reference:ReferenceHandler"
 DEFAULT_CASES = 20_000  # when neither a time nor a case budget is given
 CI_EXAMPLES_PER_RUN = 20
 
@@ -132,7 +132,7 @@ class Campaign:
     def __init__(self, cfg: CampaignConfig) -> None:
         if cfg.target not in TARGETS:
             raise ValueError(f"target must be one of {TARGETS}, not {cfg.target!r}")
-        from conformance.suite.oracle import parse_variant
+        from conformance.shim.reference import parse_variant
 
         for text in cfg.accepts:
             parse_variant(text)  # a VariantError (ValueError) names the known variants: a usage error
@@ -158,7 +158,7 @@ class Campaign:
             raise ValueError(f"{cfg.iut} is a bridge program (HandCmd_ over DDS in, frames on a serial line out): "
                              "fuzz it with --target bridge")
         if cfg.accepts:
-            from conformance.suite.oracle import parse_variant
+            from conformance.shim.reference import parse_variant
 
             for text in cfg.accepts:
                 parse_variant(text)  # VariantError (a ValueError): a usage error

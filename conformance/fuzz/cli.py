@@ -74,9 +74,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    from conformance.adapters.base import IutUnreachable
     from conformance.adapters.spec import IutSpecError, iut_error_exit, parse_options
     from conformance.fuzz.campaign import DEFAULT_IUT, Campaign, CampaignConfig
+    from conformance.iut import IutUnreachable
 
     try:
         opts = parse_options(args.iut_opt)
@@ -143,10 +143,10 @@ def _campaign(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from conformance.adapters.base import IutUnreachable
     from conformance.adapters.spec import iut_error_exit
     from conformance.fuzz.campaign import replay
     from conformance.fuzz.findings import FindingStore
+    from conformance.iut import IutUnreachable
 
     store = FindingStore(args.findings)
     try:

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 READER_DEFAULT = "python:conformance.codec.reader:FrameReader"
-CODEC_DEFAULT = "python:conformance.adapters.reference:ReferenceHandler"
+CODEC_DEFAULT = "python:conformance.shim.reference:ReferenceHandler"
 
 
 class Disagreement(AssertionError):
@@ -45,8 +45,8 @@ def _load(spec: str) -> Any:
 
 
 def codec_one_input(iut: Any) -> Any:
-    from conformance.adapters.base import IutError
-    from conformance.adapters.reference import ReferenceHandler
+    from conformance.iut import IutError
+    from conformance.shim.reference import ReferenceHandler
 
     ref = ReferenceHandler()
 
@@ -79,10 +79,10 @@ def request_one_input(handler: Any) -> Any:
 
 
 def request_seed_corpus(folder: Path) -> Path:
-    """One file per request of :func:`~conformance.adapters.op_round.every_op_round`."""
+    """One file per request of :func:`~conformance.shim.examples.every_op_round`."""
     import json
 
-    from conformance.adapters.op_round import every_op_round
+    from conformance.shim.examples import every_op_round
 
     folder.mkdir(parents=True, exist_ok=True)
     for i, (op, args) in enumerate(every_op_round()):
@@ -124,10 +124,10 @@ def child_main(argv: list[str]) -> None:
     ap.add_argument("--iut")
     ns, libfuzzer_args = ap.parse_known_args(argv)
     with atheris.instrument_imports(include=["conformance"]):
-        import conformance.adapters.reference
         import conformance.codec.frame
         import conformance.codec.reader
         import conformance.idl.jsonmap
+        import conformance.shim.reference
         import conformance.shim_server  # noqa: F401
     obj = _load(ns.iut)
     if ns.target == "reader":

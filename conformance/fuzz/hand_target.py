@@ -23,9 +23,9 @@ from __future__ import annotations
 import time
 from typing import Any, Self
 
-from conformance.adapters.base import IutFailure, IutUnreachable
 from conformance.adapters.spec import IutSpecError, open_iut
 from conformance.fuzz.hand import NS, SETTLE_S, HandJudge, Violation
+from conformance.iut import IutFailure, IutUnreachable
 
 BURST_GAP_S = 0.0001  # the seed's rotate demo publishes every 100 us
 AFTER_STEP_S = 0.02  # after the settle time: a few more states (500 Hz: 10) to judge
@@ -73,8 +73,6 @@ class HandTarget:
             self.topic = disc.state_topics_used[0]
         except IutFailure as exc:  # silence, a wrong type, a dead launch: nothing to fuzz (exit 3)
             self.iut.close()
-            if isinstance(exc, IutUnreachable):
-                raise
             raise IutUnreachable(f"{spec}: {exc.verdict}: {exc}") from exc
         except BaseException:
             self.iut.close()

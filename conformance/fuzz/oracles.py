@@ -26,10 +26,9 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-from conformance.adapters.base import IutError, IutFailure, IutRestartsExhausted, Reply
 from conformance.checks.compare import diff
-from conformance.checks.verdict import Outcome
 from conformance.fuzz.cases import Case
+from conformance.shim.outcome import Outcome
 
 
 class FindingClass(str, enum.Enum):
@@ -57,28 +56,6 @@ class Flag:
     detail: str
     expected: dict[str, Any]
     got: dict[str, Any]
-
-
-def outcome_of(reply: Reply) -> Outcome:
-    """An adapter :class:`Reply` as the catalogue's :class:`Outcome`."""
-    if reply.error is None:
-        return Outcome(result=reply.result)
-    e = reply.error
-    if isinstance(e, IutError):
-        return Outcome(error_kind=e.kind, message=e.message)
-    if isinstance(e, IutRestartsExhausted):  # the campaign's restart budget is gone: it cannot go on
-        return Outcome(failure="unreachable", message=str(e), last_request=e.last_request)
-    if isinstance(e, IutFailure):
-        return Outcome(failure=e.verdict, message=str(e), last_request=e.last_request)
-    return Outcome(failure="crashed", message=f"{type(e).__name__}: {e}")
-
-
-def reference_outcome(reference: Any, case: Case) -> Outcome:
-    """What the reference handler answers to ``case`` (it raises only IutError, by contract)."""
-    try:
-        return Outcome(result=reference.handle(case.op, case.args))
-    except IutError as exc:
-        return Outcome(error_kind=exc.kind, message=exc.message, where=getattr(exc, "where", ""))
 
 
 def float_rule(op: str) -> str:

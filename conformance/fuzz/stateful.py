@@ -27,8 +27,6 @@ from typing import Any
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, invariant, rule
 
-from conformance.adapters.base import IutError, IutFailure
-from conformance.adapters.reference import ReferenceHandler
 from conformance.codec.scaling import load_profile
 from conformance.fuzz.strategies import (
     _hand_cmd_json,
@@ -37,6 +35,8 @@ from conformance.fuzz.strategies import (
     hand_cmds,
     hand_cmds_invalid,
 )
+from conformance.iut import IutBroken, IutError, cause_of
+from conformance.shim.reference import ReferenceHandler
 
 PROFILE = load_profile("dex3")
 TIMEOUT_S = 1.0  # seed: "Default 1s timeout"
@@ -69,8 +69,8 @@ def bridge_machine(open_iut: Any) -> type[RuleBasedStateMachine]:
                 got: Any = self.iut.call("bridge.cmd_to_frames", args)["frames"]
             except IutError:
                 got = None
-            except IutFailure as exc:
-                self.problem = f"{exc.verdict}: {exc}"
+            except IutBroken as exc:
+                self.problem = f"{cause_of(exc)}: {exc}"
                 return
             if exp is None:
                 if got:

@@ -18,12 +18,12 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
-from conformance.adapters.base import IutError, IutFailure, IutTimeout, Reply
-from conformance.adapters.reference import ReferenceHandler
-from conformance.checks.verdict import Outcome
 from conformance.codec.reader import FrameEvent, FrameReader
 from conformance.fuzz.cases import Case, StreamCase
-from conformance.fuzz.oracles import FindingClass, Flag, judge, outcome_of, reference_outcome
+from conformance.fuzz.oracles import FindingClass, Flag, judge
+from conformance.iut import IutBroken, IutError, IutTimeout, Reply
+from conformance.shim.outcome import Outcome, outcome_of, reference_outcome
+from conformance.shim.reference import ReferenceHandler
 
 DEFAULT_TIMEOUT = 2.0
 
@@ -71,7 +71,7 @@ class CodecTarget:
 
     def __init__(self, iut: Any, reference: Any | None = None, timeout: float = DEFAULT_TIMEOUT,
                  accepts: tuple[str, ...] = ()) -> None:
-        from conformance.suite.oracle import VariantHandler, parse_variant
+        from conformance.shim.reference import VariantHandler, parse_variant
 
         self.iut = iut
         self.reference = reference or ReferenceHandler()
@@ -88,7 +88,7 @@ class CodecTarget:
             try:
                 with watchdog(self.timeout):
                     out.append(Reply(result=self.iut.call(c.op, c.args)))
-            except (IutError, IutFailure) as exc:
+            except (IutError, *IutBroken) as exc:
                 out.append(Reply(error=exc))
             except _Alarm:
                 out.append(Reply(error=IutTimeout(f"no answer within {self.timeout} s (in-process)",
@@ -99,11 +99,11 @@ class CodecTarget:
         got = self.replies(cases)
         out = []
         for c, r in zip(cases, got):
-            expected = reference_outcome(self.reference, c)
-            mine = outcome_of(r)
+            expected = reference_outcome(self.reference, c.op, c.args)
+            mine = outcome_of(r, fuzzing=True)
             alternatives = None
             if self.variants and not mine.failure and mine != expected:
-                alternatives = {name: reference_outcome(h, c) for name, h in self.variants.items()}
+                alternatives = {name: reference_outcome(h, c.op, c.args) for name, h in self.variants.items()}
             out.append(Observation(c, judge(c, expected, mine, alternatives), f"{c.op}:{expected.error_kind or 'ok'}"))
         return out
 

@@ -27,7 +27,6 @@ import shlex
 import sys
 from typing import Any, Self
 
-from conformance.adapters.base import Hello, IutCrashed, IutUnreachable, Reply
 from conformance.adapters.capture import open_capture
 from conformance.adapters.dds import DdsIut
 from conformance.adapters.dds_config import DdsTarget
@@ -35,9 +34,10 @@ from conformance.adapters.dds_domain import free_domain
 from conformance.adapters.inprocess import InProcessIut
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.lifecycle import AdapterBase
-from conformance.adapters.reference import ReferenceHandler
 from conformance.adapters.sandbox import sandbox_for_launch
 from conformance.adapters.spec import IutSpecError, reject_unknown
+from conformance.iut import Hello, IutCrashed, IutUnreachable, Reply
+from conformance.shim.reference import ReferenceHandler
 from conformance.sim.node import STATE_TOPIC_CHOICES, SimNode
 
 OPTIONS = ("rate", "state_topic", "time_constant", "press_sensors", "domain", "discovery_timeout", "capture",

@@ -20,7 +20,8 @@ from hypothesis import strategies as st
 
 from conformance.checks.base import CheckContext, CodecCheck
 from conformance.checks.catalogue import CheckSpec
-from conformance.checks.verdict import CheckResult, Judgement, Outcome, Verdict
+from conformance.checks.verdict import CheckResult, Judgement, Verdict
+from conformance.shim.outcome import Outcome
 from conformance.suite.cases import encode_args
 from conformance.suite.oracle import Oracle
 
@@ -68,8 +69,9 @@ def hypothesis_settings(max_examples: int | None, shrink: bool = True) -> hypoth
 
 def run_property(spec: CheckSpec, impl: CodecCheck, iut: Any, ctx: CheckContext, oracle: Oracle,
                  settings: Any) -> CheckResult:
-    from conformance.adapters.base import IutUnreachable
-    from conformance.suite.runner import _Tally, judge_case, outcome_of
+    from conformance.iut import IutUnreachable
+    from conformance.shim.outcome import outcome_of
+    from conformance.suite.runner import _Tally, judge_case
 
     state = _State()
     op = impl.op

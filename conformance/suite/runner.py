@@ -7,7 +7,7 @@ Callers may rely on:
   adapter's restart budget begins anew with each check (``new_budget``), so a shim that crashes
   on every case of one check fails that check (its remaining cases charged ``crashed``, with the
   reason) and the other checks still run;
-  :class:`~conformance.adapters.base.IutUnreachable` (a shim that cannot be started at all)
+  :class:`~conformance.iut.IutUnreachable` (a shim that cannot be started at all)
   aborts the run (CLI exit code 3);
 - each non-passing check carries one :class:`CaseFailure` whose ``replay`` command re-runs
   exactly that case.
@@ -22,8 +22,6 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from conformance.adapters.base import UNSENT, IutError, IutFailure, IutUnreachable, Reply
-from conformance.adapters.shim import unsupported_allowed
 from conformance.checks.base import (
     Case,
     CheckContext,
@@ -36,11 +34,13 @@ from conformance.checks.verdict import (
     CaseFailure,
     CheckResult,
     Judgement,
-    Outcome,
     Verdict,
     worse,
 )
 from conformance.codec.scaling import load_profile
+from conformance.iut import UNSENT, IutError, IutFailure, IutUnreachable
+from conformance.shim.outcome import Outcome, outcome_of
+from conformance.shim.protocol import unsupported_allowed
 from conformance.suite.cases import PREFIX, decode_args
 from conformance.suite.oracle import Oracle
 
@@ -156,20 +156,6 @@ class SuiteReport:
 
 
 Progress = Callable[[CheckSpec, CheckResult | None], None]
-
-
-def outcome_of(reply: Reply) -> Outcome:
-    """A Reply as an Outcome; IutUnreachable is re-raised (it ends the run)."""
-    if reply.error is None:
-        return Outcome(result=reply.result)
-    exc = reply.error
-    if isinstance(exc, IutUnreachable):
-        raise exc
-    if isinstance(exc, IutError):
-        return Outcome(error_kind=exc.kind, message=exc.message)
-    if isinstance(exc, IutFailure):
-        return Outcome(failure=exc.verdict, message=str(exc), last_request=exc.last_request)
-    raise TypeError(f"adapter returned a Reply with a {type(exc).__name__}")
 
 
 def judge_unsupported(op: str, args: dict[str, Any], got: Outcome) -> Judgement:

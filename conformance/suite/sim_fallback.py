@@ -11,8 +11,8 @@ import importlib.util
 from typing import Any
 
 from conformance.adapters.inprocess import InProcessIut
-from conformance.adapters.reference import ReferenceHandler
 from conformance.adapters.spec import register_scheme, reject_unknown
+from conformance.shim.reference import ReferenceHandler
 
 
 class SimCodecHandler(ReferenceHandler):

@@ -13,7 +13,7 @@ a profile of the user's own (a TOML path) that the directory lacks is a plain sk
 command that generates it (those vectors are the user's, not the harness's). A case's --case token is
 ``tcN``; a vector whose op the IUT does not list is counted as skipped, and so is one the IUT
 answers ``unsupported`` where the protocol lets a shim refuse (an optional override, another
-profile, an over-long sequence: :func:`conformance.adapters.shim.unsupported_allowed`); any other
+profile, an over-long sequence: :func:`conformance.shim.protocol.unsupported_allowed`); any other
 ``unsupported`` answer fails the vector. A file with nothing runnable makes the check ``skipped``.
 
 Declared variants (``--accept``): a vector the IUT gets wrong, but whose answer equals the
@@ -29,10 +29,10 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from conformance.adapters.base import UNSENT, IutError, IutFailure, IutUnreachable
-from conformance.adapters.shim import dodged_unsupported
 from conformance.checks.catalogue import CheckSpec
 from conformance.checks.verdict import CaseFailure, CheckResult, Verdict, worse
+from conformance.iut import UNSENT, IutBroken, IutError, IutUnreachable
+from conformance.shim.protocol import dodged_unsupported
 
 CHUNK = 512
 
@@ -122,7 +122,7 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
     tests = _tests_by_id(doc)
     unsent = 0  # vectors charged crashed without being sent: the check's restart budget ran out
     for c, mine in replies_by_case(iut, runnable, CHUNK):
-        broken = next((r.error for r in mine if isinstance(r.error, IutFailure)), None)
+        broken = next((r.error for r in mine if isinstance(r.error, IutBroken)), None)
         if isinstance(broken, IutUnreachable):
             raise broken
         this, detail = Verdict.PASSED, ""
@@ -179,14 +179,14 @@ def run_vectors(spec: CheckSpec, iut: Any, ops: frozenset[str], settings: Any) -
 
 def _declared(accepts: Any) -> tuple[str, ...]:
     """The ``--accept`` values in the ``key=value`` spelling of ``IutCase.variants``."""
-    from conformance.suite.oracle import parse_variant
+    from conformance.shim.reference import parse_variant
 
     return tuple("=".join(parse_variant(a)) for a in accepts or ())
 
 
 def _accepted_variant(case: Any, replies: list[Any], declared: tuple[str, ...], handlers: dict[str, Any]) -> str | None:
     """The first declared variant whose answer the replies match (see the module doc)."""
-    from conformance.suite.oracle import VariantHandler, parse_variant
+    from conformance.shim.reference import VariantHandler, parse_variant
     from conformance.vectors.cases import Mismatch, Skipped
 
     for name in declared:
@@ -207,15 +207,14 @@ def _accepted_variant(case: Any, replies: list[Any], declared: tuple[str, ...], 
 def _is_variant_answer(requests: list[tuple[str, dict[str, Any]]], replies: list[Any], variant: Any) -> bool:
     """Every reply is the variant reference's answer (same result, or same error kind), and the
     variant answers at least one request differently from the reference."""
-    from conformance.adapters.reference import ReferenceHandler
-    from conformance.suite.oracle import _call
-    from conformance.suite.runner import outcome_of
+    from conformance.shim.outcome import outcome_of, reference_outcome
+    from conformance.shim.reference import ReferenceHandler
 
     reference, differs = ReferenceHandler(), False
     for (op, args), reply in zip(requests, replies, strict=True):
-        want, got = _call(variant, op, args), outcome_of(reply)
+        want, got = reference_outcome(variant, op, args), outcome_of(reply)
         if (want.result, want.error_kind) != (got.result, got.error_kind):
             return False
-        ref = _call(reference, op, args)
+        ref = reference_outcome(reference, op, args)
         differs = differs or (ref.result, ref.error_kind) != (want.result, want.error_kind)
     return differs

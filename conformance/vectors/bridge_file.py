@@ -14,7 +14,6 @@ import re
 from collections.abc import Callable
 from typing import Any
 
-from conformance.adapters.base import Reply
 from conformance.bridge import BridgeRejected, cmd_to_frames
 from conformance.codec.layout import RAW_FIELDS
 from conformance.codec.scaling import (
@@ -30,6 +29,7 @@ from conformance.idl import hand_cmd_from_json, hand_cmd_to_json
 from conformance.idl.f32 import f32_from_bits, to_f32
 from conformance.idl.layout import layout_of
 from conformance.idl.types import HandCmd_
+from conformance.iut import Reply
 from conformance.vectors import profile_info
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import IutCase, Mismatch, Problem, Skipped, expect_error, result_of

@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from conformance.adapters.base import IutError, IutFailure, Reply
+from conformance.iut import IutBroken, IutError, Reply, cause_of
 from conformance.vectors.fmt import f64_bits, f64_from_json
 
 
@@ -109,8 +109,8 @@ def result_of(reply: Reply) -> dict[str, Any]:
         if err.kind == "unsupported":
             raise Skipped(str(err))
         raise Mismatch(f"expected a result, got error {err.kind!r}: {err.message}")
-    if isinstance(err, IutFailure):
-        raise Mismatch(f"{err.verdict}: {err}")
+    if isinstance(err, IutBroken):
+        raise Mismatch(f"{cause_of(err)}: {err}")
     raise Mismatch(f"{type(err).__name__}: {err}")
 
 
@@ -139,8 +139,8 @@ def expect_error(reply: Reply, kinds: tuple[str, ...] | None = None) -> None:
     err = reply.error
     if err is None:
         raise Mismatch(f"expected an error{' ' + '/'.join(kinds) if kinds else ''}, got result {reply.result!r}")
-    if isinstance(err, IutFailure):
-        raise Mismatch(f"{err.verdict}: {err}")
+    if isinstance(err, IutBroken):
+        raise Mismatch(f"{cause_of(err)}: {err}")
     if isinstance(err, IutError):
         if kinds is not None and err.kind in kinds:
             return

@@ -171,9 +171,9 @@ def _verify(args: argparse.Namespace) -> int:
         if args.iut:
             print("error: give --iut or --reader, not both", file=sys.stderr)
             return EXIT_USAGE
-        from conformance.adapters.base import IutUnreachable
         from conformance.adapters.inprocess import load_object
         from conformance.adapters.spec import IutSpecError, split_spec
+        from conformance.iut import IutUnreachable
         from conformance.vectors.verify import verify_reader
 
         try:
@@ -191,8 +191,8 @@ def _verify(args: argparse.Namespace) -> int:
     elif not args.iut:
         reports = [verify_reference(p, profile) for p in files]  # type: ignore[arg-type]
     else:
-        from conformance.adapters.base import IutFailure, IutUnreachable
         from conformance.adapters.spec import IutSpecError, iut_error_exit, open_iut, parse_options
+        from conformance.iut import IutFailure, IutUnreachable
 
         try:
             iut = open_iut(args.iut, **parse_options(args.iut_opt))
@@ -201,7 +201,7 @@ def _verify(args: argparse.Namespace) -> int:
         try:
             try:
                 ops = iut.hello().ops
-            except IutFailure as exc:
+            except (IutFailure, IutUnreachable) as exc:
                 print(f"error: IUT unreachable (hello failed): {exc}", file=sys.stderr)
                 return EXIT_UNREACHABLE
             reports = [verify_iut(p, iut, ops, profile, args.profile) for p in files]  # type: ignore[arg-type]

@@ -6,7 +6,6 @@ import struct
 import zlib
 from typing import Any
 
-from conformance.adapters.base import Reply
 from conformance.codec.crc import (
     INIT,
     POLY,
@@ -18,6 +17,7 @@ from conformance.codec.crc import (
 )
 from conformance.codec.frame import MotorCmdFrame
 from conformance.codec.mode import RisMode
+from conformance.iut import Reply
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import (
     IutCase,

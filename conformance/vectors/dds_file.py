@@ -11,7 +11,6 @@ import struct
 from collections.abc import Callable
 from typing import Any
 
-from conformance.adapters.base import Reply
 from conformance.codec.errors import CodecError
 from conformance.hand.model import HAND
 from conformance.idl import (
@@ -29,6 +28,7 @@ from conformance.idl.f32 import to_f32
 from conformance.idl.layout import Array, Node, Prim, Seq, layout_of
 from conformance.idl.legacy import make_legacy_hand_cmd, make_legacy_hand_state
 from conformance.idl.types import HandCmd_, HandState_
+from conformance.iut import Reply
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import (
     IutCase,

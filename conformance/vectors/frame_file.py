@@ -5,12 +5,12 @@ from __future__ import annotations
 import zlib
 from typing import Any
 
-from conformance.adapters.base import Reply
 from conformance.codec.crc import crc32_bytes, crc32_mpeg2
 from conformance.codec.errors import FrameError, ReservedByteError
 from conformance.codec.frame import MotorCmdFrame, decode_frame
 from conformance.codec.layout import FIELDS, RAW_FIELDS, raw_range
 from conformance.codec.mode import RisMode
+from conformance.iut import Reply
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import (
     IutCase,

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from conformance.adapters.base import Reply
 from conformance.codec.errors import FieldRangeError
 from conformance.codec.mode import RisMode, StatusClass, pack_mode, status_name
 from conformance.hand.model import HAND
+from conformance.iut import Reply
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import (
     IutCase,

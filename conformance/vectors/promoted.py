@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from conformance.adapters.base import IutError
+from conformance.iut import IutError
 from conformance.vectors import bridge_file, crc_file, dds_file, frame_file, mode_file, scaling_file, stream_file
 from conformance.vectors.fmt import dumps, f64_bits
 from conformance.vectors.spec import FileSpec, Note, TestSpec
@@ -104,7 +104,7 @@ def _key(op: str, inputs: dict[str, Any]) -> str:
 
 
 def _reference(op: str, args: Any) -> tuple[dict[str, Any] | None, IutError | None]:
-    from conformance.adapters.reference import ReferenceHandler
+    from conformance.shim.reference import ReferenceHandler
 
     try:
         return ReferenceHandler().handle(op, args), None
@@ -211,9 +211,9 @@ def scale_field(op: str, args: dict[str, Any], expected: dict[str, Any] | None =
     """The one raw field a scaling test of this request is about (scaling tests vary one field,
     the others zero): the only non-zero input; else the first field whose answer differed between
     the reference (``expected``) and the IUT (``got``); else the first non-finite or non-zero input."""
-    from conformance.adapters.reference import float_from_json
     from conformance.codec.layout import RAW_FIELDS
     from conformance.codec.scaling import PHYSICAL_NAMES
+    from conformance.shim.reference import float_from_json
 
     def name(field: str) -> str:
         return PHYSICAL_NAMES[field] if op == "scale.to_raw" else field
@@ -240,9 +240,9 @@ def scale_field(op: str, args: dict[str, Any], expected: dict[str, Any] | None =
 
 
 def _scale(op: str, args: dict[str, Any], entry: dict[str, Any], comment: str) -> PromotedVector:
-    from conformance.adapters.reference import float_from_json
     from conformance.codec.layout import RAW_FIELDS
     from conformance.codec.scaling import PHYSICAL_NAMES, builtin_profiles, load_profile
+    from conformance.shim.reference import float_from_json
 
     _, err = _reference(op, args)
     profile = args.get("profile", "dex3")

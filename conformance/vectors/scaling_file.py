@@ -8,7 +8,6 @@ from collections.abc import Callable
 from functools import partial
 from typing import Any
 
-from conformance.adapters.base import Reply
 from conformance.codec.errors import NonFiniteError, ScalingRangeError
 from conformance.codec.layout import RAW_FIELDS, raw_range
 from conformance.codec.scaling import (
@@ -18,6 +17,7 @@ from conformance.codec.scaling import (
     builtin_profiles,
     load_profile,
 )
+from conformance.iut import Reply
 from conformance.vectors import profile_info
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import (

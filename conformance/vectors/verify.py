@@ -2,7 +2,7 @@
 
 Callers may rely on: every function here reads files but writes nothing; a report's ``ok`` is
 False exactly when some test or the file itself failed; IUT runs need only the
-:class:`~conformance.adapters.base.CodecIut` interface (``hello``, ``call_many``).
+:class:`~conformance.iut.AnswersShimOps` interface (``hello``, ``call_many``).
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from typing import Any
 from jsonschema import Draft202012Validator
 from jsonschema.exceptions import SchemaError
 
-from conformance.adapters.base import CodecIut
-from conformance.adapters.shim import dodged_unsupported
 from conformance.codec.scaling import ScalingProfile
+from conformance.iut import AnswersShimOps
+from conformance.shim.protocol import dodged_unsupported
 from conformance.vectors import profile_info
 from conformance.vectors.cases import IutCase, Mismatch, Problem, Skipped, replies_by_case, with_profile_arg
 from conformance.vectors.generate import SCHEMA_DIR
@@ -180,7 +180,7 @@ def verify_reference(path: Path, profile: ScalingProfile | None = None) -> FileR
     return report
 
 
-def verify_iut(path: Path, iut: CodecIut, ops: frozenset[str] | None = None, profile: ScalingProfile | None = None,
+def verify_iut(path: Path, iut: AnswersShimOps, ops: frozenset[str] | None = None, profile: ScalingProfile | None = None,
                profile_arg: str | None = None) -> FileReport:
     """Run every test of a (schema-valid) file against ``iut``. ``ops``: the IUT's announced ops.
     ``profile``: a profile-dependent file must have been generated for it (else a file-level

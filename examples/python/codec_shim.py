@@ -14,7 +14,7 @@ import json
 import sys
 
 try:  # in-process (python:...) the harness takes its own IutError as an error reply
-    from conformance.adapters.base import IutError as _ErrorBase
+    from conformance.iut import IutError as _ErrorBase
 except ImportError:  # as a program (process:...), nothing of the harness is needed
     _ErrorBase = Exception
 

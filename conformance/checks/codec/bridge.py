@@ -7,9 +7,10 @@ from typing import Any
 
 from conformance.checks import status6, strategies
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
-from conformance.checks.verdict import Judgement, Outcome, Verdict
+from conformance.checks.verdict import Judgement, Verdict
 from conformance.codec.mode import RisMode
 from conformance.hand.model import limits
+from conformance.shim.outcome import Outcome
 
 
 def bridge_diagnosis(expected: list[str], got: Any, side: str) -> str | None:

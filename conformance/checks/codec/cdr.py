@@ -7,7 +7,8 @@ from typing import Any
 from conformance.checks import strategies
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
 from conformance.checks.compare import diff
-from conformance.checks.verdict import Judgement, Outcome, Verdict
+from conformance.checks.verdict import Judgement, Verdict
+from conformance.shim.outcome import Outcome
 
 
 def legacy_hand_state_hex(state: dict[str, Any]) -> str | None:

@@ -9,8 +9,9 @@ import crcmod
 
 from conformance.checks import strategies
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
-from conformance.checks.verdict import Judgement, Outcome
+from conformance.checks.verdict import Judgement
 from conformance.codec.crc import POLY, crc32_bytes, crc32_mpeg2
+from conformance.shim.outcome import Outcome
 
 _init0 = crcmod.mkCrcFun(POLY | (1 << 32), initCrc=0, rev=False, xorOut=0)
 

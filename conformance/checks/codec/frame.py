@@ -9,11 +9,12 @@ from typing import Any
 from conformance.checks import strategies
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
 from conformance.checks.codec.crc import _init0
-from conformance.checks.verdict import Judgement, Outcome
+from conformance.checks.verdict import Judgement
 from conformance.codec.crc import crc32_bytes
 from conformance.codec.frame import MotorCmdFrame
 from conformance.codec.layout import RAW_FIELDS, STRUCT, raw_range
 from conformance.codec.mode import RisMode
+from conformance.shim.outcome import Outcome
 
 _BIG = struct.Struct(">" + STRUCT.format.lstrip("<"))
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 from typing import Any
 
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
-from conformance.checks.verdict import Judgement, Outcome
+from conformance.checks.verdict import Judgement
 from conformance.codec.layout import MODE_BITS
+from conformance.shim.outcome import Outcome
 
 
 def mode_diagnosis(fields: dict[str, Any], got: int) -> str | None:

@@ -7,10 +7,10 @@ from typing import Any
 
 from conformance.checks import strategies
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
-from conformance.checks.verdict import Outcome
 from conformance.codec.errors import CodecError
 from conformance.codec.layout import RAW_FIELDS
 from conformance.codec.scaling import ROUNDING_MODES, ScalingProfile
+from conformance.shim.outcome import Outcome
 
 _PHYS = ("tau", "dq", "q", "kp", "kd")
 

@@ -56,7 +56,7 @@ def every_op_round() -> list[Request]:
 def _reference_cdr(kind: str, msg: dict[str, Any]) -> str:
     # The decode requests need valid CDR; the reference encoder makes it (and differential
     # tests then check another shim decodes what the reference encodes).
-    from conformance.adapters.reference import ReferenceHandler
+    from conformance.shim.reference import ReferenceHandler
 
     return ReferenceHandler().handle(f"{kind}.encode", {kind: msg})["cdr"]
 

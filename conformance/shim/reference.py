@@ -1,9 +1,17 @@
-"""The reference implementation of every shim operation, over the reference codec.
+"""The reference implementation of every shim operation, over the reference codec, and its variants.
 
 ``ReferenceHandler().handle(op, args)`` returns the result dict or raises
-:class:`~conformance.adapters.base.IutError`. It is what the Python shim serves, what
-``python:conformance.adapters.reference:ReferenceHandler`` names, and the oracle that
+:class:`~conformance.iut.IutError`. It is what the Python shim serves, what
+``python:conformance.shim.reference:ReferenceHandler`` names, and the oracle that
 differential checks compare an IUT with. No I/O.
+
+Declared variants: ``--accept rounding=nearest-even`` declares that the IUT rounds to
+nearest-even where the profile says otherwise; an answer that differs from the reference but
+equals the variant's (:class:`VariantHandler`) is ``acceptable``. Known variants
+(:data:`VARIANTS`): ``rounding=truncate|nearest-even|nearest-away``, ``saturation=clamp|strict``,
+``reserved=reject`` (decoders refuse a non-zero reserved byte), ``status6=forward|refuse`` (what
+the firmware does with a status-6 command, A3: read by the bridge and controller checks through
+``conformance.checks.status6``, not by a handler).
 """
 
 from __future__ import annotations
@@ -12,13 +20,13 @@ from collections.abc import Callable
 from typing import Any
 
 from conformance import __version__
-from conformance.adapters.base import IutError
 from conformance.codec.crc import crc32_bytes
 from conformance.codec.errors import CodecError
 from conformance.codec.frame import MotorCmdFrame, decode_frame
 from conformance.codec.layout import RAW_FIELDS
 from conformance.codec.mode import RisMode
 from conformance.codec.scaling import ROUNDING_MODES, SATURATION_POLICIES, ScalingProfile, load_profile
+from conformance.iut import IutError
 from conformance.vectors.fmt import f64_from_json, f64_json
 
 
@@ -199,3 +207,43 @@ class ReferenceHandler:
         from conformance.idl import decode_hand_state, hand_state_to_json
 
         return {"hand_state": hand_state_to_json(decode_hand_state(_hex(a, "cdr")))}
+
+
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "rounding": ROUNDING_MODES,
+    "saturation": SATURATION_POLICIES,
+    "reserved": ("reject",),
+    "status6": ("forward", "refuse"),  # A3: conformance.checks.status6 reads it (no reference variant)
+}
+
+
+class VariantError(ValueError):
+    """An --accept value that names no known variant (a usage error)."""
+
+
+def parse_variant(text: str) -> tuple[str, str]:
+    key, sep, value = text.partition("=")
+    key, value = key.strip(), value.strip()
+    if not sep or key not in VARIANTS or value not in VARIANTS[key]:
+        known = "; ".join(f"{k}={'|'.join(v)}" for k, v in VARIANTS.items())
+        raise VariantError(f"unknown variant {text!r}; known: {known}")
+    return key, value
+
+
+class VariantHandler(ReferenceHandler):
+    """The reference with one declared variant applied."""
+
+    def __init__(self, key: str, value: str) -> None:
+        super().__init__()
+        self.key, self.value = key, value
+
+    def profile(self, name: Any) -> ScalingProfile:
+        p = super().profile(name)
+        if self.key in ("rounding", "saturation") and getattr(p, self.key) != self.value:
+            return p.with_options(**{self.key: self.value})
+        return p
+
+    def _frame_decode(self, a: dict[str, Any]) -> dict[str, Any]:
+        if self.key == "reserved":
+            return decode_frame(_hex(a, "frame"), reserved="error").to_dict()
+        return super()._frame_decode(a)

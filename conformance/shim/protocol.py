@@ -12,7 +12,7 @@ import math
 import re
 from typing import Any
 
-from conformance.adapters.base import Hello, IutError, IutProtocolError
+from conformance.iut import Hello, IutError, IutProtocolError
 
 Request = dict[str, Any]
 MAX_DEPTH = 64  # a reply nesting arrays/objects deeper than this is not a shim reply (results nest 5 deep)
