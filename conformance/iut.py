@@ -1,14 +1,10 @@
-"""What the harness knows of any implementation under test: its answers, its errors, its capabilities.
+"""The one interface every adapter offers (shim protocol: docs/iut-protocol.md), its errors and capabilities.
 
-An adapter answers shim operations (``hello``, ``mode.pack``, ``frame.decode``, ...;
-docs/iut-protocol.md). A reply with ``ok: false`` becomes :class:`IutError` (the IUT said no,
-with a ``kind``); a broken IUT becomes one of the :class:`IutFailure` family, each a distinct
-verdict in the suite. An IUT that cannot be started or reached at all is :class:`IutUnreachable`,
-which is *not* an :class:`IutFailure`: it is never a verdict (the CLI exits 3).
-
-What an adapter can do is typed (:class:`AnswersShimOps`, :class:`ObservableOverDds`,
-:class:`HasHandEndpoint`, :class:`HasBridgeEndpoint`): callers ask ``isinstance(iut, ...)``
-rather than probing attributes. No I/O here.
+An adapter answers shim operations (``hello``, ``mode.pack``, ``frame.decode``, ...). A reply
+with ``ok: false`` becomes :class:`IutError` (the IUT said no, with a ``kind``); a broken IUT
+becomes one of the transport failures below, each a distinct verdict in the suite. An IUT not
+reached at all is :class:`IutUnreachable`: no :class:`IutFailure`, never a verdict (exit 3).
+What an adapter can do is typed: ``isinstance(iut, AnswersShimOps)`` etc., no attribute probes.
 """
 
 from __future__ import annotations
@@ -63,9 +59,7 @@ class IutProtocolError(IutFailure):
 
 
 class IutUnreachable(Exception):
-    """The IUT could not be started or reached at all (CLI exit code 3). Not an
-    :class:`IutFailure`: no check and no fuzz case is judged on it, the run ends. ``last_request``
-    and ``details`` as for :class:`IutFailure`."""
+    """The IUT could not be started or reached at all (CLI exit code 3): the run ends."""
 
     reason = "unreachable"  # how captures and fuzz findings name it
 
@@ -81,8 +75,7 @@ IutBroken = (IutFailure, IutUnreachable)
 
 
 def cause_of(exc: BaseException) -> str:
-    """How reports, captures and findings name a broken IUT: the verdict of an
-    :class:`IutFailure`, ``"unreachable"`` for an :class:`IutUnreachable`, else the type's name."""
+    """A broken IUT's name in reports and captures: the verdict, ``unreachable``, or the type."""
     if isinstance(exc, IutUnreachable):
         return IutUnreachable.reason
     return getattr(exc, "verdict", None) or type(exc).__name__
@@ -110,8 +103,7 @@ class Hello:
 
 @runtime_checkable
 class AnswersShimOps(Protocol):
-    """An adapter that answers shim operations: what the codec- and bridge-role checks, the
-    vectors and the fuzzer need."""
+    """What the codec-role checks and the fuzzer need from any adapter: it answers shim ops."""
 
     def hello(self) -> Hello: ...
 
@@ -130,21 +122,16 @@ class AnswersShimOps(Protocol):
 
 @runtime_checkable
 class ObservableOverDds(Protocol):
-    """An adapter whose IUT the harness observes over DDS: it runs observation plans for the
-    roles it names (``"hand"``, ``"bridge"``)."""
+    """Observed over DDS: runs observation plans (``observe``) of the ``roles`` it names."""
 
     roles: frozenset[str]
 
-    def observe(self, plan: Any) -> Any:
-        """Run ``plan``; its Observation, or an IutFailure (IutUnreachable if never reached)."""
-        ...
-
-    def close(self) -> None: ...
+    def observe(self, plan: Any) -> Any: ...
 
 
 @runtime_checkable
 class HasHandEndpoint(Protocol):
-    """An adapter that can hand out the harness-as-controller DDS adapter of one hand."""
+    """Hands out the harness-as-controller DDS adapter of one hand (``dds(side)``)."""
 
     roles: frozenset[str]
 
@@ -153,7 +140,7 @@ class HasHandEndpoint(Protocol):
 
 @runtime_checkable
 class HasBridgeEndpoint(Protocol):
-    """An adapter that can hand out the ``dds:role=bridge`` adapter of one hand's bridge."""
+    """Hands out the ``dds:role=bridge`` adapter of one hand's bridge (``bridge(side)``)."""
 
     roles: frozenset[str]
 

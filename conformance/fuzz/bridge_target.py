@@ -60,7 +60,7 @@ from conformance.fuzz.cases import Case
 from conformance.fuzz.oracles import FindingClass, Flag
 from conformance.fuzz.targets import Observation
 from conformance.idl.jsonmap import hand_cmd_to_json
-from conformance.iut import IutFailure, IutUnreachable
+from conformance.iut import HasBridgeEndpoint, IutFailure, IutUnreachable
 
 DEADLINE_S = 2.0  # no byte at all this long after a valid command: hang (--timeout)
 IDLE_S = 0.1  # an answer short of its frames is over once the line is idle this long (a stalled writer)
@@ -81,7 +81,7 @@ def is_bridge_program(spec: str) -> bool:
     return scheme == "dds" and "role=bridge" in body.replace(" ", "").split(",")
 
 
-def bridge_endpoint(iut: Any, side: str) -> Any:
+def bridge_endpoint(iut: object, side: str) -> Any:
     """The ``dds:role=bridge`` adapter of ``iut`` for ``side`` (IutSpecError if it has none)."""
     from conformance.adapters.bridge_role import BridgeIut
 
@@ -89,7 +89,7 @@ def bridge_endpoint(iut: Any, side: str) -> Any:
         if iut.target.side != side:
             raise IutSpecError(f"the IUT is the {iut.target.side} hand's bridge; pass --side {iut.target.side}")
         return iut
-    if callable(getattr(iut, "bridge", None)) and "bridge" in getattr(iut, "roles", ()):
+    if isinstance(iut, HasBridgeEndpoint) and "bridge" in iut.roles:
         return iut.bridge(side)
     raise IutSpecError("--target bridge on a bridge program needs dds:role=bridge,side=...,domain=N,launch=CMD "
                        "(or tty=PATH) or sim:bridge")

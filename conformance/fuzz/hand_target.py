@@ -25,7 +25,7 @@ from typing import Any, Self
 
 from conformance.adapters.spec import IutSpecError, open_iut
 from conformance.fuzz.hand import NS, SETTLE_S, HandJudge, Violation
-from conformance.iut import IutFailure, IutUnreachable
+from conformance.iut import HasHandEndpoint, IutFailure, IutUnreachable
 
 BURST_GAP_S = 0.0001  # the seed's rotate demo publishes every 100 us
 AFTER_STEP_S = 0.02  # after the settle time: a few more states (500 Hz: 10) to judge
@@ -40,7 +40,7 @@ def reset_command() -> dict[str, Any]:
     return hand_cmd_to_json(make_hand_cmd(status=STATUS_LOCK, timeout=False))
 
 
-def hand_endpoint(iut: Any, side: str) -> Any:
+def hand_endpoint(iut: object, side: str) -> Any:
     """The harness-as-controller DDS adapter of ``iut`` for ``side`` (IutSpecError if it has none)."""
     from conformance.adapters.dds import DdsIut
 
@@ -50,7 +50,7 @@ def hand_endpoint(iut: Any, side: str) -> Any:
         if iut.target.side != side:
             raise IutSpecError(f"the IUT is the {iut.target.side} hand; pass --side {iut.target.side}")
         return iut
-    if callable(getattr(iut, "dds", None)) and "hand" in getattr(iut, "roles", ()):
+    if isinstance(iut, HasHandEndpoint) and "hand" in iut.roles:
         return iut.dds(side)
     raise IutSpecError("--target hand needs a hand over DDS: sim, sim:process or dds:role=hand,side=...,domain=N")
 

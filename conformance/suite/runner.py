@@ -38,7 +38,7 @@ from conformance.checks.verdict import (
     worse,
 )
 from conformance.codec.scaling import load_profile
-from conformance.iut import UNSENT, IutError, IutFailure, IutUnreachable
+from conformance.iut import UNSENT, AnswersShimOps, IutError, IutFailure, IutUnreachable, ObservableOverDds
 from conformance.shim.outcome import Outcome, outcome_of
 from conformance.shim.protocol import unsupported_allowed
 from conformance.suite.cases import PREFIX, decode_args
@@ -302,7 +302,7 @@ class _Observations:
 
         plan_name = spec.observation or ""
         role = plan_name.split("-")[0]
-        if role not in getattr(self.iut, "roles", frozenset()) or not callable(getattr(self.iut, "observe", None)):
+        if not isinstance(self.iut, ObservableOverDds) or role not in self.iut.roles:
             return CheckResult(spec.id, Verdict.SKIPPED, f"the IUT adapter records no {role!r} observations "
                                "(needs a DDS adapter: --iut sim or dds:...)")
         t0 = time.perf_counter()
@@ -349,7 +349,7 @@ def run_suite(iut: Any, specs: list[CheckSpec], settings: RunSettings, progress:
     t_start = time.perf_counter()
     codec_specs = [s for s in specs if s.kind != "observation"]
     ops: frozenset[str] = frozenset()
-    if codec_specs and callable(getattr(iut, "hello", None)):
+    if codec_specs and isinstance(iut, AnswersShimOps):
         try:
             hello = iut.hello()
         except IutUnreachable:

@@ -11,24 +11,25 @@ from __future__ import annotations
 from typing import Any
 
 from conformance.checks.catalogue import CheckSpec, select
+from conformance.iut import AnswersShimOps, ObservableOverDds
 
 
 class SelectionError(ValueError):
     """The selection is empty (a usage error)."""
 
 
-def adapter_roles(iut: Any) -> frozenset[str]:
+def adapter_roles(iut: object) -> frozenset[str]:
     return frozenset(getattr(iut, "roles", None) or ())
 
 
-def reachable(spec: CheckSpec, iut: Any) -> bool:
+def reachable(spec: CheckSpec, iut: AnswersShimOps | ObservableOverDds) -> bool:
     if spec.kind == "observation":
         plan_role = (spec.observation or "").split("-")[0]
-        return plan_role in adapter_roles(iut) and callable(getattr(iut, "observe", None))
-    return callable(getattr(iut, "call_many", None)) and callable(getattr(iut, "hello", None))
+        return isinstance(iut, ObservableOverDds) and plan_role in adapter_roles(iut)
+    return isinstance(iut, AnswersShimOps)
 
 
-def choose_checks(iut: Any, settings: Any, ids: list[str], keyword: str | None) -> list[CheckSpec]:
+def choose_checks(iut: AnswersShimOps | ObservableOverDds, settings: Any, ids: list[str], keyword: str | None) -> list[CheckSpec]:
     specs = select(ids=ids, keyword=keyword, roles=settings.roles)
     if not ids and not settings.roles:
         specs = [s for s in specs if reachable(s, iut)]
