@@ -25,6 +25,54 @@ from conformance.adapters.spec import IutSpecError
 from conformance.iut import IutUnreachable
 
 _TAIL = 4096
+#: How :meth:`LaunchedPeer.stop` ends a peer: each signal to its group, then that long for it to exit.
+STOP_STEPS: tuple[tuple[int | None, float], ...] = ((signal.SIGTERM, 0.5), (signal.SIGKILL, 2.0))
+
+
+def signal_group(pid: int, sig: int) -> None:
+    """Send ``sig`` to the process group led by ``pid``; a group already gone is no error."""
+    try:
+        os.killpg(pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def stop_group(proc: subprocess.Popen[Any], steps: tuple[tuple[int | None, float], ...] = STOP_STEPS) -> bool:
+    """End ``proc`` and everything it forked into its process group; bounded by the steps' waits.
+
+    Each step sends its signal (``None``: none, just wait) to the group and waits that long for
+    ``proc`` to exit; the first step it exits in ends the sequence. Helpers left in the group
+    are then killed. True when ``proc`` has exited (and is reaped)."""
+    exited = False
+    for sig, wait in steps:
+        if sig is not None:
+            signal_group(proc.pid, sig)
+        try:
+            proc.wait(wait)
+            exited = True
+            break
+        except subprocess.TimeoutExpired:
+            continue
+    signal_group(proc.pid, signal.SIGKILL)  # helpers left in the group
+    return exited
+
+
+def signal_name(returncode: int | None) -> str | None:
+    """The name of the signal that killed a process (``SIGSEGV``, or ``signal N``), else None."""
+    if returncode is None or returncode >= 0:
+        return None
+    try:
+        return signal.Signals(-returncode).name
+    except ValueError:
+        return f"signal {-returncode}"
+
+
+def describe_exit(returncode: int | None) -> str:
+    """How a process ended, for messages: ``was killed by SIGSEGV``, ``exited with status 3``."""
+    if returncode is None:
+        return "is running"
+    name = signal_name(returncode)
+    return f"was killed by {name}" if name else f"exited with status {returncode}"
 
 
 def fill_placeholders(cmd: str, **values: Any) -> list[str]:
@@ -74,15 +122,7 @@ class LaunchedPeer:
         return self.proc.poll()
 
     def describe_exit(self) -> str:
-        rc = self.proc.poll()
-        if rc is None:
-            return "is running"
-        if rc < 0:
-            try:
-                return f"was killed by {signal.Signals(-rc).name}"
-            except ValueError:
-                return f"was killed by signal {-rc}"
-        return f"exited with status {rc}"
+        return describe_exit(self.proc.poll())
 
     def group_pids(self) -> list[int]:
         """The peer and every process in its process group (Linux /proc), peer first."""
@@ -134,20 +174,7 @@ class LaunchedPeer:
         if self._stopped:
             return
         self._stopped = True
-        for sig, wait in ((signal.SIGTERM, 0.5), (signal.SIGKILL, 2.0)):
-            try:
-                os.killpg(self.proc.pid, sig)
-            except (ProcessLookupError, PermissionError):
-                pass
-            try:
-                self.proc.wait(wait)
-                break
-            except subprocess.TimeoutExpired:
-                continue
-        try:
-            os.killpg(self.proc.pid, signal.SIGKILL)  # helpers left in the group
-        except (ProcessLookupError, PermissionError):
-            pass
+        stop_group(self.proc)
 
     def close(self) -> None:
         self.stop()

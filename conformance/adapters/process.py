@@ -1,5 +1,10 @@
 """``process:CMD``: a child process speaking the shim protocol (docs/iut-protocol.md) on stdin/stdout.
 
+This module is the pump: it starts, feeds, reads, times and restarts the child; what the bytes
+mean (ids, the window, duplicate and out-of-order replies) is the sans-I/O
+:class:`~conformance.shim.session.ShimSession`'s, and stopping a process group is
+:mod:`conformance.adapters.launch`'s.
+
 CMD is split with :func:`shlex.split` and run without a shell (option ``shell=True`` runs it with
 ``/bin/sh -c CMD`` instead). The child gets its own process group, so a shim that forks helpers
 is killed whole.
@@ -41,7 +46,6 @@ What callers may rely on:
 
 from __future__ import annotations
 
-import bisect
 import errno
 import json
 import os
@@ -50,10 +54,10 @@ import shlex
 import signal
 import subprocess
 import time
-from collections import deque
 from typing import Any
 
 from conformance.adapters.capture import CaptureWriter, failure_fields, open_capture
+from conformance.adapters.launch import describe_exit, signal_name, stop_group
 from conformance.adapters.lifecycle import AdapterBase
 from conformance.adapters.sandbox import sandbox_for_launch
 from conformance.adapters.spec import IutSpecError, reject_unknown
@@ -61,7 +65,6 @@ from conformance.iut import (
     UNSENT,
     Hello,
     IutCrashed,
-    IutError,
     IutFailure,
     IutProtocolError,
     IutRestartsExhausted,
@@ -69,25 +72,23 @@ from conformance.iut import (
     IutUnreachable,
     Reply,
 )
-from conformance.shim.protocol import (
-    Request,
-    decode_reply_line,
-    hello_from_result,
-    reply_outcome,
-)
+from conformance.shim.protocol import Request, hello_from_result
+from conformance.shim.session import DEFAULT_WINDOW, Answered, Broken, Ended, ShimSession
 
 OPTIONS = ("timeout", "start_timeout", "window", "max_restarts", "capture", "shell", "env", "cwd")
 DEFAULT_TIMEOUT = 2.0
 DEFAULT_START_TIMEOUT = 10.0  # an interpreter importing a big library can take seconds to say hello
-DEFAULT_WINDOW = 1024
 DEFAULT_MAX_RESTARTS = 20
 _STDERR_TAIL = 4096
-_MAX_LINE = 16 << 20  # a reply longer than this is a runaway, not a reply
 _CHANNEL = "shim"
+_READ = 1 << 16
+#: How a child is stopped after its goodbye and EOF on stdin: a moment to exit, SIGTERM, SIGKILL.
+_STOP_STEPS = ((None, 0.5), (signal.SIGTERM, 0.5), (signal.SIGKILL, 2.0))
+_KILL_STEPS = ((signal.SIGKILL, 2.0),)
 
 
 class _Child:
-    """One running shim process and its three non-blocking pipes."""
+    """One running shim process, its three non-blocking pipes and its :class:`ShimSession`."""
 
     def __init__(self, argv: list[str] | str, *, shell: bool, env: dict[str, str] | None, cwd: str | None) -> None:
         self.proc = subprocess.Popen(argv, shell=shell, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
@@ -98,13 +99,11 @@ class _Child:
         self.fd_err = self.proc.stderr.fileno()
         for fd in (self.fd_in, self.fd_out, self.fd_err):
             os.set_blocking(fd, False)
-        self.rbuf = bytearray()  # an incomplete last line (never much over _MAX_LINE)
-        self.lines: deque[bytes] = deque()  # complete lines not yet consumed
+        self.session: ShimSession | None = None  # made when the child becomes the current one
         self.stderr_tail = bytearray()
         self.stdin_open = True
         self.stdout_open = True
         self.stderr_open = True
-        self.first_id = 0  # the id of this child's hello: ids below it belong to older children
 
     def drain_stderr(self) -> None:
         while self.stderr_open:
@@ -122,34 +121,24 @@ class _Child:
 
     def kill(self) -> None:
         """SIGKILL the process group and reap; bounded."""
-        if self.proc.poll() is None:
-            try:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                pass
-        self._reap(2.0)
+        if stop_group(self.proc, _KILL_STEPS):
+            self._close_pipes()
 
-    def read_stdout(self) -> None:
-        """Move what stdout has now into ``lines`` / ``rbuf``; EOF clears ``stdout_open``.
+    def read_stdout(self, session: ShimSession) -> None:
+        """Hand what stdout has now to ``session``; EOF clears ``stdout_open``.
 
-        Bounded: stops reading once an incomplete line is longer than ``_MAX_LINE`` (the caller
-        then reports it), and never copies the incomplete line again per read."""
-        while len(self.rbuf) <= _MAX_LINE:
+        Bounded: stops reading once the session's incomplete line is overlong (the session then
+        reports it)."""
+        while not session.overlong:
             try:
-                data = os.read(self.fd_out, 1 << 16)
+                data = os.read(self.fd_out, _READ)
             except BlockingIOError:
                 break
+            session.receive_data(data)
             if not data:
                 self.stdout_open = False
                 break
-            nl = data.rfind(b"\n")
-            if nl < 0:
-                self.rbuf += data
-            else:
-                self.rbuf += data[:nl]
-                self.lines.extend(bytes(self.rbuf).split(b"\n"))
-                self.rbuf = bytearray(data[nl + 1:])
-            if len(data) < (1 << 16):
+            if len(data) < _READ:
                 break
 
     def stop(self, goodbye: bytes = b"") -> None:
@@ -160,31 +149,8 @@ class _Child:
             except OSError:
                 pass  # full or broken pipe: EOF below says the same
         self.close_stdin()
-        if self._reap(0.5):
-            self._kill_group_leftovers()
-            return
-        try:
-            os.killpg(self.proc.pid, signal.SIGTERM)
-        except (ProcessLookupError, PermissionError):
-            pass
-        if not self._reap(0.5):
-            self.kill()
-        self._kill_group_leftovers()
-
-    def _kill_group_leftovers(self) -> None:
-        # Helpers the shim forked into its group must not outlive it.
-        try:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
-
-    def _reap(self, timeout: float) -> bool:
-        try:
-            self.proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            return False
-        self._close_pipes()
-        return True
+        if stop_group(self.proc, _STOP_STEPS):
+            self._close_pipes()
 
     def close_stdin(self) -> None:
         if self.stdin_open:
@@ -210,13 +176,7 @@ class _Child:
             rc = self.proc.wait(1.0)
         except subprocess.TimeoutExpired:
             return None, None, "closed its stdout but is still running"
-        if rc < 0:
-            try:
-                name = signal.Signals(-rc).name
-            except ValueError:
-                name = f"signal {-rc}"
-            return rc, name, f"was killed by {name}"
-        return rc, None, f"exited with status {rc}"
+        return rc, signal_name(rc), describe_exit(rc)
 
     def stderr_text(self) -> str:
         self.drain_stderr()
@@ -279,7 +239,7 @@ class ProcessIut(AdapterBase):
             child = self._take_spare() or self._spawn()
         except OSError as exc:
             raise IutUnreachable(f"{self.label}: cannot start: {exc}") from None
-        child.first_id = self._next_id
+        child.session = ShimSession(self._next_id, window=self.window, label=self.label)
         self._child = child
         self._hello = None
         replies, failure = self._exchange([("hello", {})], 0, self.start_timeout)
@@ -461,7 +421,7 @@ class ProcessIut(AdapterBase):
         except Exception:  # noqa: BLE001, S110 (interpreter shutdown: nothing left to report to)
             pass
 
-    # -- the pipelined exchange --------------------------------------------------------------
+    # -- the pipelined exchange: the pump around the child's session ---------------------------
     def _exchange(self, requests: list[tuple[str, dict[str, Any]]], start: int, timeout: float,
                   stop: int | None = None) -> tuple[list[Reply], tuple[int, IutFailure, int] | None]:
         """Send requests[start:stop] to the current child, pipelined; collect replies in order.
@@ -471,48 +431,43 @@ class ProcessIut(AdapterBase):
         requests from that index on had been written whole to the child); replies already
         collected for requests after that index are dropped (they are sent again)."""
         child = self._child
-        assert child is not None
-        n = len(requests) if stop is None else stop
+        assert child is not None and child.session is not None
+        session = child.session
+        session.start_batch()
+        try:
+            return self._pump(child, session, requests, start, timeout, len(requests) if stop is None else stop)
+        finally:
+            self._next_id = session.next_id
+
+    def _pump(self, child: _Child, session: ShimSession, requests: list[tuple[str, dict[str, Any]]], start: int,
+              timeout: float, n: int) -> tuple[list[Reply], tuple[int, IutFailure, int] | None]:
         cap = self._cap
         out: list[Reply] = []
-        sent_reqs: list[Request] = []  # sent_reqs[k] is the request for requests[start + k]
-        ends: list[int] = []  # ends[k]: stream offset just past request k's newline
-        queued = written = 0  # bytes queued for / written to the child in this exchange
         wbuf = bytearray()
         wpos = 0
+        written = 0  # bytes of this batch written to the child
         sent = start
-        expect = start
         deadline = time.monotonic() + timeout
-        encode = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
 
         def fail(index: int, exc: IutFailure) -> tuple[list[Reply], tuple[int, IutFailure, int]]:
             self.last_request = exc.last_request
-            reached = bisect.bisect_right(ends, written)  # requests the child could have read whole
-            return out[: index - start], (index, exc, max(0, reached - (index - start)))
+            return out[: index - start], (index, exc, session.sent_whole(index - start, written))
 
-        while expect < n:
-            # Queue more requests while the window allows; ids are assigned as they are queued.
-            if sent < n and sent - expect < self.window and len(wbuf) - wpos < (1 << 16):
-                batch = []
-                while sent < n and sent - expect < self.window and len(batch) < 512:
-                    op, args = requests[sent]
-                    req = {"id": self._next_id, "op": op, "args": args}
-                    self._next_id += 1
-                    sent_reqs.append(req)
-                    try:
-                        line = encode(req)
-                    except (TypeError, ValueError) as exc:
-                        raise ValueError(f"request {op!r} args are not JSON: {exc}") from None
-                    batch.append(line)
-                    queued += len(line) + 1  # requests are ASCII: json escapes everything else
-                    ends.append(queued)
-                    sent += 1
-                    if cap is not None:
+        while start + session.answered < n:
+            # Queue more requests while the window allows; the session assigns the ids.
+            if sent < n and session.room and len(wbuf) - wpos < (1 << 16):
+                before = len(session.batch)
+                take = min(n - sent, session.room, 512)
+                data = session.send(requests[sent:sent + take])
+                sent += take
+                if cap is not None:
+                    for req in session.batch[before:]:
                         cap.message("tx", _CHANNEL, req)
                 del wbuf[:wpos]
                 wpos = 0
-                wbuf += ("\n".join(batch) + "\n").encode()
-            self.last_request = sent_reqs[expect - start]
+                wbuf += data
+            awaiting = session.awaiting
+            self.last_request = awaiting
 
             # Write as much as the pipe takes now.
             if wpos < len(wbuf) and child.stdin_open:
@@ -527,40 +482,33 @@ class ProcessIut(AdapterBase):
                         raise
                     child.close_stdin()  # the child is gone; read what it left, then report the exit
 
-            # Parse every complete line already buffered before waiting for more.
-            while expect < n and child.lines:
-                line = child.lines.popleft()
+            # Take every reply already received before waiting for more.
+            ev = session.next_event()
+            while isinstance(ev, Answered):
                 if cap is not None:
-                    cap.line("rx", _CHANNEL, line)
-                req = sent_reqs[expect - start]
-                try:
-                    obj = decode_reply_line(line, req)
-                    self._check_id(obj, req, child, sent_reqs, start)
-                    outcome = reply_outcome(obj, None, req)
-                except _Duplicate as dup:
-                    return fail(dup.index, dup.failure)
-                except IutProtocolError as exc:
-                    return fail(expect, self._with_stderr(exc, child))
-                out.append(Reply(error=outcome) if isinstance(outcome, IutError) else Reply(result=outcome))
-                expect += 1
+                    cap.line("rx", _CHANNEL, ev.line)
+                out.append(ev.reply)
                 deadline = time.monotonic() + timeout
-            if expect >= n:
+                ev = session.next_event()
+            if isinstance(ev, Broken):
+                if cap is not None and ev.line is not None:
+                    cap.line("rx", _CHANNEL, ev.line)
+                exc = self._with_stderr(ev.failure, child) if ev.annotate else ev.failure
+                return fail(start + ev.index, exc)
+            if isinstance(ev, Ended):
+                return fail(start + ev.index, self._crash(child, ev.request))
+            if start + session.answered >= n:
                 break
-            if len(child.rbuf) > _MAX_LINE:
-                child.rbuf = bytearray()
-                return fail(expect, IutProtocolError(f"reply line longer than {_MAX_LINE} bytes",
-                                                     sent_reqs[expect - start]))
 
-            if not child.stdout_open:
-                return fail(expect, self._crash(child, sent_reqs[expect - start]))
-            if sent < n and sent - expect < self.window and len(wbuf) - wpos < (1 << 16):
+            awaiting = session.awaiting
+            if sent < n and session.room and len(wbuf) - wpos < (1 << 16):
                 continue  # replies freed window space: queue more before waiting
             now = time.monotonic()
             if now >= deadline:
+                assert awaiting is not None
                 exc = IutTimeout(f"{self.label}: no reply within {timeout:g} s to request id "
-                                 f"{sent_reqs[expect - start]['id']}" + _tail(child.stderr_text()),
-                                 sent_reqs[expect - start])
-                return fail(expect, exc)
+                                 f"{awaiting['id']}" + _tail(child.stderr_text()), awaiting)
+                return fail(start + session.answered, exc)
             rlist = [child.fd_out, child.fd_err] if child.stderr_open else [child.fd_out]
             wlist = [child.fd_in] if child.stdin_open and wpos < len(wbuf) else []
             try:
@@ -570,7 +518,7 @@ class ProcessIut(AdapterBase):
             if child.fd_err in readable:
                 child.drain_stderr()
             if child.fd_out in readable:
-                child.read_stdout()
+                child.read_stdout(session)
 
         # A second answer to the last request often arrives in the same write: catch it now.
         if out and child.stdout_open:
@@ -579,37 +527,15 @@ class ProcessIut(AdapterBase):
             except InterruptedError:
                 readable = []
             if readable:
-                child.read_stdout()
-            if child.lines or child.rbuf:
-                line = child.lines[0] if child.lines else bytes(child.rbuf)
-                last = sent_reqs[-1]
-                if cap is not None:
-                    cap.line("rx", _CHANNEL, line)
-                child.lines.clear()
-                child.rbuf = bytearray()
-                return fail(n - 1, IutProtocolError(
-                    f"{self.label}: unsolicited output after the reply to id {last['id']}: {line[:200]!r}", last))
-        if sent_reqs:
-            self.last_request = sent_reqs[-1]
+                child.read_stdout(session)
+            extra = session.trailing()
+            if extra is not None:
+                if cap is not None and extra.line is not None:
+                    cap.line("rx", _CHANNEL, extra.line)
+                return fail(start + extra.index, extra.failure)
+        if session.batch:
+            self.last_request = session.batch[-1]
         return out, None
-
-    def _check_id(self, obj: dict[str, Any], req: Request, child: _Child, sent_reqs: list[Request], start: int) -> None:
-        rid = obj.get("id")
-        want = req["id"]
-        if isinstance(rid, int) and not isinstance(rid, bool) and rid == want:
-            return
-        if isinstance(rid, int) and not isinstance(rid, bool) and child.first_id <= rid < want:
-            # Charged to the request answered twice when it is in this batch.
-            first_sent = sent_reqs[0]["id"]
-            if rid >= first_sent:
-                k = rid - first_sent
-                raise _Duplicate(start + k, IutProtocolError(
-                    f"{self.label}: request id {rid} was answered twice", sent_reqs[k]))
-            raise IutProtocolError(f"{self.label}: a second answer to an earlier request (id {rid}) "
-                                   f"arrived where id {want} was expected", req)
-        if isinstance(rid, int) and not isinstance(rid, bool) and want < rid < self._next_id:
-            raise IutProtocolError(f"{self.label}: reply to id {rid} arrived before the reply to id {want}", req)
-        raise IutProtocolError(f"{self.label}: reply has id {rid!r} where {want} was expected", req)
 
     def _crash(self, child: _Child, req: Request) -> IutCrashed:
         rc, sig, text = child.exit_description()
@@ -625,13 +551,6 @@ class ProcessIut(AdapterBase):
         if tail:
             exc.args = (str(exc) + _tail(tail),)
         return exc
-
-
-class _Duplicate(Exception):
-    """A reply repeated an id already answered in this batch (index into the batch's requests)."""
-
-    def __init__(self, index: int, failure: IutProtocolError) -> None:
-        self.index, self.failure = index, failure
 
 
 def _tail(stderr: str, lines: int = 10) -> str:
