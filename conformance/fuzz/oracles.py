@@ -28,6 +28,7 @@ from typing import Any
 
 from conformance.checks.compare import diff
 from conformance.fuzz.cases import Case
+from conformance.shim.ops import BY_NAME, actuating_ops
 from conformance.shim.outcome import Outcome
 
 
@@ -42,9 +43,9 @@ class FindingClass(str, enum.Enum):
 
 _FAILURE_CLASS = {"crashed": FindingClass.CRASH, "unreachable": FindingClass.CRASH,
                   "timeout": FindingClass.HANG, "protocol-error": FindingClass.PROTOCOL}
-#: Ops whose ok answer makes something move: a motor frame sent, or a frame accepted.
-ACTUATING_OPS = frozenset({"bridge.cmd_to_frames", "frame.decode", "reader.feed"})
-_FLOAT_FALLBACK = {"scale.from_raw": "ulp4", "hand_cmd.decode": "exact", "hand_cmd.encode": "exact"}
+#: Ops whose ok answer makes something move: a motor frame sent, or a frame accepted (the shim
+#: ops the op table marks actuating, and the stream reader's pseudo-op: a frame emitted).
+ACTUATING_OPS = actuating_ops() | {"reader.feed"}
 
 
 @dataclass(frozen=True)
@@ -61,7 +62,7 @@ class Flag:
 def float_rule(op: str) -> str:
     """The float comparison the catalogue's checks of ``op`` use (the loosest of them)."""
     rules = _catalogue_rules()
-    return rules.get(op, _FLOAT_FALLBACK.get(op, "exact"))
+    return rules.get(op, BY_NAME[op].floats if op in BY_NAME else "exact")
 
 
 _RULES: dict[str, str] | None = None

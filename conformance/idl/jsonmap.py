@@ -25,7 +25,7 @@ from conformance.codec.errors import CodecError
 from conformance.idl.f32 import f32_bits, f32_from_bits
 from conformance.idl.layout import Array, Node, Prim, Seq, Struct, join_path, layout_of
 from conformance.idl.types import HandCmd_, HandState_
-from conformance.vectors.fmt import json_number_as_double
+from conformance.shim.values import json_number_as_double
 
 T = TypeVar("T")
 
@@ -50,7 +50,8 @@ class JsonMappingError(CodecError):
 
 
 def float_to_json(value: float) -> float | str:
-    """One float32 value in the JSON mapping (see module doc)."""
+    """One float32 value in the JSON mapping (see module doc): the shim's convention for binary32
+    fields (for double fields and numbers beyond the double range: :mod:`conformance.shim.values`)."""
     if math.isnan(value):
         return f"f32:{f32_bits(value):08x}"
     if math.isinf(value):

@@ -27,30 +27,26 @@ from conformance.codec.layout import RAW_FIELDS
 from conformance.codec.mode import RisMode
 from conformance.codec.scaling import ROUNDING_MODES, SATURATION_POLICIES, ScalingProfile, load_profile
 from conformance.iut import IutError
-from conformance.vectors.fmt import f64_from_json, f64_json
+from conformance.shim.ops import NAMES
+from conformance.shim.values import double_from_json, f64_json
 
 
 def float_from_json(value: Any, name: str) -> float:
-    """A shim float: a JSON number, or "nan" / "inf" / "-inf" / "f32:HHHHHHHH"."""
+    """A shim double field ``name``: a JSON number, or "nan" / "inf" / "-inf" / "f32:HHHHHHHH"
+    (:func:`conformance.shim.values.double_from_json`); else IutError ``invalid``."""
     if isinstance(value, bool):
         raise IutError("invalid", f"{name} must be a number, not a boolean")
-    if isinstance(value, str) and value.startswith("f32:") and len(value) == 12:
-        import struct
-
-        try:
-            return struct.unpack("<f", bytes.fromhex(value[4:])[::-1])[0]
-        except ValueError:
-            pass
-    else:
-        try:
-            return f64_from_json(value)
-        except ValueError:
-            pass
-    raise IutError("invalid", f"{name} must be a number, 'nan', 'inf', '-inf' or 'f32:HHHHHHHH', not {value!r}")
+    try:
+        return double_from_json(value)
+    except ValueError as exc:
+        raise IutError("invalid", f"{name} {exc}") from None
 
 
-# A shim double on output: one convention, kept in conformance.vectors.fmt.
+# A shim double on output: one convention, kept in conformance.shim.values.
 float_to_json = f64_json
+
+
+_METHOD = {"scale.to_raw": "_to_raw", "scale.from_raw": "_from_raw", "bridge.cmd_to_frames": "_cmd_to_frames"}
 
 
 def _int(args: dict[str, Any], name: str) -> int:
@@ -82,22 +78,10 @@ class ReferenceHandler:
 
     def __init__(self) -> None:
         self._profiles: dict[str, ScalingProfile] = {}
+        # Every op of the table (conformance.shim.ops), in its order; op "a.b" is method _a_b
+        # unless _METHOD names another (subclasses, the mutants among them, override them).
         self._ops: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {
-            "hello": self._hello,
-            "mode.pack": self._mode_pack,
-            "mode.unpack": self._mode_unpack,
-            "crc32": self._crc32,
-            "frame.encode": self._frame_encode,
-            "frame.decode": self._frame_decode,
-            "scale.to_raw": self._to_raw,
-            "scale.from_raw": self._from_raw,
-            "hand_cmd.encode": self._hand_cmd_encode,
-            "hand_cmd.decode": self._hand_cmd_decode,
-            "hand_state.encode": self._hand_state_encode,
-            "hand_state.decode": self._hand_state_decode,
-            "bridge.cmd_to_frames": self._cmd_to_frames,
-            "shutdown": lambda args: {},
-        }
+            op: getattr(self, _METHOD.get(op, "_" + op.replace(".", "_"))) for op in NAMES}
 
     @property
     def ops(self) -> list[str]:
@@ -120,6 +104,9 @@ class ReferenceHandler:
     # -- ops -------------------------------------------------------------------------------
     def _hello(self, args: dict[str, Any]) -> dict[str, Any]:
         return {"name": self.name, "version": __version__, "ops": self.ops}
+
+    def _shutdown(self, args: dict[str, Any]) -> dict[str, Any]:
+        return {}
 
     def _mode_pack(self, a: dict[str, Any]) -> dict[str, Any]:
         return {"mode": RisMode(_int(a, "motor_id"), _int(a, "status"), _int(a, "timeout")).byte}

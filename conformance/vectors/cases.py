@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from conformance.iut import IutBroken, IutError, Reply, cause_of
-from conformance.vectors.fmt import f64_bits, f64_from_json
+from conformance.shim.values import f64_from_json
+from conformance.vectors.fmt import f64_bits
 
 
 class Mismatch(Exception):

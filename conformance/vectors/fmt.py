@@ -5,14 +5,14 @@ Callers may rely on:
 - :func:`dumps` is deterministic: fixed key order (the order the generator built), two-space
   indent, ASCII only, ``repr`` round-trip floats, no NaN/Infinity literals, trailing newline.
 - A double is written twice: as a JSON number (or ``"nan"``/``"inf"``/``"-inf"``) that parses
-  back to the same double with any correctly rounding parser, and as 16 lowercase hex digits of
-  its IEEE-754 bits, most significant first (:func:`f64_bits`), which is the authority.
+  back to the same double with any correctly rounding parser (the shim's convention,
+  :func:`conformance.shim.values.f64_json`), and as 16 lowercase hex digits of its IEEE-754
+  bits, most significant first (:func:`f64_bits`), which is the authority.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import struct
 from typing import Any
 
@@ -27,36 +27,6 @@ def f64_from_bits(hex16: str) -> float:
     if len(hex16) != 16:
         raise ValueError(f"expected 16 hex digits, not {hex16!r}")
     return struct.unpack(">d", bytes.fromhex(hex16))[0]
-
-
-def f64_json(x: float) -> float | str:
-    """A double as the shim protocol writes it: a number, or ``"nan"``, ``"inf"``, ``"-inf"``."""
-    if math.isnan(x):
-        return "nan"
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return x
-
-
-def json_number_as_double(value: int | float) -> float:
-    """A JSON number as the nearest double; beyond the double range (a 400-digit integer, or a
-    literal like ``1e400``, which Python's json already reads as inf) it is +-infinity, as C's
-    ``strtod`` reads it (docs/iut-protocol.md section 4)."""
-    try:
-        return float(value)
-    except OverflowError:  # an int too large for a double
-        return math.inf if value > 0 else -math.inf
-
-
-def f64_from_json(value: Any) -> float:
-    """Inverse of :func:`f64_json`; ``ValueError`` for anything else."""
-    if isinstance(value, bool):
-        raise ValueError("a boolean is not a number")  # noqa: TRY004 - callers catch one error type
-    if isinstance(value, (int, float)):
-        return json_number_as_double(value)
-    if value in ("nan", "inf", "-inf"):
-        return float(value)
-    raise ValueError(f"not a number or 'nan'/'inf'/'-inf': {value!r}")
 
 
 def same_f64(a: float, b: float) -> bool:

@@ -14,9 +14,10 @@ from conformance.hand.model import (
     limits,
     normalise,
 )
+from conformance.shim.values import f64_from_json, f64_json
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import IutCase, Mismatch, Problem, problems_per_test
-from conformance.vectors.fmt import f64_bits, f64_from_bits, f64_from_json, f64_json
+from conformance.vectors.fmt import f64_bits, f64_from_bits
 from conformance.vectors.spec import FileSpec, GroupSpec, Note, TestSpec
 
 NAME = "hand.json"

@@ -18,6 +18,7 @@ from conformance.codec.scaling import (
     load_profile,
 )
 from conformance.iut import Reply
+from conformance.shim.values import f64_from_json, f64_json
 from conformance.vectors import profile_info
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import (
@@ -31,7 +32,7 @@ from conformance.vectors.cases import (
     expect_result,
     result_of,
 )
-from conformance.vectors.fmt import f64_bits, f64_from_bits, f64_from_json, f64_json
+from conformance.vectors.fmt import f64_bits, f64_from_bits
 from conformance.vectors.spec import FileSpec, GroupSpec, Note, TestSpec
 
 ALGORITHM = "dex3-scaling"
