@@ -26,7 +26,7 @@ from typing import Any
 
 from conformance.capture.format import Record
 from conformance.codec.reader import Discarded, FrameEvent, FrameReader
-from conformance.iut import IutError, IutProtocolError, Reply, cause_of
+from conformance.iut import AnswersShimOps, IutError, IutProtocolError, Reply, cause_of
 from conformance.shim.protocol import reply_outcome
 
 Outcome = tuple[str, Any]  # ("ok", result) | ("error", kind) | ("failure", verdict)
@@ -111,7 +111,7 @@ def _outcome(reply: Reply) -> Outcome:
     return ("failure", cause_of(reply.error))
 
 
-def replay_shim(records: list[Record], iut: Any, report: ReplayReport, channel: str = "shim") -> None:
+def replay_shim(records: list[Record], iut: AnswersShimOps, report: ReplayReport, channel: str = "shim") -> None:
     """Replay one shim channel into ``report`` (see the module docstring)."""
     items, lost = recorded_shim_requests(records, channel)
     report.counts["shim_unanswered_in_capture"] += lost

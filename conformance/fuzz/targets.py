@@ -21,7 +21,7 @@ from typing import Any
 from conformance.codec.reader import FrameEvent, FrameReader
 from conformance.fuzz.cases import Case, StreamCase
 from conformance.fuzz.oracles import FindingClass, Flag, judge
-from conformance.iut import IutBroken, IutError, IutTimeout, Reply
+from conformance.iut import AnswersShimOps, IutBroken, IutError, IutTimeout, Reply
 from conformance.shim.outcome import Outcome, outcome_of, reference_outcome
 from conformance.shim.reference import ReferenceHandler
 
@@ -60,7 +60,7 @@ def watchdog(seconds: float) -> Iterator[None]:
         signal.signal(signal.SIGALRM, old)
 
 
-def _is_in_process(iut: Any) -> bool:
+def _is_in_process(iut: object) -> bool:
     from conformance.adapters.inprocess import InProcessIut
 
     return isinstance(iut, InProcessIut)
@@ -69,7 +69,7 @@ def _is_in_process(iut: Any) -> bool:
 class CodecTarget:
     """Shim requests against ``iut``, judged against ``reference`` (the reference handler)."""
 
-    def __init__(self, iut: Any, reference: Any | None = None, timeout: float = DEFAULT_TIMEOUT,
+    def __init__(self, iut: AnswersShimOps, reference: ReferenceHandler | None = None, timeout: float = DEFAULT_TIMEOUT,
                  accepts: tuple[str, ...] = ()) -> None:
         from conformance.shim.reference import VariantHandler, parse_variant
 

@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from conformance.iut import IutBroken, IutError, Reply, cause_of
+from conformance.iut import AnswersShimOps, IutBroken, IutError, Reply, cause_of
 from conformance.shim.values import f64_from_json
 from conformance.vectors.fmt import f64_bits
 
@@ -74,7 +74,7 @@ def expect_reference_error(call: Callable[[], Any], error: type[Exception], kind
     raise Mismatch(otherwise if isinstance(otherwise, str) else otherwise(result))
 
 
-def replies_by_case(iut: Any, cases: list[IutCase], chunk: int) -> Iterator[tuple[IutCase, list[Reply]]]:
+def replies_by_case(iut: AnswersShimOps, cases: list[IutCase], chunk: int) -> Iterator[tuple[IutCase, list[Reply]]]:
     """Each case with its replies, the requests pipelined ``chunk`` cases per ``iut.call_many``.
 
     Lazy: a chunk is sent only when the caller has consumed the previous one."""
