@@ -120,6 +120,13 @@ class AnswersShimOps(Protocol):
     def close(self) -> None: ...
 
 
+class HandlesShimOps(Protocol):
+    """A shim handler: ``handle(op, args)`` returns the result or raises IutError (the reference
+    handler and its variants; what a ``python:`` IUT names)."""
+
+    def handle(self, op: str, args: dict[str, Any] | None) -> dict[str, Any]: ...
+
+
 @runtime_checkable
 class ObservableOverDds(Protocol):
     """Observed over DDS: runs observation plans (``observe``) of the ``roles`` it names."""

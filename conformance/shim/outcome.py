@@ -12,7 +12,7 @@ import json
 from dataclasses import dataclass, field
 from typing import Any
 
-from conformance.iut import IutError, IutFailure, IutRestartsExhausted, IutUnreachable, Reply
+from conformance.iut import HandlesShimOps, IutError, IutFailure, IutRestartsExhausted, IutUnreachable, Reply
 
 
 @dataclass(frozen=True)
@@ -64,11 +64,7 @@ def outcome_of(reply: Reply, *, fuzzing: bool = False) -> Outcome:
     raise TypeError(f"adapter returned a Reply with a {type(e).__name__}")
 
 
-class _Handler:  # what reference_outcome needs (ReferenceHandler and its variants)
-    def handle(self, op: str, args: dict[str, Any] | None) -> dict[str, Any]: ...
-
-
-def reference_outcome(handler: _Handler, op: str, args: dict[str, Any]) -> Outcome:
+def reference_outcome(handler: HandlesShimOps, op: str, args: dict[str, Any]) -> Outcome:
     """What a reference handler (the reference or a declared variant) answers to ``op`` with
     ``args``, as an IUT would see it: the arguments and the result go through JSON, an error
     reply keeps the field or path at fault (``where``). The reference raises only IutError by
