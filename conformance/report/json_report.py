@@ -7,11 +7,11 @@ accepts it), results are in catalogue order, and every key the schema marks requ
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
 from conformance import __version__
+from conformance.shim.values import f64_json
 from conformance.suite.runner import SuiteReport
 
 SCHEMA_ID = "dex3-conformance-report"
@@ -21,11 +21,7 @@ SCHEMA_VERSION = 1
 def _plain(value: Any) -> Any:
     """Strict JSON: NaN and infinities (an IUT may send them) become the shim's strings."""
     if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if value in (float("inf"), float("-inf")):
-            return "inf" if value > 0 else "-inf"
-        return value
+        return f64_json(value)
     if isinstance(value, dict):
         return {str(k): _plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

@@ -8,11 +8,11 @@ A request is ``{"id": N, "op": NAME, "args": {...}}``; a reply is ``{"id": N, "o
 from __future__ import annotations
 
 import json
-import math
 import re
 from typing import Any
 
 from conformance.iut import Hello, IutError, IutProtocolError
+from conformance.shim.values import f64_json
 
 Request = dict[str, Any]
 MAX_DEPTH = 64  # a reply nesting arrays/objects deeper than this is not a shim reply (results nest 5 deep)
@@ -50,8 +50,7 @@ def _not_json(name: str) -> Any:
 
 
 def _double(text: str) -> Any:
-    x = float(text)
-    return x if math.isfinite(x) else ("inf" if x > 0 else "-inf")  # docs section 4: beyond range is +-inf
+    return f64_json(float(text))  # docs section 4: a number beyond the double range is +-inf
 
 
 # Python's json reads NaN/Infinity literals (not JSON: refused) and numbers beyond the double range
