@@ -78,7 +78,7 @@ class Envelope:
     def make_safe(self, cmd: dict[str, Any], side: str) -> dict[str, Any]:
         """``cmd`` pulled inside: 7 motors (missing ones hold still at mid-range with zero gains),
         mode ids fixed, statuses named, non-finite values 0 then clamped, every float as float32."""
-        from conformance.idl.f32 import to_f32
+        from conformance.codec.f32 import to_f32
         from conformance.idl.jsonmap import JsonMappingError, float_from_json
 
         motors = [m for m in (cmd.get("motor_cmd") or []) if isinstance(m, dict)][: HAND.motors]

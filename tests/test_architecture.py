@@ -27,11 +27,6 @@ DOC = ROOT / "docs" / "architecture.md"
 #
 # (importer module, imported module): imports from a lower layer to a higher one.
 ALLOWED_UPWARD: dict[tuple[str, str], str] = {
-    # shim-core: the f64 JSON convention of vectors/fmt.py and the oracle's reference variants
-    # (suite/oracle.py) move into conformance/shim/.
-    ("conformance.adapters.reference", "conformance.vectors.fmt"): "shim-core",
-    ("conformance.fuzz.campaign_base", "conformance.suite.oracle"): "shim-core",
-    ("conformance.fuzz.targets", "conformance.suite.oracle"): "shim-core",
 }
 # Module circles (the modules of one strongly connected component).
 ALLOWED_CIRCLES: dict[frozenset[str], str] = {

@@ -6,10 +6,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from conformance.codec.f32 import f32_bits, f32_from_bits
 from conformance.idl import cdr, legacy, types
 from conformance.idl.cdr import CdrError
 from conformance.idl.compare import bitwise_equal, first_difference
-from conformance.idl.f32 import f32_bits, f32_from_bits
 from conformance.strategies.messages import messages
 
 SNAN = 0x7F800001

@@ -25,12 +25,12 @@ from conformance.checks.observation import (
     plan_for,
 )
 from conformance.checks.registry import observation_impl
-from conformance.checks.verdict import Outcome
 from conformance.codec.crc import crc32_bytes
 from conformance.codec.scaling import load_profile
 from conformance.hand.model import cmd_topic, state_topics
 from conformance.idl.jsondiff import diff_values
 from conformance.idl.reference_ids import load_reference_ids
+from conformance.shim.outcome import Outcome
 
 CTX = CheckContext(profile=load_profile("dex3"), params=PARAMS)
 

@@ -20,6 +20,7 @@ import pytest
 
 from conformance.adapters.dds_types import IutTypeMismatch
 from conformance.adapters.spec import open_iut
+from conformance.codec.f32 import f32_bits, f32_from_bits
 from conformance.idl.cdr import (
     decode_hand_cmd,
     decode_hand_state,
@@ -28,7 +29,6 @@ from conformance.idl.cdr import (
 )
 from conformance.idl.compare import first_difference
 from conformance.idl.cyclone_config import loopback_config
-from conformance.idl.f32 import f32_bits, f32_from_bits
 from conformance.idl.jsonmap import (
     hand_cmd_from_json,
     hand_cmd_to_json,

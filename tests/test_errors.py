@@ -12,7 +12,7 @@ from conformance.adapters.spec import HardwareRefused, IutSpecError, open_iut, p
 from conformance.cli import EXIT_INTERNAL, EXIT_UNREACHABLE, EXIT_USAGE, FAULTS, main
 from conformance.errors import HarnessBug, SafetyRefusal, UserError
 
-REF = "python:conformance.adapters.reference:ReferenceHandler"
+REF = "python:conformance.shim.reference:ReferenceHandler"
 
 
 def test_the_users_errors_have_one_root_and_stay_value_errors() -> None:
@@ -20,10 +20,10 @@ def test_the_users_errors_have_one_root_and_stay_value_errors() -> None:
     from conformance.checks.catalogue import CatalogueError
     from conformance.codec.scaling import ProfileError
     from conformance.fuzz.inputs import FuzzUsageError
+    from conformance.shim.reference import VariantError
     from conformance.sim.model import SimConfigError
     from conformance.suite.cases import CaseTokenError
     from conformance.suite.config import ConfigError
-    from conformance.suite.oracle import VariantError
     from conformance.suite.results import SuiteUsageError
     from conformance.suite.select import SelectionError
     from conformance.vectors.location import VectorDirError
@@ -42,7 +42,7 @@ def test_the_mapping_is_one_table_in_main() -> None:
     codes = {kind: code for kind, code, _ in FAULTS}
     assert codes[UserError] == codes[SafetyRefusal] == EXIT_USAGE == 2
     assert EXIT_UNREACHABLE == 3 and EXIT_INTERNAL not in codes.values() and EXIT_INTERNAL not in (0, 1, 2, 3)
-    from conformance.adapters.base import IutCrashed, IutUnreachable
+    from conformance.iut import IutCrashed, IutUnreachable
 
     # an unreachable IUT is found before the broken one (today it is an IutFailure too)
     assert [code for kind, code, _ in FAULTS if isinstance(IutUnreachable("x"), kind)][0] == 3
@@ -132,8 +132,8 @@ def test_the_dds_constructor_mapping_keeps_bugs_bugs() -> None:
     exception into IutUnreachable; only the user's errors and Cyclone's refusals are mapped now."""
     from cyclonedds.core import DDSException
 
-    from conformance.adapters.base import IutUnreachable
     from conformance.adapters.dds_peer import construct
+    from conformance.iut import IutUnreachable
     from conformance.sim.model import SimConfigError
 
     target = DdsTarget(role="controller", side="left", domain=42)

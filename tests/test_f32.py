@@ -1,4 +1,4 @@
-"""The float32 helpers of conformance/idl/f32.py, the one home of float32 rounding and stepping."""
+"""The float32 helpers of conformance/codec/f32.py, the one home of float32 rounding and stepping."""
 
 import math
 import struct
@@ -6,7 +6,7 @@ import struct
 from hypothesis import given
 from hypothesis import strategies as st
 
-from conformance.idl.f32 import (
+from conformance.codec.f32 import (
     F32_DENORMAL_MIN,
     F32_MAX,
     f32_bits,

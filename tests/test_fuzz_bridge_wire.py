@@ -41,11 +41,11 @@ from conformance.fuzz.bridge_wire import (
     program_case,
     vector_request,
 )
-from conformance.fuzz.cases import Case
 from conformance.fuzz.findings import FindingStore
 from conformance.idl import hand_cmd_from_json
 from conformance.idl.jsonmap import hand_cmd_to_json
 from conformance.idl.types import make_hand_cmd
+from conformance.strategies.cases import Case
 
 ROOT = Path(__file__).resolve().parents[1]
 DEX3 = load_profile("dex3")
@@ -199,7 +199,7 @@ def test_bridge_programs_are_told_from_shim_iuts() -> None:
     assert is_bridge_program("sim:bridge")
     assert is_bridge_program("dds:role=bridge,side=left,domain=5,launch=x {tty}")
     assert not is_bridge_program("dds:role=hand,side=left,domain=5")
-    assert not is_bridge_program("python:conformance.adapters.reference:ReferenceHandler")
+    assert not is_bridge_program("python:conformance.shim.reference:ReferenceHandler")
 
 
 def test_pace_is_refused_for_other_targets_and_accept_is_checked(capsys: pytest.CaptureFixture[str]) -> None:

@@ -6,11 +6,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conformance.codec import load_profile
-from conformance.fuzz.cases import Case
 from conformance.fuzz.expand import perturb, pools
 from conformance.safety import ENVELOPE
 from conformance.strategies import messages as SM
 from conformance.strategies import values as SV
+from conformance.strategies.cases import Case
 
 P = load_profile("dex3")
 ANY_CMD = st.one_of(SM.hand_cmds(P), SM.hand_cmds(P, value=SV.physical_boundary), SM.hand_cmds(P, value=SV.physical_any),

@@ -8,9 +8,9 @@ import pytest
 from hypothesis import given, settings
 
 from conformance.codec.errors import CodecError
+from conformance.codec.f32 import f32_bits, f32_from_bits
 from conformance.idl import jsonmap, legacy, types
 from conformance.idl.compare import bitwise_equal
-from conformance.idl.f32 import f32_bits, f32_from_bits
 from conformance.idl.jsonmap import JsonMappingError
 from conformance.strategies.messages import messages
 

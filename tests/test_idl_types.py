@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
+from conformance.codec.f32 import f32_bits
 from conformance.idl import legacy, types, variants
-from conformance.idl.f32 import f32_bits
 from conformance.idl.layout import Array, Prim, Seq, Struct, layout_of
 from conformance.idl.reference_ids import load_reference_ids
 from conformance.idl.typeids import python_type_ids, wire_type_name

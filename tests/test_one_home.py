@@ -7,7 +7,7 @@ The homes (docs/architecture.md lists the packages; each fact below has one modu
   arithmetic (``& 0x0F``, ``>> 4``, ``& 0x80``, ``0x70`` ...) and no ``STATUS_LOCK = 0`` anywhere else;
 - the motor count: ``hand.toml`` through ``HAND.motors``: no ``range(7)``, no literal 7 or 9 as a
   motor/sensor count;
-- float32 rounding, stepping and bit casts: ``idl/f32.py`` (``idl/cdr.py`` serialises floats as
+- float32 rounding, stepping and bit casts: ``codec/f32.py`` (``idl/cdr.py`` serialises floats as
   CDR, its job): no ``struct`` format with ``f``/``e`` and no ``_f32``/``_f32_step``-like helper
   elsewhere;
 - command acceptance: ``hand/command.py``; the bridge, the simulator and the fuzzer's hand
@@ -249,14 +249,12 @@ def strategy_modules(src: Source) -> Iterator[int]:
 
 
 _STRATEGY_DEPS = ("conformance.codec", "conformance.idl", "conformance.hand", "conformance.data",
-                  "conformance.strategies")
-# TODO(lead): Case/StreamCase move out of fuzz with the shim package (branch shim-core); then
-# drop this entry (an explicit, temporary allowance, not a home).
-_STRATEGY_DEPS_PENDING = ("conformance.fuzz.cases",)
+                  "conformance.strategies",
+                  "conformance.shim.ops")  # the op table: which ops the request strategies exercise
 
 
 def strategy_imports(src: Source) -> Iterator[int]:
-    """conformance/strategies/ is layer 2: codec, idl, hand and data only."""
+    """conformance/strategies/ is layer 2: codec, idl, hand, data and the shim's op table only."""
     if not src.rel.startswith("conformance/strategies/"):
         return
     for node in ast.walk(src.tree):
@@ -266,7 +264,7 @@ def strategy_imports(src: Source) -> Iterator[int]:
         elif isinstance(node, ast.Import):
             mods = [a.name for a in node.names]
         for m in mods:
-            if m.startswith("conformance") and not m.startswith(_STRATEGY_DEPS + _STRATEGY_DEPS_PENDING):
+            if m.startswith("conformance") and not m.startswith(_STRATEGY_DEPS):
                 yield node.lineno
 
 
@@ -275,13 +273,13 @@ RULES: dict[str, tuple[Callable[[Source], Iterator[int]], tuple[str, ...]]] = {
     "mode-bits": (mode_bits, (
         "conformance/codec/mode.py", "conformance/codec/layout.py",
         "conformance/codec/crc.py",  # CRC arithmetic, no mode byte
-        "conformance/idl/f32.py",  # float32 exponent/mantissa fields, no mode byte
+        "conformance/codec/f32.py",  # float32 exponent/mantissa fields, no mode byte
         "conformance/idl/reference_ids.py", "conformance/idl/type_judge.py",  # XTypes flags
         "conformance/adapters/sandbox.py",  # ioctl flags
     )),
     "status-literal": (status_literals, ("conformance/codec/mode.py",)),
     "motor-count": (motor_counts, ("conformance/hand/model.py",)),
-    "f32": (f32_casts, ("conformance/idl/f32.py", "conformance/idl/cdr.py")),
+    "f32": (f32_casts, ("conformance/codec/f32.py", "conformance/idl/cdr.py")),
     "acceptance": (acceptance, ("conformance/hand/command.py",)),
     "params-reader": (params_readers, ("conformance/data/checks_toml.py",)),
     "capture-format": (capture_format, ("conformance/adapters/capture.py",)),
@@ -297,8 +295,6 @@ RULES: dict[str, tuple[Callable[[Source], Iterator[int]], tuple[str, ...]]] = {
 # Re-implementations another branch of issue 10 removes (explicit, commented; the lead empties
 # this at merge). Each entry: (rule, path, why).
 PENDING: tuple[tuple[str, str, str], ...] = (
-    ("f32", "conformance/adapters/reference.py",
-     "float_from_json's f32: strings; the shim's one JSON float convention is branch shim-core's"),
     ("motor-count", "conformance/codec/selfcheck.py",
      "codec (layer 0) cannot read HAND (layer 1); the selfcheck verb moves with branch cli-errors"),
 )

@@ -11,10 +11,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conformance.codec.f32 import to_f32
 from conformance.codec.mode import RisMode
 from conformance.hand.model import PressureClass, classify_pressure, limits
 from conformance.idl.cdr import encode_hand_state
-from conformance.idl.f32 import to_f32
 from conformance.idl.types import make_hand_cmd
 from conformance.sim.model import (
     NS,

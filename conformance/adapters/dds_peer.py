@@ -21,12 +21,12 @@ from typing import Any
 
 from cyclonedds.core import DDSException
 
-from conformance.adapters.base import IutCrashed, IutFailure, IutUnreachable
 from conformance.adapters.dds_config import DdsTarget
 from conformance.adapters.dds_domain import DomainConfigConflict
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.spec import IutSpecError
 from conformance.errors import SafetyRefusal, UserError
+from conformance.iut import IutCrashed, IutUnreachable
 
 
 class LaunchesPeer:
@@ -120,7 +120,7 @@ def silence_causes(domain: int, launched: bool) -> str:
                ": point the IUT at a loopback Cyclone config") + ")")
 
 
-def exited_error(label: str, peer: LaunchedPeer, discovered: bool) -> IutFailure:
+def exited_error(label: str, peer: LaunchedPeer, discovered: bool) -> IutCrashed | IutUnreachable:
     """How a launched IUT's exit is reported: before any of its endpoints appeared it never
     reached the harness (IutUnreachable: a usage error, a missing library; exit 3); after, it
     crashed (IutCrashed, a verdict)."""

@@ -17,7 +17,7 @@ themselves).
 Adding a scheme takes one entry: ``register_scheme("name", factory)`` at run time, or one line in
 ``_SCHEMES`` below naming ``"module:function"`` (imported only when the scheme is opened, so the
 registry costs nothing for adapters that are not used). A factory is called as
-``factory(body, **options)`` and returns an adapter (see ``conformance.adapters.base``).
+``factory(body, **options)`` and returns an adapter (see ``conformance.iut``).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ import importlib
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from conformance.adapters.base import CodecIut
 from conformance.errors import SafetyRefusal, UserError
+from conformance.iut import AnswersShimOps
 
 Factory = Callable[..., Any]
 
@@ -113,11 +113,11 @@ def _resolve(scheme: str) -> Factory:
     return factory
 
 
-def open_iut(spec: str = DEFAULT_SPEC, **options: Any) -> CodecIut:
+def open_iut(spec: str = DEFAULT_SPEC, **options: Any) -> AnswersShimOps:
     """Open the IUT ``spec`` names, with the scheme's ``options``.
 
     Raises :class:`IutSpecError` for a bad spec or option (nothing was started), and
-    :class:`~conformance.adapters.base.IutUnreachable` if the IUT could not be started or reached.
+    :class:`~conformance.iut.IutUnreachable` if the IUT could not be started or reached.
     The caller owns the adapter and must ``close()`` it (adapters are also context managers)."""
     scheme, body = split_spec(spec)
     return _resolve(scheme)(body, **options)

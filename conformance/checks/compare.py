@@ -8,8 +8,8 @@ names.
 
 from __future__ import annotations
 
-from conformance.checks.verdict import Outcome
 from conformance.idl.jsondiff import diff_values, short_repr
+from conformance.shim.outcome import Outcome
 
 
 def diff(expected: Outcome, got: Outcome, floats: str = "exact") -> str | None:

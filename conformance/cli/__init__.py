@@ -25,9 +25,9 @@ import traceback
 from collections.abc import Sequence
 from typing import Any
 
-from conformance.adapters.base import IutFailure, IutUnreachable
 from conformance.adapters.spec import DEFAULT_SPEC
 from conformance.errors import HarnessBug, SafetyRefusal, UserError
+from conformance.iut import IutFailure, IutUnreachable
 
 EXIT_OK = 0
 EXIT_NONCONFORMANT = 1

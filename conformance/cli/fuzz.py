@@ -138,10 +138,10 @@ def _campaign(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from conformance.adapters.base import IutUnreachable
     from conformance.cli import error_exit
     from conformance.fuzz.campaign import replay
     from conformance.fuzz.findings import FindingStore
+    from conformance.iut import IutUnreachable
 
     store = FindingStore(args.findings)
     try:

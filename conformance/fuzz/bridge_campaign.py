@@ -32,10 +32,10 @@ from hypothesis import strategies as st
 from conformance.fuzz.bridge_target import DEADLINE_S, BridgeWireTarget
 from conformance.fuzz.bridge_wire import CDR_HOWS, CDR_OP, CMD_OP, OP, program_commands
 from conformance.fuzz.campaign_base import CampaignBase, _jsonable
-from conformance.fuzz.cases import Case
 from conformance.fuzz.expand import expand
 from conformance.fuzz.findings import Finding
 from conformance.fuzz.oracles import Flag
+from conformance.strategies.cases import Case
 from conformance.strategies.messages import hand_cmds
 from conformance.strategies.requests import profile_arg, target_requests
 

@@ -43,7 +43,6 @@ from __future__ import annotations
 import time
 from typing import Any, Self
 
-from conformance.adapters.base import IutFailure, IutUnreachable
 from conformance.adapters.spec import IutSpecError, open_iut
 from conformance.codec.scaling import ScalingProfile, load_profile
 from conformance.errors import HarnessBug
@@ -58,10 +57,11 @@ from conformance.fuzz.bridge_wire import (
     program_case,
     wire_bytes,
 )
-from conformance.fuzz.cases import Case
 from conformance.fuzz.oracles import FindingClass, Flag
 from conformance.fuzz.targets import Observation
 from conformance.idl.jsonmap import hand_cmd_to_json
+from conformance.iut import HasBridgeEndpoint, IutFailure, IutUnreachable
+from conformance.strategies.cases import Case
 
 DEADLINE_S = 2.0  # no byte at all this long after a valid command: hang (--timeout)
 IDLE_S = 0.1  # an answer short of its frames is over once the line is idle this long (a stalled writer)
@@ -71,7 +71,7 @@ LEGACY_MATCH_S = 1.0  # once per opened bridge: how long a new legacy-layout wri
 MAX_RESTARTS = 50  # relaunches of a crashed bridge per campaign
 
 
-def bridge_endpoint(iut: Any, side: str) -> Any:
+def bridge_endpoint(iut: object, side: str) -> Any:
     """The ``dds:role=bridge`` adapter of ``iut`` for ``side`` (IutSpecError if it has none)."""
     from conformance.adapters.bridge_role import BridgeIut
 
@@ -79,7 +79,7 @@ def bridge_endpoint(iut: Any, side: str) -> Any:
         if iut.target.side != side:
             raise IutSpecError(f"the IUT is the {iut.target.side} hand's bridge; pass --side {iut.target.side}")
         return iut
-    if callable(getattr(iut, "bridge", None)) and "bridge" in getattr(iut, "roles", ()):
+    if isinstance(iut, HasBridgeEndpoint) and "bridge" in iut.roles:
         return iut.bridge(side)
     raise IutSpecError("--target bridge on a bridge program needs dds:role=bridge,side=...,domain=N,launch=CMD "
                        "(or tty=PATH) or sim:bridge")
@@ -126,8 +126,6 @@ class BridgeWireTarget:
             self.bridge.discover()
         except IutFailure as exc:  # silence, a wrong type, a dead launch: nothing to fuzz (exit 3)
             self.iut.close()
-            if isinstance(exc, IutUnreachable):
-                raise
             raise IutUnreachable(f"{self.spec}: {exc.verdict}: {exc}") from exc
         except BaseException:
             self.iut.close()

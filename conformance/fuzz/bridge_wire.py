@@ -7,7 +7,7 @@ command must produce (:func:`expected_for`) and judges what one command's *windo
 held (:func:`judge_window`), or what came while no command was outstanding
 (:func:`judge_quiet`). ``conformance.fuzz.bridge_target`` does the I/O.
 
-Commands are :class:`~conformance.fuzz.cases.Case` objects of two ops:
+Commands are :class:`~conformance.strategies.cases.Case` objects of two ops:
 
 - ``bridge.cmd_to_frames`` (``{"profile", "hand_cmd"}``): a HandCmd_ in the JSON mapping, the very
   requests of the shim-op bridge target (valid, boundary, invalid by count, mode, NaN/inf, out of
@@ -45,8 +45,8 @@ from typing import Any
 
 from conformance.codec.layout import CRC_SPAN, FIELDS, FRAME_LENGTH
 from conformance.codec.scaling import ScalingProfile
-from conformance.fuzz.cases import Case
 from conformance.fuzz.oracles import FindingClass, Flag
+from conformance.strategies.cases import Case
 
 OP = "bridge.wire"  # a finding's case: a program of commands sent to a bridge program
 CMD_OP = "bridge.cmd_to_frames"  # one HandCmd_ in the JSON mapping

@@ -16,10 +16,10 @@ import time
 from conformance.fuzz.bridge_campaign import BridgeWireCampaign
 from conformance.fuzz.bridge_campaign import replay_program as replay_wire
 from conformance.fuzz.campaign_base import CampaignBase, CampaignConfig, CampaignResult, _bridge_program, replay_options
-from conformance.fuzz.cases import Case, StreamCase
 from conformance.fuzz.findings import Finding
 from conformance.fuzz.hand_campaign import HandCampaign, replay_program
 from conformance.fuzz.targets import Observation
+from conformance.strategies.cases import Case, StreamCase
 
 
 class Campaign(CampaignBase):

@@ -32,7 +32,6 @@ from hypothesis import strategies as st
 from hypothesis.errors import HypothesisWarning
 
 from conformance.codec.scaling import load_profile
-from conformance.fuzz.cases import Case, StreamCase
 from conformance.fuzz.database import KeepingDatabase, open_database
 from conformance.fuzz.expand import expand, expand_stream, pools
 from conformance.fuzz.findings import Finding, FindingStore
@@ -40,11 +39,12 @@ from conformance.fuzz.inputs import FuzzUsageError
 from conformance.fuzz.oracles import FindingClass
 from conformance.fuzz.profiles import profile as settings_profile
 from conformance.fuzz.targets import CodecTarget, Observation, ReaderTarget
+from conformance.strategies.cases import Case, StreamCase
 from conformance.strategies.mutators import mutated_streams
 from conformance.strategies.requests import target_requests
 
 TARGETS = ("codec", "bridge", "reader", "hand")
-DEFAULT_IUT = "python:conformance.adapters.reference:ReferenceHandler"
+DEFAULT_IUT = "python:conformance.shim.reference:ReferenceHandler"
 DEFAULT_CASES = 20_000  # when neither a time nor a case budget is given
 CI_EXAMPLES_PER_RUN = 20
 
@@ -134,7 +134,7 @@ class CampaignBase:
     def __init__(self, cfg: CampaignConfig) -> None:
         if cfg.target not in TARGETS:
             raise FuzzUsageError(f"target must be one of {TARGETS}, not {cfg.target!r}")
-        from conformance.suite.oracle import parse_variant
+        from conformance.shim.reference import parse_variant
 
         for text in cfg.accepts:
             parse_variant(text)  # a VariantError (ValueError) names the known variants: a usage error

@@ -15,12 +15,12 @@ import math
 import random
 from typing import Any
 
+from conformance.codec.f32 import F32_DENORMAL_MIN, F32_MAX, f32_from_bits, to_f32_or_inf
 from conformance.codec.frame import MotorCmdFrame
 from conformance.codec.layout import MODE_BITS, RAW_FIELDS, raw_range
 from conformance.codec.mode import RisMode
 from conformance.codec.scaling import PHYSICAL_NAMES, ScalingProfile
-from conformance.fuzz.cases import Case, StreamCase
-from conformance.idl.f32 import F32_DENORMAL_MIN, F32_MAX, f32_from_bits, to_f32_or_inf
+from conformance.strategies.cases import Case, StreamCase
 from conformance.strategies.mutators import CRC_CLASSES, apply_all, mutation_case, random_mutations, split
 from conformance.strategies.values import json_float
 

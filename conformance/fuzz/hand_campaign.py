@@ -20,13 +20,13 @@ from hypothesis import Phase, seed, settings
 from hypothesis.errors import Flaky
 from hypothesis.stateful import get_state_machine_test
 
-from conformance.fuzz.cases import Case
 from conformance.fuzz.findings import Finding
 from conformance.fuzz.hand import Violation
 from conformance.fuzz.hand_target import HandTarget
 from conformance.fuzz.oracles import FindingClass, Flag
 from conformance.fuzz.profiles import profile as settings_profile
 from conformance.fuzz.stateful import HandViolation, hand_machine
+from conformance.strategies.cases import Case
 
 EXAMPLES_PER_RUN = 20
 DEFAULT_STEPS = 8  # steps per example (Hypothesis' stateful_step_count)

@@ -26,10 +26,10 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-from conformance.adapters.base import IutError, IutFailure, IutRestartsExhausted, Reply
 from conformance.checks.compare import diff
-from conformance.checks.verdict import Outcome
-from conformance.fuzz.cases import Case
+from conformance.shim.ops import BY_NAME, actuating_ops
+from conformance.shim.outcome import Outcome
+from conformance.strategies.cases import Case
 
 
 class FindingClass(str, enum.Enum):
@@ -43,9 +43,9 @@ class FindingClass(str, enum.Enum):
 
 _FAILURE_CLASS = {"crashed": FindingClass.CRASH, "unreachable": FindingClass.CRASH,
                   "timeout": FindingClass.HANG, "protocol-error": FindingClass.PROTOCOL}
-#: Ops whose ok answer makes something move: a motor frame sent, or a frame accepted.
-ACTUATING_OPS = frozenset({"bridge.cmd_to_frames", "frame.decode", "reader.feed"})
-_FLOAT_FALLBACK = {"scale.from_raw": "ulp4", "hand_cmd.decode": "exact", "hand_cmd.encode": "exact"}
+#: Ops whose ok answer makes something move: a motor frame sent, or a frame accepted (the shim
+#: ops the op table marks actuating, and the stream reader's pseudo-op: a frame emitted).
+ACTUATING_OPS = actuating_ops() | {"reader.feed"}
 
 
 @dataclass(frozen=True)
@@ -59,32 +59,10 @@ class Flag:
     got: dict[str, Any]
 
 
-def outcome_of(reply: Reply) -> Outcome:
-    """An adapter :class:`Reply` as the catalogue's :class:`Outcome`."""
-    if reply.error is None:
-        return Outcome(result=reply.result)
-    e = reply.error
-    if isinstance(e, IutError):
-        return Outcome(error_kind=e.kind, message=e.message)
-    if isinstance(e, IutRestartsExhausted):  # the campaign's restart budget is gone: it cannot go on
-        return Outcome(failure="unreachable", message=str(e), last_request=e.last_request)
-    if isinstance(e, IutFailure):
-        return Outcome(failure=e.verdict, message=str(e), last_request=e.last_request)
-    return Outcome(failure="crashed", message=f"{type(e).__name__}: {e}")
-
-
-def reference_outcome(reference: Any, case: Case) -> Outcome:
-    """What the reference handler answers to ``case`` (it raises only IutError, by contract)."""
-    try:
-        return Outcome(result=reference.handle(case.op, case.args))
-    except IutError as exc:
-        return Outcome(error_kind=exc.kind, message=exc.message, where=getattr(exc, "where", ""))
-
-
 def float_rule(op: str) -> str:
     """The float comparison the catalogue's checks of ``op`` use (the loosest of them)."""
     rules = _catalogue_rules()
-    return rules.get(op, _FLOAT_FALLBACK.get(op, "exact"))
+    return rules.get(op, BY_NAME[op].floats if op in BY_NAME else "exact")
 
 
 _RULES: dict[str, str] | None = None

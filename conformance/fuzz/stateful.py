@@ -27,11 +27,11 @@ from typing import Any
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, invariant, rule
 
-from conformance.adapters.base import IutError, IutFailure
-from conformance.adapters.reference import ReferenceHandler
+from conformance.codec.f32 import f32_inside
 from conformance.codec.mode import RisMode
 from conformance.codec.scaling import load_profile
-from conformance.idl.f32 import f32_inside
+from conformance.iut import IutBroken, IutError, cause_of
+from conformance.shim.reference import ReferenceHandler
 from conformance.strategies.messages import (
     hand_cmd_json,
     hand_cmds,
@@ -70,8 +70,8 @@ def bridge_machine(open_iut: Any) -> type[RuleBasedStateMachine]:
                 got: Any = self.iut.call("bridge.cmd_to_frames", args)["frames"]
             except IutError:
                 got = None
-            except IutFailure as exc:
-                self.problem = f"{exc.verdict}: {exc}"
+            except IutBroken as exc:
+                self.problem = f"{cause_of(exc)}: {exc}"
                 return
             if exp is None:
                 if got:

@@ -16,7 +16,7 @@ Callers may rely on:
   Padding *values* inside the body are not checked (CDR lets writers leave them unset).
 - Any failure, for any input ``bytes``, raises ``CdrError`` (a ``ValueError``) carrying the
   field path and byte offset; nothing else escapes.
-- Floats are bit-exact both ways (see ``conformance.idl.f32``).
+- Floats are bit-exact both ways (see ``conformance.codec.f32``).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import struct
 from typing import Any, Literal, TypeVar
 
 from conformance.codec.errors import CodecError
-from conformance.idl.f32 import f32_bits, f32_from_bits
+from conformance.codec.f32 import f32_bits, f32_from_bits
 from conformance.idl.layout import Array, Node, Prim, Struct, join_path, layout_of, min_size
 from conformance.idl.types import HandCmd_, HandState_
 

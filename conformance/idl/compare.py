@@ -10,7 +10,7 @@ from __future__ import annotations
 import struct
 from typing import Any
 
-from conformance.idl.f32 import f32_bits
+from conformance.codec.f32 import f32_bits
 from conformance.idl.layout import Array, Node, Prim, Struct, join_path, layout_of
 
 

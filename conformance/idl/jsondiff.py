@@ -27,7 +27,7 @@ import math
 import struct
 from typing import Any
 
-from conformance.idl.f32 import f32_from_bits, to_f32_or_inf
+from conformance.codec.f32 import f32_from_bits, to_f32_or_inf
 
 _SPECIAL = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
 

@@ -22,7 +22,7 @@ import re
 from typing import Any, TypeVar
 
 from conformance.codec.errors import CodecError
-from conformance.idl.f32 import f32_bits, f32_from_bits, json_number_as_double
+from conformance.codec.f32 import f32_bits, f32_from_bits, json_number_as_double
 from conformance.idl.layout import Array, Node, Prim, Seq, Struct, join_path, layout_of
 from conformance.idl.types import HandCmd_, HandState_
 
@@ -49,7 +49,8 @@ class JsonMappingError(CodecError):
 
 
 def float_to_json(value: float) -> float | str:
-    """One float32 value in the JSON mapping (see module doc)."""
+    """One float32 value in the JSON mapping (see module doc): the shim's convention for binary32
+    fields (for double fields and numbers beyond the double range: :mod:`conformance.shim.values`)."""
     if math.isnan(value):
         return f"f32:{f32_bits(value):08x}"
     if math.isinf(value):

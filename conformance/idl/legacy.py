@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from cyclonedds.idl import IdlStruct, types
 from cyclonedds.idl import annotations as annotate
 
-from conformance.idl.f32 import to_f32
+from conformance.codec.f32 import to_f32
 from conformance.idl.types import (
     DEFAULT_PRESS_SENSOR_COUNT,
     MOTOR_COUNT,

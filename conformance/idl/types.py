@@ -18,9 +18,9 @@ from dataclasses import dataclass
 from cyclonedds.idl import IdlStruct, types
 from cyclonedds.idl import annotations as annotate
 
+from conformance.codec.f32 import to_f32
 from conformance.codec.mode import RisMode, Status
 from conformance.hand.model import HAND
-from conformance.idl.f32 import to_f32
 
 # Prefix for ``typename=``: cyclonedds-python writes the dots as ``::`` on the wire.
 TYPENAME_PREFIX = "unitree_hg.msg.dds_."

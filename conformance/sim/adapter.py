@@ -28,7 +28,6 @@ import sys
 from typing import Any, Self
 
 from conformance.adapters import dds
-from conformance.adapters.base import Hello, IutCrashed, IutUnreachable, Reply
 from conformance.adapters.capture import open_capture
 from conformance.adapters.dds import DdsIut
 from conformance.adapters.dds_config import DdsTarget
@@ -36,9 +35,10 @@ from conformance.adapters.dds_domain import free_domain
 from conformance.adapters.inprocess import InProcessIut
 from conformance.adapters.launch import LaunchedPeer
 from conformance.adapters.lifecycle import AdapterBase
-from conformance.adapters.reference import ReferenceHandler
 from conformance.adapters.sandbox import sandbox_for_launch
 from conformance.adapters.spec import IutSpecError, reject_unknown
+from conformance.iut import Hello, IutCrashed, IutUnreachable, Reply
+from conformance.shim.reference import ReferenceHandler
 from conformance.sim.loop import simulated_hand
 from conformance.sim.model import SimConfigError
 from conformance.sim.node import STATE_TOPIC_CHOICES, SimNode

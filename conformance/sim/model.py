@@ -41,11 +41,11 @@ from dataclasses import dataclass, replace
 from functools import cache, lru_cache
 from typing import Any, NamedTuple
 
+from conformance.codec.f32 import F32_MAX, f32_inside, to_f32_finite
 from conformance.codec.mode import RisMode, Status
 from conformance.errors import UserError
 from conformance.hand.command import HAND_NEGATIVE_GAINS, command_refusal, mode_byte
 from conformance.hand.model import HAND, limits
-from conformance.idl.f32 import F32_MAX, f32_inside, to_f32_finite
 from conformance.idl.types import (
     HandState_,
     IMUState_,

@@ -21,11 +21,11 @@ from typing import Any
 
 from hypothesis import strategies as st
 
+from conformance.codec.f32 import f32_down, f32_from_bits, f32_inside, f32_up, to_f32, to_f32_or_inf
 from conformance.codec.layout import RAW_FIELDS
 from conformance.codec.mode import RisMode
 from conformance.codec.scaling import PHYSICAL_NAMES, ScalingProfile
 from conformance.hand.model import HAND, limits
-from conformance.idl.f32 import f32_down, f32_from_bits, f32_inside, f32_up, to_f32, to_f32_or_inf
 from conformance.idl.jsonmap import float_to_json, hand_state_to_json
 from conformance.idl.layout import Array, Node, Prim, Seq, Struct, layout_of
 from conformance.idl.types import HandCmd_, HandState_, MotorCmd_, make_hand_state

@@ -20,9 +20,10 @@ from hypothesis import strategies as st
 from conformance.codec.frame import MotorCmdFrame
 from conformance.codec.layout import MODE_BITS, RAW_FIELDS, raw_range
 from conformance.codec.scaling import ScalingProfile
-from conformance.fuzz.cases import Case  # TODO(lead): Case's home moves with the shim package (layer 2)
 from conformance.idl.cdr import encode_hand_cmd, encode_hand_state
 from conformance.idl.jsonmap import hand_cmd_from_json, hand_state_from_json
+from conformance.shim.ops import target_ops
+from conformance.strategies.cases import Case
 from conformance.strategies.frames import frame_values, frames, frames_invalid
 from conformance.strategies.messages import hand_cmds, hand_cmds_invalid, hand_states, motor_values
 from conformance.strategies.mutators import mutated_frame_cases
@@ -242,12 +243,8 @@ def _requests(op: str, profile: ScalingProfile) -> SearchStrategy[Case]:
     raise ValueError(f"no request strategy for op {op!r}")
 
 
-#: The ops each target exercises.
-TARGET_OPS: dict[str, tuple[str, ...]] = {
-    "codec": ("mode.pack", "mode.unpack", "crc32", "frame.encode", "frame.decode", "scale.to_raw",
-              "scale.from_raw", "hand_cmd.encode", "hand_cmd.decode", "hand_state.encode", "hand_state.decode"),
-    "bridge": ("bridge.cmd_to_frames",),
-}
+#: The ops each target exercises, in the op table's order (conformance.shim.ops: its one home).
+TARGET_OPS: dict[str, tuple[str, ...]] = {t: target_ops(t) for t in ("codec", "bridge")}
 
 
 def target_requests(target: str, profile: ScalingProfile, ops: frozenset[str] | None = None) -> SearchStrategy[Case]:

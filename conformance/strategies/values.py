@@ -2,7 +2,7 @@
 
 Sources: ``conformance.codec.layout`` (MODE_BITS, raw field ranges, status names), a
 :class:`~conformance.codec.scaling.ScalingProfile` (limits and counts per unit) and
-``conformance.idl.f32`` (float32 bit patterns). Three flavours recur: *valid* (inside every
+``conformance.codec.f32`` (float32 bit patterns). Three flavours recur: *valid* (inside every
 declared range), *boundary* (the limits, +-1/2 and +-1 count around them, sign changes, -0.0,
 denormals, NaN payloads, infinities) and *invalid* (outside a declared range).
 
@@ -16,10 +16,10 @@ import math
 
 from hypothesis import strategies as st
 
+from conformance.codec.f32 import F32_DENORMAL_MIN, F32_MAX, F32_NORMAL_MIN, f32_bits, f32_from_bits, f32_quieted
 from conformance.codec.layout import MODE_BITS, STATUS_NAMES, raw_range
 from conformance.codec.mode import RisMode
 from conformance.codec.scaling import ScalingProfile
-from conformance.idl.f32 import F32_DENORMAL_MIN, F32_MAX, F32_NORMAL_MIN, f32_bits, f32_from_bits, f32_quieted
 
 SearchStrategy = st.SearchStrategy
 

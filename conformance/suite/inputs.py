@@ -77,7 +77,7 @@ def run_settings(given: RunInputs, config: Mapping[str, Any] | None = None) -> t
     ``(RunSettings, extras)``, extras being the selection and output choices (``keyword``,
     ``checks``, ``report_json``, ``report_junit``, ``report_html``, ``color``)."""
     from conformance.adapters.spec import is_bridge_program, parse_options
-    from conformance.suite.oracle import parse_variant
+    from conformance.shim.reference import parse_variant
     from conformance.suite.results import RunSettings
 
     cfg = config or {}

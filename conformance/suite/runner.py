@@ -7,7 +7,7 @@ Callers may rely on:
   adapter's restart budget begins anew with each check (``new_budget``), so a shim that crashes
   on every case of one check fails that check (its remaining cases charged ``crashed``, with the
   reason) and the other checks still run;
-  :class:`~conformance.adapters.base.IutUnreachable` (a shim that cannot be started at all)
+  :class:`~conformance.iut.IutUnreachable` (a shim that cannot be started at all)
   aborts the run (CLI exit code 3);
 - each non-passing check carries one :class:`CaseFailure` whose ``replay`` command re-runs
   exactly that case.
@@ -19,9 +19,9 @@ import time
 from datetime import UTC, datetime
 from typing import Any
 
-from conformance.adapters.base import IutError, IutFailure, IutUnreachable
 from conformance.checks.catalogue import CheckSpec
 from conformance.checks.verdict import CheckResult
+from conformance.iut import AnswersShimOps, IutError, IutFailure, IutUnreachable
 from conformance.suite.kinds import Job
 from conformance.suite.kinds.cases import CasesKind
 from conformance.suite.kinds.observation import ObservationKind
@@ -42,7 +42,7 @@ def run_suite(iut: Any, specs: list[CheckSpec], settings: RunSettings, progress:
                          started=datetime.now(UTC).isoformat(timespec="seconds"))
     t_start = time.perf_counter()
     ops: frozenset[str] = frozenset()
-    if any(s.kind != "observation" for s in specs) and callable(getattr(iut, "hello", None)):
+    if any(s.kind != "observation" for s in specs) and isinstance(iut, AnswersShimOps):
         try:
             hello = iut.hello()
         except IutUnreachable:

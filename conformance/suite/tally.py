@@ -10,26 +10,13 @@ from __future__ import annotations
 
 from typing import Any
 
-from conformance.adapters.base import UNSENT, IutError, IutFailure, IutUnreachable, Reply
-from conformance.adapters.shim import unsupported_allowed
 from conformance.checks.base import CheckContext, CodecCheck
 from conformance.checks.catalogue import CheckSpec
-from conformance.checks.verdict import CaseFailure, CheckResult, Judgement, Outcome, Verdict, worse
+from conformance.checks.verdict import CaseFailure, CheckResult, Judgement, Verdict, worse
+from conformance.iut import UNSENT
+from conformance.shim.outcome import Outcome
+from conformance.shim.protocol import unsupported_allowed
 from conformance.suite.results import RunSettings
-
-
-def outcome_of(reply: Reply) -> Outcome:
-    """A Reply as an Outcome; IutUnreachable is re-raised (it ends the run)."""
-    if reply.error is None:
-        return Outcome(result=reply.result)
-    exc = reply.error
-    if isinstance(exc, IutUnreachable):
-        raise exc
-    if isinstance(exc, IutError):
-        return Outcome(error_kind=exc.kind, message=exc.message)
-    if isinstance(exc, IutFailure):
-        return Outcome(failure=exc.verdict, message=str(exc), last_request=exc.last_request)
-    raise TypeError(f"adapter returned a Reply with a {type(exc).__name__}")
 
 
 def judge_unsupported(op: str, args: dict[str, Any], got: Outcome) -> Judgement:

@@ -20,9 +20,10 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from conformance.adapters.base import IutError, IutFailure, Reply
-from conformance.adapters.shim import dodged_unsupported
-from conformance.vectors.fmt import f64_bits, f64_from_json
+from conformance.iut import AnswersShimOps, IutBroken, IutError, IutFailure, IutUnreachable, Reply, cause_of
+from conformance.shim.protocol import dodged_unsupported
+from conformance.shim.values import f64_from_json
+from conformance.vectors.fmt import f64_bits
 
 
 class Mismatch(Exception):
@@ -78,7 +79,7 @@ def expect_reference_error(call: Callable[[], Any], error: type[Exception], kind
     raise Mismatch(otherwise if isinstance(otherwise, str) else otherwise(result))
 
 
-def replies_by_case(iut: Any, cases: list[IutCase], chunk: int) -> Iterator[tuple[IutCase, list[Reply]]]:
+def replies_by_case(iut: AnswersShimOps, cases: list[IutCase], chunk: int) -> Iterator[tuple[IutCase, list[Reply]]]:
     """Each case with its replies, the requests pipelined ``chunk`` cases per ``iut.call_many``.
 
     Lazy: a chunk is sent only when the caller has consumed the previous one."""
@@ -100,7 +101,7 @@ class Judged:
 
     - ``passed``: the judge accepted the replies;
     - ``skipped``: ``unsupported`` where a shim may refuse (an optional override, another profile,
-      an over-long sequence: ``conformance.adapters.shim.unsupported_allowed``);
+      an over-long sequence: ``conformance.shim.protocol.unsupported_allowed``);
     - ``dodged``: ``unsupported`` to an input the protocol defines for a listed op (a failure);
     - ``mismatch``: the replies disagree with the vector (a declared variant may still explain
       them: ``IutCase.variants``);
@@ -113,14 +114,14 @@ class Judged:
     replies: list[Reply]
     status: str
     detail: str = ""
-    broken: IutFailure | None = None
+    broken: IutFailure | IutUnreachable | None = None
 
 
 def judge_replies(case: IutCase, replies: list[Reply]) -> Judged:
     """One vector's :class:`Judged` from its replies (see there)."""
-    broken = next((r.error for r in replies if isinstance(r.error, IutFailure)), None)
+    broken = next((r.error for r in replies if isinstance(r.error, IutBroken)), None)
     if broken is not None:
-        return Judged(case, replies, BROKEN, f"{broken.verdict}: {broken}", broken)
+        return Judged(case, replies, BROKEN, f"{cause_of(broken)}: {broken}", broken)
     try:
         case.judge(replies)
     except Skipped:
@@ -163,8 +164,8 @@ def result_of(reply: Reply) -> dict[str, Any]:
         if err.kind == "unsupported":
             raise Skipped(str(err))
         raise Mismatch(f"expected a result, got error {err.kind!r}: {err.message}")
-    if isinstance(err, IutFailure):
-        raise Mismatch(f"{err.verdict}: {err}")
+    if isinstance(err, IutBroken):
+        raise Mismatch(f"{cause_of(err)}: {err}")
     raise Mismatch(f"{type(err).__name__}: {err}")
 
 
@@ -193,8 +194,8 @@ def expect_error(reply: Reply, kinds: tuple[str, ...] | None = None) -> None:
     err = reply.error
     if err is None:
         raise Mismatch(f"expected an error{' ' + '/'.join(kinds) if kinds else ''}, got result {reply.result!r}")
-    if isinstance(err, IutFailure):
-        raise Mismatch(f"{err.verdict}: {err}")
+    if isinstance(err, IutBroken):
+        raise Mismatch(f"{cause_of(err)}: {err}")
     if isinstance(err, IutError):
         if kinds is not None and err.kind in kinds:
             return

@@ -11,8 +11,8 @@ import struct
 from collections.abc import Callable
 from typing import Any
 
-from conformance.adapters.base import Reply
 from conformance.codec.errors import CodecError
+from conformance.codec.f32 import to_f32
 from conformance.hand.model import HAND
 from conformance.idl import (
     decode_hand_cmd,
@@ -25,11 +25,11 @@ from conformance.idl import (
     hand_state_to_json,
 )
 from conformance.idl.cdr import encode
-from conformance.idl.f32 import to_f32
 from conformance.idl.jsondiff import diff_values, same_json
 from conformance.idl.layout import Array, Node, Prim, Seq, layout_of
 from conformance.idl.legacy import make_legacy_hand_cmd, make_legacy_hand_state
 from conformance.idl.types import DEFAULT_PRESS_SENSOR_COUNT, HandCmd_, HandState_
+from conformance.iut import Reply
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import (
     IutCase,

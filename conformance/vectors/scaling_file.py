@@ -8,7 +8,6 @@ from collections.abc import Callable
 from functools import partial
 from typing import Any
 
-from conformance.adapters.base import Reply
 from conformance.codec.errors import NonFiniteError, ScalingRangeError
 from conformance.codec.layout import RAW_FIELDS, raw_range
 from conformance.codec.scaling import (
@@ -18,6 +17,8 @@ from conformance.codec.scaling import (
     builtin_profiles,
     load_profile,
 )
+from conformance.iut import Reply
+from conformance.shim.values import f64_from_json, f64_json
 from conformance.vectors import profile_info
 from conformance.vectors import schemas as S
 from conformance.vectors.cases import (
@@ -31,7 +32,7 @@ from conformance.vectors.cases import (
     expect_result,
     result_of,
 )
-from conformance.vectors.fmt import f64_bits, f64_from_bits, f64_from_json, f64_json
+from conformance.vectors.fmt import f64_bits, f64_from_bits
 from conformance.vectors.spec import FileSpec, GroupSpec, Note, TestSpec
 
 ALGORITHM = "dex3-scaling"

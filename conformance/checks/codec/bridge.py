@@ -7,9 +7,10 @@ from typing import Any
 
 from conformance.checks import status6
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
-from conformance.checks.verdict import Judgement, Outcome, Verdict
+from conformance.checks.verdict import Judgement, Verdict
 from conformance.codec.mode import RisMode
 from conformance.hand.model import HAND, limits
+from conformance.shim.outcome import Outcome
 from conformance.strategies import messages
 
 

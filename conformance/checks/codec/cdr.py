@@ -6,7 +6,8 @@ from typing import Any
 
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
 from conformance.checks.compare import diff
-from conformance.checks.verdict import Judgement, Outcome, Verdict
+from conformance.checks.verdict import Judgement, Verdict
+from conformance.shim.outcome import Outcome
 from conformance.strategies import messages
 
 

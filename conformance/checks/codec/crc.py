@@ -8,8 +8,9 @@ from typing import Any
 import crcmod
 
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
-from conformance.checks.verdict import Judgement, Outcome
+from conformance.checks.verdict import Judgement
 from conformance.codec.crc import POLY, crc32_bytes, crc32_mpeg2
+from conformance.shim.outcome import Outcome
 from conformance.strategies import requests
 
 _init0 = crcmod.mkCrcFun(POLY | (1 << 32), initCrc=0, rev=False, xorOut=0)

@@ -6,10 +6,10 @@ import math
 from typing import Any
 
 from conformance.checks.base import Case, CheckContext, CodecCheck, codec_check
-from conformance.checks.verdict import Outcome
 from conformance.codec.errors import CodecError
 from conformance.codec.layout import RAW_FIELDS
 from conformance.codec.scaling import ROUNDING_MODES, ScalingProfile
+from conformance.shim.outcome import Outcome
 from conformance.strategies import requests
 
 _PHYS = ("tau", "dq", "q", "kp", "kd")

@@ -9,10 +9,11 @@ from conformance.checks.base import Case, CheckContext, CodecCheck
 from conformance.checks.catalogue import CheckSpec
 from conformance.checks.registry import codec_impl
 from conformance.checks.verdict import CheckResult, Verdict
+from conformance.shim.outcome import outcome_of
 from conformance.suite.cases import PREFIX, decode_args
 from conformance.suite.kinds import Job
 from conformance.suite.results import SuiteUsageError
-from conformance.suite.tally import Tally, judge_case, outcome_of
+from conformance.suite.tally import Tally, judge_case
 
 CHUNK = 256  # requests per pipelined call_many for enumerated cases
 

@@ -8,11 +8,11 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from conformance.adapters.base import IutFailure, IutUnreachable
 from conformance.checks.catalogue import CheckSpec
 from conformance.checks.observation import plan_for
 from conformance.checks.registry import observation_impl
 from conformance.checks.verdict import CaseFailure, CheckResult, Verdict
+from conformance.iut import IutFailure, IutUnreachable, ObservableOverDds
 from conformance.suite.kinds import Job
 
 _STRUCTURED = frozenset({Verdict.TYPE_MISMATCH, Verdict.PROTOCOL_ERROR, Verdict.TIMEOUT})
@@ -38,7 +38,7 @@ class ObservationKind:
     def result(self, spec: CheckSpec) -> CheckResult:
         plan_name = spec.observation or ""
         role = plan_name.split("-")[0]
-        if role not in getattr(self.iut, "roles", frozenset()) or not callable(getattr(self.iut, "observe", None)):
+        if not isinstance(self.iut, ObservableOverDds) or role not in self.iut.roles:
             return CheckResult(spec.id, Verdict.SKIPPED, f"the IUT adapter records no {role!r} observations "
                                "(needs a DDS adapter: --iut sim or dds:...)")
         t0 = time.perf_counter()

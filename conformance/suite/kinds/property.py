@@ -18,17 +18,18 @@ import hypothesis
 from hypothesis import HealthCheck, Phase, Verbosity, given
 from hypothesis import strategies as st
 
-from conformance.adapters.base import IutUnreachable
 from conformance.checks.base import CheckContext, CodecCheck
 from conformance.checks.catalogue import CheckSpec
 from conformance.checks.registry import codec_impl
-from conformance.checks.verdict import CheckResult, Judgement, Outcome, Verdict
+from conformance.checks.verdict import CheckResult, Judgement, Verdict
+from conformance.iut import IutUnreachable
+from conformance.shim.outcome import Outcome, outcome_of
 from conformance.suite.cases import encode_args
 from conformance.suite.kinds import Job
 from conformance.suite.kinds.cases import replayed, unlisted_ops
 from conformance.suite.oracle import Oracle
 from conformance.suite.results import RunSettings
-from conformance.suite.tally import Tally, judge_case, outcome_of
+from conformance.suite.tally import Tally, judge_case
 
 
 class _CaseFailed(Exception):

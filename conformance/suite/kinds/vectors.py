@@ -14,7 +14,7 @@ a profile of the user's own (a TOML path) that the directory lacks is a plain sk
 command that generates it (those vectors are the user's, not the harness's). A case's --case token is
 ``tcN``; a vector whose op the IUT does not list is counted as skipped, and so is one the IUT
 answers ``unsupported`` where the protocol lets a shim refuse (an optional override, another
-profile, an over-long sequence: :func:`conformance.adapters.shim.unsupported_allowed`); any other
+profile, an over-long sequence: :func:`conformance.shim.protocol.unsupported_allowed`); any other
 ``unsupported`` answer fails the vector. A file with nothing runnable makes the check ``skipped``.
 
 Declared variants (``--accept``): a vector the IUT gets wrong, but whose answer equals the
@@ -30,15 +30,14 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from conformance.adapters.base import UNSENT, IutError, IutUnreachable
-from conformance.adapters.reference import ReferenceHandler
 from conformance.checks.catalogue import CheckSpec
 from conformance.checks.verdict import CaseFailure, CheckResult, Verdict, worse
 from conformance.codec.scaling import builtin_profiles, load_profile
+from conformance.iut import UNSENT, IutError, IutUnreachable
+from conformance.shim.outcome import outcome_of
+from conformance.shim.reference import ReferenceHandler, VariantHandler, parse_variant
 from conformance.suite.kinds import Job
-from conformance.suite.oracle import VariantHandler, _call, parse_variant
 from conformance.suite.results import RunSettings, SuiteUsageError
-from conformance.suite.tally import outcome_of
 from conformance.vectors.cases import BROKEN, MISMATCH, PASSED, SKIPPED, Mismatch, Skipped, judge_vectors, with_profile_arg
 from conformance.vectors.kinds import BY_ALGORITHM, per_profile
 from conformance.vectors.location import VectorDirError, VectorsMissing, vector_dir
@@ -205,11 +204,12 @@ def _accepted_variant(case: Any, replies: list[Any], declared: tuple[str, ...], 
 def _is_variant_answer(requests: list[tuple[str, dict[str, Any]]], replies: list[Any], variant: Any) -> bool:
     """Every reply is the variant reference's answer (same result, or same error kind), and the
     variant answers at least one request differently from the reference."""
+    from conformance.shim.outcome import reference_outcome
     reference, differs = ReferenceHandler(), False
     for (op, args), reply in zip(requests, replies, strict=True):
-        want, got = _call(variant, op, args), outcome_of(reply)
+        want, got = reference_outcome(variant, op, args), outcome_of(reply)
         if (want.result, want.error_kind) != (got.result, got.error_kind):
             return False
-        ref = _call(reference, op, args)
+        ref = reference_outcome(reference, op, args)
         differs = differs or (ref.result, ref.error_kind) != (want.result, want.error_kind)
     return differs

@@ -1,14 +1,16 @@
-"""The one interface every codec-level adapter offers (shim protocol: docs/iut-protocol.md).
+"""The one interface every adapter offers (shim protocol: docs/iut-protocol.md), its errors and capabilities.
 
 An adapter answers shim operations (``hello``, ``mode.pack``, ``frame.decode``, ...). A reply
 with ``ok: false`` becomes :class:`IutError` (the IUT said no, with a ``kind``); a broken IUT
-becomes one of the transport failures below, each a distinct verdict in the suite.
+becomes one of the transport failures below, each a distinct verdict in the suite. An IUT not
+reached at all is :class:`IutUnreachable`: no :class:`IutFailure`, never a verdict (exit 3).
+What an adapter can do is typed: ``isinstance(iut, AnswersShimOps)`` etc., no attribute probes.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 
 class IutError(Exception):
@@ -56,15 +58,33 @@ class IutProtocolError(IutFailure):
     verdict = "protocol-error"
 
 
-class IutUnreachable(IutFailure):
-    """The IUT could not be started or reached at all (CLI exit code 3)."""
+class IutUnreachable(Exception):
+    """The IUT could not be started or reached at all (CLI exit code 3): the run ends."""
 
-    verdict = "unreachable"
+    reason = "unreachable"  # how captures and fuzz findings name it
+
+    def __init__(self, message: str, last_request: dict[str, Any] | None = None,
+                 details: dict[str, Any] | None = None) -> None:
+        self.last_request = last_request
+        self.details = details
+        super().__init__(message)
+
+
+#: Everything an adapter may put into :attr:`Reply.error` besides an :class:`IutError`.
+IutBroken = (IutFailure, IutUnreachable)
+
+
+def cause_of(exc: BaseException) -> str:
+    """A broken IUT's name in reports and captures: the verdict, ``unreachable``, or the type."""
+    if isinstance(exc, IutUnreachable):
+        return IutUnreachable.reason
+    return getattr(exc, "verdict", None) or type(exc).__name__
 
 
 @dataclass
 class Reply:
-    """One pipelined result: ``result`` when ok, else ``error`` (an IutError or IutFailure)."""
+    """One pipelined result: ``result`` when ok, else ``error`` (an IutError, an IutFailure, or an
+    IutUnreachable for a request that could not be sent because the IUT is gone for good)."""
 
     result: dict[str, Any] | None = None
     error: Exception | None = None
@@ -81,8 +101,9 @@ class Hello:
     ops: frozenset[str] = field(default_factory=frozenset)
 
 
-class CodecIut(Protocol):
-    """What the codec-role checks and the fuzzer need from any adapter."""
+@runtime_checkable
+class AnswersShimOps(Protocol):
+    """What the codec-role checks and the fuzzer need from any adapter: it answers shim ops."""
 
     def hello(self) -> Hello: ...
 
@@ -97,3 +118,37 @@ class CodecIut(Protocol):
         ...
 
     def close(self) -> None: ...
+
+
+class HandlesShimOps(Protocol):
+    """A shim handler: ``handle(op, args)`` returns the result or raises IutError (the reference
+    handler and its variants; what a ``python:`` IUT names)."""
+
+    def handle(self, op: str, args: dict[str, Any] | None) -> dict[str, Any]: ...
+
+
+@runtime_checkable
+class ObservableOverDds(Protocol):
+    """Observed over DDS: runs observation plans (``observe``) of the ``roles`` it names."""
+
+    roles: frozenset[str]
+
+    def observe(self, plan: Any) -> Any: ...
+
+
+@runtime_checkable
+class HasHandEndpoint(Protocol):
+    """Hands out the harness-as-controller DDS adapter of one hand (``dds(side)``)."""
+
+    roles: frozenset[str]
+
+    def dds(self, side: str) -> Any: ...
+
+
+@runtime_checkable
+class HasBridgeEndpoint(Protocol):
+    """Hands out the ``dds:role=bridge`` adapter of one hand's bridge (``bridge(side)``)."""
+
+    roles: frozenset[str]
+
+    def bridge(self, side: str) -> Any: ...

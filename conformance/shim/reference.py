@@ -1,9 +1,17 @@
-"""The reference implementation of every shim operation, over the reference codec.
+"""The reference implementation of every shim operation, over the reference codec, and its variants.
 
 ``ReferenceHandler().handle(op, args)`` returns the result dict or raises
-:class:`~conformance.adapters.base.IutError`. It is what the Python shim serves, what
-``python:conformance.adapters.reference:ReferenceHandler`` names, and the oracle that
+:class:`~conformance.iut.IutError`. It is what the Python shim serves, what
+``python:conformance.shim.reference:ReferenceHandler`` names, and the oracle that
 differential checks compare an IUT with. No I/O.
+
+Declared variants: ``--accept rounding=nearest-even`` declares that the IUT rounds to
+nearest-even where the profile says otherwise; an answer that differs from the reference but
+equals the variant's (:class:`VariantHandler`) is ``acceptable``. Known variants
+(:data:`VARIANTS`): ``rounding=truncate|nearest-even|nearest-away``, ``saturation=clamp|strict``,
+``reserved=reject`` (decoders refuse a non-zero reserved byte), ``status6=forward|refuse`` (what
+the firmware does with a status-6 command, A3: read by the bridge and controller checks through
+``conformance.checks.status6``, not by a handler).
 """
 
 from __future__ import annotations
@@ -12,37 +20,34 @@ from collections.abc import Callable
 from typing import Any
 
 from conformance import __version__
-from conformance.adapters.base import IutError
 from conformance.codec.crc import crc32_bytes
 from conformance.codec.errors import CodecError
 from conformance.codec.frame import MotorCmdFrame, decode_frame
 from conformance.codec.layout import RAW_FIELDS
 from conformance.codec.mode import RisMode
 from conformance.codec.scaling import ROUNDING_MODES, SATURATION_POLICIES, ScalingProfile, load_profile
-from conformance.vectors.fmt import f64_from_json, f64_json
+from conformance.errors import UserError
+from conformance.iut import IutError
+from conformance.shim.ops import NAMES
+from conformance.shim.values import double_from_json, f64_json
 
 
 def float_from_json(value: Any, name: str) -> float:
-    """A shim float: a JSON number, or "nan" / "inf" / "-inf" / "f32:HHHHHHHH"."""
+    """A shim double field ``name``: a JSON number, or "nan" / "inf" / "-inf" / "f32:HHHHHHHH"
+    (:func:`conformance.shim.values.double_from_json`); else IutError ``invalid``."""
     if isinstance(value, bool):
         raise IutError("invalid", f"{name} must be a number, not a boolean")
-    if isinstance(value, str) and value.startswith("f32:") and len(value) == 12:
-        import struct
-
-        try:
-            return struct.unpack("<f", bytes.fromhex(value[4:])[::-1])[0]
-        except ValueError:
-            pass
-    else:
-        try:
-            return f64_from_json(value)
-        except ValueError:
-            pass
-    raise IutError("invalid", f"{name} must be a number, 'nan', 'inf', '-inf' or 'f32:HHHHHHHH', not {value!r}")
+    try:
+        return double_from_json(value)
+    except ValueError as exc:
+        raise IutError("invalid", f"{name} {exc}") from None
 
 
-# A shim double on output: one convention, kept in conformance.vectors.fmt.
+# A shim double on output: one convention, kept in conformance.shim.values.
 float_to_json = f64_json
+
+
+_METHOD = {"scale.to_raw": "_to_raw", "scale.from_raw": "_from_raw", "bridge.cmd_to_frames": "_cmd_to_frames"}
 
 
 def _int(args: dict[str, Any], name: str) -> int:
@@ -74,22 +79,10 @@ class ReferenceHandler:
 
     def __init__(self) -> None:
         self._profiles: dict[str, ScalingProfile] = {}
+        # Every op of the table (conformance.shim.ops), in its order; op "a.b" is method _a_b
+        # unless _METHOD names another (subclasses, the mutants among them, override them).
         self._ops: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {
-            "hello": self._hello,
-            "mode.pack": self._mode_pack,
-            "mode.unpack": self._mode_unpack,
-            "crc32": self._crc32,
-            "frame.encode": self._frame_encode,
-            "frame.decode": self._frame_decode,
-            "scale.to_raw": self._to_raw,
-            "scale.from_raw": self._from_raw,
-            "hand_cmd.encode": self._hand_cmd_encode,
-            "hand_cmd.decode": self._hand_cmd_decode,
-            "hand_state.encode": self._hand_state_encode,
-            "hand_state.decode": self._hand_state_decode,
-            "bridge.cmd_to_frames": self._cmd_to_frames,
-            "shutdown": lambda args: {},
-        }
+            op: getattr(self, _METHOD.get(op, "_" + op.replace(".", "_"))) for op in NAMES}
 
     @property
     def ops(self) -> list[str]:
@@ -112,6 +105,9 @@ class ReferenceHandler:
     # -- ops -------------------------------------------------------------------------------
     def _hello(self, args: dict[str, Any]) -> dict[str, Any]:
         return {"name": self.name, "version": __version__, "ops": self.ops}
+
+    def _shutdown(self, args: dict[str, Any]) -> dict[str, Any]:
+        return {}
 
     def _mode_pack(self, a: dict[str, Any]) -> dict[str, Any]:
         return {"mode": RisMode(_int(a, "motor_id"), _int(a, "status"), _int(a, "timeout")).byte}
@@ -199,3 +195,43 @@ class ReferenceHandler:
         from conformance.idl import decode_hand_state, hand_state_to_json
 
         return {"hand_state": hand_state_to_json(decode_hand_state(_hex(a, "cdr")))}
+
+
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "rounding": ROUNDING_MODES,
+    "saturation": SATURATION_POLICIES,
+    "reserved": ("reject",),
+    "status6": ("forward", "refuse"),  # A3: conformance.checks.status6 reads it (no reference variant)
+}
+
+
+class VariantError(UserError):
+    """An --accept value that names no known variant (a usage error)."""
+
+
+def parse_variant(text: str) -> tuple[str, str]:
+    key, sep, value = text.partition("=")
+    key, value = key.strip(), value.strip()
+    if not sep or key not in VARIANTS or value not in VARIANTS[key]:
+        known = "; ".join(f"{k}={'|'.join(v)}" for k, v in VARIANTS.items())
+        raise VariantError(f"unknown variant {text!r}; known: {known}")
+    return key, value
+
+
+class VariantHandler(ReferenceHandler):
+    """The reference with one declared variant applied."""
+
+    def __init__(self, key: str, value: str) -> None:
+        super().__init__()
+        self.key, self.value = key, value
+
+    def profile(self, name: Any) -> ScalingProfile:
+        p = super().profile(name)
+        if self.key in ("rounding", "saturation") and getattr(p, self.key) != self.value:
+            return p.with_options(**{self.key: self.value})
+        return p
+
+    def _frame_decode(self, a: dict[str, Any]) -> dict[str, Any]:
+        if self.key == "reserved":
+            return decode_frame(_hex(a, "frame"), reserved="error").to_dict()
+        return super()._frame_decode(a)
