@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--iut-opt", action="append", default=[], metavar="KEY=VALUE", help="adapter option")
     p.add_argument("--target", choices=["codec", "bridge", "reader", "hand"], default="codec",
                    help="hand: the stateful hand model against a hand over DDS (default IUT: sim)")
-    p.add_argument("--engine", choices=["hypothesis", "atheris"], default="hypothesis")
+    p.add_argument("--engine", choices=["hypothesis", "atheris", "hypofuzz"], default="hypothesis")
     p.add_argument("--budget", type=parse_budget, default=None, help="time budget: 30s, 5m, 2h")
     p.add_argument("--cases", type=int, default=None, help="case budget")
     p.add_argument("--seed", type=int, default=None)
@@ -45,6 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--allow-hardware", action="store_true",
                    help="the IUT drives real motors: keep every command inside the safety envelope")
     add_sandbox_arguments(p)
+    from conformance.fuzz.hypofuzz_engine import add_arguments as add_hypofuzz_arguments
+
+    add_hypofuzz_arguments(p)  # --workers, --dashboard-port/-host, --no-dashboard, --op
     p.add_argument("--side", choices=["left", "right"], default="left",
                    help="hand side (hardware envelope; the hand --target hand drives)")
     p.add_argument("--steps", type=int, default=None, help="--target hand: steps per example (default 8)")
@@ -89,6 +92,10 @@ def _campaign(args: argparse.Namespace) -> int:
 
         return run_atheris(args.target, iut=args.iut, budget_s=args.budget, runs=args.cases, seed=args.seed,
                            findings=args.findings)
+    if args.engine == "hypofuzz":
+        from conformance.fuzz.hypofuzz_engine import run as run_hypofuzz
+
+        return run_hypofuzz(args, iut, opts)
     if args.allow_hardware:
         from conformance.safety import ENVELOPE
 

@@ -1,0 +1,189 @@
+"""`fuzz --engine hypofuzz` (issue 13): two HypoFuzz "hosts" (separate working directories and
+findings stores, one real redis-server on 127.0.0.1) share one campaign; the dashboard is read in
+headless Chromium as a user sees it (rendered by its script from a websocket); the verb's refusals.
+
+Host A fuzzes the mutant `fuzz_empty_frame_crash` (frame.decode crashes on an empty frame) until
+its finding is shrunk and stored in Redis. Host B starts afterwards on the same Redis database:
+HypoFuzz replays stored failures before it generates anything, so B's very first execution of the
+test fails on A's shrunk input (the same finding id), which B saves in its own store; B's finding
+then replays with `fuzz replay` and is promoted with `vectors promote`. A's first failure, found by
+generation, is another input (an unshrunk batch), which is what makes B's first one evidence of the
+replay. Every wait is bounded (subprocess timeouts, the budgets, a deadline on the browser)."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import select
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import require_tool
+from test_fuzz_redis import redis_url  # noqa: F401 - the fixture: a real redis-server on loopback
+
+ROOT = Path(__file__).resolve().parents[1]
+MUTANT = "python:fixtures.mutants.fuzz_empty_frame_crash:Handler"
+SIG = "crash:frame.decode:crashed:IndexError"
+BUDGET_A = 20  # s: HypoFuzz's start (three pytest collections under nice), the finding and its shrinking
+BUDGET_B = 12  # s: start and the replay
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(ROOT)}
+
+
+def _host(workdir: Path, db: str, budget: int, *extra: str) -> subprocess.Popen[str]:
+    workdir.mkdir(parents=True, exist_ok=True)
+    return subprocess.Popen([sys.executable, "-m", "conformance", "fuzz", "--engine", "hypofuzz", "--iut", MUTANT,
+                             "--op", "frame.decode", "--workers", "1", "--db", db, "--findings", "findings",
+                             "--budget", f"{budget}s", "--dashboard-port", "0", "--json", *extra],
+                            cwd=workdir, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _result(proc: subprocess.Popen[str], budget: int) -> tuple[dict, str]:
+    out, err = proc.communicate(timeout=budget + 60)
+    assert proc.returncode in (0, 1), err[-3000:]
+    return json.loads(out.strip().splitlines()[-1]), err
+
+
+def _dashboard_url(proc: subprocess.Popen[str], within_s: float) -> str:
+    """The URL the dashboard prints on HypoFuzz's output (the verb's stderr), read from the pipe's
+    file descriptor (unbuffered, so select() sees every byte; communicate() reads the rest)."""
+    assert proc.stderr is not None
+    fd, seen = proc.stderr.fileno(), b""
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([fd], [], [], 0.5)
+        if ready:
+            chunk = os.read(fd, 4096)
+            if not chunk:
+                break
+            seen += chunk
+            m = re.search(rb"Now serving dashboard at (http://\S+)", seen)
+            if m:
+                return m.group(1).decode()
+    pytest.fail(f"no dashboard URL within {within_s} s: {seen.decode(errors='replace')[-2000:]}")
+
+
+def rendered_text(url: str, want: list[str], within_s: float, profile: Path) -> str:
+    """The page's text as rendered (``document.body.innerText``) by headless Chromium, polled over
+    the DevTools protocol (``--remote-debugging-pipe``: JSON messages on fds 3 and 4) until every
+    string of ``want`` is in it or ``within_s`` has passed; the last text read."""
+    exe = shutil.which("chromium")
+    assert exe, "Debian's chromium is required for this test (bootstrap.sh test installs it)"
+    to_chrome_r, to_chrome_w = os.pipe()
+    from_chrome_r, from_chrome_w = os.pipe()
+
+    # chromium reads commands on fd 3 and writes answers on fd 4: bash puts the pipes there (dash cannot
+    # redirect from a two-digit descriptor)
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
+             "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}", "--remote-debugging-pipe"]
+    browser = subprocess.Popen(["bash", "-c", f'exec "$0" "$@" 3<&{to_chrome_r} 4>&{from_chrome_w}', exe, *flags,
+                                "about:blank"], pass_fds=(to_chrome_r, from_chrome_w),
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(to_chrome_r)
+    os.close(from_chrome_w)
+    buf, ids = b"", iter(range(1, 10**6))
+    deadline = time.monotonic() + within_s
+
+    def call(method: str, session: str | None = None, **params: object) -> dict:
+        nonlocal buf
+        mid = next(ids)
+        msg = {"id": mid, "method": method, "params": params, **({"sessionId": session} if session else {})}
+        os.write(to_chrome_w, json.dumps(msg).encode() + b"\0")
+        while True:
+            while b"\0" in buf:
+                raw, buf = buf.split(b"\0", 1)
+                reply = json.loads(raw)
+                if reply.get("id") == mid:
+                    assert "error" not in reply, reply
+                    return reply["result"]
+            left = deadline - time.monotonic()
+            ready, _, _ = select.select([from_chrome_r], [], [], max(0.0, left))
+            if not ready:
+                pytest.fail(f"chromium did not answer {method} in time")
+            chunk = os.read(from_chrome_r, 1 << 16)
+            if not chunk:
+                pytest.fail("chromium closed the DevTools pipe")
+            buf += chunk
+
+    text = ""
+    try:
+        target = call("Target.createTarget", url=url)["targetId"]
+        session = call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
+        while time.monotonic() < deadline:
+            got = call("Runtime.evaluate", session, expression="document.body ? document.body.innerText : ''",
+                       returnByValue=True)
+            text = got["result"].get("value") or ""
+            if all(w in text for w in want):
+                break
+            time.sleep(0.5)
+    finally:
+        browser.kill()
+        browser.wait(timeout=10)
+        os.close(to_chrome_w)
+        os.close(from_chrome_r)
+    return text
+
+
+@pytest.mark.slow
+def test_two_hosts_share_one_campaign_through_redis(redis_url, tmp_path):  # noqa: F811
+    require_tool("chromium", "the HypoFuzz dashboard is checked as a browser renders it")
+    db = redis_url + "/3"
+    a = _host(tmp_path / "host-a", db, BUDGET_A)
+    url = _dashboard_url(a, within_s=BUDGET_A)
+    assert url.startswith("http://127.0.0.1:")  # loopback by default
+    # The dashboard as a user sees it: its script fills the tests table from a websocket.
+    text = rendered_text(url, ["test_codec[frame.decode]"], within_s=15, profile=tmp_path / "chromium")
+    assert "test_codec[frame.decode]" in text, text[-2000:]
+    ra, _ = _result(a, BUDGET_A)
+    assert [f["signature"] for f in ra["findings"]] == [SIG], ra
+    shrunk = ra["findings"][0]["id"]
+    first_a = ra["first_failures"][SIG]
+    assert first_a["id"] != shrunk  # generation found an unshrunk input first; HypoFuzz shrank it
+    assert json.loads((tmp_path / "host-a/findings" / f"{shrunk}.json").read_text())["case"]["args"] == {"frame": ""}
+
+    rb, _ = _result(_host(tmp_path / "host-b", db, BUDGET_B), BUDGET_B)
+    first_b = rb["first_failures"][SIG]
+    assert (first_b["execution"], first_b["id"]) == (1, shrunk), rb  # A's stored input, before any generation
+    assert shrunk in {f["id"] for f in rb["findings"]}
+
+    b_dir = tmp_path / "host-b"
+    rep = subprocess.run([sys.executable, "-m", "conformance", "fuzz", "--findings", "findings", "replay", shrunk],
+                         cwd=b_dir, env=_env(), capture_output=True, text=True, timeout=60)
+    assert rep.returncode == 1 and f"reproduces: [crash] {SIG}" in rep.stdout, rep.stdout + rep.stderr
+    pro = subprocess.run([sys.executable, "-m", "conformance", "vectors", "promote", "--findings", "findings",
+                          "--vectors", "my-vectors", shrunk], cwd=b_dir, env=_env(), capture_output=True, text=True,
+                         timeout=120)
+    assert pro.returncode == 0 and shrunk in pro.stdout, pro.stdout + pro.stderr
+
+
+def _verb(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "conformance", "fuzz", "--engine", "hypofuzz", "--findings",
+                           str(tmp_path / "f"), *args], cwd=tmp_path, env=_env(), capture_output=True, text=True,
+                          timeout=60)
+
+
+@pytest.mark.parametrize("args, why", [
+    (["--dashboard-host", "0.0.0.0"], "loopback only"),
+    (["--target", "hand"], "not fuzzed by HypoFuzz"),
+    (["--cases", "100"], "--cases"),
+    (["--db", "none"], "--db none"),
+    (["--op", "frame.nope"], "unknown codec op"),
+    (["--target", "bridge", "--iut", "sim:bridge"], "bridge program"),
+])
+def test_usage_errors_start_nothing(tmp_path, args, why):
+    r = _verb(tmp_path, "--budget", "1s", *args)
+    assert r.returncode == 2 and why in r.stderr, r.stderr
+    assert not (tmp_path / "f" / "hypofuzz-stats").exists()  # no worker ran
+
+
+def test_an_unreachable_iut_is_exit_3_before_any_worker(tmp_path):
+    r = _verb(tmp_path, "--budget", "1s", "--iut", "python:no_such_module_here:Handler")
+    assert r.returncode == 3 and "IUT unreachable" in r.stderr, r.stderr
+    assert not (tmp_path / "f" / "hypofuzz-stats").exists()
