@@ -11,6 +11,12 @@ process (``sim:process``). DDS hand mutants are timed with ``--target hand``. Br
 judged (HandCmd_ over DDS in, frames read back from the pty), beside the shim-op bridge figure;
 the bridge wire mutants are timed to their first finding (launch included).
 
+HypoFuzz (``--engine hypofuzz``, issue 13): cases/s per worker process for the codec, bridge and
+reader targets against the in-process references, with 1 and 2 workers, beside ``dex3-conformance
+fuzz`` (the Hypothesis engine, one process) measured in the same run (``--hypofuzz-only``: just
+these rows). A HypoFuzz worker's rate is its cases over the time from its first execution to its
+last count (start-up, i.e. three pytest collections and the dashboard, not included; printed apart).
+
 Crash recovery: codec cases/s against tests/shims/codec_shim.py (an independent Python shim)
 that exits on 1 % of cases (chosen by a hash of the request, so each crash reproduces), once
 flushing only when its input is drained (as the C shim does) and once per reply, beside the same
@@ -172,6 +178,38 @@ def first_bridge_program_finding(mutant: dict, limit_s: float) -> tuple[float | 
     return (hit[0][0] if hit else None), r.cases, (hit[0][1] if hit else "")
 
 
+def hypofuzz_rate(iut: str, target: str, seconds: float, workers: int) -> tuple[float, float, int]:
+    """(cases/s per worker, seconds from launch to the first execution, workers that ran) of a
+    ``--engine hypofuzz`` run of ``seconds`` of fuzzing (plus its start-up) without the dashboard."""
+    import json
+    import tempfile
+
+    from conformance.fuzz.hypofuzz_engine import STATS_DIR, HypofuzzConfig, launch
+
+    with tempfile.TemporaryDirectory() as d:
+        cfg = HypofuzzConfig(iut="" if target == "reader" else iut, reader=iut if target == "reader" else "",
+                             findings=d)
+        t0 = time.time()
+        startup = 15.0  # generous: three pytest collections on a busy machine
+        r = launch(cfg, target, [], workers, "127.0.0.1", 0, False, seconds + startup)
+        stats = [json.loads(p.read_text()) for p in (Path(d) / STATS_DIR).glob("*.json")]
+        first = min((s["started"] for s in stats), default=t0) - t0
+    return r["cases_per_s_per_worker"], first, r["workers"]
+
+
+def hypofuzz_rows(seconds: float) -> None:
+    ref = "python:conformance.adapters.reference:ReferenceHandler"
+    reader = "python:conformance.codec.reader:FrameReader"
+    print(f"{'HypoFuzz vs fuzz (in-process refs)':36} {'fuzz cases/s':>13} {'HypoFuzz 1 w':>13} "
+          f"{'HypoFuzz 2 w (each)':>20} {'start-up s':>11}")
+    for target, iut in (("codec", ref), ("bridge", ref), ("reader", reader)):
+        mine = rate(iut, target, seconds)
+        one, up1, _ = hypofuzz_rate(iut, target, seconds, 1)
+        two, up2, n = hypofuzz_rate(iut, target, seconds, 2)
+        print(f"{target:36} {mine:13,.0f} {one:13,.0f} {two:17,.0f} ({n}) {max(up1, up2):8.1f}")
+    print()
+
+
 def _took(t: float | None) -> str:
     return f"{t:.2f} s" if t is not None else "not found"
 
@@ -180,8 +218,12 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--skip-mutants", action="store_true")
+    ap.add_argument("--hypofuzz-only", action="store_true", help="only the HypoFuzz rows (and fuzz beside them)")
     a = ap.parse_args()
     warnings.simplefilter("ignore")
+    if a.hypofuzz_only:
+        hypofuzz_rows(max(a.seconds, 5.0))
+        return 0
     py = sys.executable
     adapters = {"in-process (python:)": "python:conformance.adapters.reference:ReferenceHandler",
                 "Python shim (process:, pipelined)": f"process:{py} -m conformance.shim_server",
@@ -199,6 +241,7 @@ def main() -> int:
     print(f"{'reader through a pty pair':36} "
           f"{rate('python:conformance.fuzz.pty_reader:PtyFrameReader', 'reader', a.seconds):14,.0f}  (streams/s)")
     print()
+    hypofuzz_rows(max(a.seconds, 5.0))
     stateful_s = max(a.seconds, 8.0)  # silences of 1.1-1.3 s: a few seconds say nothing
     print(f"{'hand over DDS':36} {'stateful steps/s':>16} {'commands/s':>11} {'burst cases/s':>14}")
     for name, iut in (("sim (in-process, DDS loopback)", "sim"), ("sim:process (child process)", "sim:process")):
