@@ -5,10 +5,11 @@ headless Chromium as a user sees it (rendered by its script from a websocket); t
 Host A fuzzes the mutant `fuzz_empty_frame_crash` (frame.decode crashes on an empty frame) until
 its finding is shrunk and stored in Redis. Host B starts afterwards on the same Redis database:
 HypoFuzz replays stored failures before it generates anything, so B's very first execution of the
-test fails on A's shrunk input (the same finding id), which B saves in its own store; B's finding
-then replays with `fuzz replay` and is promoted with `vectors promote`. A's first failure, found by
+test fails on A's shrunk input (the same finding id), which B saves in its own store and shrinks
+again; B's finding then replays with `fuzz replay` and is promoted with `vectors promote`. A's first failure, found by
 generation, is another input (an unshrunk batch), which is what makes B's first one evidence of the
-replay. Every wait is bounded (subprocess timeouts, the budgets, a deadline on the browser)."""
+replay. Every wait is bounded (the hosts' budgets and deadlines, subprocess timeouts, a deadline on the
+browser)."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ import os
 import re
 import select
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -29,26 +31,53 @@ from test_fuzz_redis import redis_url  # noqa: F401 - the fixture: a real redis-
 ROOT = Path(__file__).resolve().parents[1]
 MUTANT = "python:fixtures.mutants.fuzz_empty_frame_crash:Handler"
 SIG = "crash:frame.decode:crashed:IndexError"
-BUDGET_A = 20  # s: HypoFuzz's start (three pytest collections under nice), the finding and its shrinking
-BUDGET_B = 12  # s: start and the replay
+# Each host is stopped (SIGINT: the verb stops HypoFuzz and prints its summary) as soon as it has
+# done its part, read from its worker's stats file; the budget only bounds a host that never does.
+# Measured here: start-up 4-7 s (three pytest collections), the finding at the 1st-3rd execution,
+# shrunk within 1.5 s (about 200 executions).
+BUDGET = 90
+IDLE_S = 2.0  # A's worker idle this long after its failure: shrinking is over and the failure stored
 
 
 def _env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(ROOT)}
 
 
-def _host(workdir: Path, db: str, budget: int, *extra: str) -> subprocess.Popen[str]:
+def _host(workdir: Path, db: str, *extra: str) -> subprocess.Popen[str]:
     workdir.mkdir(parents=True, exist_ok=True)
     return subprocess.Popen([sys.executable, "-m", "conformance", "fuzz", "--engine", "hypofuzz", "--iut", MUTANT,
                              "--op", "frame.decode", "--workers", "1", "--db", db, "--findings", "findings",
-                             "--budget", f"{budget}s", "--dashboard-port", "0", "--json", *extra],
+                             "--budget", f"{BUDGET}s", "--dashboard-port", "0", "--json", *extra],
                             cwd=workdir, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _result(proc: subprocess.Popen[str], budget: int) -> tuple[dict, str]:
-    out, err = proc.communicate(timeout=budget + 60)
+def _stats(workdir: Path) -> list[dict]:
+    out = []
+    for p in (workdir / "findings" / "hypofuzz-stats").glob("*.json"):
+        try:
+            out.append(json.loads(p.read_text()))
+        except ValueError:
+            continue  # being replaced: read again next time
+    return out
+
+
+def _stop_when(proc: subprocess.Popen[str], workdir: Path, done, within_s: float) -> tuple[dict, str]:
+    """Wait (bounded) until ``done(stats)`` holds for the host's worker stats, then SIGINT the verb;
+    its JSON summary and stderr."""
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline and proc.poll() is None and not done(_stats(workdir)):
+        time.sleep(0.2)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
     assert proc.returncode in (0, 1), err[-3000:]
     return json.loads(out.strip().splitlines()[-1]), err
+
+
+def _shrunk_and_idle(stats: list[dict]) -> bool:
+    return any(SIG in s.get("last_failures", {}) and time.time() - s["updated"] > IDLE_S for s in stats)
+
+
 
 
 def _dashboard_url(proc: subprocess.Popen[str], within_s: float) -> str:
@@ -135,38 +164,43 @@ def rendered_text(url: str, want: list[str], within_s: float, profile: Path) -> 
 def test_two_hosts_share_one_campaign_through_redis(redis_url, tmp_path):  # noqa: F811
     require_tool("chromium", "the HypoFuzz dashboard is checked as a browser renders it")
     db = redis_url + "/3"
-    a = _host(tmp_path / "host-a", db, BUDGET_A)
-    url = _dashboard_url(a, within_s=BUDGET_A)
+    a = _host(tmp_path / "host-a", db)
+    url = _dashboard_url(a, within_s=BUDGET)
     assert url.startswith("http://127.0.0.1:")  # loopback by default
     # The dashboard as a user sees it: its script fills the tests table from a websocket.
     text = rendered_text(url, ["test_codec[frame.decode]"], within_s=15, profile=tmp_path / "chromium")
     assert "test_codec[frame.decode]" in text, text[-2000:]
-    ra, _ = _result(a, BUDGET_A)
+    ra, _ = _stop_when(a, tmp_path / "host-a", _shrunk_and_idle, BUDGET)
     assert [f["signature"] for f in ra["findings"]] == [SIG], ra
     shrunk = ra["findings"][0]["id"]
     first_a = ra["first_failures"][SIG]
     assert first_a["id"] != shrunk  # generation found an unshrunk input first; HypoFuzz shrank it
     assert json.loads((tmp_path / "host-a/findings" / f"{shrunk}.json").read_text())["case"]["args"] == {"frame": ""}
 
-    rb, _ = _result(_host(tmp_path / "host-b", db, BUDGET_B), BUDGET_B)
+    rb, _ = _stop_when(_host(tmp_path / "host-b", db, "--no-dashboard"), tmp_path / "host-b", _shrunk_and_idle,
+                       BUDGET)
     first_b = rb["first_failures"][SIG]
     assert (first_b["execution"], first_b["id"]) == (1, shrunk), rb  # A's stored input, before any generation
-    assert shrunk in {f["id"] for f in rb["findings"]}
+    # B shrinks what it replayed again (it may get a smaller genome: a case of other tags, another
+    # id); B's store keeps the last, the one promoted below.
+    (mine,) = [f["id"] for f in rb["findings"] if f["signature"] == SIG]
 
     b_dir = tmp_path / "host-b"
-    rep = subprocess.run([sys.executable, "-m", "conformance", "fuzz", "--findings", "findings", "replay", shrunk],
+    rep = subprocess.run([sys.executable, "-m", "conformance", "fuzz", "--findings", "findings", "replay", mine],
                          cwd=b_dir, env=_env(), capture_output=True, text=True, timeout=60)
     assert rep.returncode == 1 and f"reproduces: [crash] {SIG}" in rep.stdout, rep.stdout + rep.stderr
     pro = subprocess.run([sys.executable, "-m", "conformance", "vectors", "promote", "--findings", "findings",
-                          "--vectors", "my-vectors", shrunk], cwd=b_dir, env=_env(), capture_output=True, text=True,
+                          "--vectors", "my-vectors", mine], cwd=b_dir, env=_env(), capture_output=True, text=True,
                          timeout=120)
-    assert pro.returncode == 0 and shrunk in pro.stdout, pro.stdout + pro.stderr
+    assert pro.returncode == 0 and mine in pro.stdout, pro.stdout + pro.stderr
 
 
-def _verb(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "conformance", "fuzz", "--engine", "hypofuzz", "--findings",
-                           str(tmp_path / "f"), *args], cwd=tmp_path, env=_env(), capture_output=True, text=True,
-                          timeout=60)
+def _verb(tmp_path: Path, capsys, *args: str) -> tuple[int, str]:
+    """The verb in this process (nothing of HypoFuzz starts before its checks): (exit, stderr)."""
+    from conformance.cli import main
+
+    rc = main(["fuzz", "--engine", "hypofuzz", "--findings", str(tmp_path / "f"), "--budget", "1s", *args])
+    return rc, capsys.readouterr().err
 
 
 @pytest.mark.parametrize("args, why", [
@@ -177,13 +211,13 @@ def _verb(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
     (["--op", "frame.nope"], "unknown codec op"),
     (["--target", "bridge", "--iut", "sim:bridge"], "bridge program"),
 ])
-def test_usage_errors_start_nothing(tmp_path, args, why):
-    r = _verb(tmp_path, "--budget", "1s", *args)
-    assert r.returncode == 2 and why in r.stderr, r.stderr
+def test_usage_errors_start_nothing(tmp_path, capsys, args, why):
+    rc, err = _verb(tmp_path, capsys, *args)
+    assert rc == 2 and why in err, err
     assert not (tmp_path / "f" / "hypofuzz-stats").exists()  # no worker ran
 
 
-def test_an_unreachable_iut_is_exit_3_before_any_worker(tmp_path):
-    r = _verb(tmp_path, "--budget", "1s", "--iut", "python:no_such_module_here:Handler")
-    assert r.returncode == 3 and "IUT unreachable" in r.stderr, r.stderr
+def test_an_unreachable_iut_is_exit_3_before_any_worker(tmp_path, capsys):
+    rc, err = _verb(tmp_path, capsys, "--iut", "python:no_such_module_here:Handler")
+    assert rc == 3 and "IUT unreachable" in err, err
     assert not (tmp_path / "f" / "hypofuzz-stats").exists()

@@ -422,6 +422,12 @@ def launch(cfg: HypofuzzConfig, target: str, ops: list[str], workers: int, host:
     echo = threading.Thread(target=_echo, args=(proc, seen), daemon=True)
     echo.start()
     t0 = time.monotonic()
+
+    def terminated(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt  # a service stop (SIGTERM) ends the run as Ctrl-C does: HypoFuzz stopped too
+
+    before = signal.signal(signal.SIGTERM, terminated) if threading.current_thread() is threading.main_thread() \
+        else None
     try:
         proc.wait(timeout=budget_s)
     except subprocess.TimeoutExpired:
@@ -431,6 +437,8 @@ def launch(cfg: HypofuzzConfig, target: str, ops: list[str], workers: int, host:
     finally:
         stop(proc, seen)
         echo.join(timeout=5)
+        if before is not None:
+            signal.signal(signal.SIGTERM, before)
     seconds = time.monotonic() - t0
     if proc.returncode not in (0, 1, -signal.SIGINT, -signal.SIGKILL, -signal.SIGTERM) and "url" not in seen:
         raise RuntimeError(f"hypothesis fuzz exited with status {proc.returncode} before fuzzing:\n"
@@ -473,9 +481,20 @@ def _echo(proc: subprocess.Popen[str], seen: dict[str, str]) -> None:
 def stop(proc: subprocess.Popen[Any], quiet: dict[str, str] | None = None) -> None:
     """SIGTERM to HypoFuzz's process group (its hub, workers, dashboard and multiprocessing's
     manager: they end quietly, where SIGINT makes each print a traceback), SIGKILL after
-    ``STOP_GRACE_S``; returns once the hub is gone. What is stored is in the database already."""
+    ``STOP_GRACE_S``; returns once the hub is gone. What the workers stored is in the database (but
+    for writes of the last moment: HypoFuzz writes from a background thread)."""
     if quiet is not None:
         quiet["stopping"] = "1"
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None  # a second Ctrl-C must not orphan them
+    try:
+        _stop(proc)
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
+
+
+def _stop(proc: subprocess.Popen[Any]) -> None:
     if proc.poll() is None:
         _signal_group(proc, signal.SIGTERM)
         try:
