@@ -3,13 +3,14 @@ findings stores, one real redis-server on 127.0.0.1) share one campaign; the das
 headless Chromium as a user sees it (rendered by its script from a websocket); the verb's refusals.
 
 Host A fuzzes the mutant `fuzz_empty_frame_crash` (frame.decode crashes on an empty frame) until
-its finding is shrunk and stored in Redis. Host B starts afterwards on the same Redis database:
-HypoFuzz replays stored failures before it generates anything, so B's very first execution of the
-test fails on A's shrunk input (the same finding id), which B saves in its own store and shrinks
-again; B's finding then replays with `fuzz replay` and is promoted with `vectors promote`. A's first failure, found by
-generation, is another input (an unshrunk batch), which is what makes B's first one evidence of the
-replay. Every wait is bounded (the hosts' budgets and deadlines, subprocess timeouts, a deadline on the
-browser)."""
+its finding is shrunk and stored in Redis; meanwhile its dashboard, rendered in headless Chromium,
+lists the test and shows it failed. Host B starts afterwards on the same Redis database: HypoFuzz
+replays stored failures before it generates anything, so B's very first execution of the test
+fails on A's shrunk input (the same finding id), which B saves in its own store and shrinks again;
+B's finding then replays with `fuzz replay` and is promoted with `vectors promote`. A's first
+failure, found by generation, is another input (an unshrunk batch), which is what makes B's first
+one evidence of the replay. Every wait is bounded (the hosts' budgets and deadlines, subprocess
+timeouts, a deadline on the browser)."""
 
 from __future__ import annotations
 
@@ -167,9 +168,12 @@ def test_two_hosts_share_one_campaign_through_redis(redis_url, tmp_path):  # noq
     a = _host(tmp_path / "host-a", db)
     url = _dashboard_url(a, within_s=BUDGET)
     assert url.startswith("http://127.0.0.1:")  # loopback by default
-    # The dashboard as a user sees it: its script fills the tests table from a websocket.
-    text = rendered_text(url, ["test_codec[frame.decode]"], within_s=15, profile=tmp_path / "chromium")
-    assert "test_codec[frame.decode]" in text, text[-2000:]
+    # The dashboard as a user sees it: its script fills the tests table from a websocket, and the
+    # dashboard hears the worker's reports and failure through Redis (conformance.fuzz.database:
+    # Hypothesis' own Redis database never delivers them), so the test shows up as failed.
+    text = rendered_text(url, ["hypofuzz_targets.py::test_codec[frame.decode]", "Failed"], within_s=BUDGET / 2,
+                         profile=tmp_path / "chromium")
+    assert "hypofuzz_targets.py::test_codec[frame.decode]" in text and "Failed" in text, text[-2000:]
     ra, _ = _stop_when(a, tmp_path / "host-a", _shrunk_and_idle, BUDGET)
     assert [f["signature"] for f in ra["findings"]] == [SIG], ra
     shrunk = ra["findings"][0]["id"]

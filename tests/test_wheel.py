@@ -203,3 +203,13 @@ def test_installed_vectors_for_a_profile_of_ones_own(user: dict[str, object]) ->
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
     report = json.loads((home / "rotor.json").read_text())
     assert report["counts"]["skipped"] == 0 and {r["id"] for r in report["results"]} >= {"VEC-004", "VEC-007"}
+
+
+def test_the_hypofuzz_engine_ships_and_says_which_extra_it_needs(dists: dict[str, Path],
+                                                                 user: dict[str, object]) -> None:
+    """fuzz --engine hypofuzz (issue 13): its tests are in the wheel; without the fuzz extra (not in
+    this environment: the README's script installs the plain wheel) the verb says how to get it,
+    exit 2, before anything starts."""
+    assert "conformance/fuzz/hypofuzz_targets.py" in _wheel_contents(dists["wheel"])
+    r = _installed(user, "fuzz", "--engine", "hypofuzz", "--budget", "1s")
+    assert r.returncode == 2 and "pip install 'dex3-conformance[fuzz]'" in r.stderr, r.stdout + r.stderr

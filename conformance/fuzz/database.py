@@ -8,8 +8,10 @@ stored example; the wrapper keeps it, so the next campaign (or another worker) r
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 from hypothesis.database import DirectoryBasedExampleDatabase, ExampleDatabase
 
@@ -52,5 +54,39 @@ def open_database(spec: str | None, default_dir: Path | None = None) -> ExampleD
         from hypothesis.extra.redis import RedisExampleDatabase
 
         client = redis.Redis.from_url(spec, socket_timeout=5, socket_connect_timeout=5)
-        return RedisExampleDatabase(client, key_prefix=b"dex3-fuzz:")
+        return _listening(RedisExampleDatabase)(client, key_prefix=b"dex3-fuzz:")
     return DirectoryBasedExampleDatabase(spec)
+
+
+_LISTENING: dict[type, type] = {}
+
+
+def _listening(base: type) -> type:
+    """``RedisExampleDatabase`` whose change listeners are called. Hypothesis' own (6.173.3)
+    subscribes to its change channel when a listener is added but never reads it, so HypoFuzz's
+    dashboard and workers would never hear what other processes and hosts save (the dashboard
+    showed no report at all over Redis); this one reads the channel in a daemon thread."""
+    if base not in _LISTENING:
+        class ListeningRedisExampleDatabase(base):  # type: ignore[misc, valid-type]
+            _thread: Any = None
+
+            def _start_listening(self) -> None:
+                super()._start_listening()
+                self._thread = self._pubsub.run_in_thread(sleep_time=0.5, daemon=True,
+                                                          exception_handler=_listener_failed)
+
+            def _stop_listening(self) -> None:
+                if self._thread is not None:
+                    self._thread.stop()
+                    self._thread.join(timeout=2)
+                    self._thread = None
+                super()._stop_listening()
+
+        _LISTENING[base] = ListeningRedisExampleDatabase
+    return _LISTENING[base]
+
+
+def _listener_failed(exc: BaseException, pubsub: Any, thread: Any) -> None:
+    print(f"dex3 fuzz: the Redis change listener stopped ({type(exc).__name__}: {exc}); "
+          "changes are read again when the process starts a test", file=sys.stderr)
+    thread.stop()

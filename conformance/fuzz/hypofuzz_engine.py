@@ -372,8 +372,11 @@ def run(args: argparse.Namespace, iut: str, iut_options: dict[str, Any]) -> int:
     if not _loopback(args.dashboard_host):
         return _usage(f"--dashboard-host {args.dashboard_host}: the dashboard has no authentication, so it "
                       "listens on loopback only (view it from elsewhere through an ssh tunnel: ssh -L 9999:127.0.0.1:9999)")
-    try:  # HypoFuzz is part of Hypothesis (hypothesis.extra.hypofuzz); its extra brings the dashboard's packages
+    try:  # HypoFuzz is part of Hypothesis (hypothesis.extra.hypofuzz); its extra brings the packages it imports
         import hypothesis.extra.hypofuzz.entrypoint  # noqa: F401
+        import hypothesis.extra.hypofuzz.hypofuzz  # noqa: F401
+        if not args.no_dashboard:
+            import hypothesis.extra.hypofuzz.dashboard.dashboard  # noqa: F401
     except ImportError as exc:
         return _usage(f"HypoFuzz needs the package {exc.name!r}: pip install 'dex3-conformance[fuzz]' "
                       "(or 'hypothesis[fuzz]')")
