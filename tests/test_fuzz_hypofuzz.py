@@ -225,3 +225,25 @@ def test_an_unreachable_iut_is_exit_3_before_any_worker(tmp_path, capsys):
     rc, err = _verb(tmp_path, capsys, "--iut", "python:no_such_module_here:Handler")
     assert rc == 3 and "IUT unreachable" in err, err
     assert not (tmp_path / "f" / "hypofuzz-stats").exists()
+
+
+def _plain_pytest(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    folder = ROOT / "conformance" / "fuzz"
+    return subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "-q", f"--rootdir={folder}",
+                           str(folder / "hypofuzz_targets.py"), "--dex3-findings", str(tmp_path / "f"), *args],
+                          cwd=tmp_path, env={**_env(), "DEX3_FUZZ_DB": str(tmp_path / "db")}, capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_the_targets_are_plain_hypothesis_tests_configured_by_pytest_options(tmp_path):
+    """The same tests under plain pytest (no HypoFuzz): the IUT from the plugin's --dex3-fuzz-iut;
+    the reference passes; the mutant fails, its finding saved, shrunk by Hypothesis, replayable."""
+    ok = _plain_pytest(tmp_path, "-k", "frame.decode or crc32")
+    assert ok.returncode == 0 and "2 passed" in ok.stdout, ok.stdout[-3000:]
+    bad = _plain_pytest(tmp_path, "-k", "frame.decode", "--dex3-fuzz-iut", MUTANT)
+    assert bad.returncode == 1 and "1 failed" in bad.stdout, bad.stdout[-3000:]
+    (found,) = [json.loads(p.read_text()) for p in (tmp_path / "f").glob("*.json")]
+    assert (found["signature"], found["case"]["args"], found["iut"]) == (SIG, {"frame": ""}, MUTANT)
+    rep = subprocess.run([sys.executable, "-m", "conformance", "fuzz", "--findings", str(tmp_path / "f"), "replay",
+                          found["id"]], cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=60)
+    assert rep.returncode == 1 and "reproduces" in rep.stdout, rep.stdout + rep.stderr

@@ -114,14 +114,17 @@ def load_settings_profile(cfg: HypofuzzConfig | None = None) -> None:
     """Register and load the Hypothesis profile ``dex3-hypofuzz``: the ``nightly`` settings with
     the configured example database (HypoFuzz uses the default profile's database for every test
     it fuzzes, and fuzzes only tests that do not name another)."""
-    from hypothesis import settings
+    from hypothesis import HealthCheck, settings
 
     from conformance.fuzz.database import open_database
     from conformance.fuzz.profiles import profile
 
     cfg = cfg or HypofuzzConfig.from_env()
-    settings.register_profile("dex3-hypofuzz", parent=profile("nightly"),
-                              database=open_database(cfg.resolved_database()))
+    nightly = profile("nightly")
+    # the harness fixture is function-scoped but returns this process's one harness: nothing to reset
+    checks = [*nightly.suppress_health_check, HealthCheck.function_scoped_fixture]
+    settings.register_profile("dex3-hypofuzz", parent=nightly, database=open_database(cfg.resolved_database()),
+                              suppress_health_check=checks)
     settings.load_profile("dex3-hypofuzz")
 
 
@@ -257,10 +260,31 @@ def _stats(root: Path) -> Stats:
     return _STATS
 
 
-def harness(target: str) -> Harness:
+def pytest_overrides(config: Any) -> dict[str, Any]:
+    """The project plugin's pytest options that were given, as :class:`HypofuzzConfig` fields
+    (they win over the environment): ``--dex3-fuzz-iut`` (the codec and bridge tests' IUT),
+    ``--dex3-fuzz-iut-opt``, ``--dex3-findings``, ``--dex3-fuzz-profile`` (when not ``dex3``)."""
+    from conformance.adapters.spec import parse_options
+
+    out: dict[str, Any] = {}
+    if config.getoption("dex3_fuzz_iut", None):
+        out["iut"] = config.getoption("dex3_fuzz_iut")
+    if config.getoption("dex3_fuzz_iut_opt", None):
+        out["iut_options"] = parse_options(config.getoption("dex3_fuzz_iut_opt"))
+    if config.getoption("dex3_findings", None):
+        out["findings"] = str(Path(config.getoption("dex3_findings")).resolve())
+    if config.getoption("dex3_fuzz_profile", "dex3") != "dex3":
+        out["profile"] = config.getoption("dex3_fuzz_profile")
+    return out
+
+
+def harness(target: str, overrides: dict[str, Any] | None = None) -> Harness:
     """This process's harness for ``target`` (opened on first use, closed at exit)."""
     if target not in _HARNESSES:
-        h = Harness(target, HypofuzzConfig.from_env())
+        cfg = HypofuzzConfig.from_env()
+        for name, value in (overrides or {}).items():
+            setattr(cfg, name, value)
+        h = Harness(target, cfg)
         _HARNESSES[target] = h
         atexit.register(h.camp.close)
     return _HARNESSES[target]

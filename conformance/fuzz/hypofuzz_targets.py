@@ -9,9 +9,11 @@ and a seed), expands it into a batch exactly as ``dex3-conformance fuzz`` does, 
 case with the same oracles; a finding is saved to the same findings store and then raised, so
 HypoFuzz shrinks it and keeps it in the example database (which a Redis database shares between
 hosts). Everything here is configured by environment variables (read once per process; see
-:class:`~conformance.fuzz.hypofuzz_engine.HypofuzzConfig`), and the database is the one of the
-Hypothesis settings profile loaded below, because HypoFuzz fuzzes only tests whose database is
-the default one.
+:class:`~conformance.fuzz.hypofuzz_engine.HypofuzzConfig`), or by the pytest options of the
+project's plugin where given (``--dex3-fuzz-iut SPEC``, ``--dex3-fuzz-iut-opt K=V``,
+``--dex3-findings DIR``, ``--dex3-fuzz-profile``); the database is the one of the Hypothesis
+settings profile loaded below (``DEX3_FUZZ_DB``), because HypoFuzz fuzzes only tests whose
+database is the default one. Plain ``pytest`` runs these tests too, as ordinary Hypothesis tests.
 
 Tests: ``test_codec[OP]`` (one per codec op, so a bug in one op stops only that op's test: HypoFuzz
 stops fuzzing a test at its first failure), ``test_bridge`` (the shim op ``bridge.cmd_to_frames``)
@@ -36,7 +38,7 @@ engine.load_settings_profile()  # the example database HypoFuzz uses: DEX3_FUZZ_
 def harness(request):
     # The IUT is opened here (once per process), so an IUT that cannot be opened fails the test's
     # setup, which HypoFuzz reports as a fatal error of the test, never as a finding.
-    return engine.harness(request.function.__name__.removeprefix("test_"))
+    return engine.harness(request.function.__name__.removeprefix("test_"), engine.pytest_overrides(request.config))
 
 
 @pytest.mark.parametrize("op", TARGET_OPS["codec"])
