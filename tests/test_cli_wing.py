@@ -36,5 +36,6 @@ def test_no_cli_module_is_left_inside_a_library_package() -> None:
 def test_every_verb_module_registers_its_verbs() -> None:
     from conformance.cli import _VERB_MODULES
 
-    on_disk = {f"conformance.cli.{p.stem}" for p in (PACKAGE / "cli").glob("*.py") if p.stem != "__init__"}
+    # a module whose name starts with "_" is a verb's helper (cli/_hypofuzz.py: fuzz --engine hypofuzz)
+    on_disk = {f"conformance.cli.{p.stem}" for p in (PACKAGE / "cli").glob("*.py") if not p.stem.startswith("_")}
     assert set(_VERB_MODULES) == on_disk
