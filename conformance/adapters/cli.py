@@ -11,6 +11,7 @@ from conformance.cli import EXIT_NONCONFORMANT, EXIT_OK, EXIT_USAGE
 
 def register(sub: argparse._SubParsersAction) -> None:
     from conformance.adapters.spec import add_iut_arguments
+    from conformance.capture import pcap_cli
 
     p = sub.add_parser("capture", help="check or replay a capture file (docs/capture.md)")
     verbs = p.add_subparsers(dest="capture_verb", metavar="ACTION", required=True)
@@ -19,6 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("file")
     v.add_argument("--json", action="store_true", help="print the report as JSON")
     v.add_argument("--max-problems", type=int, default=50, help="problems to print (default 50)")
+    pcap_cli.add_arguments(v)  # pcap/pcapng: docs/capture.md
     v.set_defaults(func=_validate)
 
     r = verbs.add_parser("replay", help="send a capture's tx traffic to an IUT and compare the replies")
@@ -40,7 +42,12 @@ def _load(path: str):  # -> (header, records, malformed) or None after printing 
 
 def _validate(args: argparse.Namespace) -> int:
     from conformance.capture import validate_capture
+    from conformance.capture.pcap import is_pcap
 
+    if is_pcap(args.file):  # RTPS traffic from tcpdump/Wireshark (conformance.capture.pcap_cli)
+        from conformance.capture import pcap_cli
+
+        return pcap_cli.main(args)
     loaded = _load(args.file)
     if loaded is None:
         return EXIT_USAGE

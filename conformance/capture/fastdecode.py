@@ -1,0 +1,171 @@
+"""HandCmd_/HandState_ CDR -> the checks' JSON mapping, fast. Pure.
+
+The strict reference is ``conformance.idl.cdr`` (decode) + ``conformance.idl.jsonmap`` (the JSON
+mapping the checks read): about 0.8 ms per HandState_. This module adds a fast path for the
+layouts real traffic carries: little- or big-endian XCDR1 (encapsulation CDR_LE/CDR_BE, options
+0), a HandCmd_ with any number of motors, a HandState_ with any number of motor states and
+pressure sensors, no trailing bytes. It reads them with one precompiled ``struct`` format per
+(kind, endianness, sequence lengths) and maps the values exactly as ``jsonmap`` does (float32
+values as Python floats; NaN as ``"f32:HHHHHHHH"``, infinities as ``"inf"``/``"-inf"``). Every
+other payload (another encapsulation, padding options, a length that does not add up) takes the
+strict path, so what is malformed is said in the reference's words. ``tests/test_capture_pcap.py``
+proves the fast path equal to the strict one on every vector and on Hypothesis-drawn messages
+(signalling NaNs, infinities, odd sequence lengths included).
+
+:func:`to_json_cached` keeps one message object per distinct payload (a hand at rest repeats its
+bytes), as the live adapter does (``conformance.adapters.dds_observe.to_samples``): treat the
+messages as read-only.
+"""
+
+from __future__ import annotations
+
+import struct
+from functools import lru_cache
+from typing import Any
+
+_HDR = {b"\x00\x01\x00\x00": "<", b"\x00\x00\x00\x00": ">"}  # CDR_LE, CDR_BE with options 0
+
+# MotorCmd_: mode octet, pad 3, 5 x float32, uint32 reserve = 28 bytes (offsets from the stream
+# start after the header; every member is 4-aligned after the octet's padding).
+_CMD_MOTOR = "B3x5fI"
+_CMD_MOTOR_FIELDS = ("mode", "q", "dq", "tau", "kp", "kd", "reserve")
+# MotorState_: mode, pad 3, q dq ddq tau_est, temperature int16[2], vol, sensor uint32[2],
+# motorstate, reserve uint32[4] = 4 + 16 + 4 + 4 + 8 + 4 + 16 = 56 bytes.
+_STATE_MOTOR = "B3x4f2hf2II4I"
+# PressSensorState_: pressure float32[12], temperature float32[12], lost, reserve = 104 bytes.
+_PRESS = "12f12fII"
+# IMUState_: quaternion[4], gyroscope[3], accelerometer[3], rpy[3] float32, temperature int16 (+2 pad
+# before the next float32 of HandState_).
+_IMU = "4f3f3f3fh"
+
+
+def _f(v: float, bits: int) -> Any:
+    if v != v:
+        return f"f32:{bits:08x}"
+    if v in (float("inf"), float("-inf")):
+        return "inf" if v > 0 else "-inf"
+    return v
+
+
+@lru_cache(maxsize=64)
+def _cmd_format(e: str, n: int) -> struct.Struct:
+    return struct.Struct(e + "I" + _CMD_MOTOR * n + "4I")
+
+
+@lru_cache(maxsize=64)
+def _state_format(e: str, n: int, p: int) -> tuple[struct.Struct, struct.Struct]:
+    # (motor part incl. the first length), (pressure part incl. its length); then the IMU and tail
+    head = struct.Struct(e + "I" + _STATE_MOTOR * n + "I")
+    rest = struct.Struct(e + _PRESS * p + _IMU + "2x4f2I2I")
+    return head, rest
+
+
+def _bits_view(e: str, raw: bytes, n_words: int) -> tuple[int, ...]:
+    return struct.unpack(e + f"{n_words}I", raw[:4 * n_words])
+
+
+def fast_hand_cmd(data: bytes) -> dict[str, Any] | None:
+    """The JSON mapping of a HandCmd_ payload, or None when it is not a layout the fast path reads."""
+    e = _HDR.get(data[:4])
+    if e is None or len(data) < 8:
+        return None
+    body = data[4:]
+    (n,) = struct.unpack_from(e + "I", body, 0)
+    if 4 + 28 * n + 16 != len(body):
+        return None
+    vals = _cmd_format(e, n).unpack(body)
+    words = struct.unpack(e + f"{len(body) // 4}I", body)
+    motors = []
+    for i in range(n):
+        b = 1 + 7 * i
+        w = 1 + 7 * i + 1  # word index of q: the length word, then mode+pad word
+        motors.append({"mode": vals[b], "q": _f(vals[b + 1], words[w]), "dq": _f(vals[b + 2], words[w + 1]),
+                       "tau": _f(vals[b + 3], words[w + 2]), "kp": _f(vals[b + 4], words[w + 3]),
+                       "kd": _f(vals[b + 5], words[w + 4]), "reserve": vals[b + 6]})
+    return {"motor_cmd": motors, "reserve": list(vals[1 + 7 * n:])}
+
+
+def fast_hand_state(data: bytes) -> dict[str, Any] | None:
+    """The JSON mapping of a HandState_ payload, or None (see :func:`fast_hand_cmd`)."""
+    e = _HDR.get(data[:4])
+    if e is None or len(data) < 8:
+        return None
+    body = data[4:]
+    (n,) = struct.unpack_from(e + "I", body, 0)
+    pos = 4 + 56 * n
+    if pos + 4 > len(body):
+        return None
+    (p,) = struct.unpack_from(e + "I", body, pos)
+    head, rest = _state_format(e, n, p)
+    if head.size + rest.size != len(body):
+        return None
+    words = struct.unpack(e + f"{len(body) // 4}I", body) if len(body) % 4 == 0 else None
+    if words is None:
+        return None
+    hv = head.unpack_from(body, 0)
+    motors = []
+    for i in range(n):
+        b = 1 + 15 * i
+        w = 1 + 14 * i + 1
+        motors.append({"mode": hv[b], "q": _f(hv[b + 1], words[w]), "dq": _f(hv[b + 2], words[w + 1]),
+                       "ddq": _f(hv[b + 3], words[w + 2]), "tau_est": _f(hv[b + 4], words[w + 3]),
+                       "temperature": [hv[b + 5], hv[b + 6]], "vol": _f(hv[b + 7], words[w + 5]),
+                       "sensor": [hv[b + 8], hv[b + 9]], "motorstate": hv[b + 10],
+                       "reserve": [hv[b + 11], hv[b + 12], hv[b + 13], hv[b + 14]]})
+    rv = rest.unpack_from(body, head.size)
+    w0 = head.size // 4
+    press = []
+    for j in range(p):
+        b = 26 * j
+        w = w0 + 26 * j
+        press.append({"pressure": [_f(rv[b + k], words[w + k]) for k in range(12)],
+                      "temperature": [_f(rv[b + 12 + k], words[w + 12 + k]) for k in range(12)],
+                      "lost": rv[b + 24], "reserve": rv[b + 25]})
+    b, w = 26 * p, w0 + 26 * p
+    imu = {"quaternion": [_f(rv[b + k], words[w + k]) for k in range(4)],
+           "gyroscope": [_f(rv[b + 4 + k], words[w + 4 + k]) for k in range(3)],
+           "accelerometer": [_f(rv[b + 7 + k], words[w + 7 + k]) for k in range(3)],
+           "rpy": [_f(rv[b + 10 + k], words[w + 10 + k]) for k in range(3)],
+           "temperature": rv[b + 13]}
+    t = b + 14
+    wt = w + 14  # the int16 and its padding fill one word
+    return {"motor_state": motors, "press_sensor_state": press, "imu_state": imu,
+            "power_v": _f(rv[t], words[wt]), "power_a": _f(rv[t + 1], words[wt + 1]),
+            "system_v": _f(rv[t + 2], words[wt + 2]), "device_v": _f(rv[t + 3], words[wt + 3]),
+            "error": [rv[t + 4], rv[t + 5]], "reserve": [rv[t + 6], rv[t + 7]]}
+
+
+def strict_json(kind: str, data: bytes) -> dict[str, Any]:
+    """The reference: strict decode + JSON mapping (``CdrError`` for malformed bytes)."""
+    from conformance.idl import cdr, jsonmap
+
+    if kind == "HandCmd_":
+        return jsonmap.hand_cmd_to_json(cdr.decode_hand_cmd(data))
+    return jsonmap.hand_state_to_json(cdr.decode_hand_state(data))
+
+
+FAST = {"HandCmd_": fast_hand_cmd, "HandState_": fast_hand_state}
+
+
+def to_json(kind: str, data: bytes | None) -> dict[str, Any]:
+    """The message the checks read: the fast path where it applies, else the strict decoder's, and
+    ``{"malformed": REASON, "cdr": HEX}`` for bytes that do not decode (as live)."""
+    from conformance.idl.cdr import CdrError
+
+    if data is None:
+        return {"malformed": "no serialized payload (a dispose, unregister or key-only sample)", "cdr": ""}
+    got = FAST[kind](data)
+    if got is not None:
+        return got
+    try:
+        return strict_json(kind, data)
+    except CdrError as exc:
+        return {"malformed": str(exc), "cdr": data.hex()}
+
+
+def to_json_cached(kind: str, data: bytes | None, cache: dict[tuple[str, bytes], dict[str, Any]]) -> dict[str, Any]:
+    key = (kind, data or b"")
+    msg = cache.get(key)
+    if msg is None:
+        msg = cache[key] = to_json(kind, data)
+    return msg

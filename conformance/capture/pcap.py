@@ -1,0 +1,271 @@
+"""RTPS traffic out of a pcap or pcapng file (``capture validate FILE.pcap[ng]``).
+
+The file formats and the link, IPv4 and UDP layers are dpkt's (``dpkt.pcap.UniversalReader``
+tells pcap from pcapng; ``dpkt.ethernet``, ``dpkt.sll``, ``dpkt.sll2``, ``dpkt.loopback``,
+``dpkt.ip``, ``dpkt.udp``); RTPS is ``conformance.capture.rtps`` (pure). This module reads the file
+(its only I/O), reassembles IPv4 fragments (dpkt does not) and DATA_FRAG samples, drops the
+repeats a reliable writer sends (one sample per writer GUID and sequence number, the first frame
+it came in), and returns a :class:`Traffic`: what ``conformance.capture.pcap_validate`` judges.
+
+Link types read: Ethernet (what ``tcpdump -i lo`` and ``-i eth0`` write on Linux), Linux cooked
+SLL and SLL2 (``tcpdump -i any``), BSD loopback/null, raw IPv4. IPv6 and other link types are
+counted and skipped, and said so in the report. Frame numbers are 1-based, as Wireshark numbers
+them, so ``frame.number == N`` opens the frame a finding names.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import BinaryIO
+
+from conformance.capture import rtps
+
+# Link-layer header types (tcpdump.org/linktypes.html) this reader knows.
+LINKTYPE_NULL, LINKTYPE_ETHERNET, LINKTYPE_RAW, LINKTYPE_LOOP = 0, 1, 101, 108
+LINKTYPE_LINUX_SLL, LINKTYPE_IPV4, LINKTYPE_LINUX_SLL2 = 113, 228, 276
+LINK_NAMES = {LINKTYPE_NULL: "null/loopback", LINKTYPE_ETHERNET: "ethernet", LINKTYPE_RAW: "raw-ip",
+              LINKTYPE_LOOP: "openbsd-loopback", LINKTYPE_LINUX_SLL: "linux-sll", LINKTYPE_IPV4: "raw-ipv4",
+              LINKTYPE_LINUX_SLL2: "linux-sll2", 12: "raw-ip", 14: "raw-ip"}
+
+
+class PcapFormatError(ValueError):
+    """Not a pcap/pcapng file dpkt can read, or a link type this reader does not know."""
+
+
+@dataclass(slots=True)
+class RtpsSample:
+    """One sample of an application writer: the frame it first arrived in (1-based), the capture
+    timestamp (s), the writer's sequence number and its serialized payload (CDR with header)."""
+
+    frame: int
+    t: float
+    writer: str
+    sn: int
+    payload: bytes | None
+    fragments: int = 1
+
+
+@dataclass
+class Traffic:
+    """Everything :func:`read_pcap` found (see the module doc)."""
+
+    path: str = ""
+    link_types: set[str] = field(default_factory=set)
+    counts: Counter[str] = field(default_factory=Counter)
+    endpoints: list[tuple[int, rtps.Endpoint]] = field(default_factory=list)  # (frame, endpoint) in order
+    samples: list[RtpsSample] = field(default_factory=list)  # application samples, in capture order
+    gaps: dict[str, set[int]] = field(default_factory=dict)  # writer -> sns a GAP declared irrelevant
+    malformed: list[tuple[int, str]] = field(default_factory=list)  # (frame, reason)
+    incomplete: list[tuple[str, int, int, int]] = field(default_factory=list)  # DATA_FRAG never completed
+    first_t: float | None = None
+    last_t: float | None = None
+
+
+def _ipv4_of(linktype: int, buf: bytes):  # -> dpkt.ip.IP | None | str (a reason it is skipped)
+    import dpkt
+
+    if linktype == LINKTYPE_ETHERNET:
+        eth = dpkt.ethernet.Ethernet(buf)
+        return eth.data if isinstance(eth.data, dpkt.ip.IP) else "not IPv4"
+    if linktype == LINKTYPE_LINUX_SLL:
+        sll = dpkt.sll.SLL(buf)
+        return sll.data if isinstance(sll.data, dpkt.ip.IP) else "not IPv4"
+    if linktype == LINKTYPE_LINUX_SLL2:
+        sll2 = dpkt.sll2.SLL2(buf)
+        return sll2.data if isinstance(sll2.data, dpkt.ip.IP) else "not IPv4"
+    if linktype in (LINKTYPE_NULL, LINKTYPE_LOOP):
+        # The 4-byte address family: host byte order for NULL, network order for LOOP; AF_INET is 2.
+        if len(buf) < 4:
+            return "truncated loopback header"
+        fam = struct.unpack("<I" if linktype == LINKTYPE_NULL and buf[0] else ">I", buf[:4])[0]
+        return dpkt.ip.IP(buf[4:]) if fam == 2 else "not IPv4"
+    if linktype in (LINKTYPE_RAW, LINKTYPE_IPV4, 12, 14):
+        return dpkt.ip.IP(buf) if buf[:1] and buf[0] >> 4 == 4 else "not IPv4"
+    raise PcapFormatError(f"link type {linktype} is not one this reader knows ({sorted(set(LINK_NAMES.values()))})")
+
+
+class _Defrag:
+    """IPv4 fragments -> whole datagrams (RFC 791), keyed by source, destination, id and protocol."""
+
+    def __init__(self) -> None:
+        self.parts: dict[tuple, dict[int, bytes]] = {}
+        self.total: dict[tuple, int] = {}
+        self.first_frame: dict[tuple, int] = {}
+
+    def add(self, ip, frame: int) -> tuple[bytes, int] | None:  # -> (IP payload, first frame) when whole
+        key = (ip.src, ip.dst, ip.id, ip.p)
+        off = ip.offset * 8
+        payload = bytes(ip.data) if isinstance(ip.data, bytes) else bytes(ip.data)
+        self.parts.setdefault(key, {})[off] = payload
+        self.first_frame.setdefault(key, frame)
+        if not ip.mf:
+            self.total[key] = off + len(payload)
+        if key not in self.total:
+            return None
+        have, pos = self.parts[key], 0
+        out = []
+        while pos < self.total[key]:
+            piece = have.get(pos)
+            if piece is None:
+                return None
+            out.append(piece)
+            pos += len(piece)
+        del self.parts[key], self.total[key]
+        return b"".join(out), self.first_frame.pop(key)
+
+
+def _open(fh: BinaryIO):
+    import dpkt
+
+    try:
+        return dpkt.pcap.UniversalReader(fh)
+    except (ValueError, dpkt.dpkt.NeedData, dpkt.dpkt.UnpackError, struct.error) as exc:
+        raise PcapFormatError(f"not a pcap or pcapng file: {exc}") from None
+
+
+def read_pcap(path: str | Path) -> Traffic:
+    """The RTPS traffic of one pcap/pcapng file (PcapFormatError: not such a file; OSError)."""
+    import dpkt
+
+    tr = Traffic(path=str(path))
+    seen: set[tuple[str, int]] = set()
+    frag = rtps.Reassembler()
+    defrag = _Defrag()
+    interned: dict[bytes, bytes] = {}  # a hand at rest repeats its bytes: keep one copy
+    with _open_file(path) as fh:
+        reader = _open(fh)
+        linktype = reader.datalink()
+        tr.link_types.add(LINK_NAMES.get(linktype, str(linktype)))
+        if linktype not in LINK_NAMES:
+            raise PcapFormatError(f"link type {linktype} is not one this reader knows "
+                                  f"({', '.join(sorted(set(LINK_NAMES.values())))})")
+        frame = 0
+        try:
+            for ts, buf in reader:
+                frame += 1
+                ts = float(ts)
+                if tr.first_t is None:
+                    tr.first_t = ts
+                tr.last_t = ts
+                try:
+                    ip = _ipv4_of(linktype, buf)
+                except (dpkt.dpkt.UnpackError, dpkt.dpkt.NeedData, struct.error, IndexError) as exc:
+                    tr.counts["frames_undecodable"] += 1
+                    tr.malformed.append((frame, f"link/IP layer does not decode: {exc}"))
+                    continue
+                if isinstance(ip, str):
+                    tr.counts["frames_not_ipv4"] += 1
+                    continue
+                if ip.p != dpkt.ip.IP_PROTO_UDP:
+                    tr.counts["frames_not_udp"] += 1
+                    continue
+                first_frame = frame
+                if ip.mf or ip.offset:
+                    tr.counts["ipv4_fragments"] += 1
+                    whole = defrag.add(ip, frame)
+                    if whole is None:
+                        continue
+                    raw, first_frame = whole
+                    try:
+                        udp_payload = dpkt.udp.UDP(raw).data
+                    except (dpkt.dpkt.UnpackError, dpkt.dpkt.NeedData) as exc:
+                        tr.malformed.append((frame, f"reassembled UDP datagram does not decode: {exc}"))
+                        continue
+                else:
+                    udp = ip.data
+                    if not isinstance(udp, dpkt.udp.UDP):
+                        tr.malformed.append((frame, "UDP header does not decode"))
+                        continue
+                    udp_payload = udp.data
+                _rtps(tr, bytes(udp_payload), first_frame, ts, seen, frag, interned)
+        except (dpkt.dpkt.NeedData, dpkt.dpkt.UnpackError, struct.error, ValueError) as exc:
+            tr.malformed.append((frame + 1, f"the file ends in a truncated or corrupt record: {exc}"))
+        tr.counts["frames"] = frame
+    tr.incomplete = frag.pending()
+    tr.counts["ipv4_fragments_incomplete"] = len(defrag.parts)
+    return tr
+
+
+def _rtps(tr: Traffic, payload: bytes, frame: int, ts: float, seen: set[tuple[str, int]],
+          frag: rtps.Reassembler, interned: dict[bytes, bytes]) -> None:
+    try:
+        parsed = rtps.parse_message(payload)
+    except (rtps.RtpsError, struct.error) as exc:
+        tr.counts["rtps_malformed"] += 1
+        tr.malformed.append((frame, f"RTPS message does not parse: {exc}"))
+        return
+    if parsed is None:
+        tr.counts["udp_not_rtps"] += 1
+        return
+    tr.counts["rtps_messages"] += 1
+    for ev in parsed[1]:
+        if isinstance(ev, rtps.Gap):
+            tr.gaps.setdefault(ev.writer, set()).update(ev.sns)
+            continue
+        if isinstance(ev, rtps.Fragment):
+            tr.counts["data_frag_submessages"] += 1
+            if (ev.writer, ev.sn) in seen:
+                continue
+            try:
+                got = frag.add(ev)
+            except rtps.RtpsError as exc:
+                tr.malformed.append((frame, str(exc)))
+                continue
+            if got is None:
+                continue
+            ev = got
+            tr.counts["samples_reassembled"] += 1
+        key = (ev.writer, ev.sn)
+        if key in seen:
+            tr.counts["data_repeated"] += 1
+            continue
+        seen.add(key)
+        if ev.writer_entity in (rtps.SEDP_PUBLICATIONS_WRITER, rtps.SEDP_SUBSCRIPTIONS_WRITER):
+            try:
+                ep = rtps.endpoint_of(ev)
+            except (rtps.RtpsError, struct.error, UnicodeDecodeError) as exc:
+                tr.malformed.append((frame, f"SEDP announcement does not parse: {exc}"))
+                continue
+            if ep is not None:
+                tr.endpoints.append((frame, ep))
+            continue
+        if ev.writer_entity & 0xC0 == 0xC0:  # another built-in endpoint (SPDP, liveliness, type lookup)
+            tr.counts["builtin_samples"] += 1
+            continue
+        p = ev.payload
+        if p is not None:
+            p = interned.setdefault(p, p)
+        tr.samples.append(RtpsSample(frame, ts, ev.writer, ev.sn, None if ev.key_only or ev.status_info else p,
+                                     ev.fragments))
+
+
+_MAGICS = (b"\xa1\xb2\xc3\xd4", b"\xd4\xc3\xb2\xa1", b"\xa1\xb2\x3c\x4d", b"\x4d\x3c\xb2\xa1", b"\x0a\x0d\x0d\x0a")
+
+
+_GZIP = b"\x1f\x8b"
+
+
+def _open_file(path: str | Path) -> BinaryIO:
+    """The file, or its decompressed stream when it is gzip'ed (``.pcap.gz``, which Wireshark and
+    tshark also open as they are)."""
+    import gzip
+
+    fh = open(path, "rb")
+    if fh.read(2) == _GZIP:
+        fh.close()
+        return gzip.open(path, "rb")  # type: ignore[return-value]
+    fh.seek(0)
+    return fh
+
+
+def is_pcap(path: str | Path) -> bool:
+    """Whether the file starts like a pcap or pcapng file, gzip'ed or not (its magic number, not
+    its name)."""
+    try:
+        with _open_file(path) as fh:
+            return fh.read(4) in _MAGICS
+    except (OSError, EOFError):
+        return False

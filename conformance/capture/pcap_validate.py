@@ -1,0 +1,454 @@
+"""The live roles' checks over the RTPS traffic of a pcap/pcapng file. Pure: a
+``conformance.capture.pcap.Traffic`` in, a :class:`PcapReport` out.
+
+What it does (docs/capture.md, "DDS traffic from pcap files"):
+
+- **Topics and types from SEDP.** Every endpoint announced in the capture (topic, type name,
+  XTypes identifiers) on a Dex3 topic is judged by ``conformance.idl.type_judge.judge_endpoint``
+  through the TYPE-001/002 checks themselves (``conformance.checks.roles.types``), so a type
+  mismatch is judged offline exactly as discovery judges it live. Writer GUIDs map samples to
+  topics. A writer whose type is a mismatch would not have matched a reference reader: its samples
+  are counted, not judged by the sample checks (said in a note).
+- **This harness's own participants.** The harness's DDS adapter reads every Dex3 topic with the
+  reference and the legacy layout at once (``conformance.adapters.dds``); a participant with a
+  reference-type and a legacy-type endpoint on one topic is taken for it: its endpoints and
+  samples are listed but not judged (a capture of ``dex3-conformance run`` judges the IUT, not the
+  harness's deliberate stimulus, such as the hand plan's targets beyond the joint limits). Its
+  commands still serve as the commands a hand is judged against (STATE-002/003/005).
+- **Samples through the live checks.** Per hand side: the controller checks (CMD-001..008) on
+  the HandCmd_ samples when some writer other than the harness publishes on that side's command
+  topic, the hand checks (STATE-001..007) on the HandState_ samples when one does on its state
+  topics, each check the very function the live role runs (``conformance.checks.roles``) on an
+  ``Observation`` built from the capture: timestamps are the capture's, every sample decoded by
+  the strict reference codec (``conformance.idl.cdr``, via ``conformance.capture.fastdecode``'s
+  proven-equal fast path), one that does not decode kept as ``{"malformed": ...}`` as live. The
+  hand checks' commands are those on the side's command topic (whoever wrote them); STATE-005
+  (timeout) is judged only where commands with the timeout bit set stop and states follow for
+  longer than the timeout plus its tolerance, otherwise skipped with the reason. STATE-002's last
+  phase ends with the last command (no plan says how long it was held).
+- **Per writer:** samples, rate and jitter (standard deviation of the inter-arrival times) from
+  the capture timestamps, sequence-number gaps (sns missing between the first and last seen and
+  not declared irrelevant by a GAP), repeats dropped, fragments. A gap is a note: a capture that
+  dropped packets (tcpdump says so) shows the same gaps as a writer that lost them.
+- A failing check names the first failing sample's frame number (Wireshark's ``frame.number``).
+
+Without SEDP (a capture started after discovery) samples cannot be tied to topics: the caller
+names them (``writers``: GUID -> topic; ``topics``: topics the unannounced writers are matched to
+by their samples' type). :func:`missing_discovery` says what is missing when neither is given.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+from conformance.capture.pcap import RtpsSample, Traffic
+from conformance.capture.rtps import Endpoint, type_ids_of
+from conformance.hand.model import SIDES, cmd_topic, state_topics
+
+CONTROLLER_CHECKS = ("TYPE-001", "CMD-001", "CMD-002", "CMD-003", "CMD-004", "CMD-005", "CMD-006", "CMD-007",
+                     "CMD-008")
+HAND_CHECKS = ("TYPE-002", "STATE-001", "STATE-002", "STATE-003", "STATE-004", "STATE-005", "STATE-006",
+               "STATE-007")
+CMD_TOPICS = tuple(cmd_topic(s) for s in SIDES)
+STATE_TOPICS = tuple(t for s in SIDES for t in state_topics(s))
+
+
+def kind_of(topic: str) -> str | None:
+    return "HandCmd_" if topic in CMD_TOPICS else "HandState_" if topic in STATE_TOPICS else None
+
+
+@dataclass
+class WriterStats:
+    guid: str
+    topic: str | None
+    type_name: str | None
+    participant: str
+    harness: bool = False
+    samples: int = 0
+    first_frame: int = 0
+    last_frame: int = 0
+    rate_hz: float = 0.0
+    jitter_ms: float = 0.0
+    max_gap_ms: float = 0.0
+    sn_gaps: int = 0  # sequence numbers missing
+    sn_gap_runs: list[tuple[int, int, int]] = field(default_factory=list)  # (after frame, first missing sn, count)
+    fragmented: int = 0
+    type_status: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"writer": self.guid, "topic": self.topic, "type_name": self.type_name,
+                "participant": self.participant, "harness": self.harness, "samples": self.samples,
+                "first_frame": self.first_frame, "last_frame": self.last_frame, "rate_hz": self.rate_hz,
+                "jitter_ms": self.jitter_ms, "max_gap_ms": self.max_gap_ms, "sn_missing": self.sn_gaps,
+                "sn_gap_runs": [list(r) for r in self.sn_gap_runs[:20]], "fragmented_samples": self.fragmented,
+                "type_status": self.type_status}
+
+
+@dataclass
+class CheckOutcome:
+    check: str
+    side: str
+    verdict: str
+    detail: str
+    diagnosis: str | None = None
+    frame: int | None = None  # the first failing sample's frame
+    topic: str | None = None
+    writer: str | None = None
+    measurements: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def failing(self) -> bool:
+        return self.verdict not in ("passed", "acceptable", "skipped")
+
+    def to_json(self) -> dict[str, Any]:
+        return {"check": self.check, "side": self.side, "verdict": self.verdict, "detail": self.detail,
+                "diagnosis": self.diagnosis, "frame": self.frame, "topic": self.topic, "writer": self.writer,
+                "measurements": self.measurements}
+
+
+@dataclass
+class PcapReport:
+    path: str
+    counts: Counter[str] = field(default_factory=Counter)
+    link_types: list[str] = field(default_factory=list)
+    endpoints: list[dict[str, Any]] = field(default_factory=list)
+    writers: list[WriterStats] = field(default_factory=list)
+    checks: list[CheckOutcome] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)  # besides failing checks: malformed frames
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def failures(self) -> list[CheckOutcome]:
+        return [c for c in self.checks if c.failing]
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems and not self.failures
+
+    def to_json(self) -> dict[str, Any]:
+        return {"ok": self.ok, "file": self.path, "link_types": self.link_types,
+                "counts": dict(sorted(self.counts.items())), "endpoints": self.endpoints,
+                "writers": [w.to_json() for w in self.writers], "checks": [c.to_json() for c in self.checks],
+                "problems": self.problems, "notes": self.notes}
+
+
+class MissingDiscovery(ValueError):
+    """Samples from writers no SEDP announcement names, and no ``--writer``/``--topic`` to say
+    which topic they belong to (the message says what is missing and what was seen)."""
+
+
+def _participant(guid: str) -> str:
+    return guid[:24] + "000001c1"
+
+
+def _harness_participants(endpoints: list[Endpoint]) -> set[str]:
+    """Participants reading or writing one topic with the reference and the legacy layout at once
+    (this harness's DDS adapter, see the module doc)."""
+    from conformance.idl.type_judge import judge_endpoint
+
+    by: dict[tuple[str, str], set[str]] = {}
+    for ep in endpoints:
+        kind = kind_of(ep.topic)
+        if kind is None:
+            continue
+        m, c = type_ids_of(ep.type_information)
+        f = judge_endpoint(ep.topic, ep.kind, ep.type_name, m, c, kind)
+        by.setdefault((_participant(ep.guid), ep.topic), set()).add(f.status)
+    return {p for (p, _), st in by.items() if "legacy" in st and "match" in st}
+
+
+def missing_discovery(traffic: Traffic) -> str | None:
+    """What is missing to judge the capture, or None (see the module doc)."""
+    announced = {ep.guid for _, ep in traffic.endpoints}
+    orphans = Counter(s.writer for s in traffic.samples if s.writer not in announced)
+    if not orphans:
+        return None
+    lines = [f"{len(orphans)} writer(s) sent samples but no SEDP announcement in the capture names their topic "
+             "(the capture started after discovery?):"]
+    for w, n in orphans.most_common(10):
+        sizes = Counter(len(s.payload or b"") for s in traffic.samples if s.writer == w)
+        lines.append(f"  writer {w}: {n} samples, payload sizes {dict(sizes.most_common(3))}")
+    lines.append("name them: --writer GUID=TOPIC (e.g. --writer "
+                 f"{orphans.most_common(1)[0][0]}=rt/dex3/left/cmd), or --topic TOPIC to match every unannounced "
+                 "writer to the named topic whose type its samples decode as")
+    return "\n".join(lines)
+
+
+def _decodes_as(payload: bytes | None) -> str | None:
+    from conformance.idl import cdr
+
+    if payload is None:
+        return None
+    for kind, fn in (("HandCmd_", cdr.decode_hand_cmd), ("HandState_", cdr.decode_hand_state)):
+        try:
+            fn(payload)
+            return kind
+        except cdr.CdrError:
+            continue
+    return None
+
+
+def assign_unannounced(traffic: Traffic, writers: dict[str, str], topics: tuple[str, ...]) -> dict[str, str]:
+    """writer GUID -> topic for the writers no SEDP names: ``writers`` as given, else the one topic
+    of ``topics`` whose type the writer's first sample decodes as. MissingDiscovery when a writer
+    stays unassigned because two named topics have its type (name it with --writer)."""
+    announced = {ep.guid for _, ep in traffic.endpoints}
+    out = {w.lower(): t for w, t in writers.items()}
+    firsts: dict[str, RtpsSample] = {}
+    for s in traffic.samples:
+        if s.writer not in announced and s.writer not in out:
+            firsts.setdefault(s.writer, s)
+    for w, s in firsts.items():
+        kind = _decodes_as(s.payload)
+        fit = [t for t in topics if kind_of(t) == kind]
+        if len(fit) == 1:
+            out[w] = fit[0]
+        elif len(fit) > 1:
+            raise MissingDiscovery(f"writer {w} sends {kind} samples and {len(fit)} named topics have that type "
+                                   f"({', '.join(fit)}): name it with --writer {w}=TOPIC")
+    return out
+
+
+def validate_traffic(traffic: Traffic, *, writers: dict[str, str] | None = None,
+                     topics: tuple[str, ...] = ()) -> PcapReport:
+    """Every check of the module doc over ``traffic`` (MissingDiscovery, see there)."""
+    from conformance.capture.fastdecode import to_json_cached
+    from conformance.checks.catalogue import PARAMS
+    from conformance.checks.observation import AnnouncedType, Sample
+    from conformance.idl.type_judge import judge_endpoint
+
+    report = PcapReport(traffic.path, counts=Counter(traffic.counts), link_types=sorted(traffic.link_types))
+    for frame, reason in traffic.malformed:
+        report.problems.append(f"frame {frame}: {reason}")
+    for w, sn, have, need in traffic.incomplete:
+        report.notes.append(f"writer {w} sample sn {sn}: DATA_FRAG never completed ({have} of {need} bytes)")
+
+    endpoints = [ep for _, ep in traffic.endpoints]
+    harness = _harness_participants(endpoints)
+    by_guid: dict[str, Endpoint] = {}
+    findings: dict[str, Any] = {}
+    for frame, ep in traffic.endpoints:
+        by_guid.setdefault(ep.guid, ep)
+        kind = kind_of(ep.topic)
+        m, c = type_ids_of(ep.type_information)
+        row = {"frame": frame, "endpoint": ep.guid, "participant": ep.participant, "kind": ep.kind,
+               "topic": ep.topic, "type_name": ep.type_name, "minimal": m, "complete": c,
+               "reliability": ep.reliability, "durability": ep.durability,
+               "harness": _participant(ep.guid) in harness}
+        if kind is not None:
+            f = judge_endpoint(ep.topic, ep.kind, ep.type_name, m, c, kind, participant=ep.participant)
+            findings[ep.guid] = f
+            row.update(status=f.status, diagnosis=f.diagnosis)
+        report.endpoints.append(row)
+    if harness:
+        report.notes.append(f"participant(s) {', '.join(sorted(harness))} read Dex3 topics with the reference and "
+                            "the legacy layout at once: this harness; their endpoints and samples are not judged")
+
+    unannounced = missing_discovery(traffic)
+    assigned: dict[str, str] = {}
+    if unannounced:
+        if not writers and not topics:
+            if not any(kind_of(ep.topic) for ep in endpoints):
+                raise MissingDiscovery(unannounced)
+            report.notes.append(unannounced.splitlines()[0] + " (not judged)")
+        else:
+            assigned = assign_unannounced(traffic, writers or {}, topics)
+
+    def topic_of(w: str) -> str | None:
+        ep = by_guid.get(w)
+        return ep.topic if ep is not None and ep.kind == "writer" else assigned.get(w)
+
+    # group the samples per writer; build the checks' samples
+    per_writer: dict[str, list[RtpsSample]] = {}
+    for s in traffic.samples:
+        per_writer.setdefault(s.writer, []).append(s)
+    frames: dict[tuple[str, float], int] = {}
+    iut_cmd: list[Any] = []
+    iut_state: list[Any] = []
+    all_cmd: list[Any] = []
+    sample_writer: dict[tuple[str, float], str] = {}
+    cache: dict[tuple[str, bytes], dict[str, Any]] = {}
+    for w, got in per_writer.items():
+        topic = topic_of(w)
+        kind = kind_of(topic) if topic else None
+        ep = by_guid.get(w)
+        f = findings.get(w)
+        st = WriterStats(w, topic, ep.type_name if ep else (kind and f"(unannounced; {kind} by its samples)"),
+                         _participant(w), _participant(w) in harness, type_status=f.status if f else None)
+        _stats(st, got, traffic.gaps.get(w, set()))
+        report.writers.append(st)
+        if kind is None:
+            report.counts["samples_other_topics"] += len(got)
+            continue
+        report.counts[f"samples_{kind}"] += len(got)
+        if f is not None and f.mismatch:
+            report.notes.append(f"writer {w} on {topic}: {len(got)} samples not judged: its type is a mismatch "
+                                f"({f.status}); a reference reader would not have matched it")
+            continue
+        for s in got:
+            msg = to_json_cached(kind, s.payload, cache)
+            smp = Sample(s.t, topic, msg, "harness" if st.harness else "iut")
+            frames.setdefault((topic, s.t), s.frame)
+            sample_writer.setdefault((topic, s.t), w)
+            if kind == "HandCmd_":
+                all_cmd.append(smp)
+                if not st.harness:
+                    iut_cmd.append(smp)
+            elif not st.harness:
+                iut_state.append(smp)
+    report.writers.sort(key=lambda x: (x.topic or "~", x.guid))
+    t0 = traffic.first_t or 0.0
+    t1 = traffic.last_t or t0
+    announced = [(ep, findings[ep.guid]) for ep in endpoints if ep.guid in findings]
+
+    for side in SIDES:
+        mine = [s for s in iut_cmd if s.topic == cmd_topic(side)]
+        if mine:
+            parts = {_participant(sample_writer[(s.topic, s.t)]) for s in mine}
+            ann = [AnnouncedType(ep.topic, ep.type_name, f.minimal, f.complete, ep.kind) for ep, f in announced
+                   if _participant(ep.guid) in parts]
+            obs = _observation("controller", side, (t0, t1), sorted(iut_cmd, key=lambda s: s.t), ann)
+            _judge(report, CONTROLLER_CHECKS, obs, side, PARAMS, frames, sample_writer)
+        states = [s for s in iut_state if s.topic in state_topics(side)]
+        if states:
+            parts = {_participant(sample_writer[(s.topic, s.t)]) for s in states}
+            ann = [AnnouncedType(ep.topic, ep.type_name, f.minimal, f.complete, ep.kind) for ep, f in announced
+                   if _participant(ep.guid) in parts]
+            sent = [Sample(s.t, s.topic, s.msg, "harness") for s in all_cmd if s.topic == cmd_topic(side)]
+            end = max((s.t for s in sent), default=t1)
+            obs = _observation("hand", side, (t0, end if sent else t1),
+                               sorted(iut_state + sent, key=lambda s: s.t), ann)
+            rate_obs = _observation("hand", side, (t0, t1), obs.samples, ann)
+            _judge(report, HAND_CHECKS, obs, side, PARAMS, frames, sample_writer, rate_obs=rate_obs)
+    if not report.checks:
+        report.notes.append("no HandCmd_ or HandState_ sample from a writer other than this harness: nothing judged")
+    return report
+
+
+def _observation(plan_name: str, side: str, window: tuple[float, float], samples: list[Any], announced: list[Any]):
+    from conformance.checks.observation import Observation, plan_for
+
+    return Observation(plan_for(plan_name, side), window, samples, [], announced)
+
+
+def _stats(st: WriterStats, got: list[RtpsSample], gap_sns: set[int]) -> None:
+    st.samples = len(got)
+    st.first_frame, st.last_frame = got[0].frame, got[-1].frame
+    st.fragmented = sum(s.fragments > 1 for s in got)
+    ts = [s.t for s in got]
+    if len(ts) >= 2 and ts[-1] > ts[0]:
+        st.rate_hz = round((len(ts) - 1) / (ts[-1] - ts[0]), 3)
+        d = [b - a for a, b in zip(ts, ts[1:])]
+        st.jitter_ms = round(statistics.pstdev(d) * 1e3, 3)
+        st.max_gap_ms = round(max(d) * 1e3, 3)
+    order = sorted((s.sn, s.frame) for s in got)
+    for (a, fa), (b, _) in zip(order, order[1:]):
+        if b - a > 1:
+            missing = [x for x in range(a + 1, b) if x not in gap_sns] if b - a < 10000 else list(range(a + 1, b))
+            if missing:
+                st.sn_gaps += len(missing)
+                st.sn_gap_runs.append((fa, missing[0], len(missing)))
+
+
+def _judge(report: PcapReport, ids: tuple[str, ...], obs: Any, side: str, params: dict[str, Any],
+           frames: dict[tuple[str, float], int], sample_writer: dict[tuple[str, float], str],
+           rate_obs: Any = None) -> None:
+    from conformance.checks.base import CheckContext, observation_impl
+    from conformance.codec.scaling import load_profile
+
+    ctx = CheckContext(profile=load_profile("dex3"), side=side, params=params)
+    for cid in ids:
+        if cid == "STATE-005":
+            why = _timeout_unjudgeable(obs, params)
+            if why:
+                report.checks.append(CheckOutcome(cid, side, "skipped", why))
+                continue
+        if cid.startswith("TYPE-") and not obs.announced:
+            report.checks.append(CheckOutcome(cid, side, "skipped", "no SEDP announcement of these writers in the "
+                                              "capture: their types cannot be judged"))
+            continue
+        use = rate_obs if (cid == "STATE-006" and rate_obs is not None) else obs
+        v = observation_impl(cid)(use, ctx)
+        ev = v.evidence if isinstance(v.evidence, dict) else {}
+        key = (ev.get("topic"), ev.get("t"))
+        out = CheckOutcome(cid, side, v.verdict, v.detail, v.diagnosis, frames.get(key), ev.get("topic"),
+                           sample_writer.get(key), v.measurements)
+        if out.failing and out.frame is None and cid.startswith("TYPE-"):
+            eps = ev.get("endpoints") or []
+            out.topic = eps[0].get("topic") if eps else None
+        report.checks.append(out)
+
+
+def _timeout_unjudgeable(obs: Any, params: dict[str, Any]) -> str | None:
+    """Why STATE-005 cannot be judged on this capture (None: it can)."""
+    from conformance.codec.mode import RisMode
+
+    timing = params.get("timing", {})
+    limit, tol = float(timing.get("timeout_s", 1.0)), float(timing.get("timeout_tolerance_s", 0.25))
+    sent = obs.sent()
+    if not sent:
+        return "no command on the hand's command topic in the capture"
+    last = sent[-1]
+    modes = [m.get("mode", 0) for m in last.msg.get("motor_cmd", [])]
+    if not modes or not all(RisMode.from_byte(int(x) & 0xFF).timeout for x in modes):
+        return "the last command does not set the timeout bit: no timeout is due"
+    after = [s for s in obs.from_iut() if s.t > last.t and s.topic in obs.plan.state_topics]
+    if not after or after[-1].t - last.t <= limit + tol:
+        return (f"the capture holds {after[-1].t - last.t if after else 0:.2f} s of states after the last command, "
+                f"not the {limit + tol:g} s the timeout needs")
+    return None
+
+
+def fmt_number(x: float) -> str:
+    return "-" if not x or math.isnan(x) else f"{x:g}"
+
+
+def render_text(report: PcapReport, max_problems: int = 50) -> str:
+    """The human-readable report (``capture validate`` without ``--json``)."""
+    c = report.counts
+    out = [f"capture {report.path}: {c.get('frames', 0)} frames ({', '.join(report.link_types) or '?'}), "
+           f"{c.get('rtps_messages', 0)} RTPS messages, {c.get('samples_HandCmd_', 0)} HandCmd_ and "
+           f"{c.get('samples_HandState_', 0)} HandState_ samples"]
+    dex3 = [e for e in report.endpoints if e.get("status")]
+    if dex3:
+        out.append("endpoints (SEDP):")
+        for e in dex3:
+            who = " (this harness)" if e["harness"] else ""
+            out.append(f"  frame {e['frame']}: {e['kind']} {e['endpoint']} on {e['topic']}: {e['status']}{who}")
+    if report.writers:
+        out.append("writers:")
+        for w in report.writers:
+            who = " (this harness)" if w.harness else ""
+            gaps = f", {w.sn_gaps} sn missing" if w.sn_gaps else ""
+            frag = f", {w.fragmented} fragmented" if w.fragmented else ""
+            out.append(f"  {w.guid} on {w.topic or '?'}{who}: {w.samples} samples, {w.rate_hz:g} Hz, jitter "
+                       f"{w.jitter_ms:g} ms, max gap {w.max_gap_ms:g} ms{gaps}{frag} (frames {w.first_frame}.."
+                       f"{w.last_frame})")
+    if report.checks:
+        out.append("checks:")
+        for ch in report.checks:
+            where = f" [frame {ch.frame}]" if ch.frame is not None else ""
+            out.append(f"  {ch.check:<10} {ch.side:<5} {ch.verdict:<13} {ch.detail}{where}")
+            if ch.failing and ch.diagnosis:
+                out.append(f"  {'':<10} {'':<5} {'':<13} diagnosis: {ch.diagnosis}")
+    for p in report.problems[:max_problems]:
+        out.append(f"PROBLEM {p}")
+    if len(report.problems) > max_problems:
+        out.append(f"... and {len(report.problems) - max_problems} more problems")
+    for n in report.notes[:10]:
+        out.append(f"note    {n}")
+    fails = report.failures
+    if fails:
+        f = fails[0]
+        where = f" (open frame {f.frame} in Wireshark: frame.number == {f.frame})" if f.frame is not None else ""
+        out.append(f"FAIL: {len(fails)} failing checks, {len(report.problems)} problems; first: {f.check}{where}")
+    elif report.problems:
+        out.append(f"FAIL: {len(report.problems)} problems")
+    else:
+        out.append(f"OK: {sum(1 for ch in report.checks if ch.verdict == 'passed')} checks passed, "
+                   f"{len(report.notes)} notes")
+    return "\n".join(out)
