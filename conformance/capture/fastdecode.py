@@ -39,6 +39,9 @@ _PRESS = "12f12fII"
 _IMU = "4f3f3f3fh"
 
 
+_TAIL = 13 * 4 + 2 + 2 + 4 * 4 + 8 + 8  # IMU, its padding, power_v..device_v, error, reserve
+
+
 def _f(v: float, bits: int) -> Any:
     if v != v:
         return f"f32:{bits:08x}"
@@ -96,9 +99,9 @@ def fast_hand_state(data: bytes) -> dict[str, Any] | None:
     if pos + 4 > len(body):
         return None
     (p,) = struct.unpack_from(e + "I", body, pos)
-    head, rest = _state_format(e, n, p)
-    if head.size + rest.size != len(body):
+    if pos + 4 + 104 * p + _TAIL != len(body):  # sizes first: a length word may be anything
         return None
+    head, rest = _state_format(e, n, p)
     words = struct.unpack(e + f"{len(body) // 4}I", body) if len(body) % 4 == 0 else None
     if words is None:
         return None

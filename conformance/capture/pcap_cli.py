@@ -3,7 +3,8 @@
 Kept out of the CLI module so the verb there only dispatches on the file type. Exit codes: 0 every
 judged check passed and nothing was malformed; 1 a check failed or a frame is malformed (the
 traffic is wrong); 2 the file cannot be read, or samples come from writers no SEDP announcement
-names and no ``--writer``/``--topic`` says which topic they are on (the message lists them).
+names and no ``--writer``/``--topic`` says which topic they are on (the message lists them), or
+the capture holds no Dex3 traffic to judge at all.
 """
 
 from __future__ import annotations
@@ -35,7 +36,13 @@ def _writers(items: list[str]) -> dict[str, str] | str:
 
 def main(args: Any) -> int:
     from conformance.capture.pcap import PcapFormatError, read_pcap
-    from conformance.capture.pcap_validate import MissingDiscovery, kind_of, render_text, validate_traffic
+    from conformance.capture.pcap_validate import (
+        MissingDiscovery,
+        NothingToJudge,
+        kind_of,
+        render_text,
+        validate_traffic,
+    )
 
     writers = _writers(getattr(args, "writer", []) or [])
     if isinstance(writers, str):
@@ -53,7 +60,7 @@ def main(args: Any) -> int:
         return EXIT_USAGE
     try:
         report = validate_traffic(traffic, writers=writers, topics=topics)
-    except MissingDiscovery as exc:
+    except (MissingDiscovery, NothingToJudge) as exc:
         print(f"capture: {args.file}: {exc}", file=sys.stderr)
         return EXIT_USAGE
     if getattr(args, "json", False):

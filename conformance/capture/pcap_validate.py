@@ -32,9 +32,11 @@ What it does (docs/capture.md, "DDS traffic from pcap files"):
   dropped packets (tcpdump says so) shows the same gaps as a writer that lost them.
 - A failing check names the first failing sample's frame number (Wireshark's ``frame.number``).
 
-Without SEDP (a capture started after discovery) samples cannot be tied to topics: the caller
-names them (``writers``: GUID -> topic; ``topics``: topics the unannounced writers are matched to
-by their samples' type). :func:`missing_discovery` says what is missing when neither is given.
+A capture with no Dex3 writer at all (other than this harness's) raises :class:`NothingToJudge`:
+an empty verdict would read as a pass. Without SEDP (a capture started after discovery) samples
+cannot be tied to topics: the caller names them (``writers``: GUID -> topic; ``topics``: topics
+the unannounced writers are matched to by their samples' type). :func:`missing_discovery` says
+what is missing when neither is given.
 """
 
 from __future__ import annotations
@@ -139,6 +141,10 @@ class PcapReport:
 class MissingDiscovery(ValueError):
     """Samples from writers no SEDP announcement names, and no ``--writer``/``--topic`` to say
     which topic they belong to (the message says what is missing and what was seen)."""
+
+
+class NothingToJudge(ValueError):
+    """No Dex3 writer (other than this harness) and nothing malformed in the capture."""
 
 
 def _participant(guid: str) -> str:
@@ -305,27 +311,37 @@ def validate_traffic(traffic: Traffic, *, writers: dict[str, str] | None = None,
     t1 = traffic.last_t or t0
     announced = [(ep, findings[ep.guid]) for ep in endpoints if ep.guid in findings]
 
+    def role_participants(topics: tuple[str, ...], samples: list[Any]) -> set[str]:
+        """Participants other than this harness that write on ``topics`` (announced or seen)."""
+        parts = {_participant(sample_writer[(s.topic, s.t)]) for s in samples}
+        parts |= {_participant(ep.guid) for ep in endpoints if ep.kind == "writer" and ep.topic in topics}
+        return parts - harness
+
+    def announced_by(parts: set[str]) -> list[Any]:
+        return [AnnouncedType(ep.topic, ep.type_name, f.minimal, f.complete, ep.kind) for ep, f in announced
+                if _participant(ep.guid) in parts]
+
     for side in SIDES:
         mine = [s for s in iut_cmd if s.topic == cmd_topic(side)]
-        if mine:
-            parts = {_participant(sample_writer[(s.topic, s.t)]) for s in mine}
-            ann = [AnnouncedType(ep.topic, ep.type_name, f.minimal, f.complete, ep.kind) for ep, f in announced
-                   if _participant(ep.guid) in parts]
-            obs = _observation("controller", side, (t0, t1), sorted(iut_cmd, key=lambda s: s.t), ann)
+        parts = role_participants((cmd_topic(side),), mine)
+        if parts:
+            obs = _observation("controller", side, (t0, t1), sorted(iut_cmd, key=lambda s: s.t), announced_by(parts))
             _judge(report, CONTROLLER_CHECKS, obs, side, PARAMS, frames, sample_writer)
         states = [s for s in iut_state if s.topic in state_topics(side)]
-        if states:
-            parts = {_participant(sample_writer[(s.topic, s.t)]) for s in states}
-            ann = [AnnouncedType(ep.topic, ep.type_name, f.minimal, f.complete, ep.kind) for ep, f in announced
-                   if _participant(ep.guid) in parts]
+        parts = role_participants(state_topics(side), states)
+        if parts:
+            ann = announced_by(parts)
             sent = [Sample(s.t, s.topic, s.msg, "harness") for s in all_cmd if s.topic == cmd_topic(side)]
             end = max((s.t for s in sent), default=t1)
             obs = _observation("hand", side, (t0, end if sent else t1),
                                sorted(iut_state + sent, key=lambda s: s.t), ann)
             rate_obs = _observation("hand", side, (t0, t1), obs.samples, ann)
             _judge(report, HAND_CHECKS, obs, side, PARAMS, frames, sample_writer, rate_obs=rate_obs)
-    if not report.checks:
-        report.notes.append("no HandCmd_ or HandState_ sample from a writer other than this harness: nothing judged")
+    if not report.checks and not report.problems:
+        raise NothingToJudge(
+            f"nothing to judge: {traffic.counts.get('frames', 0)} frames, {traffic.counts.get('rtps_messages', 0)} RTPS "
+            "messages, no HandCmd_ or HandState_ writer other than this harness (wrong file, wrong interface, or a "
+            "capture filter that dropped the Dex3 traffic?)")
     return report
 
 
@@ -361,7 +377,13 @@ def _judge(report: PcapReport, ids: tuple[str, ...], obs: Any, side: str, params
     from conformance.codec.scaling import load_profile
 
     ctx = CheckContext(profile=load_profile("dex3"), side=side, params=params)
+    mismatch = None
     for cid in ids:
+        if mismatch is not None:  # live, discovery stops the observation: every check of it is a type mismatch
+            report.checks.append(CheckOutcome(cid, side, "type-mismatch", f"as {mismatch.check}: the types of this "
+                                              "observation's endpoints mismatch (not judged on samples)",
+                                              mismatch.diagnosis, mismatch.frame, mismatch.topic, mismatch.writer))
+            continue
         if cid == "STATE-005":
             why = _timeout_unjudgeable(obs, params)
             if why:
@@ -373,34 +395,58 @@ def _judge(report: PcapReport, ids: tuple[str, ...], obs: Any, side: str, params
             continue
         use = rate_obs if (cid == "STATE-006" and rate_obs is not None) else obs
         v = observation_impl(cid)(use, ctx)
+        if cid == "STATE-005" and v.verdict == "failed":
+            why = _timeout_cut_short(obs, params)
+            if why:
+                report.checks.append(CheckOutcome(cid, side, "skipped", why))
+                continue
         ev = v.evidence if isinstance(v.evidence, dict) else {}
         key = (ev.get("topic"), ev.get("t"))
         out = CheckOutcome(cid, side, v.verdict, v.detail, v.diagnosis, frames.get(key), ev.get("topic"),
                            sample_writer.get(key), v.measurements)
         if out.failing and out.frame is None and cid.startswith("TYPE-"):
             eps = ev.get("endpoints") or []
-            out.topic = eps[0].get("topic") if eps else None
+            if eps:  # the frame of the SEDP announcement of the first mismatching endpoint
+                e = eps[0]
+                out.topic = e.get("topic")
+                row = next((r for r in report.endpoints if (r["topic"], r["kind"], r["minimal"], r["complete"]) ==
+                            (e.get("topic"), e.get("endpoint"), e.get("minimal"), e.get("complete"))), None)
+                if row is not None:
+                    out.frame, out.writer = row["frame"], row["endpoint"]
         report.checks.append(out)
+        if cid.startswith("TYPE-") and v.verdict == "type-mismatch":
+            mismatch = out
 
 
 def _timeout_unjudgeable(obs: Any, params: dict[str, Any]) -> str | None:
-    """Why STATE-005 cannot be judged on this capture (None: it can)."""
+    """Why STATE-005 cannot be judged on this capture before it runs (None: it can)."""
     from conformance.codec.mode import RisMode
 
-    timing = params.get("timing", {})
-    limit, tol = float(timing.get("timeout_s", 1.0)), float(timing.get("timeout_tolerance_s", 0.25))
     sent = obs.sent()
     if not sent:
         return "no command on the hand's command topic in the capture"
-    last = sent[-1]
-    modes = [m.get("mode", 0) for m in last.msg.get("motor_cmd", [])]
+    modes = [m.get("mode", 0) for m in sent[-1].msg.get("motor_cmd", [])]
     if not modes or not all(RisMode.from_byte(int(x) & 0xFF).timeout for x in modes):
         return "the last command does not set the timeout bit: no timeout is due"
-    after = [s for s in obs.from_iut() if s.t > last.t and s.topic in obs.plan.state_topics]
-    if not after or after[-1].t - last.t <= limit + tol:
-        return (f"the capture holds {after[-1].t - last.t if after else 0:.2f} s of states after the last command, "
-                f"not the {limit + tol:g} s the timeout needs")
     return None
+
+
+def _timeout_cut_short(obs: Any, params: dict[str, Any]) -> str | None:
+    """A STATE-005 failure that is only the capture ending: no timed-out state after the last
+    command, and fewer seconds of states after it than the timeout and its tolerance."""
+    from conformance.checks.roles.hand import _states, _timed_out
+
+    timing = params.get("timing", {})
+    limit, tol = float(timing.get("timeout_s", 1.0)), float(timing.get("timeout_tolerance_s", 0.25))
+    t_last = max(s.t for s in obs.sent())
+    after = [s for s in _states(obs) if s.t > t_last]
+    if any(_timed_out(s) for s in after):
+        return None
+    span = after[-1].t - t_last if after else 0.0
+    if span > limit + tol:
+        return None
+    return (f"the capture holds {span:.2f} s of states after the last command, not the {limit + tol:g} s the "
+            "timeout needs (it ends too early to tell)")
 
 
 def fmt_number(x: float) -> str:
@@ -433,7 +479,7 @@ def render_text(report: PcapReport, max_problems: int = 50) -> str:
         for ch in report.checks:
             where = f" [frame {ch.frame}]" if ch.frame is not None else ""
             out.append(f"  {ch.check:<10} {ch.side:<5} {ch.verdict:<13} {ch.detail}{where}")
-            if ch.failing and ch.diagnosis:
+            if ch.failing and ch.diagnosis and not ch.detail.startswith("as TYPE-"):
                 out.append(f"  {'':<10} {'':<5} {'':<13} diagnosis: {ch.diagnosis}")
     for p in report.problems[:max_problems]:
         out.append(f"PROBLEM {p}")

@@ -1,0 +1,341 @@
+"""``capture validate FILE.pcap[ng]`` without tcpdump: the recorded captures of fixtures/captures/
+(real traffic of the harness's own runs, see tests/test_capture_pcap_live.py) and variants of them
+written here with dpkt as other tools write them (pcapng, Linux cooked, BSD loopback, raw IP,
+IPv4 fragments, repeats, lost packets, no SEDP). The fast HandCmd_/HandState_ decoder is proved
+equal to the strict reference on every vector and on Hypothesis-drawn messages.
+"""
+
+from __future__ import annotations
+
+import gzip
+import io
+import json
+import struct
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import dpkt
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+from conformance.capture import fastdecode, rtps
+from conformance.capture.pcap import read_pcap
+from conformance.capture.pcap_validate import MissingDiscovery, NothingToJudge, validate_traffic
+from conformance.checks.base import CheckContext, observation_impl
+from conformance.checks.catalogue import PARAMS
+from conformance.checks.observation import Observation, Sample, plan_for
+from conformance.codec.scaling import load_profile
+from conformance.idl import cdr, jsonmap
+from conformance.idl.strategies import messages
+from conformance.idl.types import HandCmd_, HandState_
+
+ROOT = Path(__file__).resolve().parents[1]
+CAPTURES = ROOT / "fixtures" / "captures"
+EXPECTED = tomllib.loads((CAPTURES / "captures.toml").read_text())
+# checks whose verdict on a sample depends on that sample alone (and its topic)
+PER_SAMPLE = {"CMD-001", "CMD-002", "CMD-003", "CMD-004", "CMD-005", "CMD-006", "STATE-001", "STATE-003",
+              "STATE-004"}
+
+
+def fixture(name: str) -> Path:
+    return CAPTURES / f"{name}.pcap.gz"
+
+
+def frames(name: str) -> list[tuple[float, bytes]]:
+    with gzip.open(fixture(name)) as fh:
+        return [(float(ts), bytes(buf)) for ts, buf in dpkt.pcap.Reader(fh)]
+
+
+def write(path: Path, pkts: list[tuple[float, bytes]], linktype: int = dpkt.pcap.DLT_EN10MB, *, ng: bool = False) -> Path:
+    with open(path, "wb") as fh:
+        w = (dpkt.pcapng.Writer if ng else dpkt.pcap.Writer)(fh, snaplen=262144, linktype=linktype)
+        for ts, buf in pkts:
+            w.writepkt(buf, ts=ts)
+    return path
+
+
+def _ip(buf: bytes) -> bytes:
+    """The IPv4 packet inside one of the fixtures' Ethernet frames (tcpdump -i lo)."""
+    assert buf[12:14] == b"\x08\x00"
+    return buf[14:]
+
+
+def _udp_payload(buf: bytes) -> bytes | None:
+    ip = _ip(buf)
+    ihl = (ip[0] & 0x0F) * 4
+    return ip[ihl + 8:] if ip[9] == 17 else None
+
+
+def _failing(report) -> set[str]:
+    return {c.check for c in report.failures}
+
+
+@pytest.mark.parametrize("name", list(EXPECTED))
+def test_each_recorded_capture_fails_exactly_the_checks_it_failed_live(name):
+    tr = read_pcap(fixture(name))
+    report = validate_traffic(tr)
+    assert _failing(report) == set(EXPECTED[name]["failing"]), [c.to_json() for c in report.failures]
+    assert not report.problems and not tr.malformed
+    assert report.ok == (not EXPECTED[name]["failing"])
+    # the frame a failure names carries the fault: the same check fails on that frame's samples alone
+    by_frame: dict[int, list] = {}
+    for s in tr.samples:
+        by_frame.setdefault(s.frame, []).append(s)
+    ctx = CheckContext(profile=load_profile("dex3"), side="left", params=PARAMS)
+    for c in report.failures:
+        assert c.frame is not None
+        if c.check not in PER_SAMPLE or c.verdict != "failed":
+            continue
+        kind = "HandCmd_" if c.check.startswith("CMD") else "HandState_"
+        got = [Sample(s.t, c.topic, fastdecode.to_json(kind, s.payload)) for s in by_frame[c.frame] if s.writer == c.writer]
+        assert got, c.to_json()
+        obs = Observation(plan_for("controller" if kind == "HandCmd_" else "hand", c.side), (got[0].t, got[-1].t), got)
+        assert observation_impl(c.check)(obs, ctx).verdict == "failed", c.to_json()
+
+
+def test_the_failing_frame_is_the_first_sample_that_carries_the_fault():
+    tr = read_pcap(fixture("driver_nan_target"))
+    report = validate_traffic(tr)
+    (f,) = report.failures
+    driver = [s for s in tr.samples if s.writer == f.writer]
+    assert f.frame == driver[0].frame  # the mutant's every command has q = NaN: its first
+    msg = fastdecode.to_json("HandCmd_", driver[0].payload)
+    assert str(msg["motor_cmd"][3]["q"]).startswith("f32:")  # NaN in the JSON mapping
+    assert "frame" not in f.detail and f.detail.startswith("command 0 ")
+
+
+def test_the_cli_prints_the_frame_and_exits_by_the_verdict(tmp_path):
+    def run(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "conformance", "capture", "validate", *args], cwd=ROOT,
+                              capture_output=True, text=True, timeout=120, check=False)
+
+    bad = run(str(fixture("driver_mode_ids_shifted")))
+    assert bad.returncode == 1, bad.stderr
+    assert "CMD-002" in bad.stdout and "ids shifted by one" in bad.stdout
+    frame = validate_traffic(read_pcap(fixture("driver_mode_ids_shifted"))).failures[0].frame
+    assert f"frame.number == {frame}" in bad.stdout
+    good = run(str(fixture("sim_hand")), "--json")
+    assert good.returncode == 0, good.stdout + good.stderr
+    doc = json.loads(good.stdout)
+    assert doc["ok"] and {c["check"] for c in doc["checks"]} >= {"TYPE-002", "STATE-001", "STATE-007"}
+    empty = write(tmp_path / "empty.pcap", [])
+    none = run(str(empty))
+    assert none.returncode == 2 and "nothing to judge" in none.stderr
+    plain = tmp_path / "plain.pcap"
+    plain.write_bytes(gzip.decompress(fixture("driver_nan_target").read_bytes()))
+    assert run(str(plain)).returncode == 1  # the uncompressed file, as tcpdump wrote it
+    cut = tmp_path / "cut.pcap"
+    cut.write_bytes(plain.read_bytes()[:-7])  # the last record cut short: said, with its frame number
+    got = run(str(cut))
+    n = len(frames("driver_nan_target"))
+    assert got.returncode == 1 and f"PROBLEM frame {n}: RTPS message does not parse" in got.stdout, got.stdout
+
+
+LINK = {  # how other tools frame the same IPv4 packet
+    "pcapng-ethernet": (dpkt.pcap.DLT_EN10MB, lambda b: b, True),
+    "null": (dpkt.pcap.DLT_NULL, lambda b: struct.pack("<I", 2) + _ip(b), False),
+    "loop": (108, lambda b: struct.pack(">I", 2) + _ip(b), False),
+    "raw": (dpkt.pcap.DLT_RAW, _ip, False),
+    # Linux cooked v1: packet type, ARPHRD, address length, 8 address bytes, protocol
+    "sll": (113, lambda b: struct.pack(">HHH8sH", 0, 772, 0, b"", 0x0800) + _ip(b), False),
+    # Linux cooked v2: protocol, reserved, ifindex, ARPHRD, packet type, address length, 8 address bytes
+    "sll2": (276, lambda b: struct.pack(">HHIHBB8s", 0x0800, 0, 1, 772, 0, 6, b"") + _ip(b), False),
+}
+
+
+@pytest.mark.parametrize("link", list(LINK))
+def test_every_link_type_and_pcapng_give_the_same_samples_and_verdicts(tmp_path, link):
+    linktype, frame, ng = LINK[link]
+    name = "driver_nan_target"
+    path = write(tmp_path / f"{link}.pcap", [(ts, frame(b)) for ts, b in frames(name)], linktype, ng=ng)
+    want, got = read_pcap(fixture(name)), read_pcap(path)
+    assert [(s.frame, s.writer, s.sn, s.payload) for s in got.samples] == \
+           [(s.frame, s.writer, s.sn, s.payload) for s in want.samples]
+    a, b = validate_traffic(want), validate_traffic(got)
+    assert [(c.check, c.verdict, c.frame) for c in a.checks] == [(c.check, c.verdict, c.frame) for c in b.checks]
+
+
+def _fragments(buf: bytes, size: int, ip_id: int) -> list[bytes]:
+    """One Ethernet/IPv4 frame as IPv4 fragments of ``size`` payload bytes (RFC 791), written here."""
+    eth, ip = buf[:14], _ip(buf)
+    ihl = (ip[0] & 0x0F) * 4
+    header, data = bytearray(ip[:ihl]), ip[ihl:]
+    out = []
+    for off in range(0, len(data), size):
+        piece = data[off:off + size]
+        more = off + size < len(data)
+        h = bytearray(header)
+        struct.pack_into(">HHH", h, 2, ihl + len(piece), ip_id, (0x2000 if more else 0) | off // 8)
+        struct.pack_into(">H", h, 10, 0)
+        out.append(eth + bytes(h) + piece)
+    return out
+
+
+def test_ipv4_fragments_are_reassembled_in_any_order(tmp_path):
+    """What a G1's Ethernet carries: Cyclone's 14 kB messages cut at the MTU (here every datagram
+    over 600 bytes, half of them with their fragments reversed)."""
+    name = "sim_hand"
+    pkts = []
+    for k, (ts, b) in enumerate(frames(name)):
+        if len(b) > 700:
+            pieces = _fragments(b, 600, k & 0xFFFF)
+            pkts += [(ts, p) for p in (pieces[::-1] if k % 2 else pieces)]
+        else:
+            pkts.append((ts, b))
+    got = read_pcap(write(tmp_path / "frag.pcap", pkts))
+    want = read_pcap(fixture(name))
+    assert got.counts["ipv4_fragments"] > 100 and got.counts["ipv4_fragments_incomplete"] == 0
+    assert [(s.writer, s.sn, s.payload) for s in got.samples] == [(s.writer, s.sn, s.payload) for s in want.samples]
+    assert _failing(validate_traffic(got)) == set()
+    lost = [p for p in pkts if not (len(p[1]) > 600 and p[1][20:22] == b"\x20\x00")]  # drop first fragments
+    tr = read_pcap(write(tmp_path / "lost.pcap", lost))
+    assert tr.counts["ipv4_fragments_incomplete"] > 0 and len(tr.samples) < len(want.samples)
+
+
+def test_data_frag_pieces_out_of_order_and_repeated_make_one_sample():
+    tr = read_pcap(fixture("c_hand"))
+    payload = next(s.payload for s in tr.samples if s.fragments > 1)
+    size = 100
+    pieces = [payload[i:i + size] for i in range(0, len(payload), size)]
+
+    def frag(first: int, count: int) -> rtps.Fragment:
+        data = b"".join(pieces[first - 1:first - 1 + count])
+        return rtps.Fragment("w", 0x303, 0, 7, first, count, size, len(payload), data)
+
+    r = rtps.Reassembler()
+    order = [frag(3, 2), frag(1, 1), frag(3, 2), frag(len(pieces), 1)]  # a repeat, the last first
+    assert all(r.add(f) is None for f in order)
+    ((w, sn, have, need),) = r.pending()  # pieces 1, 3, 4 and the last: not yet whole
+    assert (w, sn, need) == ("w", 7, len(payload)) and have == 3 * size + len(pieces[-1])
+    done = [r.add(frag(k, 1)) for k in range(2, len(pieces))]
+    (whole,) = [d for d in done if d is not None]
+    assert whole.payload == payload and whole.sn == 7 and not r.pending()
+
+
+def test_repeats_are_dropped_and_lost_packets_are_gaps_not_failures(tmp_path):
+    name = "driver_nan_target"
+    pkts = frames(name)
+    want = read_pcap(fixture(name))
+    writer = next(c.writer for c in validate_traffic(want).failures)
+    data_frames = [s.frame for s in want.samples if s.writer == writer]
+    drop = set(data_frames[10:13])
+    kept = [p for k, p in enumerate(pkts, 1) if k not in drop]
+    twice = [q for p in pkts for q in (p, p)]  # every packet twice (a reliable writer's repair, a mirror port)
+    lost = validate_traffic(read_pcap(write(tmp_path / "lost.pcap", kept)))
+    (w,) = [x for x in lost.writers if x.guid == writer]
+    assert w.sn_gaps == 3 and len(w.sn_gap_runs) == 1 and w.samples == len(data_frames) - 3
+    assert _failing(lost) == {"CMD-003"} and not lost.problems
+    dup = read_pcap(write(tmp_path / "twice.pcap", twice))
+    assert len(dup.samples) == len(want.samples) and dup.counts["data_repeated"] > want.counts["data_repeated"]
+
+
+def _without_sedp(pkts: list[tuple[float, bytes]]) -> list[tuple[float, bytes]]:
+    """The capture as if tcpdump started after discovery: no packet carrying SEDP DATA."""
+    out = []
+    for ts, b in pkts:
+        p = _udp_payload(b)
+        parsed = rtps.parse_message(p) if p else None
+        sedp = parsed and any(isinstance(e, rtps.Data) and e.writer_entity in (
+            rtps.SEDP_PUBLICATIONS_WRITER, rtps.SEDP_SUBSCRIPTIONS_WRITER) for e in parsed[1])
+        if not sedp:
+            out.append((ts, b))
+    return out
+
+
+def test_without_sedp_the_user_names_the_topic_or_the_writer(tmp_path):
+    name = "driver_nan_target"
+    path = write(tmp_path / "late.pcap", _without_sedp(frames(name)))
+    tr = read_pcap(path)
+    assert not tr.endpoints
+    with pytest.raises(MissingDiscovery) as exc:
+        validate_traffic(tr)
+    writer = next(c.writer for c in validate_traffic(read_pcap(fixture(name))).failures)
+    assert writer in str(exc.value) and "--writer" in str(exc.value)
+    for kw in ({"topics": ("rt/dex3/left/cmd", "rt/dex3/left/state")}, {"writers": {writer: "rt/dex3/left/cmd"}}):
+        report = validate_traffic(tr, **kw)
+        assert _failing(report) == {"CMD-003"}, kw
+        assert {c.check: c.verdict for c in report.checks}["TYPE-001"] == "skipped"
+    with pytest.raises(MissingDiscovery, match="name it with --writer"):
+        validate_traffic(tr, topics=("rt/dex3/left/cmd", "rt/dex3/right/cmd"))
+    cli = subprocess.run([sys.executable, "-m", "conformance", "capture", "validate", str(path)], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert cli.returncode == 2 and "--writer" in cli.stderr
+    cli = subprocess.run([sys.executable, "-m", "conformance", "capture", "validate", str(path), "--topic",
+                          "rt/dex3/left/cmd"], cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)
+    assert cli.returncode == 1 and "CMD-003" in cli.stdout
+
+
+def test_a_file_with_only_this_harness_or_nothing_dex3_is_nothing_to_judge(tmp_path):
+    pkts = frames("driver_nan_target")
+    tr = read_pcap(fixture("driver_nan_target"))
+    driver = {s.writer[:24] for s in tr.samples}
+    only_harness = [(ts, b) for ts, b in pkts if not ((p := _udp_payload(b)) and p[8:20].hex() in driver)]
+    with pytest.raises(NothingToJudge):
+        validate_traffic(read_pcap(write(tmp_path / "h.pcap", only_harness)))
+    with pytest.raises(NothingToJudge):
+        validate_traffic(read_pcap(write(tmp_path / "n.pcap", [(1.0, b"\x00" * 60)])))
+
+
+# ------------------------------------------------------------------ fast decoder == strict decoder
+def _vectors(kind: str) -> list[bytes]:
+    doc = json.loads((ROOT / "vectors" / ("hand_cmd.json" if kind == "HandCmd_" else "hand_state.json")).read_text())
+    return [bytes.fromhex(t["cdr"]) for g in doc["testGroups"] for t in g["tests"]]
+
+
+def _same(kind: str, data: bytes) -> None:
+    fast = fastdecode.FAST[kind](data)
+    try:
+        strict = fastdecode.strict_json(kind, data)
+    except cdr.CdrError:
+        assert fast is None, data.hex()
+        return
+    if fast is not None:
+        assert json.dumps(fast) == json.dumps(strict)  # same values, same field order, same NaN bits
+    assert fastdecode.to_json(kind, data) == strict
+
+
+@pytest.mark.parametrize("kind", ["HandCmd_", "HandState_"])
+def test_fast_decoder_equals_the_strict_one_on_every_vector(kind):
+    vecs = _vectors(kind)
+    assert len(vecs) > 10
+    for data in vecs:
+        _same(kind, data)
+    assert sum(fastdecode.FAST[kind](d) is not None for d in vecs) >= 5  # the fast path is taken
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cmd=messages(HandCmd_, max_seq=9), state=messages(HandState_, max_seq=9))
+def test_fast_decoder_equals_the_strict_one_on_drawn_messages(cmd, state):
+    for kind, msg in (("HandCmd_", cmd), ("HandState_", state)):
+        for endianness in ("little", "big"):
+            data = cdr.encode(msg, endianness=endianness)
+            fast = fastdecode.FAST[kind](data)
+            assert fast is not None  # every such layout takes the fast path
+            want = jsonmap.to_json(msg)
+            assert json.dumps(fast) == json.dumps(want) == json.dumps(fastdecode.strict_json(kind, data))
+            for cut in (data[:-1], data + b"\x00", data[:4] + b"\xff" * 4 + data[8:]):
+                _same(kind, cut)
+
+
+def test_fast_decoder_on_the_recorded_samples():
+    for name in EXPECTED:
+        for s in read_pcap(fixture(name)).samples[:400]:
+            if s.payload and len(s.payload) > 8:
+                kind = "HandCmd_" if fastdecode.fast_hand_cmd(s.payload) is not None else "HandState_"
+                _same(kind, s.payload)
+
+
+def test_the_pcap_reader_refuses_what_is_not_a_capture(tmp_path):
+    from conformance.capture.pcap import PcapFormatError, is_pcap
+
+    junk = tmp_path / "x.pcap"
+    junk.write_bytes(b"not a capture at all")
+    assert not is_pcap(junk) and is_pcap(fixture("sim_hand"))
+    with pytest.raises(PcapFormatError):
+        read_pcap(junk)
+    odd = tmp_path / "odd.pcap"
+    odd.write_bytes(io.BytesIO(open(write(tmp_path / "e.pcap", [], 147), "rb").read()).getvalue())
+    with pytest.raises(PcapFormatError, match="link type 147"):
+        read_pcap(odd)
