@@ -32,8 +32,8 @@ _POLL_S = 0.05  # how often a prolonged observation asks whether enough has come
 
 def to_samples(recorded: list[DdsSample]) -> list[Any]:
     """``DdsSample`` records -> the checks' ``Sample`` objects (see the module doc)."""
+    from conformance.capture import fastdecode
     from conformance.checks.observation import Sample
-    from conformance.idl.cdr import CdrError
 
     out = []
     seen: dict[tuple[str, bytes], dict[str, Any]] = {}  # a hand at rest repeats its state bytes
@@ -42,11 +42,8 @@ def to_samples(recorded: list[DdsSample]) -> list[Any]:
             continue
         msg = seen.get((s.kind, s.cdr))
         if msg is None:
-            try:
-                msg = s.to_json()
-            except CdrError as exc:
-                msg = {"malformed": str(exc), "cdr": s.cdr.hex()}
-            seen[(s.kind, s.cdr)] = msg
+            # the proven-equal fast path of capture.fastdecode (strict decoder for any other layout)
+            msg = seen[(s.kind, s.cdr)] = fastdecode.to_json(s.kind, s.cdr)
         out.append(Sample(s.t_ns / 1e9, s.topic, msg, "iut" if s.direction == "rx" else "harness"))
     return out
 

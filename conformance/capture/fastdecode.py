@@ -19,6 +19,7 @@ messages as read-only.
 
 from __future__ import annotations
 
+import math
 import struct
 from functools import lru_cache
 from typing import Any
@@ -42,9 +43,14 @@ _IMU = "4f3f3f3fh"
 _TAIL = 13 * 4 + 2 + 2 + 4 * 4 + 8 + 8  # IMU, its padding, power_v..device_v, error, reserve
 
 
-def _f(v: float, bits: int) -> Any:
+def _plain(v: float, words: Any, i: int) -> float:
+    return v
+
+
+def _f(v: float, words: tuple[int, ...], i: int) -> Any:
+    """One float32 in the JSON mapping: NaN by its bits (``words[i]``), infinities by name."""
     if v != v:
-        return f"f32:{bits:08x}"
+        return f"f32:{words[i]:08x}"
     if v in (float("inf"), float("-inf")):
         return "inf" if v > 0 else "-inf"
     return v
@@ -63,10 +69,6 @@ def _state_format(e: str, n: int, p: int) -> tuple[struct.Struct, struct.Struct]
     return head, rest
 
 
-def _bits_view(e: str, raw: bytes, n_words: int) -> tuple[int, ...]:
-    return struct.unpack(e + f"{n_words}I", raw[:4 * n_words])
-
-
 def fast_hand_cmd(data: bytes) -> dict[str, Any] | None:
     """The JSON mapping of a HandCmd_ payload, or None when it is not a layout the fast path reads."""
     e = _HDR.get(data[:4])
@@ -77,15 +79,24 @@ def fast_hand_cmd(data: bytes) -> dict[str, Any] | None:
     if 4 + 28 * n + 16 != len(body):
         return None
     vals = _cmd_format(e, n).unpack(body)
-    words = struct.unpack(e + f"{len(body) // 4}I", body)
+    if _finite(vals):
+        f, words = _plain, None
+    else:
+        f, words = _f, struct.unpack(e + f"{len(body) // 4}I", body)
     motors = []
     for i in range(n):
         b = 1 + 7 * i
         w = 1 + 7 * i + 1  # word index of q: the length word, then mode+pad word
-        motors.append({"mode": vals[b], "q": _f(vals[b + 1], words[w]), "dq": _f(vals[b + 2], words[w + 1]),
-                       "tau": _f(vals[b + 3], words[w + 2]), "kp": _f(vals[b + 4], words[w + 3]),
-                       "kd": _f(vals[b + 5], words[w + 4]), "reserve": vals[b + 6]})
+        motors.append({"mode": vals[b], "q": f(vals[b + 1], words, w), "dq": f(vals[b + 2], words, w + 1),
+                       "tau": f(vals[b + 3], words, w + 2), "kp": f(vals[b + 4], words, w + 3),
+                       "kd": f(vals[b + 5], words, w + 4), "reserve": vals[b + 6]})
     return {"motor_cmd": motors, "reserve": list(vals[1 + 7 * n:])}
+
+
+def _finite(values: tuple[Any, ...]) -> bool:
+    """No NaN or infinity among ``values`` (float32 and small integers: their sum cannot overflow a
+    double, so it is finite exactly when every value is)."""
+    return math.isfinite(sum(values))
 
 
 def fast_hand_state(data: bytes) -> dict[str, Any] | None:
@@ -102,39 +113,58 @@ def fast_hand_state(data: bytes) -> dict[str, Any] | None:
     if pos + 4 + 104 * p + _TAIL != len(body):  # sizes first: a length word may be anything
         return None
     head, rest = _state_format(e, n, p)
-    words = struct.unpack(e + f"{len(body) // 4}I", body) if len(body) % 4 == 0 else None
-    if words is None:
-        return None
     hv = head.unpack_from(body, 0)
+    rv = rest.unpack_from(body, head.size)
+    if _finite(hv) and _finite(rv):  # the common case: no float needs its bits
+        return _plain_state(hv, rv, n, p)
+    f = _f  # a NaN or an infinity somewhere: every float by its bits
+    words = struct.unpack(e + f"{len(body) // 4}I", body)
     motors = []
     for i in range(n):
         b = 1 + 15 * i
         w = 1 + 14 * i + 1
-        motors.append({"mode": hv[b], "q": _f(hv[b + 1], words[w]), "dq": _f(hv[b + 2], words[w + 1]),
-                       "ddq": _f(hv[b + 3], words[w + 2]), "tau_est": _f(hv[b + 4], words[w + 3]),
-                       "temperature": [hv[b + 5], hv[b + 6]], "vol": _f(hv[b + 7], words[w + 5]),
+        motors.append({"mode": hv[b], "q": f(hv[b + 1], words, w), "dq": f(hv[b + 2], words, w + 1),
+                       "ddq": f(hv[b + 3], words, w + 2), "tau_est": f(hv[b + 4], words, w + 3),
+                       "temperature": [hv[b + 5], hv[b + 6]], "vol": f(hv[b + 7], words, w + 5),
                        "sensor": [hv[b + 8], hv[b + 9]], "motorstate": hv[b + 10],
                        "reserve": [hv[b + 11], hv[b + 12], hv[b + 13], hv[b + 14]]})
-    rv = rest.unpack_from(body, head.size)
     w0 = head.size // 4
     press = []
     for j in range(p):
         b = 26 * j
         w = w0 + 26 * j
-        press.append({"pressure": [_f(rv[b + k], words[w + k]) for k in range(12)],
-                      "temperature": [_f(rv[b + 12 + k], words[w + 12 + k]) for k in range(12)],
-                      "lost": rv[b + 24], "reserve": rv[b + 25]})
+        pressure = [_f(rv[b + k], words, w + k) for k in range(12)]
+        temperature = [_f(rv[b + 12 + k], words, w + 12 + k) for k in range(12)]
+        press.append({"pressure": pressure, "temperature": temperature, "lost": rv[b + 24], "reserve": rv[b + 25]})
     b, w = 26 * p, w0 + 26 * p
-    imu = {"quaternion": [_f(rv[b + k], words[w + k]) for k in range(4)],
-           "gyroscope": [_f(rv[b + 4 + k], words[w + 4 + k]) for k in range(3)],
-           "accelerometer": [_f(rv[b + 7 + k], words[w + 7 + k]) for k in range(3)],
-           "rpy": [_f(rv[b + 10 + k], words[w + 10 + k]) for k in range(3)],
+    imu = {"quaternion": [f(rv[b + k], words, w + k) for k in range(4)],
+           "gyroscope": [f(rv[b + 4 + k], words, w + 4 + k) for k in range(3)],
+           "accelerometer": [f(rv[b + 7 + k], words, w + 7 + k) for k in range(3)],
+           "rpy": [f(rv[b + 10 + k], words, w + 10 + k) for k in range(3)],
            "temperature": rv[b + 13]}
     t = b + 14
     wt = w + 14  # the int16 and its padding fill one word
     return {"motor_state": motors, "press_sensor_state": press, "imu_state": imu,
-            "power_v": _f(rv[t], words[wt]), "power_a": _f(rv[t + 1], words[wt + 1]),
-            "system_v": _f(rv[t + 2], words[wt + 2]), "device_v": _f(rv[t + 3], words[wt + 3]),
+            "power_v": f(rv[t], words, wt), "power_a": f(rv[t + 1], words, wt + 1),
+            "system_v": f(rv[t + 2], words, wt + 2), "device_v": f(rv[t + 3], words, wt + 3),
+            "error": [rv[t + 4], rv[t + 5]], "reserve": [rv[t + 6], rv[t + 7]]}
+
+
+def _plain_state(hv: tuple[Any, ...], rv: tuple[Any, ...], n: int, p: int) -> dict[str, Any]:
+    """fast_hand_state's mapping when every float is finite (the values are the JSON values)."""
+    motors = [{"mode": hv[b], "q": hv[b + 1], "dq": hv[b + 2], "ddq": hv[b + 3], "tau_est": hv[b + 4],
+               "temperature": [hv[b + 5], hv[b + 6]], "vol": hv[b + 7], "sensor": [hv[b + 8], hv[b + 9]],
+               "motorstate": hv[b + 10], "reserve": list(hv[b + 11:b + 15])}
+              for b in range(1, 1 + 15 * n, 15)]
+    press = [{"pressure": list(rv[b:b + 12]), "temperature": list(rv[b + 12:b + 24]), "lost": rv[b + 24],
+              "reserve": rv[b + 25]} for b in range(0, 26 * p, 26)]
+    b = 26 * p
+    t = b + 14
+    return {"motor_state": motors, "press_sensor_state": press,
+            "imu_state": {"quaternion": list(rv[b:b + 4]), "gyroscope": list(rv[b + 4:b + 7]),
+                          "accelerometer": list(rv[b + 7:b + 10]), "rpy": list(rv[b + 10:b + 13]),
+                          "temperature": rv[b + 13]},
+            "power_v": rv[t], "power_a": rv[t + 1], "system_v": rv[t + 2], "device_v": rv[t + 3],
             "error": [rv[t + 4], rv[t + 5]], "reserve": [rv[t + 6], rv[t + 7]]}
 
 

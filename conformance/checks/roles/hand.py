@@ -9,6 +9,7 @@ rt/dex3/right/state" (as CMD-007 does for commands)."""
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from typing import Any
 
 from conformance.checks.base import CheckContext, observation_check
@@ -125,8 +126,11 @@ def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
         return ObservationVerdict("skipped", "the harness sent no commands in this observation")
     motion = Motion.from_params(ctx.params)
     judged = settled = 0
+    ts = [s.t for s in states]
+    ordered = all(a <= b for a, b in zip(ts, ts[1:]))  # states in time order: each phase by bisection
     for start, end, commanded in _phases(sent, obs.window[1]):
-        inside = [s for s in states if start < s.t <= end]
+        inside = (states[bisect_right(ts, start):bisect_right(ts, end)] if ordered
+                  else [s for s in states if start < s.t <= end])
         if not inside:
             continue
         target = _clamped(obs.plan.side, commanded)
