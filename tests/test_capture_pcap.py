@@ -339,3 +339,33 @@ def test_the_pcap_reader_refuses_what_is_not_a_capture(tmp_path):
     odd.write_bytes(io.BytesIO(open(write(tmp_path / "e.pcap", [], 147), "rb").read()).getvalue())
     with pytest.raises(PcapFormatError, match="link type 147"):
         read_pcap(odd)
+
+
+# ------------------------------------------------------------------ RTPS submessages, built from the spec
+def _sub(sid: int, flags: int, body: bytes, little: bool) -> bytes:
+    return struct.pack("<BBH" if little else ">BBH", sid, flags | int(little), len(body)) + body
+
+
+def test_rtps_big_endian_info_src_inline_qos_and_gap_parse_as_the_spec_says():
+    """A message as another vendor may write it (DDS-RTPS 2.5, 9.4.5): big-endian submessages, an
+    INFO_SRC that changes the source prefix mid-message, a DATA with inline QoS (PID_STATUS_INFO:
+    disposed) and no payload, a DATA with a payload, a GAP with a bitmap."""
+    p1, p2 = bytes(range(1, 13)), bytes(range(21, 33))
+    payload = b"\x00\x01\x00\x00" + b"\xaa" * 8
+    status = struct.pack(">HH", rtps.PID_STATUS_INFO, 4) + b"\x00\x00\x00\x01" + struct.pack(">HH", rtps.PID_SENTINEL, 0)
+    data_q = struct.pack(">HH", 0, 16) + struct.pack(">II", 0x104, 0x203) + struct.pack(">iI", 0, 9) + status
+    data_d = struct.pack(">HH", 0, 16) + struct.pack(">II", 0x104, 0x203) + struct.pack(">iI", 1, 2) + payload
+    gap = struct.pack(">II", 0x104, 0x203) + struct.pack(">iIiII", 0, 10, 0, 12, 3) + struct.pack(">I", 0xA0000000)
+    info_src = b"\x00" * 4 + b"\x02\x05\x01\x10" + p2
+    msg = (b"RTPS\x02\x05\x01\x10" + p1 + _sub(rtps.DATA, 0x02, data_q, False) +
+           _sub(rtps.INFO_SRC, 0, info_src, False) + _sub(rtps.DATA, 0x04, data_d, False) + _sub(rtps.GAP, 0, gap, False))
+    prefix, events = rtps.parse_message(msg)
+    assert prefix == p1
+    disposed, sample, g = events
+    assert disposed.writer == p1.hex() + "00000203" and disposed.sn == 9 and disposed.status_info == 1
+    assert disposed.payload is None
+    assert sample.writer == p2.hex() + "00000203" and sample.sn == (1 << 32) | 2 and sample.payload == payload
+    assert g.writer == p2.hex() + "00000203" and g.sns == (10, 11, 12, 14)  # [10, 12) and bits 0, 2 of base 12
+    assert rtps.parse_message(b"RTPX" + msg[4:]) is None
+    with pytest.raises(rtps.RtpsError):
+        rtps.parse_message(msg[:-3])  # the GAP claims more bytes than the message has
