@@ -215,6 +215,7 @@ def main() -> None:
     ap.add_argument("--slice-seconds", type=float, default=60.0, help="the slice validated (60 s)")
     ap.add_argument("--baseline-seconds", type=float, default=10.0, help="the strict-decoder baseline's slice (10 s)")
     ap.add_argument("--full", action="store_true", help="also generate the full capture and validate it")
+    ap.add_argument("--generate-full", action="store_true", help="also generate the full capture (not validated)")
     ap.add_argument("--out", default="/tmp/dex3-bench-capture.pcap")
     ap.add_argument("--keep", action="store_true", help="keep the generated files")
     a = ap.parse_args()
@@ -242,12 +243,13 @@ def main() -> None:
     full_n = round(a.seconds * (a.state_hz + a.cmd_hz))
     print(f"  projected for {a.seconds:g} s ({full_n:,} samples): {full_n / per_s:,.0f} s at this rate; "
           f"peak memory so far {_rss_mb():,.0f} MB")
-    if a.full:
+    if a.full or a.generate_full:
         t = time.perf_counter()
         n_all = generate(a.out, a.seconds, a.state_hz, a.cmd_hz)
         print(f"full: {n_all:,} samples ({a.seconds:g} s, {os.path.getsize(a.out) / 1e9:.2f} GB) written in "
               f"{time.perf_counter() - t:.1f} s; load average {_load()}")
-        print(_line("validate full file", validate(a.out)) + "  (target: < 60 s)")
+        if a.full:
+            print(_line("validate full file", validate(a.out)) + "  (target: < 60 s)")
     print(f"load average after: {_load()}")
     if not a.keep:
         for p in (a.out, sl, base):
