@@ -108,6 +108,7 @@ def record(out: Path, domain: int, argv: list[str], *, iface: str = "lo") -> sub
             cap.kill()
             cap.wait(timeout=5)
     assert out.exists() and out.stat().st_size > 24, err.read_text()
+    proc.stderr += "\n" + err.read_text()  # tcpdump's counts ("packets dropped by kernel") for the messages
     return proc
 
 
@@ -123,6 +124,7 @@ def _run_case(tmp: Path, name: str) -> tuple[str, set[str], dict, Path]:
     pcap = tmp / f"{name}.pcap"
     proc = record(pcap, d, argv)
     assert report.exists(), proc.stderr[-3000:]
+    (tmp / f"{name}.log").write_text(proc.stderr)
     live = json.loads(report.read_text())
     failing = {r["id"] for r in live["results"] if r["verdict"] not in ("passed", "acceptable", "skipped")}
     return name, failing, live, pcap
@@ -150,7 +152,7 @@ def test_a_recorded_run_is_judged_offline_as_it_was_live(recorded, name):
     assert live_failing == want, f"the live run itself: {live_failing} (expected {want})"
     report = validate_traffic(read_pcap(pcap))
     offline_failing = {c.check for c in report.failures}
-    assert offline_failing == want, [c.to_json() for c in report.failures]
+    assert offline_failing == want, ([c.to_json() for c in report.failures], pcap.with_suffix(".log").read_text()[-500:])
     assert not report.problems, report.problems
     judged = {c.check for c in report.checks if c.verdict == "passed"}
     ran = {r["id"] for r in live["results"] if r["verdict"] == "passed"}
