@@ -227,6 +227,8 @@ def test_repeats_are_dropped_and_lost_packets_are_gaps_not_failures(tmp_path):
     (w,) = [x for x in lost.writers if x.guid == writer]
     assert w.sn_gaps == 3 and len(w.sn_gap_runs) == 1 and w.samples == len(data_frames) - 3
     assert _failing(lost) == {"CMD-003"} and not lost.problems
+    assert any(n.startswith(f"writer {writer}") and "3 sequence numbers missing" in n for n in lost.notes), lost.notes
+    assert lost.counts["samples_on:rt/dex3/left/cmd"] == len(data_frames) - 3
     dup = read_pcap(write(tmp_path / "twice.pcap", twice))
     assert len(dup.samples) == len(want.samples) and dup.counts["data_repeated"] > want.counts["data_repeated"]
 

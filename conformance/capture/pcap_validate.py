@@ -286,11 +286,17 @@ def validate_traffic(traffic: Traffic, *, writers: dict[str, str] | None = None,
         st = WriterStats(w, topic, ep.type_name if ep else (kind and f"(unannounced; {kind} by its samples)"),
                          _participant(w), _participant(w) in harness, type_status=f.status if f else None)
         _stats(st, got, traffic.gaps.get(w, set()))
+        if st.sn_gaps:
+            after, first, count = st.sn_gap_runs[0]
+            report.notes.append(f"writer {w} on {topic or '?'}: {st.sn_gaps} sequence numbers missing in "
+                                f"{len(st.sn_gap_runs)} gap(s), the first {count} from sn {first} after frame {after} "
+                                "(lost on the wire, or by the capture: tcpdump reports its drops)")
         report.writers.append(st)
         if kind is None:
             report.counts["samples_other_topics"] += len(got)
             continue
         report.counts[f"samples_{kind}"] += len(got)
+        report.counts[f"samples_on:{topic}"] += len(got)
         if f is not None and f.mismatch:
             report.notes.append(f"writer {w} on {topic}: {len(got)} samples not judged: its type is a mismatch "
                                 f"({f.status}); a reference reader would not have matched it")
