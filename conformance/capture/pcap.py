@@ -98,7 +98,7 @@ class _Defrag:
     def add(self, ip, frame: int) -> tuple[bytes, int] | None:  # -> (IP payload, first frame) when whole
         key = (ip.src, ip.dst, ip.id, ip.p)
         off = ip.offset * 8
-        payload = bytes(ip.data) if isinstance(ip.data, bytes) else bytes(ip.data)
+        payload = bytes(ip.data)  # the first fragment's data dpkt parsed as UDP: its bytes again
         self.parts.setdefault(key, {})[off] = payload
         self.first_frame.setdefault(key, frame)
         if not ip.mf:

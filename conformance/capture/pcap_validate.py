@@ -41,7 +41,6 @@ what is missing when neither is given.
 
 from __future__ import annotations
 
-import math
 import statistics
 from collections import Counter
 from dataclasses import dataclass, field
@@ -453,10 +452,6 @@ def _timeout_cut_short(obs: Any, params: dict[str, Any]) -> str | None:
         return None
     return (f"the capture holds {span:.2f} s of states after the last command, not the {limit + tol:g} s the "
             "timeout needs (it ends too early to tell)")
-
-
-def fmt_number(x: float) -> str:
-    return "-" if not x or math.isnan(x) else f"{x:g}"
 
 
 def render_text(report: PcapReport, max_problems: int = 50) -> str:
