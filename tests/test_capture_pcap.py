@@ -367,7 +367,60 @@ def test_rtps_big_endian_info_src_inline_qos_and_gap_parse_as_the_spec_says():
     assert disposed.writer == p1.hex() + "00000203" and disposed.sn == 9 and disposed.status_info == 1
     assert disposed.payload is None
     assert sample.writer == p2.hex() + "00000203" and sample.sn == (1 << 32) | 2 and sample.payload == payload
-    assert g.writer == p2.hex() + "00000203" and g.sns == (10, 11, 12, 14)  # [10, 12) and bits 0, 2 of base 12
+    assert g.writer == p2.hex() + "00000203" and (g.start, g.base, g.bits) == (10, 12, (12, 14))  # bits 0, 2
     assert rtps.parse_message(b"RTPX" + msg[4:]) is None
     with pytest.raises(rtps.RtpsError):
         rtps.parse_message(msg[:-3])  # the GAP claims more bytes than the message has
+
+
+def test_gaps_declared_by_a_writer_are_not_counted_missing():
+    from conformance.capture.pcap import RtpsSample
+    from conformance.capture.pcap_validate import WriterStats, _stats
+
+    got = [RtpsSample(k, float(k), "w", sn, b"") for k, sn in enumerate((1, 2, 6, 10, 2**40), 1)]
+    st = WriterStats("w", None, None, "p")
+    _stats(st, got, [rtps.Gap("w", 3, 5, (8,)), rtps.Gap("w", 4, 6, ())])  # 3..5 and 8 declared
+    # between 2 and 6: none missing; between 6 and 10: 7 and 9; then 2**40 - 11 (a damaged sn: counted, not listed)
+    assert st.sn_gap_runs == [(3, 7, 2), (4, 11, 2**40 - 11)] and st.sn_gaps == 2 + 2**40 - 11
+
+
+def test_corrupted_frames_are_problems_never_a_crash(tmp_path):
+    """Bytes flipped anywhere in the frames (a damaged file, a sniffer's bit errors): the reader and
+    the checks report what does not parse, they do not fail with an exception of their own."""
+    import random
+
+    rng = random.Random(11)
+    pkts = frames("c_hand")  # DATA_FRAG, SEDP with type information, HEARTBEATs, INFO_DST
+    for round_ in range(40):
+        bad = []
+        for ts, b in pkts:
+            b = bytearray(b)
+            for _ in range(rng.choice((0, 0, 1, 3))):
+                b[rng.randrange(14, len(b))] ^= 1 << rng.randrange(8)
+            if rng.random() < 0.05:
+                b = b[:rng.randrange(14, len(b))]
+            bad.append((ts, bytes(b)))
+        tr = read_pcap(write(tmp_path / f"bad{round_}.pcap", bad))
+        try:
+            report = validate_traffic(tr)
+        except (MissingDiscovery, NothingToJudge):
+            continue
+        json.dumps(report.to_json())  # the report itself is well formed
+
+
+def test_state_002_judges_a_phase_whose_first_state_is_malformed():
+    """Found by the corruption test above: a phase opening with a state that does not decode (kept
+    as {"malformed": ...}, as live) left STATE-002 without starting distances (IndexError)."""
+    from conformance.checks.observation import hold_command
+    from conformance.idl.jsonmap import hand_state_to_json
+    from conformance.idl.types import make_hand_state
+
+    cmd = hold_command("left", 0.5)
+    good = hand_state_to_json(make_hand_state(q=[m["q"] for m in cmd["motor_cmd"]], press_sensors=7))
+    samples = [Sample(0.0, "rt/dex3/left/cmd", cmd, "harness"),
+               Sample(0.01, "rt/dex3/left/state", {"malformed": "truncated", "cdr": ""}),
+               *(Sample(0.02 + 0.01 * k, "rt/dex3/left/state", good) for k in range(80))]
+    obs = Observation(plan_for("hand", "left"), (0.0, 0.9), samples)
+    ctx = CheckContext(profile=load_profile("dex3"), side="left", params=PARAMS)
+    assert observation_impl("STATE-002")(obs, ctx).verdict == "passed"
+    assert observation_impl("STATE-001")(obs, ctx).verdict == "failed"  # the malformed state is reported there

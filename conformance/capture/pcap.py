@@ -57,7 +57,7 @@ class Traffic:
     counts: Counter[str] = field(default_factory=Counter)
     endpoints: list[tuple[int, rtps.Endpoint]] = field(default_factory=list)  # (frame, endpoint) in order
     samples: list[RtpsSample] = field(default_factory=list)  # application samples, in capture order
-    gaps: dict[str, set[int]] = field(default_factory=dict)  # writer -> sns a GAP declared irrelevant
+    gaps: dict[str, list[rtps.Gap]] = field(default_factory=dict)  # writer -> its GAPs (irrelevant sns)
     malformed: list[tuple[int, str]] = field(default_factory=list)  # (frame, reason)
     incomplete: list[tuple[str, int, int, int]] = field(default_factory=list)  # DATA_FRAG never completed
     first_t: float | None = None
@@ -203,7 +203,7 @@ def _rtps(tr: Traffic, payload: bytes, frame: int, ts: float, seen: set[tuple[st
     tr.counts["rtps_messages"] += 1
     for ev in parsed[1]:
         if isinstance(ev, rtps.Gap):
-            tr.gaps.setdefault(ev.writer, set()).update(ev.sns)
+            tr.gaps.setdefault(ev.writer, []).append(ev)
             continue
         if isinstance(ev, rtps.Fragment):
             tr.counts["data_frag_submessages"] += 1

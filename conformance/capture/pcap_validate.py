@@ -284,7 +284,7 @@ def validate_traffic(traffic: Traffic, *, writers: dict[str, str] | None = None,
         f = findings.get(w)
         st = WriterStats(w, topic, ep.type_name if ep else (kind and f"(unannounced; {kind} by its samples)"),
                          _participant(w), _participant(w) in harness, type_status=f.status if f else None)
-        _stats(st, got, traffic.gaps.get(w, set()))
+        _stats(st, got, traffic.gaps.get(w, []))
         if st.sn_gaps:
             after, first, count = st.sn_gap_runs[0]
             report.notes.append(f"writer {w} on {topic or '?'}: {st.sn_gaps} sequence numbers missing in "
@@ -356,7 +356,38 @@ def _observation(plan_name: str, side: str, window: tuple[float, float], samples
     return Observation(plan_for(plan_name, side), window, samples, [], announced)
 
 
-def _stats(st: WriterStats, got: list[RtpsSample], gap_sns: set[int]) -> None:
+def _declared(gaps: list[Any]) -> tuple[list[tuple[int, int]], set[int]]:
+    """The sequence numbers GAPs declared irrelevant: merged [lo, hi) ranges, and single numbers."""
+    ranges = sorted((g.start, g.base) for g in gaps if g.base > g.start)
+    merged: list[tuple[int, int]] = []
+    for lo, hi in ranges:
+        if merged and lo <= merged[-1][1]:
+            merged[-1] = (merged[-1][0], max(merged[-1][1], hi))
+        else:
+            merged.append((lo, hi))
+    singles = {x for g in gaps for x in g.bits if not any(lo <= x < hi for lo, hi in merged)}
+    return merged, singles
+
+
+def _missing(a: int, b: int, merged: list[tuple[int, int]], singles: set[int]) -> tuple[int, int | None]:
+    """(how many, the first) of the sequence numbers strictly between a and b that no GAP covers."""
+    count = b - a - 1
+    count -= sum(max(0, min(hi, b) - max(lo, a + 1)) for lo, hi in merged)
+    count -= sum(1 for x in singles if a < x < b)
+    if count <= 0:
+        return 0, None
+    x = a + 1
+    while True:  # bounded: each step passes one merged range or one single
+        r = next(((lo, hi) for lo, hi in merged if lo <= x < hi), None)
+        if r is not None:
+            x = r[1]
+        elif x in singles:
+            x += 1
+        else:
+            return count, x
+
+
+def _stats(st: WriterStats, got: list[RtpsSample], gaps: list[Any]) -> None:
     st.samples = len(got)
     st.first_frame, st.last_frame = got[0].frame, got[-1].frame
     st.fragmented = sum(s.fragments > 1 for s in got)
@@ -366,13 +397,14 @@ def _stats(st: WriterStats, got: list[RtpsSample], gap_sns: set[int]) -> None:
         d = [b - a for a, b in zip(ts, ts[1:])]
         st.jitter_ms = round(statistics.pstdev(d) * 1e3, 3)
         st.max_gap_ms = round(max(d) * 1e3, 3)
+    merged, singles = _declared(gaps)
     order = sorted((s.sn, s.frame) for s in got)
     for (a, fa), (b, _) in zip(order, order[1:]):
         if b - a > 1:
-            missing = [x for x in range(a + 1, b) if x not in gap_sns] if b - a < 10000 else list(range(a + 1, b))
-            if missing:
-                st.sn_gaps += len(missing)
-                st.sn_gap_runs.append((fa, missing[0], len(missing)))
+            count, first = _missing(a, b, merged, singles)
+            if count:
+                st.sn_gaps += count
+                st.sn_gap_runs.append((fa, first, count))
 
 
 def _judge(report: PcapReport, ids: tuple[str, ...], obs: Any, side: str, params: dict[str, Any],

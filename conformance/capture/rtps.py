@@ -93,11 +93,14 @@ class Fragment:
 
 @dataclass(frozen=True, slots=True)
 class Gap:
-    """A GAP: the writer's sequence numbers [start, list_base) and those set in the bitmap are
-    irrelevant to the reader (never sent, or replaced): not lost samples."""
+    """A GAP: the writer's sequence numbers [start, base) and ``bits`` (those set in its bitmap)
+    are irrelevant to the reader (never sent, or replaced): not lost samples. Kept as a range, never
+    expanded (a damaged GAP may claim billions)."""
 
     writer: str
-    sns: tuple[int, ...]
+    start: int
+    base: int
+    bits: tuple[int, ...] = ()
 
 
 Event = Data | Fragment | Gap
@@ -211,11 +214,8 @@ def _gap(b: bytes, s: int, end: int, e: str, src: bytes) -> Gap:
     if end - s < 28 + 4 * words:
         raise RtpsError("GAP bitmap runs past the submessage")
     bitmap = struct.unpack_from(e + f"{words}I", b, s + 28)
-    sns = list(range(start, base))
-    for i in range(nbits):
-        if bitmap[i // 32] >> (31 - i % 32) & 1:
-            sns.append(base + i)
-    return Gap(guid_hex(src, wid), tuple(sns))
+    bits = tuple(base + i for i in range(nbits) if bitmap[i // 32] >> (31 - i % 32) & 1)
+    return Gap(guid_hex(src, wid), start, base, bits)
 
 
 class Reassembler:

@@ -134,7 +134,13 @@ def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
         if not inside:
             continue
         target = _clamped(obs.plan.side, commanded)
-        d0 = [abs(q - target[i]) for i, q in enumerate(_q(inside[0])[:len(target)])]
+        # each joint's distance at the first state that reports it (a malformed or shorter first
+        # state, STATE-001's to report, must not leave later joints without a starting distance)
+        d0: list[float] = []
+        for first in inside:
+            d0 += [abs(q - target[i]) for i, q in enumerate(_q(first)[:len(target)]) if i >= len(d0)]
+            if len(d0) >= len(target):
+                break
         judged += 1
         settled += end - start >= motion.settle_s
         for k, s in enumerate(inside):
