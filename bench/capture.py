@@ -179,6 +179,47 @@ def decode_rates(path: str, budget_s: float) -> None:
             print(f"  decode {kind:<10} {label:<28} {done / el:>12,.0f} samples/s")
 
 
+def hand_burst(n: int = 20_000) -> None:
+    """The issue's figure: the hand role judging a burst of ``n`` states (one hand, 500 Hz, holding
+    a commanded position): decoding them for the checks (fast and strict) and the STATE- checks."""
+    from conformance.capture import fastdecode
+    from conformance.checks.base import CheckContext, observation_impl
+    from conformance.checks.catalogue import PARAMS
+    from conformance.checks.observation import Observation, Sample, hold_command, plan_for
+    from conformance.codec.scaling import load_profile
+
+    cmd = hold_command("left", 0.5)
+    buf = bytearray(cdr.encode_hand_state(make_hand_state(q=[m["q"] for m in cmd["motor_cmd"]], press_sensors=7)))
+    first = 8 + 56 * HAND.motors + 4
+    for j in range(7):
+        for k in range(12):
+            struct.pack_into("<f", buf, first + 104 * j + 4 * k, 100000.0 + 100 * j + k)
+    payloads = []
+    for i in range(n):  # distinct states: a little sensor noise on q
+        struct.pack_into("<f", buf, 8 + 4, cmd["motor_cmd"][0]["q"] + 1e-4 * math.sin(i))
+        payloads.append(bytes(buf))
+    for label, fn in (("fast", lambda p: fastdecode.to_json("HandState_", p)),
+                      ("strict", lambda p: fastdecode.strict_json("HandState_", p))):
+        for paused in (False, True):
+            t = time.perf_counter()
+            if paused:
+                with fastdecode.gc_paused():
+                    msgs = [fn(p) for p in payloads]
+            else:
+                msgs = [fn(p) for p in payloads]
+            print(f"  hand burst: decode {n:,} HandState_ ({label:<6}, collector {'paused' if paused else 'on':<6}) "
+                  f"{time.perf_counter() - t:7.2f} s")
+    samples = [Sample(0.0, "rt/dex3/left/cmd", cmd, "harness")]
+    samples += [Sample(0.001 + i / 500, "rt/dex3/left/state", m) for i, m in enumerate(msgs)]
+    obs = Observation(plan_for("hand", "left"), (0.0, n / 500 + 0.01), samples)
+    ctx = CheckContext(profile=load_profile("dex3"), side="left", params=PARAMS)
+    t = time.perf_counter()
+    verdicts = {c: observation_impl(c)(obs, ctx).verdict for c in ("STATE-001", "STATE-002", "STATE-003",
+                                                                   "STATE-004", "STATE-006", "STATE-007")}
+    print(f"  hand burst: STATE-001..004, 006, 007 over {n:,} states   {time.perf_counter() - t:7.2f} s  "
+          f"{sorted(set(verdicts.values()))}")
+
+
 def validate(path: str) -> tuple[float, float, int, bool, str]:
     """(seconds reading, seconds judging, samples, ok, first failing check) of one file."""
     from conformance.capture.pcap import read_pcap
@@ -222,6 +263,7 @@ def main() -> None:
     from conformance.capture import fastdecode
 
     print(f"load average before: {_load()} (2 cores shared; run under nice)")
+    hand_burst()
     base = a.out.replace(".pcap", "-baseline.pcap")
     sl = a.out.replace(".pcap", "-slice.pcap")
     n_base = generate(base, a.baseline_seconds, a.state_hz, a.cmd_hz)

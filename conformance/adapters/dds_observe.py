@@ -37,14 +37,15 @@ def to_samples(recorded: list[DdsSample]) -> list[Any]:
 
     out = []
     seen: dict[tuple[str, bytes], dict[str, Any]] = {}  # a hand at rest repeats its state bytes
-    for s in recorded:
-        if s.layout != "current":
-            continue
-        msg = seen.get((s.kind, s.cdr))
-        if msg is None:
-            # the proven-equal fast path of capture.fastdecode (strict decoder for any other layout)
-            msg = seen[(s.kind, s.cdr)] = fastdecode.to_json(s.kind, s.cdr)
-        out.append(Sample(s.t_ns / 1e9, s.topic, msg, "iut" if s.direction == "rx" else "harness"))
+    with fastdecode.gc_paused():  # thousands of acyclic messages kept: no collector walks over them
+        for s in recorded:
+            if s.layout != "current":
+                continue
+            msg = seen.get((s.kind, s.cdr))
+            if msg is None:
+                # the proven-equal fast path of capture.fastdecode (strict decoder for any other layout)
+                msg = seen[(s.kind, s.cdr)] = fastdecode.to_json(s.kind, s.cdr)
+            out.append(Sample(s.t_ns / 1e9, s.topic, msg, "iut" if s.direction == "rx" else "harness"))
     return out
 
 

@@ -19,8 +19,11 @@ messages as read-only.
 
 from __future__ import annotations
 
+import gc
 import math
 import struct
+from collections.abc import Iterator
+from contextlib import contextmanager
 from functools import lru_cache
 from typing import Any
 
@@ -194,6 +197,20 @@ def to_json(kind: str, data: bytes | None) -> dict[str, Any]:
         return strict_json(kind, data)
     except CdrError as exc:
         return {"malformed": str(exc), "cdr": data.hex()}
+
+
+@contextmanager
+def gc_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off for a while (restored after): decoding keeps hundreds
+    of thousands of acyclic dicts and lists alive, and every collection would walk them all again
+    (4x the decoding time for a burst of 20 000 states, bench/capture.py)."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def to_json_cached(kind: str, data: bytes | None, cache: dict[tuple[str, bytes], dict[str, Any]]) -> dict[str, Any]:

@@ -128,6 +128,13 @@ def _open(fh: BinaryIO):
 
 def read_pcap(path: str | Path) -> Traffic:
     """The RTPS traffic of one pcap/pcapng file (PcapFormatError: not such a file; OSError)."""
+    from conformance.capture.fastdecode import gc_paused
+
+    with gc_paused():  # one object per sample, all kept: see gc_paused
+        return _read(path)
+
+
+def _read(path: str | Path) -> Traffic:
     import dpkt
 
     tr = Traffic(path=str(path))

@@ -53,16 +53,19 @@ def main(args: Any) -> int:
     if bad:
         print(f"capture: {', '.join(bad)}: not a Dex3 command or state topic", file=sys.stderr)
         return EXIT_USAGE
-    try:
-        traffic = read_pcap(args.file)
-    except (OSError, PcapFormatError) as exc:
-        print(f"capture: {args.file}: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    try:
-        report = validate_traffic(traffic, writers=writers, topics=topics)
-    except (MissingDiscovery, NothingToJudge) as exc:
-        print(f"capture: {args.file}: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+    from conformance.capture.fastdecode import gc_paused
+
+    with gc_paused():  # millions of acyclic objects: see gc_paused
+        try:
+            traffic = read_pcap(args.file)
+        except (OSError, PcapFormatError) as exc:
+            print(f"capture: {args.file}: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        try:
+            report = validate_traffic(traffic, writers=writers, topics=topics)
+        except (MissingDiscovery, NothingToJudge) as exc:
+            print(f"capture: {args.file}: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     if getattr(args, "json", False):
         print(json.dumps(report.to_json(), indent=2))
     else:

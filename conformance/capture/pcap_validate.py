@@ -221,6 +221,13 @@ def assign_unannounced(traffic: Traffic, writers: dict[str, str], topics: tuple[
 def validate_traffic(traffic: Traffic, *, writers: dict[str, str] | None = None,
                      topics: tuple[str, ...] = ()) -> PcapReport:
     """Every check of the module doc over ``traffic`` (MissingDiscovery, see there)."""
+    from conformance.capture.fastdecode import gc_paused
+
+    with gc_paused():
+        return _validate(traffic, writers, topics)
+
+
+def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[str, ...]) -> PcapReport:
     from conformance.capture.fastdecode import to_json_cached
     from conformance.checks.catalogue import PARAMS
     from conformance.checks.observation import AnnouncedType, Sample
