@@ -279,7 +279,8 @@ RULES: dict[str, tuple[Callable[[Source], Iterator[int]], tuple[str, ...]]] = {
     )),
     "status-literal": (status_literals, ("conformance/codec/mode.py",)),
     "motor-count": (motor_counts, ("conformance/hand/model.py",)),
-    "f32": (f32_casts, ("conformance/codec/f32.py", "conformance/idl/cdr.py")),
+    "f32": (f32_casts, ("conformance/codec/f32.py", "conformance/idl/cdr.py",
+                        "conformance/idl/fastdecode.py")),  # the CDR codecs: float fields in their layouts
     "acceptance": (acceptance, ("conformance/hand/command.py",)),
     "params-reader": (params_readers, ("conformance/data/checks_toml.py",)),
     "capture-format": (capture_format, ("conformance/adapters/capture.py",)),

@@ -62,21 +62,19 @@ class ObservedIut(Protocol):
 def to_samples(recorded: list[DdsSample]) -> list[Any]:
     """``DdsSample`` records -> the checks' ``Sample`` objects (see the module doc)."""
     from conformance.checks.observation import Sample
-    from conformance.idl.cdr import CdrError
+    from conformance.idl import fastdecode
 
     out = []
     seen: dict[tuple[str, bytes], dict[str, Any]] = {}  # a hand at rest repeats its state bytes
-    for s in recorded:
-        if s.layout != "current":
-            continue
-        msg = seen.get((s.kind, s.cdr))
-        if msg is None:
-            try:
-                msg = s.to_json()
-            except CdrError as exc:
-                msg = {"malformed": str(exc), "cdr": s.cdr.hex()}
-            seen[(s.kind, s.cdr)] = msg
-        out.append(Sample(s.t_ns / 1e9, s.topic, msg, "iut" if s.direction == "rx" else "harness"))
+    with fastdecode.gc_paused():  # thousands of acyclic messages kept: no collector walks over them
+        for s in recorded:
+            if s.layout != "current":
+                continue
+            msg = seen.get((s.kind, s.cdr))
+            if msg is None:
+                # the proven-equal fast path of capture.fastdecode (strict decoder for any other layout)
+                msg = seen[(s.kind, s.cdr)] = fastdecode.to_json(s.kind, s.cdr)
+            out.append(Sample(s.t_ns / 1e9, s.topic, msg, "iut" if s.direction == "rx" else "harness"))
     return out
 
 

@@ -9,6 +9,7 @@ rt/dex3/right/state" (as CMD-007 does for commands)."""
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from typing import Any
 
 from conformance.checks.base import CheckContext, observation_check
@@ -125,12 +126,21 @@ def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
         return ObservationVerdict("skipped", "the harness sent no commands in this observation")
     motion = Motion.from_params(ctx.params)
     judged = settled = 0
+    ts = [s.t for s in states]
+    ordered = all(a <= b for a, b in zip(ts, ts[1:]))  # states in time order: each phase by bisection
     for start, end, commanded in _phases(sent, obs.window[1]):
-        inside = [s for s in states if start < s.t <= end]
+        inside = (states[bisect_right(ts, start):bisect_right(ts, end)] if ordered
+                  else [s for s in states if start < s.t <= end])
         if not inside:
             continue
         target = _clamped(obs.plan.side, commanded)
-        d0 = [abs(q - target[i]) for i, q in enumerate(_q(inside[0])[:len(target)])]
+        # each joint's distance at the first state that reports it (a malformed or shorter first
+        # state, STATE-001's to report, must not leave later joints without a starting distance)
+        d0: list[float] = []
+        for first in inside:
+            d0 += [abs(q - target[i]) for i, q in enumerate(_q(first)[:len(target)]) if i >= len(d0)]
+            if len(d0) >= len(target):
+                break
         judged += 1
         settled += end - start >= motion.settle_s
         for k, s in enumerate(inside):
