@@ -56,7 +56,8 @@ def worker(findings, *args):
 
 
 def test_a_finding_made_by_one_worker_is_replayed_by_the_other(redis_url, tmp_path):
-    a = worker(tmp_path / "a", "--db", redis_url + "/0", "--cases", "4000")
+    # 16 000 random cases: in 4 000 the empty frame was once never drawn (a full run, two xdist workers)
+    a = worker(tmp_path / "a", "--db", redis_url + "/0", "--cases", "16000")
     assert a["findings"], "worker A found nothing to share"
     # Worker B generates nothing (--replay-db): whatever it finds came out of Redis.
     b = worker(tmp_path / "b", "--db", redis_url + "/0", "--replay-db")
