@@ -4,7 +4,9 @@
 
 Prints frames/s for encode, decode and the stream reader, and CRC throughput in MB/s. The
 baseline does the same struct work with zlib's CRC-32 (a C routine), so the ratio shows what the
-reference codec's declarations, validation and Unitree word order cost.
+reference codec's declarations, validation and Unitree word order cost. A second table times the
+stream reader against its version before issue 11's fast path (tests/_reader_before.py, kept as
+the tests' oracle) in the same run, at 256-byte and 4 KiB chunks, with and without noise.
 """
 
 from __future__ import annotations
@@ -96,6 +98,28 @@ def main() -> None:
         if "MB/s" in name:
             a, b = a / 1e6, b / 1e6
         print(f"{name:28} {a:14,.0f} {b:14,.0f} {a / b:7.2f}")
+
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from tests._reader_before import FrameReader as ReaderBefore
+
+    clean = b"".join(blobs)
+
+    def chunked(cls: type, data: bytes, size: int) -> Callable[[], int]:
+        def run() -> int:
+            r = cls()
+            for k in range(0, len(data), size):
+                r.feed(data[k:k + size])
+            r.close()
+            return r.frames
+        return run
+
+    print(f"\n{'stream reader (frames/s)':38} {'now':>12} {'before':>12} {'ratio':>7}")
+    for label, data in (("noise every 10th frame", stream), ("no noise", clean)):
+        for size in (256, 4096):
+            a, b = rate(chunked(FrameReader, data, size), s), rate(chunked(ReaderBefore, data, size), s)
+            print(f"{label + f', {size}-byte chunks':38} {a:12,.0f} {b:12,.0f} {a / b:7.2f}")
 
 
 if __name__ == "__main__":

@@ -116,9 +116,19 @@ def decode_frame(data: bytes | bytearray | memoryview, *, reserved: str = "accep
     return frame_from_fields(head, mode, res, tor, spd, pos, kp, kd)
 
 
-_new = object.__new__
-_set = object.__setattr__
 _MODES = tuple(RisMode.from_byte(b) for b in range(256))  # immutable, so shared
+
+
+class _FrameSlots:
+    """MotorCmdFrame's slot layout without the frozen dataclass's ``__setattr__``: an instance is
+    filled by plain attribute stores, then becomes a MotorCmdFrame by ``__class__`` assignment
+    (CPython allows it between classes of the same slot layout). That is several times cheaper
+    than the constructor's ``object.__setattr__`` per field; the values are the same."""
+
+    __slots__ = MotorCmdFrame.__slots__  # type: ignore[attr-defined]
+
+
+_new = object.__new__
 
 
 def frame_from_fields(head: bytes, mode: int, res: int, tor: int, spd: int, pos: int, kp: int, kd: int,
@@ -128,8 +138,13 @@ def frame_from_fields(head: bytes, mode: int, res: int, tor: int, spd: int, pos:
     Every value came out of the frame's struct, so each is in range by construction; skipping
     the validating constructor makes the decode hot path several times faster.
     """
-    f = _new(MotorCmdFrame)
-    for name, value in (("mode", _MODES[mode]), ("tor_des", tor), ("spd_des", spd), ("pos_des", pos),
-                        ("k_pos", kp), ("k_spd", kd), ("res", res)):
-        _set(f, name, value)
-    return f
+    f = _new(_FrameSlots)
+    f.mode = _MODES[mode]
+    f.tor_des = tor
+    f.spd_des = spd
+    f.pos_des = pos
+    f.k_pos = kp
+    f.k_spd = kd
+    f.res = res
+    f.__class__ = MotorCmdFrame  # type: ignore[assignment]
+    return f  # type: ignore[return-value]

@@ -18,15 +18,15 @@ different reason, or :meth:`close`).
 
 from __future__ import annotations
 
+import array
+import zlib
 from dataclasses import dataclass
 
-from conformance.codec.crc import crc32_bytes
-from conformance.codec.frame import MotorCmdFrame, frame_from_fields
-from conformance.codec.layout import CRC_SPAN, FRAME_LENGTH, HEADER, STRUCT
+from conformance.codec.frame import _MODES, MotorCmdFrame, _FrameSlots
+from conformance.codec.layout import FRAME_LENGTH, HEADER, STRUCT
 
 _N = FRAME_LENGTH
-_CRC_END = CRC_SPAN[1]
-_unpack = STRUCT.unpack
+_unpack_from = STRUCT.unpack_from
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,6 +46,51 @@ class Discarded:
 Event = FrameEvent | Discarded
 
 
+
+class _EventSlots:
+    """FrameEvent's slot layout: the hot path fills one and assigns ``__class__`` (see
+    ``conformance.codec.frame._FrameSlots``), the frozen constructor's per-field setattr costing
+    more than the CRC check."""
+
+    __slots__ = FrameEvent.__slots__  # type: ignore[attr-defined]
+
+
+class _DiscardedSlots:
+    __slots__ = Discarded.__slots__  # type: ignore[attr-defined]
+
+
+_new = object.__new__
+
+# The CRC check without a per-frame byte swap. Unitree's CRC is CRC-32/MPEG-2 over the frame's
+# little-endian words read most significant byte first; bit-reversing every byte turns that
+# non-reflected CRC into the reflected one zlib computes (same polynomial and init). So, for a
+# copy of the buffer with every byte bit-reversed and every 4-byte word reversed (one copy per
+# word alignment, made once per feed() when a candidate needs it), a candidate's 16 bytes and its
+# CRC word, read there as 20 bytes, give zlib's CRC-32 residue for "CRC word = ~CRC": constant
+# (_RESIDUE) exactly when the CRC matches. tests/test_reader.py proves it equal to crc32_bytes.
+_BITREV = bytes(int(f"{b:08b}"[::-1], 2) for b in range(256))
+_crc32 = zlib.crc32
+
+
+def _crc_view(data: bytes, align: int) -> bytes:
+    """``data[align:]`` (whole words) bit-reversed per byte, bytes reversed per 4-byte word."""
+    end = align + (len(data) - align) // 4 * 4
+    words = array.array("I", data[align:end].translate(_BITREV))
+    words.byteswap()  # reverses the bytes of every 4-byte item, whatever the host's byte order
+    return words.tobytes()
+
+
+def _crc_residue() -> int:
+    from conformance.codec.frame import frame_crc
+
+    body = HEADER + bytes(_N - len(HEADER) - 4)
+    return _crc32(_crc_view(body + frame_crc(body).to_bytes(4, "little"), 0))
+
+
+_RESIDUE = _crc_residue()
+assert array.array("I").itemsize == 4, "the CRC view needs 4-byte array words"
+
+
 class FrameReader:
     def __init__(self) -> None:
         self._buf = bytearray()
@@ -55,11 +100,11 @@ class FrameReader:
         self.frames = 0
         self.discarded_bytes = 0
 
-    def _discard(self, out: list[Event], start: int, end: int, reason: str) -> None:
+    def _discard(self, out: list[Event], start: int, end: int, reason: str, buf: bytes | bytearray | None = None) -> None:
         if end <= start:
             return
         offset = self._base + start
-        data = self._buf[start:end]
+        data = (self._buf if buf is None else buf)[start:end]
         self.discarded_bytes += end - start
         p = self._pending
         if p is not None and p[2] == reason and p[0] + len(p[1]) == offset:
@@ -70,8 +115,11 @@ class FrameReader:
 
     def _flush(self, out: list[Event]) -> None:
         if self._pending is not None:
-            offset, data, reason = self._pending
-            out.append(Discarded(offset, bytes(data), reason))
+            run = _new(_DiscardedSlots)
+            run.offset, data, run.reason = self._pending
+            run.data = bytes(data)
+            run.__class__ = Discarded  # type: ignore[assignment]
+            out.append(run)  # type: ignore[arg-type]
             self._pending = None
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Event]:
@@ -80,34 +128,60 @@ class FrameReader:
             raise RuntimeError("feed() after close()")
         buf = self._buf
         buf += data
+        snap = bytes(buf)  # slices of bytes are bytes: raw frames without a second copy
         out: list[Event] = []
-        pos, n = 0, len(buf)
+        append = out.append
+        views: list[bytes | None] = [None, None, None, None]  # _crc_view per alignment, made when needed
+        find, base, crc32, residue, unpack_from, discard = snap.find, self._base, _crc32, _RESIDUE, _unpack_from, self._discard
+        frames, modes = 0, _MODES
+        pos, n = 0, len(snap)
         while True:
-            idx = buf.find(HEADER, pos)
+            idx = find(HEADER, pos)
             if idx < 0:
                 # Keep a trailing FE: it may be the first half of a header.
-                keep = 1 if n > pos and buf[-1] == HEADER[0] else 0
-                self._discard(out, pos, n - keep, "noise")
+                keep = 1 if n > pos and snap[-1] == HEADER[0] else 0
+                discard(out, pos, n - keep, "noise", snap)
                 pos = n - keep
                 break
-            self._discard(out, pos, idx, "noise")
+            if idx > pos:
+                discard(out, pos, idx, "noise", snap)
             pos = idx
             if n - idx < _N:
                 break
-            candidate = bytes(buf[idx: idx + _N])
-            fields = _unpack(candidate)
-            if crc32_bytes(candidate[:_CRC_END]) == fields[-1]:
-                self._flush(out)
-                out.append(FrameEvent(self._base + idx, candidate, frame_from_fields(*fields)))
-                self.frames += 1
+            a = idx & 3
+            view = views[a]
+            if view is None:
+                view = views[a] = _crc_view(snap, a)
+            j = idx - a
+            if crc32(view[j: j + _N]) == residue:
+                if self._pending is not None:
+                    self._flush(out)
                 pos = idx + _N
+                event = _new(_EventSlots)
+                event.offset = base + idx
+                event.raw = snap[idx:pos]
+                _, mode, res, tor, spd, p, kp, kd, _ = unpack_from(snap, idx)
+                frame = _new(_FrameSlots)  # frame_from_fields, inlined
+                frame.mode = modes[mode]
+                frame.tor_des = tor
+                frame.spd_des = spd
+                frame.pos_des = p
+                frame.k_pos = kp
+                frame.k_spd = kd
+                frame.res = res
+                frame.__class__ = MotorCmdFrame  # type: ignore[assignment]
+                event.frame = frame
+                event.__class__ = FrameEvent  # type: ignore[assignment]
+                append(event)
+                frames += 1
             else:
-                nxt = buf.find(HEADER, idx + 1, idx + _N + 1)
-                if nxt < 0 and n - idx == _N and buf[-1] == HEADER[0]:
+                nxt = find(HEADER, idx + 1, idx + _N + 1)
+                if nxt < 0 and n - idx == _N and snap[-1] == HEADER[0]:
                     break  # the last byte may start a header: wait for the next one
                 end = nxt if nxt >= 0 else idx + _N
-                self._discard(out, idx, end, "crc")
+                discard(out, idx, end, "crc", snap)
                 pos = end
+        self.frames += frames
         del buf[:pos]
         self._base += pos
         return out
