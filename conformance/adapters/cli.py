@@ -19,6 +19,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("file")
     v.add_argument("--json", action="store_true", help="print the report as JSON")
     v.add_argument("--max-problems", type=int, default=50, help="problems to print (default 50)")
+    v.add_argument("--serial", action="store_true", help="FILE is a raw RS485 dump (or a pcap/pcapng with a "
+                   "DLT_USER link type): frames, discarded runs, statuses, gaps and rates per motor")
+    v.add_argument("--serial-format", choices=("auto", "raw", "pcap"), default="auto",
+                   help="with --serial: how to read FILE (auto: pcap/pcapng by its magic number, else raw)")
+    v.add_argument("--engine", choices=("batch", "reader"), default="batch",
+                   help="with --serial: the batch validator (default) or the stream reader itself")
     v.set_defaults(func=_validate)
 
     r = verbs.add_parser("replay", help="send a capture's tx traffic to an IUT and compare the replies")
@@ -41,6 +47,10 @@ def _load(path: str):  # -> (header, records, malformed) or None after printing 
 def _validate(args: argparse.Namespace) -> int:
     from conformance.capture import validate_capture
 
+    if args.serial:
+        from conformance.capture.serial_cli import validate_serial
+        return validate_serial(args.file, as_json=args.json, max_problems=args.max_problems,
+                               fmt=args.serial_format, engine=args.engine)
     loaded = _load(args.file)
     if loaded is None:
         return EXIT_USAGE

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import struct
 import zlib
+from collections.abc import Callable
 from typing import Any
 
 from conformance.checks import strategies
@@ -22,6 +23,41 @@ def _frame(fields: dict[str, int]) -> MotorCmdFrame:
     return MotorCmdFrame.from_dict(fields)
 
 
+def _swap32(value: int) -> int:
+    return int.from_bytes(value.to_bytes(4, "big"), "little")
+
+
+def _words_reversed(body: bytes) -> bytes:
+    return b"".join(body[k:k + 4][::-1] for k in range(0, len(body), 4))
+
+
+# The wrong CRC words a frame's encoder is known to write, as functions of the frame's 16 bytes
+# before the CRC word: (name, what it means, function). frame_diagnosis names the first that
+# matches; conformance.capture.crc_variants runs all of them over a dump's failing frames. Each is
+# affine over GF(2) in the 16 bytes (a CRC, a byte permutation of one, or one XOR a constant), so
+# the dump analysis can evaluate it by tables (conformance.codec.batch.AffineCrc).
+FRAME_CRC_VARIANTS: tuple[tuple[str, str, Callable[[bytes], int]], ...] = (
+    ("zlib", "CRC is zlib's CRC-32, not Unitree's crc32_core", zlib.crc32),
+    ("init0", "CRC register initialised to 0", lambda body: _init0(_words_reversed(body))),
+    ("skip-first-word", "CRC skips the first word (header, mode, res): the seed says the header participates",
+     lambda body: crc32_bytes(body[4:16])),
+    ("12-bytes", "CRC covers 12 bytes, not the 16 before the CRC word", lambda body: crc32_bytes(body[:12])),
+    ("words-big-endian", "CRC reads the words big-endian", lambda body: crc32_bytes(body, word_order="big")),
+    ("stored-big-endian", "CRC word stored big-endian", lambda body: _swap32(crc32_bytes(body))),
+    # A frame written big-endian throughout: with fields that read the same in either byte
+    # order (a shrunk case: all zero) only the CRC shows it, but the bug is the byte order.
+    ("big-endian-throughout", "byte order: the frame is written big-endian throughout (the CRC over big-endian "
+     "words, stored big-endian); this case's fields read the same either way, so only the CRC shows it",
+     lambda body: _swap32(crc32_bytes(body, word_order="big"))),
+    ("final-xor", "CRC with a final XOR 0xFFFFFFFF that crc32_core does not do",
+     lambda body: crc32_bytes(body) ^ 0xFFFFFFFF),
+    ("reflected", "a reflected CRC-32 (zlib's register, bits reversed) without zlib's final XOR",
+     lambda body: zlib.crc32(body) ^ 0xFFFFFFFF),
+    ("zlib-words", "zlib's CRC-32 over the words byte-reversed (crc32_core's word order, zlib's CRC)",
+     lambda body: zlib.crc32(_words_reversed(body))),
+)
+
+
 def frame_diagnosis(fields: dict[str, int], got: bytes) -> str | None:
     """Name the encoder bug that produces ``got`` for these fields, if it is a known one."""
     try:
@@ -37,20 +73,8 @@ def frame_diagnosis(fields: dict[str, int], got: bytes) -> str | None:
         return mode_diagnosis(fields, got[2]) or f"mode byte 0x{got[2]:02x}, expected 0x{body[2]:02x}"
     if got[:16] == body:
         crc = int.from_bytes(got[16:], "little")
-        known = [
-            (zlib.crc32(body), "CRC is zlib's CRC-32, not Unitree's crc32_core"),
-            (_init0(b"".join(body[k:k + 4][::-1] for k in range(0, 16, 4))), "CRC register initialised to 0"),
-            (crc32_bytes(body[4:16]), "CRC skips the first word (header, mode, res): the seed says the header participates"),
-            (crc32_bytes(body[:12]), "CRC covers 12 bytes, not the 16 before the CRC word"),
-            (crc32_bytes(body, word_order="big"), "CRC reads the words big-endian"),
-            (int.from_bytes(crc32_bytes(body).to_bytes(4, "big"), "little"), "CRC word stored big-endian"),
-            # A frame written big-endian throughout: with fields that read the same in either byte
-            # order (a shrunk case: all zero) only the CRC shows it, but the bug is the byte order.
-            (int.from_bytes(crc32_bytes(body, word_order="big").to_bytes(4, "big"), "little"),
-             "byte order: the frame is written big-endian throughout (the CRC over big-endian words, stored "
-             "big-endian); this case's fields read the same either way, so only the CRC shows it"),
-        ]
-        return next((why for value, why in known if value == crc), "CRC differs from crc32_core over bytes 0..15")
+        return next((why for _, why, fn in FRAME_CRC_VARIANTS if fn(body) == crc),
+                    "CRC differs from crc32_core over bytes 0..15")
     big = _BIG.pack(b"\xfe\xee", f.mode.byte, 0, f.tor_des, f.spd_des, f.pos_des, f.k_pos, f.k_spd, 0)
     if got[4:16] == big[4:16] != good[4:16]:
         return "multi-byte fields are big-endian (the frame is little endian)"
