@@ -27,11 +27,29 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="with --serial: the batch validator (default) or the stream reader itself")
     v.set_defaults(func=_validate)
 
+    e = verbs.add_parser("export-pcapng", help="write a serial dump or capture as pcapng (DLT_USER) for Wireshark")
+    e.add_argument("file")
+    e.add_argument("-o", "--output", required=True)
+    e.add_argument("--linktype", type=int, default=147, help="DLT_USER0..15 = 147..162 (default 147)")
+    e.add_argument("--serial-format", choices=("auto", "raw", "pcap"), default="auto")
+    e.add_argument("--direction", choices=("rx", "tx"), default="rx", help="a JSON-lines capture's direction")
+    e.add_argument("--channel", help="a JSON-lines capture's serial channel, if it has several")
+    e.set_defaults(func=lambda a: _serial_cli().export_pcapng(a.file, a.output, linktype=a.linktype, fmt=a.serial_format,
+                                                              direction=a.direction, channel=a.channel))
+    d = verbs.add_parser("dissector", help="the Wireshark Lua dissector for the motor frame (generated)")
+    d.add_argument("-o", "--output", help="write it here (default: print it)")
+    d.set_defaults(func=lambda a: _serial_cli().dissector(a.output))
+
     r = verbs.add_parser("replay", help="send a capture's tx traffic to an IUT and compare the replies")
     r.add_argument("file")
     add_iut_arguments(r, default=None)
     r.add_argument("--max-diffs", type=int, default=20, help="differences to print (default 20)")
     r.set_defaults(func=_replay)
+
+
+def _serial_cli():  # the serial-dump verbs live in the library (conformance.capture.serial_cli)
+    from conformance.capture import serial_cli
+    return serial_cli
 
 
 def _load(path: str):  # -> (header, records, malformed) or None after printing why

@@ -25,3 +25,35 @@ def validate_serial(path: str, *, as_json: bool = False, max_problems: int = 50,
         print(f"capture {path}:")
         print("\n".join(report.lines(max_problems)))
     return EXIT_OK if report.ok else EXIT_PROBLEMS
+
+
+def export_pcapng(path: str, output: str, *, linktype: int = 147, fmt: str = "auto", direction: str = "rx",
+                  channel: str | None = None) -> int:
+    from conformance.capture.pcapng_export import export_pcapng as export
+    from conformance.capture.serial_dump import SerialDumpError
+
+    try:
+        n = export(path, output, linktype=linktype, fmt=fmt, direction=direction, channel=channel)
+    except (SerialDumpError, OSError) as exc:
+        print(f"capture export-pcapng: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    print(f"{output}: {n} packets, link type {linktype} (DLT_USER{linktype - 147}); open it with the dissector "
+          f"from 'dex3-conformance capture dissector' (docs/capture.md)")
+    return EXIT_OK
+
+
+def dissector(output: str | None) -> int:
+    from conformance.capture.wireshark import generate
+
+    text = generate()
+    if output is None:
+        sys.stdout.write(text)
+        return EXIT_OK
+    try:
+        with open(output, "w", encoding="utf-8") as fh:
+            fh.write(text)
+    except OSError as exc:
+        print(f"capture dissector: {output}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
+    print(f"{output}: Wireshark Lua dissector for the motor frame (protocol 'dex3')")
+    return EXIT_OK

@@ -374,6 +374,10 @@ def _frame_checks(rep: SerialDumpReport, data: Any, res: BatchResult, packet: An
         idx = np.searchsorted(packet_offsets, offs + FRAME_LENGTH - 1, side="right") - 1
         t = packet_times_ns[idx]
         duration = float(t[-1] - t[0]) / 1e9
+        if duration <= 0:
+            rep.notes.append(Finding("times", "every frame has the same capture time (a dump exported without "
+                                              "times?): rates are not judged"))
+            return
         first_motor_frames = rep.motors[order[0]]["frames"] if order else res.frames
         rep.rates = {"duration_s": duration,
                      "frames_per_s": (len(t) - 1) / duration if duration > 0 else 0.0,
