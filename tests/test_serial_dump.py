@@ -179,3 +179,17 @@ def test_validate_serial_file_reads_a_raw_file(tmp_path):
     p = tmp_path / "d.bin"
     p.write_bytes(b"".join(rounds(2)))
     assert validate_serial_file(p).ok
+
+
+def test_the_example_dumps_are_what_their_script_writes(tmp_path):
+    """examples/serial/*.bin (docs/capture.md's worked example) are regenerable, byte for byte."""
+    import runpy
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parents[1] / "examples" / "serial"
+    script = runpy.run_path(str(here / "make_dumps.py"))
+    assert (here / "bus.bin").read_bytes() == script["bus"]()
+    assert (here / "zlib_bridge.bin").read_bytes() == script["zlib_bridge"]()
+    rep = validate_serial_file(here / "bus.bin")
+    assert [(p.kind, p.offset) for p in rep.problems] == [("discarded", 0), ("discarded", 1707), ("gap", 1067),
+                                                         ("gap", 1727)]

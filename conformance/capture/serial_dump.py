@@ -361,11 +361,11 @@ def _frame_checks(rep: SerialDumpReport, data: Any, res: BatchResult, packet: An
                 row = rep.motors[m]
                 row["gaps"] += len(hit)
                 row["first_gaps"] = sorted(row["first_gaps"] + after[hit[:max_listed]].tolist())[:max_listed]
+        listed = sorted((int(o), m) for m in order for o in rep.motors[m]["first_gaps"])
+        rep.problems += [Finding("gap", f"motor {m}'s frame missing from the round before this frame", o, packet(o))
+                         for o, m in listed]
         for m in order:
             row = rep.motors[m]
-            for o in row["first_gaps"]:
-                rep.problems.append(Finding("gap", f"motor {m}'s frame missing from the round before this frame",
-                                            int(o), packet(int(o))))
             if row["gaps"] > len(row["first_gaps"]):
                 rep.problems.append(Finding("gap", f"... and {row['gaps'] - len(row['first_gaps'])} more gaps for motor {m}"))
         rep.counts["gaps"] = sum(rep.motors[m]["gaps"] for m in order)

@@ -136,7 +136,14 @@ function proto.dissector(tvb, pinfo, tree)
     if h > pos then root:add(f.outside, tvb(pos, h - pos)) end
     if n - h < FRAME_LENGTH then root:add(f.truncated, tvb(h, n - h)) break end
     local ok, id = frame(tvb, h, root)
-    if ok then good, last_id, pos = good + 1, id, h + FRAME_LENGTH else bad, pos = bad + 1, h + 1 end
+    if ok then
+      good, last_id, pos = good + 1, id, h + FRAME_LENGTH
+    else  -- the stream reader's rule: go on at a header inside the candidate, else after it
+      bad, pos = bad + 1, h + FRAME_LENGTH
+      for i = h + 1, math.min(h + FRAME_LENGTH - 1, n - 2) do
+        if tvb(i, 1):uint() == HEAD0 and tvb(i + 1, 1):uint() == HEAD1 then pos = i break end
+      end
+    end
   end
   if good == 1 and bad == 0 then
     pinfo.cols.info = last_id == 15 and "broadcast frame" or string.format("motor %d frame", last_id)
