@@ -115,10 +115,11 @@ def main() -> None:
             return r.frames
         return run
 
-    print(f"\n{'stream reader (frames/s)':38} {'now':>12} {'before':>12} {'ratio':>7}")
+    print(f"\n{'stream reader (frames/s, best of 3)':38} {'now':>12} {'before':>12} {'ratio':>7}")
     for label, data in (("noise every 10th frame", stream), ("no noise", clean)):
         for size in (256, 4096):
-            a, b = rate(chunked(FrameReader, data, size), s), rate(chunked(ReaderBefore, data, size), s)
+            a = max(rate(chunked(FrameReader, data, size), s) for _ in range(3))
+            b = max(rate(chunked(ReaderBefore, data, size), s) for _ in range(3))
             print(f"{label + f', {size}-byte chunks':38} {a:12,.0f} {b:12,.0f} {a / b:7.2f}")
 
 
