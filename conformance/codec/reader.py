@@ -135,6 +135,8 @@ class FrameReader:
         find, base, crc32, residue, unpack_from, discard = snap.find, self._base, _crc32, _RESIDUE, _unpack_from, self._discard
         frames, modes = 0, _MODES
         pos, n = 0, len(snap)
+        last, (head0, head1), size = n - _N, HEADER, _N
+        new, event_slots, frame_slots, event_cls, frame_cls = _new, _EventSlots, _FrameSlots, FrameEvent, MotorCmdFrame
         while True:
             idx = find(HEADER, pos)
             if idx < 0:
@@ -156,24 +158,31 @@ class FrameReader:
             if crc32(view[j: j + _N]) == residue:
                 if self._pending is not None:
                     self._flush(out)
-                pos = idx + _N
-                event = _new(_EventSlots)
-                event.offset = base + idx
-                event.raw = snap[idx:pos]
-                _, mode, res, tor, spd, p, kp, kd, _ = unpack_from(snap, idx)
-                frame = _new(_FrameSlots)  # frame_from_fields, inlined
-                frame.mode = modes[mode]
-                frame.tor_des = tor
-                frame.spd_des = spd
-                frame.pos_des = p
-                frame.k_pos = kp
-                frame.k_spd = kd
-                frame.res = res
-                frame.__class__ = MotorCmdFrame  # type: ignore[assignment]
-                event.frame = frame
-                event.__class__ = FrameEvent  # type: ignore[assignment]
-                append(event)
-                frames += 1
+                while True:  # intact frames back to back: same word alignment, so the same view
+                    pos = idx + size
+                    event = new(event_slots)
+                    event.offset = base + idx
+                    event.raw = snap[idx:pos]
+                    _, mode, res, tor, spd, p, kp, kd, _ = unpack_from(snap, idx)
+                    frame = new(frame_slots)  # frame_from_fields, inlined
+                    frame.mode = modes[mode]
+                    frame.tor_des = tor
+                    frame.spd_des = spd
+                    frame.pos_des = p
+                    frame.k_pos = kp
+                    frame.k_spd = kd
+                    frame.res = res
+                    frame.__class__ = frame_cls
+                    event.frame = frame
+                    event.__class__ = event_cls
+                    append(event)
+                    frames += 1
+                    idx = pos
+                    if idx > last or snap[idx] != head0 or snap[idx + 1] != head1:
+                        break  # anything else: the general path, from the header search on
+                    j = idx - a
+                    if crc32(view[j: j + size]) != residue:
+                        break
             else:
                 nxt = find(HEADER, idx + 1, idx + _N + 1)
                 if nxt < 0 and n - idx == _N and snap[-1] == HEADER[0]:
