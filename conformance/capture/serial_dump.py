@@ -32,8 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from conformance.codec.batch import REASONS, BatchResult, frame_records, validate_buffer
-from conformance.codec.layout import BROADCAST_ID, FRAME_LENGTH, HEADER, MODE_BITS
+from conformance.codec.batch import REASONS, BatchResult, validate_buffer
+from conformance.codec.layout import BROADCAST_ID, FIELD_BY_NAME, FRAME_LENGTH, HEADER, MODE_BITS
 from conformance.codec.mode import StatusClass, status_class, status_name
 from conformance.codec.reader import Discarded, FrameEvent, FrameReader
 from conformance.hand.model import HAND
@@ -43,6 +43,7 @@ _PCAP_MAGICS = {b"\xd4\xc3\xb2\xa1", b"\xa1\xb2\xc3\xd4", b"\x4d\x3c\xb2\xa1", b
 _PCAPNG_MAGIC = b"\x0a\x0d\x0d\x0a"
 FORMATS = ("auto", "raw", "pcap")
 _ID, _STATUS, _TIMEOUT = MODE_BITS["id"], MODE_BITS["status"], MODE_BITS["timeout"]
+_MODE_AT, _RES_AT = FIELD_BY_NAME["mode"].offset, FIELD_BY_NAME["res"].offset
 
 
 class SerialDumpError(ValueError):
@@ -228,10 +229,10 @@ class SerialDumpReport:
 def _cycle(ids: np.ndarray) -> list[int] | None:
     """The order the motors take turns in, learnt from the dump: each motor's most frequent
     successor, followed round; None when that is not one cycle over every motor seen."""
-    seen = sorted(set(np.unique(ids).tolist()))
+    seen = np.flatnonzero(np.bincount(ids, minlength=16)).tolist()
     if len(seen) < 2:
         return None
-    pairs = np.bincount(ids[:-1].astype(np.int64) * 16 + ids[1:], minlength=256).reshape(16, 16)
+    pairs = np.bincount((ids[:-1] << 4) | ids[1:], minlength=256).reshape(16, 16)  # ids < 16: a byte each pair
     succ = {a: int(np.argmax(pairs[a])) for a in seen}
     order = [seen[0]]
     while succ[order[-1]] != order[0] and len(order) <= len(seen):
@@ -294,13 +295,13 @@ def analyse_dump(data: bytes | mmap.mmap | bytearray, packet_offsets: np.ndarray
 def _frame_checks(rep: SerialDumpReport, data: Any, res: BatchResult, packet: Any, packet_offsets: np.ndarray | None,
                   packet_times_ns: np.ndarray | None, max_listed: int) -> None:
     offs = res.frame_offsets
-    recs = frame_records(data, offs)
-    mode = recs["mode"].astype(np.int64) if len(recs) else np.zeros(0, np.int64)
+    a = np.frombuffer(data, np.uint8)
+    mode = a[offs + _MODE_AT]  # uint8 throughout: a byte per frame is what the passes below read
     ids = (mode >> _ID.lsb) & _ID.max
     status = (mode >> _STATUS.lsb) & _STATUS.max
-    timeout = (mode >> _TIMEOUT.lsb) & _TIMEOUT.max
-    rep.counts["frames_timeout_bit"] = int(timeout.sum())
-    rep.counts["frames_broadcast"] = int((ids == BROADCAST_ID).sum())
+    rep.counts["frames_timeout_bit"] = int(np.count_nonzero(mode & _TIMEOUT.mask))
+    n_broadcast = int(np.count_nonzero(ids == BROADCAST_ID))
+    rep.counts["frames_broadcast"] = n_broadcast
     for s, n in enumerate(np.bincount(status, minlength=_STATUS.max + 1).tolist()):
         if not n:
             continue
@@ -321,12 +322,13 @@ def _frame_checks(rep: SerialDumpReport, data: Any, res: BatchResult, packet: An
         else:
             rep.notes.append(Finding("status-unnamed", f"{n} frames with status {s}, listed by the seed but unnamed "
                                                        f"(first here)", first, packet(first)))
-    res_nonzero = np.flatnonzero(recs["res"] != 0) if len(recs) else np.zeros(0, np.int64)
+    res_nonzero = np.flatnonzero(a[offs + _RES_AT] != 0)
     if len(res_nonzero):
         o = int(offs[res_nonzero[0]])
         rep.notes.append(Finding("reserved", f"{len(res_nonzero)} frames with a non-zero reserved byte (first here)",
                                  o, packet(o)))
-    motor_ids = sorted(set(np.unique(ids).tolist()))
+    per_id = np.bincount(ids, minlength=16)
+    motor_ids = np.flatnonzero(per_id).tolist()
     foreign = [m for m in motor_ids if m >= HAND.motors and m != BROADCAST_ID]
     if foreign:
         rep.notes.append(Finding("motor-id", f"frames for motor ids {foreign}: the Dex3-1 has {HAND.motors} motors "
@@ -335,27 +337,30 @@ def _frame_checks(rep: SerialDumpReport, data: Any, res: BatchResult, packet: An
     if res.frames and missing:
         rep.notes.append(Finding("motor-id", f"no frame for motor ids {missing} of the hand's 0..{HAND.motors - 1}"))
     for m in motor_ids:
-        rep.motors[m] = {"frames": int((ids == m).sum()), "gaps": 0, "first_gaps": []}
+        rep.motors[m] = {"frames": int(per_id[m]), "gaps": 0, "first_gaps": []}
     # gaps: a motor skipped in the order the bus keeps (broadcast frames are not part of it)
-    cyc_sel = np.flatnonzero(ids != BROADCAST_ID)
-    cids, coffs = ids[cyc_sel], offs[cyc_sel]
+    if n_broadcast:
+        cyc_sel = np.flatnonzero(ids != BROADCAST_ID)
+        cids, coffs = ids[cyc_sel], offs[cyc_sel]
+    else:
+        cids, coffs = ids, offs
     order = _cycle(cids) if len(cids) > 2 else None
     rep.order = order
-    if order is None and len(set(cids.tolist())) > 1:
+    if order is None and np.count_nonzero(np.bincount(cids, minlength=16)) > 1:
         rep.notes.append(Finding("order", "the motors do not take turns in one fixed order: gaps are not judged"))
     if order is not None:
         length = len(order)
-        pos = np.full(16, -1, np.int64)
+        pos = np.full(16, -1, np.int8)
         pos[order] = np.arange(length)
         pa, pb = pos[cids[:-1]], pos[cids[1:]]
-        missed = (pb - pa - 1) % length
+        missed = (pb - pa - 1) % length  # int8: at most 15
         after = coffs[1:]
         order_arr = np.array(order, np.int64)
         for d in range(1, length):
             sel = np.flatnonzero(missed >= d)
             if not len(sel):
                 break
-            who = order_arr[(pa[sel] + d) % length]
+            who = order_arr[(pa[sel].astype(np.int64) + d) % length]
             for m in np.unique(who).tolist():
                 hit = sel[who == m]
                 row = rep.motors[m]

@@ -87,9 +87,16 @@ class AffineCrc:
             rows = np.ascontiguousarray(rows[:, :self.length])
         words = rows.view("<u2")
         out = np.full(len(rows), self.const if const is None else const, np.uint32)
-        for k, table in enumerate(self.tables):
-            if k not in skip:
-                out ^= table[words[:, k]]
+        use = [k for k in range(len(self.tables)) if k not in skip]
+        if not use:
+            return out
+        # one word per row of a contiguous copy: a gather from contiguous indices is twice as fast
+        if use == list(range(use[0], use[-1] + 1)):
+            by_word = np.ascontiguousarray(words[:, use[0]:use[-1] + 1].T)
+        else:
+            by_word = np.ascontiguousarray(words[:, use].T)
+        for i, k in enumerate(use):
+            out ^= self.tables[k].take(by_word[i])
         return out
 
 
@@ -137,16 +144,30 @@ def _headers(a: np.ndarray) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros(0, np.int64)
 
 
-def _crc_ok(a: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    """For candidates at ``starts`` (each with 20 bytes in ``a``): does the CRC word match?"""
+def _scan(a: np.ndarray, heads: np.ndarray, kt: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For the candidates ``heads[:kt]`` (each with 20 bytes in ``a``), a block at a time: which
+    pass the CRC (``ok``), and the "odd" ones, every candidate but an intact frame with the next
+    header right after it, with their distance to the next header (the end of ``a`` if none)."""
     crc, const = frame_crc_tables()
-    ok = np.empty(len(starts), bool)
-    window = np.lib.stride_tricks.sliding_window_view(a, _N) if len(a) >= _N else None
+    n = len(a)
+    ok = np.empty(kt, bool)
+    window = np.lib.stride_tricks.sliding_window_view(a, _N) if n >= _N else None
+    odd, dist = [], []
     step = BLOCK // _N
-    for s in range(0, len(starts), step):
-        rows = window[starts[s:s + step]]  # type: ignore[index]  # a copy, (m, 20)
-        ok[s:s + step] = crc(rows, skip=(0,), const=const) == rows.view("<u4")[:, _CRC_END // 4]
-    return ok
+    for s in range(0, kt, step):
+        e = min(s + step, kt)
+        starts = heads[s:e]
+        rows = window[starts]  # type: ignore[index]  # a copy, (m, 20)
+        ok_b = ok[s:e]
+        np.equal(crc(rows, skip=(0,), const=const), rows.view("<u4")[:, _CRC_END // 4], out=ok_b)
+        nxt = heads[s + 1:e + 1] if e < len(heads) else np.append(heads[s + 1:e], n)
+        d_b = nxt - starts
+        o = np.flatnonzero(~ok_b | (d_b != _N))
+        odd.append(o + s)
+        dist.append(d_b[o])
+    if not odd:
+        return ok, np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return ok, np.concatenate(odd), np.concatenate(dist)
 
 
 def validate_buffer(data: bytes | bytearray | memoryview | np.ndarray) -> BatchResult:
@@ -156,12 +177,9 @@ def validate_buffer(data: bytes | bytearray | memoryview | np.ndarray) -> BatchR
     heads = _headers(a)
     kt = int(np.searchsorted(heads, n - _N, side="right"))  # heads[:kt] have a whole candidate
     full = heads[:kt]
-    ok = _crc_ok(a, full)
-    # distance from each candidate to the next header (the end of the stream if there is none)
-    d = np.diff(heads[:kt + 1]) if kt < len(heads) else np.diff(np.append(full, n))
-    # Everything but an intact frame followed by a header right after it, found sparsely
-    odd = np.flatnonzero(~ok | (d != _N))
-    jumps = odd[ok[odd] & (d[odd] < _N)]  # intact frames with a header inside: the walk skips it
+    ok, odd, d_odd = _scan(a, heads, kt)
+    ok_odd = ok[odd]
+    jumps = odd[ok_odd & (d_odd < _N)]  # intact frames with a header inside: the walk skips it
     skip_lo: list[int] = []
     skip_hi: list[int] = []
     end_node = kt  # the header the walk reaches after the last whole candidate
@@ -184,13 +202,15 @@ def validate_buffer(data: bytes | bytearray | memoryview | np.ndarray) -> BatchR
         return ~((i >= 0) & (nodes < hi[np.maximum(i, 0)]))
 
     trunc = int(heads[end_node]) if end_node < len(heads) else None
-    odd = odd[reached(odd)]
-    bad = odd[~ok[odd]]
+    r = reached(odd)
+    odd, d_odd, ok_odd = odd[r], d_odd[r], ok_odd[r]
+    bad = odd[~ok_odd]
     bad_start = full[bad]
-    bad_end = bad_start + np.minimum(d[bad], _N)  # the next header, if inside the candidate
+    bad_end = bad_start + np.minimum(d_odd[~ok_odd], _N)  # the next header, if inside the candidate
     # noise gaps: after a visited frame or crc run, up to the next header when it is further on
-    gap_nodes = odd[d[odd] > _N]
-    gap_lo, gap_hi = full[gap_nodes] + _N, full[gap_nodes] + d[gap_nodes]
+    g = d_odd > _N
+    gap_nodes = odd[g]
+    gap_lo, gap_hi = full[gap_nodes] + _N, full[gap_nodes] + d_odd[g]
     if len(jumps):  # after a jump the walk goes on at the header it found
         j = np.array([x - 1 for x in skip_lo], np.int64)
         after = np.array([int(heads[t]) if t < len(heads) else n for t in skip_hi], np.int64)
