@@ -75,6 +75,14 @@ def test_the_same_events_as_the_reader_before_its_fast_path(stream, data):
             assert type(e) is Discarded and e == Discarded(e.offset, e.data, e.reason)
 
 
+@settings(max_examples=200)
+@given(streams)
+def test_the_same_events_fed_a_byte_at_a_time(stream):
+    """Every split point at once: a reader that decides before the byte it needs arrives differs."""
+    cuts = list(range(len(stream)))
+    assert _norm(_run(FrameReader, stream, cuts)) == _norm(_run(before.FrameReader, stream, cuts))
+
+
 @settings(max_examples=500)
 @given(st.binary(min_size=20, max_size=20), st.booleans(), st.integers(0, 3))
 def test_the_crc_view_agrees_with_crc32_bytes(candidate, seal, align):
