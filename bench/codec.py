@@ -6,7 +6,9 @@ Prints frames/s for encode, decode and the stream reader, and CRC throughput in 
 baseline does the same struct work with zlib's CRC-32 (a C routine), so the ratio shows what the
 reference codec's declarations, validation and Unitree word order cost. A second table times the
 stream reader against its version before issue 11's fast path (tests/_reader_before.py, kept as
-the tests' oracle) in the same run, at 256-byte and 4 KiB chunks, with and without noise.
+the tests' oracle) in the same run, at 256-byte and 4 KiB chunks, with and without noise: the
+fastest single pass over the 1 000-frame stream in the time given (on a shared machine that is
+the pass nothing interrupted; the first table's figures are means over the whole time).
 """
 
 from __future__ import annotations
@@ -106,20 +108,23 @@ def main() -> None:
 
     clean = b"".join(blobs)
 
-    def chunked(cls: type, data: bytes, size: int) -> Callable[[], int]:
-        def run() -> int:
+    def best_pass(cls: type, data: bytes, size: int, seconds: float) -> float:
+        """Frames/s of the fastest single pass over ``data`` within ``seconds``: on a shared
+        machine the fastest pass is the one nothing else interrupted."""
+        best, start = 0.0, time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            t = time.perf_counter()
             r = cls()
             for k in range(0, len(data), size):
                 r.feed(data[k:k + size])
             r.close()
-            return r.frames
-        return run
+            best = max(best, r.frames / (time.perf_counter() - t))
+        return best
 
-    print(f"\n{'stream reader (frames/s, best of 3)':38} {'now':>12} {'before':>12} {'ratio':>7}")
+    print(f"\n{'stream reader (frames/s, fastest pass)':38} {'now':>12} {'before':>12} {'ratio':>7}")
     for label, data in (("noise every 10th frame", stream), ("no noise", clean)):
         for size in (256, 4096):
-            a = max(rate(chunked(FrameReader, data, size), s) for _ in range(3))
-            b = max(rate(chunked(ReaderBefore, data, size), s) for _ in range(3))
+            a, b = best_pass(FrameReader, data, size, s), best_pass(ReaderBefore, data, size, s)
             print(f"{label + f', {size}-byte chunks':38} {a:12,.0f} {b:12,.0f} {a / b:7.2f}")
 
 
