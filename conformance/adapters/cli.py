@@ -19,37 +19,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("file")
     v.add_argument("--json", action="store_true", help="print the report as JSON")
     v.add_argument("--max-problems", type=int, default=50, help="problems to print (default 50)")
-    v.add_argument("--serial", action="store_true", help="FILE is a raw RS485 dump (or a pcap/pcapng with a "
-                   "DLT_USER link type): frames, discarded runs, statuses, gaps and rates per motor")
-    v.add_argument("--serial-format", choices=("auto", "raw", "pcap"), default="auto",
-                   help="with --serial: how to read FILE (auto: pcap/pcapng by its magic number, else raw)")
-    v.add_argument("--engine", choices=("batch", "reader"), default="batch",
-                   help="with --serial: the batch validator (default) or the stream reader itself")
     v.set_defaults(func=_validate)
-
-    e = verbs.add_parser("export-pcapng", help="write a serial dump or capture as pcapng (DLT_USER) for Wireshark")
-    e.add_argument("file")
-    e.add_argument("-o", "--output", required=True)
-    e.add_argument("--linktype", type=int, default=147, help="DLT_USER0..15 = 147..162 (default 147)")
-    e.add_argument("--serial-format", choices=("auto", "raw", "pcap"), default="auto")
-    e.add_argument("--direction", choices=("rx", "tx"), default="rx", help="a JSON-lines capture's direction")
-    e.add_argument("--channel", help="a JSON-lines capture's serial channel, if it has several")
-    e.set_defaults(func=lambda a: _serial_cli().export_pcapng(a.file, a.output, linktype=a.linktype, fmt=a.serial_format,
-                                                              direction=a.direction, channel=a.channel))
-    d = verbs.add_parser("dissector", help="the Wireshark Lua dissector for the motor frame (generated)")
-    d.add_argument("-o", "--output", help="write it here (default: print it)")
-    d.set_defaults(func=lambda a: _serial_cli().dissector(a.output))
+    from conformance.capture import serial_cli  # --serial on validate, export-pcapng, dissector
+    serial_cli.register(v, verbs)
 
     r = verbs.add_parser("replay", help="send a capture's tx traffic to an IUT and compare the replies")
     r.add_argument("file")
     add_iut_arguments(r, default=None)
     r.add_argument("--max-diffs", type=int, default=20, help="differences to print (default 20)")
     r.set_defaults(func=_replay)
-
-
-def _serial_cli():  # the serial-dump verbs live in the library (conformance.capture.serial_cli)
-    from conformance.capture import serial_cli
-    return serial_cli
 
 
 def _load(path: str):  # -> (header, records, malformed) or None after printing why
@@ -63,12 +41,10 @@ def _load(path: str):  # -> (header, records, malformed) or None after printing 
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from conformance.capture import validate_capture
+    from conformance.capture import serial_cli, validate_capture
 
     if args.serial:
-        from conformance.capture.serial_cli import validate_serial
-        return validate_serial(args.file, as_json=args.json, max_problems=args.max_problems,
-                               fmt=args.serial_format, engine=args.engine)
+        return serial_cli.validate_from_args(args)
     loaded = _load(args.file)
     if loaded is None:
         return EXIT_USAGE

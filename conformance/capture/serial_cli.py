@@ -4,10 +4,40 @@ code (0 no problems, 1 problems, 2 the file cannot be read)."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 
 EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE = 0, 1, 2
+_FORMATS = ("auto", "raw", "pcap")
+
+
+def register(validate: argparse.ArgumentParser, verbs: argparse._SubParsersAction) -> None:
+    """Add ``--serial`` and its options to ``capture validate``, and the verbs ``export-pcapng``
+    and ``dissector`` (the CLI's capture verbs call this; the logic stays here)."""
+    validate.add_argument("--serial", action="store_true", help="FILE is a raw RS485 dump (or a pcap/pcapng with a "
+                          "DLT_USER link type): frames, discarded runs, statuses, gaps and rates per motor")
+    validate.add_argument("--serial-format", choices=_FORMATS, default="auto",
+                          help="with --serial: how to read FILE (auto: pcap/pcapng by its magic number, else raw)")
+    validate.add_argument("--engine", choices=("batch", "reader"), default="batch",
+                          help="with --serial: the batch validator (default) or the stream reader itself")
+    e = verbs.add_parser("export-pcapng", help="write a serial dump or capture as pcapng (DLT_USER) for Wireshark")
+    e.add_argument("file")
+    e.add_argument("-o", "--output", required=True)
+    e.add_argument("--linktype", type=int, default=147, help="DLT_USER0..15 = 147..162 (default 147)")
+    e.add_argument("--serial-format", choices=_FORMATS, default="auto")
+    e.add_argument("--direction", choices=("rx", "tx"), default="rx", help="a JSON-lines capture's direction")
+    e.add_argument("--channel", help="a JSON-lines capture's serial channel, if it has several")
+    e.set_defaults(func=lambda a: export_pcapng(a.file, a.output, linktype=a.linktype, fmt=a.serial_format,
+                                                direction=a.direction, channel=a.channel))
+    d = verbs.add_parser("dissector", help="the Wireshark Lua dissector for the motor frame (generated)")
+    d.add_argument("-o", "--output", help="write it here (default: print it)")
+    d.set_defaults(func=lambda a: dissector(a.output))
+
+
+def validate_from_args(args: argparse.Namespace) -> int:
+    return validate_serial(args.file, as_json=args.json, max_problems=args.max_problems, fmt=args.serial_format,
+                           engine=args.engine)
 
 
 def validate_serial(path: str, *, as_json: bool = False, max_problems: int = 50, fmt: str = "auto",
