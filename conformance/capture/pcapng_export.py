@@ -13,7 +13,9 @@ Times: a JSON-lines capture's record times turned into wall-clock times with its
 (``wall_time_ns`` at ``t0``); a pcap's packet times; a raw dump has none, so every packet is
 stamped 0 (1970-01-01). A packet's time is that of the read that completed it (held its last byte).
 The file has one interface, the given DLT_USER link type (default 147, DLT_USER0), nanosecond
-timestamps; it is written with dpkt's pcapng blocks.
+timestamps. It is written with dpkt's pcapng blocks: dpkt is maintained, pure Python without
+dependencies, and the pcap/pcapng reader of ``capture validate`` uses it too (one library for both
+directions; its Writer has no per-packet comments or nanosecond stamps, so the blocks are built here).
 """
 
 from __future__ import annotations
