@@ -193,3 +193,42 @@ def test_the_example_dumps_are_what_their_script_writes(tmp_path):
     rep = validate_serial_file(here / "bus.bin")
     assert [(p.kind, p.offset) for p in rep.problems] == [("discarded", 0), ("discarded", 1707), ("gap", 1067),
                                                          ("gap", 1727)]
+
+
+# -- jpnevulator's text (recorded: examples/serial/bus.jpnevulator.txt is jpnevulator 2.3.6 reading
+# -- examples/serial/bus.bin from a pty, one round per write 2 ms apart, --timing-delta=1000) -----
+
+
+def test_a_jpnevulator_log_validates_like_the_raw_dump_with_times():
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parents[1] / "examples" / "serial"
+    raw, jpn = validate_serial_file(here / "bus.bin"), validate_serial_file(here / "bus.jpnevulator.txt")
+    assert jpn.format == "jpnevulator" and jpn.counts["packets"] > 5
+    assert [(p.kind, p.offset) for p in jpn.problems] == [(p.kind, p.offset) for p in raw.problems]
+    assert jpn.rates is not None and jpn.rates["duration_s"] > 0 and jpn.motors[0]["rate_hz"] > 0
+    assert raw.rates is None
+
+
+def test_jpnevulator_text_forms(tmp_path):
+    from conformance.capture.serial_dump import SerialDumpError
+
+    frames = b"".join(rounds(2))
+    hexed = "\n".join(" ".join(f"{b:02X}" for b in frames[k:k + 16]) for k in range(0, len(frames), 16))
+    plain = tmp_path / "plain.txt"
+    plain.write_text(hexed + "\n")
+    dump = read_serial_dump(plain, "jpnevulator")  # hex lines only: no times
+    assert dump.data == frames and dump.packet_times_ns is None
+    timed = tmp_path / "timed.txt"
+    timed.write_text("\n2026-01-02 03:04:05.000100:\n" + hexed[:47] + "\n2026-01-02 03:04:05.001100:\n" + hexed[48:])
+    dump = read_serial_dump(timed)  # auto: by its first line
+    assert dump.format == "jpnevulator" and dump.data == frames
+    assert dump.packet_times_ns[1] - dump.packet_times_ns[0] == 1_000_000
+    bad = tmp_path / "bad.txt"
+    bad.write_text("2026-01-02 03:04:05.000100:\nFE EE 10 zz\n")
+    with pytest.raises(SerialDumpError, match="bad.txt:2"):
+        read_serial_dump(bad)
+    two = tmp_path / "two.txt"
+    two.write_text("2026-01-02 03:04:05.000100: ttyS0\nFE\n2026-01-02 03:04:05.000200: ttyS1\nEE\n")
+    with pytest.raises(SerialDumpError, match="more than one device"):
+        read_serial_dump(two)

@@ -9,7 +9,7 @@ import json
 import sys
 
 EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE = 0, 1, 2
-_FORMATS = ("auto", "raw", "pcap")
+_FORMATS = ("auto", "raw", "pcap", "jpnevulator")
 
 
 def register(validate: argparse.ArgumentParser, verbs: argparse._SubParsersAction) -> None:
@@ -18,7 +18,8 @@ def register(validate: argparse.ArgumentParser, verbs: argparse._SubParsersActio
     validate.add_argument("--serial", action="store_true", help="FILE is a raw RS485 dump (or a pcap/pcapng with a "
                           "DLT_USER link type): frames, discarded runs, statuses, gaps and rates per motor")
     validate.add_argument("--serial-format", choices=_FORMATS, default="auto",
-                          help="with --serial: how to read FILE (auto: pcap/pcapng by its magic number, else raw)")
+                          help="with --serial: how to read FILE (auto: pcap/pcapng by its magic number, jpnevulator "
+                          "--timing-print text by its first line, else raw)")
     validate.add_argument("--engine", choices=("batch", "reader"), default="batch",
                           help="with --serial: the batch validator (default) or the stream reader itself")
     e = verbs.add_parser("export-pcapng", help="write a serial dump or capture as pcapng (DLT_USER) for Wireshark")

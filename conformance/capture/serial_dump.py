@@ -1,6 +1,6 @@
 """Raw RS485 dumps, offline (``dex3-conformance capture validate --serial FILE``).
 
-Two input forms (:func:`read_serial_dump`):
+Three input forms (:func:`read_serial_dump`):
 
 - **raw**: the bytes exactly as a sniffer or ``cat /dev/ttyUSB0 > dump.bin`` wrote them; no times.
 - **pcap / pcapng with a user link type** (DLT_USER0..15, 147..162): one packet per read, each with
@@ -8,6 +8,11 @@ Two input forms (:func:`read_serial_dump`):
   plus a dissector) and what ``capture export-pcapng`` writes, so a dump opened in Wireshark and
   the file validated here are the same file. The packets' payloads, concatenated, are the stream;
   a frame may span packets.
+- **jpnevulator** text (Debian's serial sniffer, ``jpnevulator --read --timing-print --tty=DEV``):
+  ``YYYY-MM-DD HH:MM:SS.uuuuuu:`` lines, each starting a block of reads, then lines of hex bytes.
+  A block plays the part of a packet (its time is when its first byte came; jpnevulator prints
+  local time without a zone, and only differences are used). Without ``--timing-print`` the file
+  is hex lines only, with no times.
 
 :func:`analyse_dump` runs the stream reader's rules over the whole dump (the batch validator,
 ``conformance.codec.batch``, proved equal to the reader; ``engine="reader"`` runs the reader
@@ -24,9 +29,12 @@ the hand does not have, late frames (from the sniffer's times, which are not the
 
 from __future__ import annotations
 
+import calendar
 import mmap
 import os
+import re
 from dataclasses import dataclass, field
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +49,8 @@ from conformance.hand.model import HAND
 USER_DLTS = range(147, 163)  # LINKTYPE_USER0..15
 _PCAP_MAGICS = {b"\xd4\xc3\xb2\xa1", b"\xa1\xb2\xc3\xd4", b"\x4d\x3c\xb2\xa1", b"\xa1\xb2\x3c\x4d"}
 _PCAPNG_MAGIC = b"\x0a\x0d\x0d\x0a"
-FORMATS = ("auto", "raw", "pcap")
+FORMATS = ("auto", "raw", "pcap", "jpnevulator")
+_JPN_TIME = re.compile(rb"^(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d\.\d{6}):(.*)$")
 _ID, _STATUS, _TIMEOUT = MODE_BITS["id"], MODE_BITS["status"], MODE_BITS["timeout"]
 _MODE_AT, _RES_AT = FIELD_BY_NAME["mode"].offset, FIELD_BY_NAME["res"].offset
 
@@ -80,11 +89,60 @@ def read_serial_dump(path: str | Path, fmt: str = "auto") -> SerialDump:
     except OSError as exc:
         raise SerialDumpError(f"{path}: {exc.strerror or exc}") from None
     is_pcap = magic in _PCAP_MAGICS or magic == _PCAPNG_MAGIC
+    if fmt == "jpnevulator" or (fmt == "auto" and not is_pcap and _looks_like_jpnevulator(path)):
+        return _read_jpnevulator(path)
     if fmt == "raw" or (fmt == "auto" and not is_pcap):
         return SerialDump(_raw(path), "raw")
     if not is_pcap:
         raise SerialDumpError(f"{path}: not a pcap or pcapng file (magic {magic.hex()})")
     return _read_pcap(path, "pcapng" if magic == _PCAPNG_MAGIC else "pcap")
+
+
+def _looks_like_jpnevulator(path: Path) -> bool:
+    with open(path, "rb") as fh:
+        head = fh.read(64).lstrip(b"\r\n")
+    return _JPN_TIME.match(head.split(b"\n", 1)[0].rstrip(b"\r")) is not None
+
+
+def _read_jpnevulator(path: Path) -> SerialDump:
+    chunks: list[bytearray] = []
+    times: list[int] = []
+    device: bytes | None = None
+    timed: bool | None = None
+    with open(path, "rb") as fh:
+        for no, line in enumerate(fh, 1):
+            line = line.strip()
+            if not line:
+                continue
+            m = _JPN_TIME.match(line)
+            if m:
+                if timed is False:
+                    raise SerialDumpError(f"{path}:{no}: a time line after hex lines that had none")
+                timed = True
+                suffix = m.group(2).strip()
+                if device is not None and suffix != device:
+                    raise SerialDumpError(f"{path}:{no}: reads of more than one device ({device.decode(errors='replace')!r}, "
+                                          f"{suffix.decode(errors='replace')!r}): validate one device at a time")
+                device = suffix
+                t = datetime.strptime(m.group(1).decode(), "%Y-%m-%d %H:%M:%S.%f")
+                times.append(calendar.timegm(t.timetuple()) * 1_000_000_000 + t.microsecond * 1000)
+                chunks.append(bytearray())
+                continue
+            try:
+                data = bytes.fromhex(line.decode("ascii"))
+            except (UnicodeDecodeError, ValueError):
+                raise SerialDumpError(f"{path}:{no}: not a line of hex bytes (jpnevulator's --ascii column is not "
+                                      f"read: record without it): {line[:60]!r}") from None
+            if timed is None:
+                timed = False
+                chunks.append(bytearray())
+            chunks[-1] += data
+    data = b"".join(chunks)
+    if not timed:
+        return SerialDump(data, "jpnevulator")
+    sizes = np.array([len(c) for c in chunks], np.int64)
+    offsets = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64)
+    return SerialDump(data, "jpnevulator", None, offsets, np.array(times, np.int64))
 
 
 def _read_pcap(path: Path, kind: str) -> SerialDump:
