@@ -109,3 +109,15 @@ def test_a_generated_dump_of_many_frames():
     stream[1000:1000] = b"\xfe\xee\x00"
     _same(bytes(stream))
     assert validate_buffer(bytes(stream)).frames == 20000 - len(range(0, 20000, 97))
+
+
+@settings(max_examples=300)
+@given(streams, st.data())
+def test_the_reader_fed_in_any_chunks_agrees_with_the_batch(stream, data):
+    """The batch sees the whole buffer; the reader's answer must not depend on where reads split it."""
+    cuts = sorted(set(data.draw(st.lists(st.integers(0, len(stream)), max_size=12))))
+    r, got, last = FrameReader(), [], 0
+    for c in cuts + [len(stream)]:
+        got += r.feed(stream[last:c])
+        last = c
+    assert got + r.close() == events(stream, validate_buffer(stream))
