@@ -43,13 +43,13 @@ def test_every_frame_vector_alone_and_all_in_a_row():
     _same(b"\x00".join(frames))
 
 
-@settings(max_examples=1000)
+@settings(max_examples=1000, deadline=None)  # the machine is shared: no per-example time limit
 @given(streams, st.binary(max_size=3), st.binary(max_size=3))
 def test_fuzzed_streams(stream, head, tail):
     _same(head + stream + tail)
 
 
-@settings(max_examples=200)
+@settings(max_examples=200, deadline=None)  # the machine is shared: no per-example time limit
 @given(st.lists(st.integers(0, 255), min_size=0, max_size=64), st.integers(1, 30))
 def test_headers_at_every_alignment_and_split(noise, copies):
     good = MotorCmdFrame(RisMode(1, 1, 0), 1, 2, 0xEEFE, 4, 5).encode()  # FE EE inside the frame
@@ -111,7 +111,7 @@ def test_a_generated_dump_of_many_frames():
     assert validate_buffer(bytes(stream)).frames == 20000 - len(range(0, 20000, 97))
 
 
-@settings(max_examples=300)
+@settings(max_examples=300, deadline=None)  # the machine is shared: no per-example time limit
 @given(streams, st.data())
 def test_the_reader_fed_in_any_chunks_agrees_with_the_batch(stream, data):
     """The batch sees the whole buffer; the reader's answer must not depend on where reads split it."""

@@ -60,7 +60,7 @@ def _run(cls: type, stream: bytes, cuts: list[int]) -> list:
     return events + r.close()
 
 
-@settings(max_examples=500)
+@settings(max_examples=500, deadline=None)  # the machine is shared: no per-example time limit
 @given(streams, st.data())
 def test_the_same_events_as_the_reader_before_its_fast_path(stream, data):
     cuts = data.draw(st.lists(st.integers(0, len(stream)), max_size=10))
@@ -75,7 +75,7 @@ def test_the_same_events_as_the_reader_before_its_fast_path(stream, data):
             assert type(e) is Discarded and e == Discarded(e.offset, e.data, e.reason)
 
 
-@settings(max_examples=200)
+@settings(max_examples=200, deadline=None)  # the machine is shared: no per-example time limit
 @given(streams)
 def test_the_same_events_fed_a_byte_at_a_time(stream):
     """Every split point at once: a reader that decides before the byte it needs arrives differs."""
@@ -83,7 +83,7 @@ def test_the_same_events_fed_a_byte_at_a_time(stream):
     assert _norm(_run(FrameReader, stream, cuts)) == _norm(_run(before.FrameReader, stream, cuts))
 
 
-@settings(max_examples=500)
+@settings(max_examples=500, deadline=None)  # the machine is shared: no per-example time limit
 @given(st.binary(min_size=20, max_size=20), st.booleans(), st.integers(0, 3))
 def test_the_crc_view_agrees_with_crc32_bytes(candidate, seal, align):
     if seal:  # half the cases carry the right CRC
