@@ -1,13 +1,15 @@
 """Offline serial dumps: the batch validator (conformance.codec.batch) beside the stream reader,
 both over the same generated dump in the same run.
 
-    .venv/bin/python bench/serial_dump.py [--frames 2000000] [--repeat 3]
+    .venv/bin/python bench/serial_dump.py [--frames 2000000] [--repeat 3] [--pcapng-frames 100000]
 
 The dump: frames for motors 0..6 in turn with random field values (CRC sealed by the batch CRC
 tables), a run of noise every 1 000 frames and one frame in 5 000 with a flipped bit. Prints
 frames/s (best of --repeat runs) for the batch validator, for the stream reader fed 64 KiB
 chunks (the baseline), and for ``capture validate --serial``'s whole analysis
-(conformance.capture.serial_dump) when it is there.
+(conformance.capture.serial_dump). Then, on a smaller dump (--pcapng-frames), the pcapng path:
+``capture export-pcapng`` (one packet per frame) and ``capture validate --serial`` of that file
+(dpkt reads it packet by packet), beside validating the same frames as a raw file, same run.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=2_000_000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--pcapng-frames", type=int, default=100_000, help="0: skip the pcapng rows")
     args = ap.parse_args()
     dump = make_dump(args.frames)
     result = validate_buffer(dump)
@@ -73,6 +76,35 @@ def main() -> None:
     for name, secs in rows:
         print(f"{name:42} {n / secs:14,.0f} {secs:9.3f}")
     print(f"batch / reader: {rows[1][1] / rows[0][1]:.1f}x")
+    if args.pcapng_frames:
+        pcapng_rows(args.pcapng_frames)
+
+
+def pcapng_rows(frames: int) -> None:
+    import tempfile
+    from pathlib import Path
+
+    from conformance.capture.pcapng_export import export_pcapng
+    from conformance.capture.serial_dump import validate_serial_file
+
+    with tempfile.TemporaryDirectory() as tmp:
+        raw, ng = Path(tmp) / "dump.bin", Path(tmp) / "dump.pcapng"
+        raw.write_bytes(make_dump(frames))
+        t = time.perf_counter()
+        packets = export_pcapng(raw, ng)
+        t_export = time.perf_counter() - t
+        t = time.perf_counter()
+        validate_serial_file(ng)
+        t_ng = time.perf_counter() - t
+        t = time.perf_counter()
+        rep = validate_serial_file(raw)
+        t_raw = time.perf_counter() - t
+    n = rep.counts["frames"]
+    print(f"\n{frames:,}-frame dump, one packet per reader event ({packets:,} packets):")
+    print(f"{'what':42} {'per s':>14} {'seconds':>9}")
+    print(f"{'capture export-pcapng (packets/s)':42} {packets / t_export:14,.0f} {t_export:9.3f}")
+    print(f"{'validate --serial, the pcapng (frames/s)':42} {n / t_ng:14,.0f} {t_ng:9.3f}")
+    print(f"{'validate --serial, raw (frames/s, baseline)':42} {n / t_raw:14,.0f} {t_raw:9.3f}")
 
 
 if __name__ == "__main__":
