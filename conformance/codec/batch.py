@@ -20,6 +20,11 @@ reader's rules (see its docstring) are applied to arrays:
 
 :func:`events` turns a result into the reader's own event objects (tests compare them with the
 reader's on every stream vector and on fuzzed streams, tests/test_batch.py).
+
+Where it is exact: over a whole buffer, always (the reader's verdict does not depend on how the
+bytes were split, so the whole file is one split as good as any). It does not replace the reader
+where bytes arrive over time (a live port, a pty): there the reader decides as they come, and
+``capture validate --serial`` keeps the reader as ``--engine reader``.
 """
 
 from __future__ import annotations
