@@ -4,6 +4,10 @@
 -- capture's DLT_USER link type to the protocol "dex3" (docs/capture.md).
 
 local bitlib = bit32 or bit  -- Lua 5.2's bit32, else Wireshark's BitOp
+if bitlib == nil then  -- Lua 5.3+: native operators, compiled at run time (5.2 cannot parse them)
+  bitlib = load("return {band = function(a, b) return a & b end, bxor = function(a, b) return a ~ b end, " ..
+    "lshift = function(a, n) return (a << n) & 0xFFFFFFFF end, rshift = function(a, n) return a >> n end}")()
+end
 local function u32(x) return x % 4294967296 end  -- BitOp answers signed
 local band, bxor, lshift, rshift = bitlib.band, bitlib.bxor, bitlib.lshift, bitlib.rshift
 
