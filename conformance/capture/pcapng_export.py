@@ -94,10 +94,13 @@ def write_pcapng(fh: BinaryIO, packets: Iterator[tuple[int, bytes, str]], linkty
     fh.write(bytes(ng.SectionHeaderBlockLE()))
     fh.write(bytes(idb))
     n = 0
+    note = ng.PcapngOptionLE(code=ng.PCAPNG_OPT_COMMENT, text="")
+    epb = ng.EnhancedPacketBlockLE(opts=[note, end])  # one block, refilled per packet: dpkt packs it anew each time
     for t, payload, comment in packets:
-        epb = ng.EnhancedPacketBlockLE(
-            ts_high=t >> 32, ts_low=t & 0xFFFFFFFF, caplen=len(payload), pkt_len=len(payload), pkt_data=payload,
-            opts=[ng.PcapngOptionLE(code=ng.PCAPNG_OPT_COMMENT, text=comment), end])
+        epb.ts_high, epb.ts_low = t >> 32, t & 0xFFFFFFFF
+        epb.caplen = epb.pkt_len = len(payload)
+        epb.pkt_data = payload
+        note.text = comment
         fh.write(bytes(epb))
         n += 1
     return n
