@@ -232,3 +232,26 @@ def test_jpnevulator_text_forms(tmp_path):
     two.write_text("2026-01-02 03:04:05.000100: ttyS0\nFE\n2026-01-02 03:04:05.000200: ttyS1\nEE\n")
     with pytest.raises(SerialDumpError, match="more than one device"):
         read_serial_dump(two)
+
+
+def test_serial_captures_are_recognised(tmp_path):
+    """is_serial_capture: for a validate dispatcher (pcap files go to the DDS checks otherwise)."""
+    import dpkt
+
+    from conformance.capture.pcapng_export import export_pcapng
+    from conformance.capture.serial_dump import is_serial_capture
+
+    raw = tmp_path / "d.bin"
+    raw.write_bytes(b"".join(rounds(2)))
+    ng, eth, user_pcap = tmp_path / "d.pcapng", tmp_path / "eth.pcap", tmp_path / "user.pcap"
+    export_pcapng(raw, ng, linktype=160)
+    for path, linktype in ((eth, 1), (user_pcap, 148)):
+        with open(path, "wb") as fh:
+            dpkt.pcap.Writer(fh, linktype=linktype).writepkt(b"\x00" * 20, ts=1.0)
+    lo_ng = tmp_path / "lo.pcapng"  # what tcpdump -i lo writes: DLT_EN10MB
+    with open(lo_ng, "wb") as fh:
+        dpkt.pcapng.Writer(fh, linktype=1).writepkt(b"\x00" * 60, ts=1.0)
+    assert not is_serial_capture(lo_ng)
+    here = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples" / "serial"
+    assert is_serial_capture(ng) and is_serial_capture(user_pcap) and is_serial_capture(here / "bus.jpnevulator.txt")
+    assert not is_serial_capture(eth) and not is_serial_capture(raw) and not is_serial_capture(tmp_path / "none")

@@ -98,6 +98,27 @@ def read_serial_dump(path: str | Path, fmt: str = "auto") -> SerialDump:
     return _read_pcap(path, "pcapng" if magic == _PCAPNG_MAGIC else "pcap")
 
 
+def is_serial_capture(path: str | Path) -> bool:
+    """Whether ``path`` is a serial dump with a recognisable form: a pcap/pcapng whose link type is
+    DLT_USER0..15, or jpnevulator's text (for a ``capture validate`` dispatcher: a raw dump has no
+    mark, so it needs ``--serial``). Never raises for an unreadable file: False."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return False
+    if head[:4] == _PCAPNG_MAGIC and len(head) >= 40:  # SHB, then the first IDB's link type
+        order = "<" if head[8:12] == b"\x4d\x3c\x2b\x1a" else ">"
+        shb_len = int.from_bytes(head[4:8], "little" if order == "<" else "big")
+        idb = head[shb_len:shb_len + 10]
+        return len(idb) == 10 and int.from_bytes(idb[8:10], "little" if order == "<" else "big") in USER_DLTS
+    if head[:4] in _PCAP_MAGICS and len(head) >= 24:
+        order = "little" if head[:4] in (b"\xd4\xc3\xb2\xa1", b"\x4d\x3c\xb2\xa1") else "big"
+        return int.from_bytes(head[20:24], order) & 0x0FFFFFFF in USER_DLTS
+    return _looks_like_jpnevulator(path)
+
+
 def _looks_like_jpnevulator(path: Path) -> bool:
     with open(path, "rb") as fh:
         head = fh.read(64).lstrip(b"\r\n")
