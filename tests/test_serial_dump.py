@@ -255,3 +255,15 @@ def test_serial_captures_are_recognised(tmp_path):
     here = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples" / "serial"
     assert is_serial_capture(ng) and is_serial_capture(user_pcap) and is_serial_capture(here / "bus.jpnevulator.txt")
     assert not is_serial_capture(eth) and not is_serial_capture(raw) and not is_serial_capture(tmp_path / "none")
+
+
+def test_broadcast_frames_stay_out_of_the_round_and_foreign_ids_are_noted():
+    frames = rounds(6)
+    bc = MotorCmdFrame(RisMode(15, 1, 1), 0, 0, 0, 0, 0).encode()
+    stream = b"".join(frames[:14]) + bc + b"".join(frames[14:]) + MotorCmdFrame(RisMode(9, 1, 0), 0, 0, 0, 0, 0).encode()
+    rep = both(stream)
+    assert rep["counts"]["frames_broadcast"] == 1 and rep["counts"]["frames_timeout_bit"] == 1
+    assert rep["motors"]["15"]["frames"] == 1 and rep["order"] == list(range(7)) and rep["problems"] == []
+    notes = [n["message"] for n in rep["notes"]]
+    assert any("motor ids [9]: the Dex3-1 has 7 motors" in m for m in notes)
+    assert any("motor ids [9] send too few frames" in m for m in notes)

@@ -418,8 +418,17 @@ def _frame_checks(rep: SerialDumpReport, data: Any, res: BatchResult, packet: An
     for m in motor_ids:
         rep.motors[m] = {"frames": int(per_id[m]), "gaps": 0, "first_gaps": []}
     # gaps: a motor skipped in the order the bus keeps (broadcast frames are not part of it)
-    if n_broadcast:
-        cyc_sel = np.flatnonzero(ids != BROADCAST_ID)
+    # the round: the motors that take turns (broadcast frames, and ids with under a quarter of the
+    # busiest motor's frames, such as a stray frame, are not part of it)
+    counts = per_id.copy()
+    counts[BROADCAST_ID] = 0
+    in_round = (counts > 0) & (counts * 4 >= counts.max())
+    rare = np.flatnonzero((counts > 0) & ~in_round).tolist()
+    if rare:
+        rep.notes.append(Finding("order", f"motor ids {rare} send too few frames to be part of the round: "
+                                          f"not judged for gaps"))
+    if n_broadcast or rare:
+        cyc_sel = np.flatnonzero(in_round[ids])
         cids, coffs = ids[cyc_sel], offs[cyc_sel]
     else:
         cids, coffs = ids, offs
