@@ -22,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--max-problems", type=int, default=50, help="problems to print (default 50)")
     pcap_cli.add_arguments(v)  # pcap/pcapng: docs/capture.md
     v.set_defaults(func=_validate, error_prefix="capture")
+    from conformance.cli import _serial as serial_cli  # --serial on validate, export-pcapng, dissector
+
+    serial_cli.register(v, verbs)
 
     r = verbs.add_parser("replay", help="send a capture's tx traffic to an IUT and compare the replies")
     r.add_argument("file")
@@ -43,7 +46,12 @@ def _load(path: str):  # -> (header, records, malformed) or None after printing 
 def _validate(args: argparse.Namespace) -> int:
     from conformance.capture import validate_capture
     from conformance.capture.pcap import is_pcap
+    from conformance.capture.serial_dump import is_serial_capture
 
+    if args.serial or is_serial_capture(args.file):  # RS485 bytes: raw, DLT_USER pcap(ng), jpnevulator
+        from conformance.cli import _serial as serial_cli
+
+        return serial_cli.validate_from_args(args)
     if is_pcap(args.file):  # RTPS traffic from tcpdump/Wireshark (conformance.cli._pcap)
         from conformance.cli import _pcap as pcap_cli
 
