@@ -229,7 +229,7 @@ def _types() -> Any:
 
 def _writes(on_change: bool) -> int:
     """How many samples fixtures/mutants/_driver.py's loop writes in 0.1 s at 100 Hz (a fake
-    writer and participant; the 1 s wait for a match is patched out)."""
+    writer, matched at once, and participant; the on-change target moves only 4 s after the match)."""
     import sys
     import time
     from unittest import mock
@@ -242,6 +242,9 @@ def _writes(on_change: bool) -> int:
 
         def write(self, msg: Any) -> None:
             written.append(msg)
+
+        def get_matched_subscriptions(self) -> list[int]:
+            return [1]
 
     from fixtures.mutants import _driver
 
