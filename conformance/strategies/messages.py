@@ -66,12 +66,9 @@ def messages(cls: type, *, max_seq: int = 12, signalling_nans: bool = True) -> s
 
 # -- JSON messages with any field bits, from one blob ---------------------------------------------
 def f32_json(bits: int) -> float | str:
-    """The JSON mapping of the float32 with these bits (``f32:`` hex for NaNs)."""
-    if (bits >> 23) & 0xFF != 0xFF:
-        return f32_from_bits(bits)
-    if bits & 0x7FFFFF:
-        return f"f32:{bits:08x}"
-    return "-inf" if bits >> 31 else "inf"
+    """The JSON mapping of the float32 with these bits (``f32:`` hex for NaNs): the mapping's own
+    writer, :func:`conformance.idl.jsonmap.float_to_json`, on the value they make."""
+    return float_to_json(f32_from_bits(bits))
 
 
 class _Blob:
