@@ -174,3 +174,16 @@ def test_python_modules_in_the_current_directory_are_importable(tmp_path):
                        cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "my team" in r.stdout
+
+
+def test_the_reference_spec_from_before_the_move_says_where_it_went() -> None:
+    # findings and CI scripts written before issue 10 name conformance.adapters.reference: exit 2
+    # with the new spec, not "cannot import" (exit 3, as if the IUT were broken)
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "conformance", "run", "--iut",
+                        "python:conformance.adapters.reference:ReferenceHandler", "--check", "CRC-001"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r.stderr
+    assert "python:conformance.shim.reference:ReferenceHandler" in r.stderr

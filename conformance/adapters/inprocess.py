@@ -48,6 +48,10 @@ from conformance.shim.protocol import Request, hello_from_result, make_request
 OPTIONS = ("json_roundtrip", "max_restarts", "capture")
 
 
+#: The harness's own modules an IUT spec may name that moved (issue 10): old -> new.
+MOVED = {"conformance.adapters.reference": "conformance.shim.reference"}
+
+
 def load_object(target: str) -> Any:
     """``"pkg.mod:Name.attr"`` -> that object; IutSpecError for bad syntax, IutUnreachable if absent.
 
@@ -57,6 +61,9 @@ def load_object(target: str) -> Any:
     module_name, sep, attr_path = target.partition(":")
     if not sep or not module_name or not attr_path:
         raise IutSpecError(f"python IUT must be MODULE:OBJECT, not {target!r}")
+    if module_name in MOVED:  # a spec from before the move (a stored finding, a CI script): say where it went
+        raise IutSpecError(f"{module_name} is now {MOVED[module_name]}: use "
+                           f"python:{MOVED[module_name]}:{attr_path} (docs/architecture.md)")
     cwd = os.getcwd()
     if cwd not in sys.path and "" not in sys.path:
         sys.path.append(cwd)  # appended, so nothing in the working tree shadows an installed module
