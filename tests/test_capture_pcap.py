@@ -19,6 +19,7 @@ from pathlib import Path
 import dpkt
 import pytest
 from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as hst
 
 from conformance.capture import rtps
 from conformance.capture.pcap import read_pcap
@@ -425,3 +426,87 @@ def test_state_002_judges_a_phase_whose_first_state_is_malformed():
     ctx = CheckContext(profile=load_profile("dex3"), side="left", params=PARAMS)
     assert observation_impl("STATE-002")(obs, ctx).verdict == "passed"
     assert observation_impl("STATE-001")(obs, ctx).verdict == "failed"  # the malformed state is reported there
+
+
+# --- at scale: the lazy path (messages decoded when read) against the simple one ---------------------
+
+
+def _reports(tr, **kw) -> tuple[str, str]:
+    """The JSON and the text report of the lazy path and of the simple one (equal, asserted)."""
+    from conformance.capture.pcap_validate import render_text
+
+    a, b = validate_traffic(tr, lazy=True, **kw), validate_traffic(tr, lazy=False, **kw)
+    assert json.dumps(a.to_json()) == json.dumps(b.to_json())
+    assert render_text(a) == render_text(b)
+    return a, b
+
+
+@pytest.mark.parametrize("name", list(EXPECTED))
+def test_the_lazy_path_gives_the_simple_paths_report_on_every_recorded_capture(name):
+    _reports(read_pcap(fixture(name)))
+
+
+def _plant(name: str, kind: str, nth: int, fault) -> tuple[list[tuple[float, bytes]], int]:
+    """The fixture's frames with the ``nth`` unfragmented ``kind`` sample changed by ``fault`` (a
+    function of its JSON message), and the frame number that now carries the fault."""
+    tr = read_pcap(fixture(name))
+    pkts = frames(name)
+    enc, dec = ((cdr.encode_hand_cmd, jsonmap.hand_cmd_from_json) if kind == "HandCmd_"
+                else (cdr.encode_hand_state, jsonmap.hand_state_from_json))
+    size = {"HandCmd_": lambda m: "motor_cmd" in m, "HandState_": lambda m: "motor_state" in m}[kind]
+    mine = [s for s in tr.samples if s.fragments == 1 and s.payload
+            and size(fastdecode.to_json(kind, s.payload)) and not fastdecode.to_json(kind, s.payload).get("malformed")]
+    s = mine[nth]
+    msg = fastdecode.to_json(kind, s.payload)
+    fault(msg)
+    new = enc(dec(msg))
+    assert len(new) == len(s.payload) and new[:4] == s.payload[:4]
+    ts, buf = pkts[s.frame - 1]
+    assert buf.count(s.payload) == 1
+    pkts[s.frame - 1] = (ts, buf.replace(s.payload, new))
+    return pkts, s.frame
+
+
+def _set(path: str, value):
+    def fault(msg):
+        *head, last = path
+        node = msg
+        for p in head:
+            node = node[p]
+        node[last] = value
+    return fault
+
+
+PLANTED = [  # (fixture, kind, which sample, fault, the check that must name its frame)
+    ("c_controller", "HandCmd_", 40, _set(("motor_cmd", 2, "mode"), 0x13), "CMD-002"),
+    ("c_controller", "HandCmd_", 41, _set(("motor_cmd", 3, "q"), "nan"), "CMD-003"),
+    ("c_controller", "HandCmd_", 42, _set(("motor_cmd", 1, "q"), 9.0), "CMD-004"),
+    ("c_controller", "HandCmd_", 43, _set(("motor_cmd", 0, "kp"), 50.0), "CMD-005"),
+    ("c_controller", "HandCmd_", 44, _set(("reserve", 2), 1), "CMD-006"),
+    ("sim_hand", "HandState_", 30, _set(("motor_state", 4, "q"), 9.0), "STATE-003"),
+    ("sim_hand", "HandState_", 31, _set(("press_sensor_state", 2, "pressure", 5), 3.0), "STATE-004"),
+]
+
+
+@pytest.mark.parametrize("planted", PLANTED, ids=[p[4] for p in PLANTED])
+def test_a_planted_fault_is_found_at_its_frame_by_both_paths(tmp_path, planted):
+    name, kind, nth, fault, check = planted
+    pkts, frame = _plant(name, kind, nth, fault)
+    tr = read_pcap(write(tmp_path / "planted.pcap", pkts))
+    lazy, _simple = _reports(tr)
+    got = next(c for c in lazy.checks if c.check == check)
+    assert got.verdict == "failed" and got.frame == frame, got.to_json()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st_keys=hst.lists(hst.tuples(hst.sampled_from("ab"), hst.integers(-3, 40)), max_size=80))
+def test_the_readers_seen_set_is_a_set(st_keys):
+    from conformance.capture.pcap import _Seen
+
+    seen, want = _Seen(), set()
+    for key in st_keys:
+        assert (key in seen) == (key in want)
+        seen.add(key)
+        want.add(key)
+        assert key in seen
+    assert all((k in seen) == (k in want) for k in [(w, n) for w in "ab" for n in range(-5, 45)])

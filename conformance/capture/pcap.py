@@ -87,6 +87,41 @@ def _ipv4_of(linktype: int, buf: bytes):  # -> dpkt.ip.IP | None | str (a reason
     raise PcapFormatError(f"link type {linktype} is not one this reader knows ({sorted(set(LINK_NAMES.values()))})")
 
 
+class _Seen:
+    """The (writer GUID, sequence number) pairs already taken, in memory that does not grow with a
+    writer's in-order stream: per writer one contiguous run ``[lo, hi]`` of numbers seen and the
+    numbers seen outside it (a set of 5 M tuples was about 0.5 GB for an hour of two hands)."""
+
+    def __init__(self) -> None:
+        self.runs: dict[str, list[int]] = {}  # writer -> [lo, hi]
+        self.extra: dict[str, set[int]] = {}
+
+    def __contains__(self, key: tuple[str, int]) -> bool:
+        w, sn = key
+        run = self.runs.get(w)
+        return run is not None and (run[0] <= sn <= run[1] or sn in self.extra[w])
+
+    def add(self, key: tuple[str, int]) -> None:
+        w, sn = key
+        run = self.runs.get(w)
+        if run is None:
+            self.runs[w], self.extra[w] = [sn, sn], set()
+            return
+        extra = self.extra[w]
+        if sn == run[1] + 1:
+            run[1] = sn
+            while run[1] + 1 in extra:
+                run[1] += 1
+                extra.discard(run[1])
+        elif sn == run[0] - 1:
+            run[0] = sn
+            while run[0] - 1 in extra:
+                run[0] -= 1
+                extra.discard(run[0])
+        elif not run[0] <= sn <= run[1]:
+            extra.add(sn)
+
+
 class _Defrag:
     """IPv4 fragments -> whole datagrams (RFC 791), keyed by source, destination, id and protocol."""
 
@@ -138,7 +173,7 @@ def _read(path: str | Path) -> Traffic:
     import dpkt
 
     tr = Traffic(path=str(path))
-    seen: set[tuple[str, int]] = set()
+    seen = _Seen()
     frag = rtps.Reassembler()
     defrag = _Defrag()
     interned: dict[bytes, bytes] = {}  # a hand at rest repeats its bytes: keep one copy
@@ -196,7 +231,7 @@ def _read(path: str | Path) -> Traffic:
     return tr
 
 
-def _rtps(tr: Traffic, payload: bytes, frame: int, ts: float, seen: set[tuple[str, int]],
+def _rtps(tr: Traffic, payload: bytes, frame: int, ts: float, seen: _Seen,
           frag: rtps.Reassembler, interned: dict[bytes, bytes]) -> None:
     try:
         parsed = rtps.parse_message(payload)
@@ -244,9 +279,14 @@ def _rtps(tr: Traffic, payload: bytes, frame: int, ts: float, seen: set[tuple[st
             continue
         p = ev.payload
         if p is not None:
+            if len(interned) >= _INTERNED:  # a stream of distinct payloads: keep the table small
+                interned.clear()
             p = interned.setdefault(p, p)
         tr.samples.append(RtpsSample(frame, ts, ev.writer, ev.sn, None if ev.key_only or ev.status_info else p,
                                      ev.fragments))
+
+
+_INTERNED = 4096  # distinct payloads remembered for sharing (a hand at rest repeats a few)
 
 
 _MAGICS = (b"\xa1\xb2\xc3\xd4", b"\xd4\xc3\xb2\xa1", b"\xa1\xb2\x3c\x4d", b"\x4d\x3c\xb2\xa1", b"\x0a\x0d\x0d\x0a")

@@ -219,15 +219,70 @@ def assign_unannounced(traffic: Traffic, writers: dict[str, str], topics: tuple[
 
 
 def validate_traffic(traffic: Traffic, *, writers: dict[str, str] | None = None,
-                     topics: tuple[str, ...] = ()) -> PcapReport:
-    """Every check of the module doc over ``traffic`` (MissingDiscovery, see there)."""
+                     topics: tuple[str, ...] = (), lazy: bool = True) -> PcapReport:
+    """Every check of the module doc over ``traffic`` (MissingDiscovery, see there).
+
+    ``lazy`` (the default): each sample's message is decoded from its payload when a check reads
+    it and not kept (:class:`LazySample`), so memory is the payloads the capture holds, not the
+    decoded messages (about 9 KB a HandState_). ``lazy=False`` is the simple path: every message
+    decoded once and kept; tests/test_capture_pcap.py proves both give the same report."""
     from conformance.idl.fastdecode import gc_paused
 
     with gc_paused():
-        return _validate(traffic, writers, topics)
+        return _validate(traffic, writers, topics, lazy)
 
 
-def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[str, ...]) -> PcapReport:
+class _Decoded:
+    """The message of a payload, decoded on demand; the last few kept (a check reads one sample's
+    message several times in a row, and the next check starts over)."""
+
+    def __init__(self, size: int = 64) -> None:
+        from collections import OrderedDict
+
+        self.size = size
+        self.recent: OrderedDict[tuple[str, bytes | None], dict[str, Any]] = OrderedDict()
+
+    def __call__(self, kind: str, payload: bytes | None) -> dict[str, Any]:
+        from conformance.idl.fastdecode import to_json
+
+        key = (kind, payload)
+        msg = self.recent.get(key)
+        if msg is None:
+            msg = self.recent[key] = to_json(kind, payload)
+            if len(self.recent) > self.size:
+                self.recent.popitem(last=False)
+        return msg
+
+
+class LazySample:
+    """A sample as the checks read it (``t``, ``topic``, ``msg``, ``writer``: the fields of
+    :class:`conformance.checks.observation.Sample`), whose ``msg`` is decoded from the capture's
+    payload when a check reads it (the same decoder, ``fastdecode.to_json``) instead of being kept;
+    ``frame`` and ``guid`` (the writer's) come from the :class:`RtpsSample` it wraps."""
+
+    __slots__ = ("t", "topic", "writer", "src", "kind", "decoded")
+
+    def __init__(self, src: RtpsSample, topic: str, kind: str, writer: str, decoded: _Decoded) -> None:
+        self.t, self.topic, self.writer, self.src, self.kind, self.decoded = src.t, topic, writer, src, kind, decoded
+
+    @property
+    def msg(self) -> dict[str, Any]:
+        return self.decoded(self.kind, self.src.payload)
+
+    @property
+    def frame(self) -> int:
+        return self.src.frame
+
+    @property
+    def guid(self) -> str:
+        return self.src.writer
+
+    def as_harness(self) -> LazySample:
+        return LazySample(self.src, self.topic, self.kind, "harness", self.decoded)
+
+
+def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[str, ...],
+              lazy: bool = True) -> PcapReport:
     from conformance.checks.catalogue import PARAMS
     from conformance.checks.observation import AnnouncedType, Sample
     from conformance.idl.fastdecode import to_json_cached
@@ -278,12 +333,17 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
     per_writer: dict[str, list[RtpsSample]] = {}
     for s in traffic.samples:
         per_writer.setdefault(s.writer, []).append(s)
-    frames: dict[tuple[str, float], int] = {}
+    frames: dict[tuple[str, float], int] | _Where = {}
     iut_cmd: list[Any] = []
     iut_state: list[Any] = []
     all_cmd: list[Any] = []
-    sample_writer: dict[tuple[str, float], str] = {}
+    sample_writer: dict[tuple[str, float], str] | _Where = {}
     cache: dict[tuple[str, bytes], dict[str, Any]] = {}
+    writers_on: dict[str, set[str]] = {}  # topic -> writer GUIDs whose samples are judged or used
+    judged: list[Any] = []  # the lazy samples in the order the simple path fills ``frames``
+    if lazy:
+        decoded = _Decoded()
+        frames, sample_writer = _Where(judged, "frame"), _Where(judged, "guid")
     for w, got in per_writer.items():
         topic = topic_of(w)
         kind = kind_of(topic) if topic else None
@@ -307,11 +367,16 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
             report.notes.append(f"writer {w} on {topic}: {len(got)} samples not judged: its type is a mismatch "
                                 f"({f.status}); a reference reader would not have matched it")
             continue
+        writers_on.setdefault(topic, set()).add(w)
         for s in got:
-            msg = to_json_cached(kind, s.payload, cache)
-            smp = Sample(s.t, topic, msg, "harness" if st.harness else "iut")
-            frames.setdefault((topic, s.t), s.frame)
-            sample_writer.setdefault((topic, s.t), w)
+            if lazy:
+                smp = LazySample(s, topic, kind, "harness" if st.harness else "iut", decoded)
+                judged.append(smp)
+            else:
+                msg = to_json_cached(kind, s.payload, cache)
+                smp = Sample(s.t, topic, msg, "harness" if st.harness else "iut")
+                frames.setdefault((topic, s.t), s.frame)
+                sample_writer.setdefault((topic, s.t), w)
             if kind == "HandCmd_":
                 all_cmd.append(smp)
                 if not st.harness:
@@ -325,7 +390,8 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
 
     def role_participants(topics: tuple[str, ...], samples: list[Any]) -> set[str]:
         """Participants other than this harness that write on ``topics`` (announced or seen)."""
-        parts = {_participant(sample_writer[(s.topic, s.t)]) for s in samples}
+        seen = {s.topic for s in samples}
+        parts = {_participant(w) for t in seen for w in writers_on.get(t, ())}
         parts |= {_participant(ep.guid) for ep in endpoints if ep.kind == "writer" and ep.topic in topics}
         return parts - harness
 
@@ -343,7 +409,8 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
         parts = role_participants(state_topics(side), states)
         if parts:
             ann = announced_by(parts)
-            sent = [Sample(s.t, s.topic, s.msg, "harness") for s in all_cmd if s.topic == cmd_topic(side)]
+            sent = [s.as_harness() if lazy else Sample(s.t, s.topic, s.msg, "harness") for s in all_cmd
+                    if s.topic == cmd_topic(side)]
             end = max((s.t for s in sent), default=t1)
             obs = _observation("hand", side, (t0, end if sent else t1),
                                sorted(iut_state + sent, key=lambda s: s.t), ann)
@@ -355,6 +422,19 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
             "messages, no HandCmd_ or HandState_ writer other than this harness (wrong file, wrong interface, or a "
             "capture filter that dropped the Dex3 traffic?)")
     return report
+
+
+class _Where:
+    """``frames``/``sample_writer`` of the simple path for the lazy one, without a dict entry per
+    sample: the frame (``attr="frame"``) or writer GUID (``"guid"``) of the first judged sample with
+    that topic and time, found when a report asks for it (once per failing check)."""
+
+    def __init__(self, samples: list[Any], attr: str) -> None:
+        self.samples, self.attr = samples, attr
+
+    def get(self, key: tuple[Any, Any]) -> Any:
+        topic, t = key
+        return next((getattr(s, self.attr) for s in self.samples if s.t == t and s.topic == topic), None)
 
 
 def _observation(plan_name: str, side: str, window: tuple[float, float], samples: list[Any], announced: list[Any]):
@@ -415,8 +495,7 @@ def _stats(st: WriterStats, got: list[RtpsSample], gaps: list[Any]) -> None:
 
 
 def _judge(report: PcapReport, ids: tuple[str, ...], obs: Any, side: str, params: dict[str, Any],
-           frames: dict[tuple[str, float], int], sample_writer: dict[tuple[str, float], str],
-           rate_obs: Any = None) -> None:
+           frames: Any, sample_writer: Any, rate_obs: Any = None) -> None:
     from conformance.checks.base import CheckContext
     from conformance.checks.registry import observation_impl
     from conformance.codec.scaling import load_profile
