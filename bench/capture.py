@@ -15,8 +15,9 @@ flatters the figures. Then it prints, from the same run:
 - the whole ``capture validate`` (read, reassemble, decode, every check) of a baseline slice
   with the fast decoder and with the strict one, then of a longer slice (``--slice-seconds``),
   with the time the full capture would take at that rate; ``--full`` also writes the whole hour
-  into /tmp (about 3.6 GB) and validates it (it needs memory for every decoded sample: see
-  docs/performance.md).
+  into /tmp (about 3.6 GB) and validates it. Each validation runs in a child process of its own and
+  reports its peak resident set (VmHWM), beside the simple path (every message decoded and kept,
+  ``validate_traffic(lazy=False)``) on the same slice as the baseline.
 
 The machine is shared: run it under ``nice`` and read the load average printed beside the figures.
 """
@@ -221,29 +222,62 @@ def hand_burst(n: int = 20_000) -> None:
           f"{sorted(set(verdicts.values()))}")
 
 
-def validate(path: str) -> tuple[float, float, int, bool, str]:
-    """(seconds reading, seconds judging, samples, ok, first failing check) of one file."""
+def validate(path: str, *, lazy: bool = True, strict: bool = False) -> tuple[float, float, int, bool, str, float]:
+    """(seconds reading, seconds judging, samples, ok, first failing check, peak RSS in MB) of one
+    file, validated in a child process of its own so the peak is this validation's alone.
+    ``lazy=False`` is the simple path (every message decoded once and kept: the path before the
+    lazy one, the baseline); ``strict``: the strict decoder instead of the fast one."""
+    import json
+    import subprocess
+
+    cmd = [sys.executable, __file__, "--validate-one", path] + ([] if lazy else ["--simple"]) + \
+        (["--strict"] if strict else [])
+    got = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if got.returncode != 0:
+        raise SystemExit(f"validating {path} failed: {got.stderr}")
+    r = json.loads(got.stdout.strip().splitlines()[-1])
+    return r["read"], r["judge"], r["samples"], r["ok"], r["first"], r["peak_mb"]
+
+
+def _validate_one(path: str, lazy: bool, strict: bool) -> None:
+    """The child of :func:`validate`: prints one JSON line."""
+    import json
+
     from conformance.capture.pcap import read_pcap
     from conformance.capture.pcap_validate import validate_traffic
+    from conformance.checks.registry import observation_impl
+    from conformance.idl import fastdecode
 
+    observation_impl("CMD-001")  # the checks' imports (Hypothesis among them) before the clock starts
+    if strict:
+        fastdecode.FAST = {k: (lambda _p: None) for k in fastdecode.FAST}
     t = time.perf_counter()
     tr = read_pcap(path)
     t_read = time.perf_counter() - t
-    report = validate_traffic(tr)
+    report = validate_traffic(tr, lazy=lazy)
     t_judge = time.perf_counter() - t - t_read
     n = report.counts.get("samples_HandCmd_", 0) + report.counts.get("samples_HandState_", 0)
     first = report.failures[0].check if report.failures else "-"
-    return t_read, t_judge, n, report.ok, first
+    print(json.dumps({"read": t_read, "judge": t_judge, "samples": n, "ok": report.ok, "first": first,
+                      "peak_mb": _rss_mb()}))
 
 
-def _line(label: str, r: tuple[float, float, int, bool, str]) -> str:
-    t_read, t_judge, n, ok, first = r
+def _line(label: str, r: tuple[float, float, int, bool, str, float]) -> str:
+    t_read, t_judge, n, ok, first, peak = r
     el = t_read + t_judge
-    return (f"  {label:<34} {el:8.2f} s (read {t_read:.2f}, judge {t_judge:.2f})  {n / el:>9,.0f} samples/s  "
-            f"ok={ok} {first if not ok else ''}")
+    return (f"  {label:<40} {el:8.2f} s (read {t_read:.2f}, judge {t_judge:.2f})  {n / el:>9,.0f} samples/s  "
+            f"peak RSS {peak:,.0f} MB  ok={ok} {first if not ok else ''}")
 
 
 def _rss_mb() -> float:
+    """This process's peak resident set (VmHWM of /proc/self/status; getrusage where there is none)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
     import resource
 
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -260,8 +294,14 @@ def main() -> None:
     ap.add_argument("--generate-full", action="store_true", help="also generate the full capture (not validated)")
     ap.add_argument("--out", default="/tmp/dex3-bench-capture.pcap")
     ap.add_argument("--keep", action="store_true", help="keep the generated files")
+    ap.add_argument("--reuse", action="store_true", help="validate the full capture already at --out (--full)")
+    ap.add_argument("--validate-one", metavar="PATH", help=argparse.SUPPRESS)
+    ap.add_argument("--simple", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--strict", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
-    from conformance.idl import fastdecode
+    if a.validate_one:
+        _validate_one(a.validate_one, not a.simple, a.strict)
+        return
 
     print(f"load average before: {_load()} (2 cores shared; run under nice)")
     hand_burst()
@@ -270,29 +310,29 @@ def main() -> None:
     n_base = generate(base, a.baseline_seconds, a.state_hz, a.cmd_hz)
     decode_rates(base, 2.0)
     print(f"baseline slice: {n_base:,} samples ({a.baseline_seconds:g} s of traffic)")
-    print(_line("validate, fast decoder", validate(base)))
-    fast, fastdecode.FAST = fastdecode.FAST, {k: (lambda _p: None) for k in fastdecode.FAST}  # strict only
-    try:
-        print(_line("validate, strict decoder (baseline)", validate(base)))
-    finally:
-        fastdecode.FAST = fast
+    print(_line("validate, lazy (fast decoder)", validate(base)))
+    print(_line("validate, simple path (fast decoder)", validate(base, lazy=False)))
+    print(_line("validate, simple path, strict decoder", validate(base, lazy=False, strict=True)))
     t = time.perf_counter()
     n_slice = generate(sl, a.slice_seconds, a.state_hz, a.cmd_hz)
     print(f"slice: {n_slice:,} samples ({a.slice_seconds:g} s, {os.path.getsize(sl) / 1e6:.0f} MB) written in "
           f"{time.perf_counter() - t:.1f} s; load average {_load()}")
     r = validate(sl)
-    print(_line("validate slice, fast decoder", r))
+    print(_line("validate slice, lazy", r))
+    print(_line("validate slice, simple path (baseline)", validate(sl, lazy=False)))
     per_s = r[2] / (r[0] + r[1])
     full_n = round(a.seconds * (a.state_hz + a.cmd_hz))
-    print(f"  projected for {a.seconds:g} s ({full_n:,} samples): {full_n / per_s:,.0f} s at this rate; "
-          f"peak memory so far {_rss_mb():,.0f} MB")
+    print(f"  projected for {a.seconds:g} s ({full_n:,} samples): {full_n / per_s:,.0f} s at the lazy rate")
     if a.full or a.generate_full:
-        t = time.perf_counter()
-        n_all = generate(a.out, a.seconds, a.state_hz, a.cmd_hz)
-        print(f"full: {n_all:,} samples ({a.seconds:g} s, {os.path.getsize(a.out) / 1e9:.2f} GB) written in "
-              f"{time.perf_counter() - t:.1f} s; load average {_load()}")
+        if a.reuse and os.path.exists(a.out):
+            print(f"full: reusing {a.out} ({os.path.getsize(a.out) / 1e9:.2f} GB)")
+        else:
+            t = time.perf_counter()
+            n_all = generate(a.out, a.seconds, a.state_hz, a.cmd_hz)
+            print(f"full: {n_all:,} samples ({a.seconds:g} s, {os.path.getsize(a.out) / 1e9:.2f} GB) written in "
+                  f"{time.perf_counter() - t:.1f} s; load average {_load()}")
         if a.full:
-            print(_line("validate full file", validate(a.out)) + "  (target: < 60 s)")
+            print(_line("validate full file, lazy", validate(a.out)) + f"  (target: < 60 s); load average {_load()}")
     print(f"load average after: {_load()}")
     if not a.keep:
         for p in (a.out, sl, base):

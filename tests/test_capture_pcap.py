@@ -510,3 +510,110 @@ def test_the_readers_seen_set_is_a_set(st_keys):
         want.add(key)
         assert key in seen
     assert all((k in seen) == (k in want) for k in [(w, n) for w in "ab" for n in range(-5, 45)])
+
+
+# --- the screens (conformance/capture/screens.py): every sample a check fails is flagged -------------
+
+_CMD_KEYS = ("CMD-001", "CMD-002", "CMD-002:status6", "CMD-003", "CMD-004", "CMD-005", "CMD-006", "CMD-007")
+
+
+def _live_fails(key: str, side: str, msg: dict) -> bool:
+    """Whether the check behind ``key`` fails (or, for the status-6 scan, counts) this one command
+    alone on ``side``'s command topic: the live function, no screen."""
+    from conformance.checks import status6
+    from conformance.hand.model import cmd_topic
+
+    if key == "CMD-002:status6":
+        return status6.uses_status6(msg.get("motor_cmd", []))
+    obs = Observation(plan_for("controller", side), (0.0, 1.0), [Sample(0.5, cmd_topic(side), msg)])
+    ctx = CheckContext(profile=load_profile("dex3"), side=side, params=PARAMS)
+    v = observation_impl(key)(obs, ctx)
+    if key == "CMD-002" and "use status 6" in v.detail:  # the status-6 scan's verdict: its own key
+        return False
+    return v.verdict != "passed"
+
+
+def _assert_conservative(payload: bytes) -> None:
+    from conformance.capture import screens
+    from conformance.hand.model import SIDES
+
+    msg = fastdecode.to_json("HandCmd_", payload)
+    for side in SIDES:
+        (flags,) = screens.cmd_flags([payload], side, PARAMS)
+        for key in _CMD_KEYS:
+            if _live_fails(key, side, msg):
+                assert flags & screens.BITS[key], (key, side, msg)
+
+
+def _boundary_cmd():
+    """HandCmd_ payloads of the common layout with values at and beside every rule's bounds."""
+    from conformance.codec.f32 import f32_from_bits, f32_step, to_f32
+    from conformance.hand.model import HAND, limits
+
+    env = PARAMS.get("envelope", {})
+    tol = float(env.get("q_tolerance", 0.01))
+    special = [0.0, -0.0, float("nan"), float("inf"), float("-inf"), f32_from_bits(0x7F800001),
+               f32_step(0.0, True), f32_step(0.0, False)]
+    near = {}  # per field: the values at and beside its bounds
+    q = []
+    for side in ("left", "right"):
+        lo, hi = limits(side)
+        q += [x + d for x in (*lo, *hi) for d in (-tol, 0.0, tol, -2 * tol, 2 * tol, -0.5 * tol, 0.5 * tol)]
+        q += [f32_step(to_f32(x + d), up) for x in (*lo, *hi) for d in (-tol, tol) for up in (True, False)]
+    near["q"] = near["dq"] = q
+    for name, field, default in (("kp_max", "kp", 5), ("kd_max", "kd", 1), ("tau_max", "tau", 2)):
+        b = float(env.get(name, default))
+        near[field] = [b, -b, f32_step(b, True), f32_step(b, False), f32_step(-b, True), f32_step(-b, False)]
+
+    def values(field):
+        return hst.tuples(hst.just(field), hst.one_of(hst.sampled_from(near.get(field, [0.0]) + special),
+                                                      hst.floats(width=32)), hst.integers(0, 255),
+                          hst.sampled_from([1, 0xFFFFFFFF]))
+    change = hst.tuples(hst.integers(0, HAND.motors - 1),
+                        hst.sampled_from(["mode", "q", "dq", "tau", "kp", "kd", "reserve", "top"]).flatmap(values))
+
+    def encode(side, fraction, changes):
+        from conformance.checks.observation import hold_command
+
+        msg = hold_command(side, fraction)
+        for i, (field, v, byte, word) in changes:
+            if field == "mode":
+                msg["motor_cmd"][i]["mode"] = byte
+            elif field == "reserve":
+                msg["motor_cmd"][i]["reserve"] = word
+            elif field == "top":
+                msg["reserve"][i % 4] = word
+            else:
+                msg["motor_cmd"][i][field] = jsonmap.float_to_json(v)
+        return cdr.encode_hand_cmd(jsonmap.hand_cmd_from_json(msg))
+    return hst.builds(encode, hst.sampled_from(["left", "right"]), hst.sampled_from([0.0, 0.5, 1.0]),
+                      hst.lists(change, min_size=1, max_size=3))
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(payload=_boundary_cmd())
+def test_the_command_screens_flag_every_command_a_check_fails_at_the_bounds(payload):
+    _assert_conservative(payload)
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cmd=messages(HandCmd_, max_seq=9))
+def test_the_command_screens_flag_every_drawn_command_a_check_fails(cmd):
+    _assert_conservative(cdr.encode_hand_cmd(cmd))
+
+
+def test_the_command_screens_flag_every_recorded_command_a_check_fails():
+    from conformance.capture import screens
+
+    seen = 0
+    for name in EXPECTED:
+        for s in read_pcap(fixture(name)).samples[:300]:
+            if s.payload and fastdecode.fast_hand_cmd(s.payload) is not None:
+                _assert_conservative(s.payload)
+                seen += 1
+    assert seen > 100
+    # and a screen can fail: a command with a NaN q is flagged for CMD-003 and CMD-007 only
+    bad = fastdecode.to_json("HandCmd_", next(s.payload for s in read_pcap(fixture("driver_nan_target")).samples
+                                              if s.payload and len(s.payload) < 400))
+    (flags,) = screens.cmd_flags([cdr.encode_hand_cmd(jsonmap.hand_cmd_from_json(bad))], "left", PARAMS)
+    assert {k for k, b in screens.BITS.items() if flags & b} == {"CMD-003", "CMD-007"}

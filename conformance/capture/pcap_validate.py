@@ -260,10 +260,12 @@ class LazySample:
     payload when a check reads it (the same decoder, ``fastdecode.to_json``) instead of being kept;
     ``frame`` and ``guid`` (the writer's) come from the :class:`RtpsSample` it wraps."""
 
-    __slots__ = ("t", "topic", "writer", "src", "kind", "decoded")
+    __slots__ = ("t", "topic", "writer", "src", "kind", "decoded", "flags")
 
-    def __init__(self, src: RtpsSample, topic: str, kind: str, writer: str, decoded: _Decoded) -> None:
+    def __init__(self, src: RtpsSample, topic: str, kind: str, writer: str, decoded: _Decoded,
+                 flags: int = -1) -> None:
         self.t, self.topic, self.writer, self.src, self.kind, self.decoded = src.t, topic, writer, src, kind, decoded
+        self.flags = flags  # the screens' bits (conformance.capture.screens; -1: every rule flagged)
 
     @property
     def msg(self) -> dict[str, Any]:
@@ -278,11 +280,12 @@ class LazySample:
         return self.src.writer
 
     def as_harness(self) -> LazySample:
-        return LazySample(self.src, self.topic, self.kind, "harness", self.decoded)
+        return LazySample(self.src, self.topic, self.kind, "harness", self.decoded, self.flags)
 
 
 def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[str, ...],
               lazy: bool = True) -> PcapReport:
+    from conformance.capture.screens import cmd_flags
     from conformance.checks.catalogue import PARAMS
     from conformance.checks.observation import AnnouncedType, Sample
     from conformance.idl.fastdecode import to_json_cached
@@ -368,9 +371,11 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
                                 f"({f.status}); a reference reader would not have matched it")
             continue
         writers_on.setdefault(topic, set()).add(w)
-        for s in got:
+        flags = (cmd_flags([s.payload for s in got], next((x for x in SIDES if cmd_topic(x) == topic), None), PARAMS)
+                 if lazy and kind == "HandCmd_" else [-1] * len(got))
+        for s, flag in zip(got, flags):
             if lazy:
-                smp = LazySample(s, topic, kind, "harness" if st.harness else "iut", decoded)
+                smp = LazySample(s, topic, kind, "harness" if st.harness else "iut", decoded, flag)
                 judged.append(smp)
             else:
                 msg = to_json_cached(kind, s.payload, cache)
@@ -403,7 +408,8 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
         mine = [s for s in iut_cmd if s.topic == cmd_topic(side)]
         parts = role_participants((cmd_topic(side),), mine)
         if parts:
-            obs = _observation("controller", side, (t0, t1), sorted(iut_cmd, key=lambda s: s.t), announced_by(parts))
+            obs = _observation("controller", side, (t0, t1), sorted(iut_cmd, key=lambda s: s.t), announced_by(parts),
+                               lazy)
             _judge(report, CONTROLLER_CHECKS, obs, side, PARAMS, frames, sample_writer)
         states = [s for s in iut_state if s.topic in state_topics(side)]
         parts = role_participants(state_topics(side), states)
@@ -437,10 +443,13 @@ class _Where:
         return next((getattr(s, self.attr) for s in self.samples if s.t == t and s.topic == topic), None)
 
 
-def _observation(plan_name: str, side: str, window: tuple[float, float], samples: list[Any], announced: list[Any]):
+def _observation(plan_name: str, side: str, window: tuple[float, float], samples: list[Any], announced: list[Any],
+                 screened: bool = False):
+    from conformance.capture.screens import screen
     from conformance.checks.observation import Observation, plan_for
 
-    return Observation(plan_for(plan_name, side), window, samples, [], announced)
+    return Observation(plan_for(plan_name, side), window, samples, [], announced,
+                       screen=screen if screened else None)
 
 
 def _declared(gaps: list[Any]) -> tuple[list[tuple[int, int]], set[int]]:

@@ -22,6 +22,7 @@ The contract with the DDS / simulator adapters (they do the I/O; the checks stay
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -108,6 +109,15 @@ class Observation:
     announced: list[AnnouncedType] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)  # what the adapter saw go wrong (discarded runs, unsent commands)
     unsent: tuple[int, ...] = ()  # plan commands the adapter did not send (safety envelope, allow_hardware)
+    # A bulk reader's screen (``capture validate`` of a long pcap): ``screen(key, samples)`` -> the
+    # indices, ascending, of the ``samples`` a check's per-sample rule ``key`` could fail; every
+    # other sample passes that rule (tests/test_capture_pcap.py proves each screen conservative
+    # against the check itself). None: every sample is judged (:func:`judged`).
+    screen: Callable[[str, list[Sample]], Sequence[int]] | None = None
+
+    def judged(self, key: str, samples: list[Sample]) -> Sequence[int]:
+        """The indices of ``samples`` a per-sample rule ``key`` must look at (see ``screen``)."""
+        return range(len(samples)) if self.screen is None else self.screen(key, samples)
 
     def from_iut(self, topic_prefix: str = "") -> list[Sample]:
         return [s for s in self.samples if s.writer == "iut" and s.topic.startswith(topic_prefix)]

@@ -219,3 +219,22 @@ def to_json_cached(kind: str, data: bytes | None, cache: dict[tuple[str, bytes],
     if msg is None:
         msg = cache[key] = to_json(kind, data)
     return msg
+
+
+def hand_cmd_columns(payloads: list[bytes | None], motors: int) -> tuple[Any, Any]:
+    """HandCmd_ payloads as numpy columns, for screens over many samples at once: ``(ok, rows)``
+    where ``ok`` (bool, one per payload) marks the payloads of the common layout (CDR_LE, options
+    0, ``motors`` motor commands, no trailing bytes) and ``rows`` is a structured array of those
+    alone, in order, with the fields of the JSON mapping (``motor["mode"|"q"|"dq"|"tau"|"kp"|"kd"|
+    "reserve"]`` of shape (rows, motors), ``reserve`` of shape (rows, 4)): the values
+    :func:`fast_hand_cmd` maps, read by numpy from the same bytes."""
+    import numpy as np
+
+    motor = np.dtype([("mode", "u1"), ("pad", "V3"), ("q", "<f4"), ("dq", "<f4"), ("tau", "<f4"), ("kp", "<f4"),
+                      ("kd", "<f4"), ("reserve", "<u4")])
+    row = np.dtype([("hdr", "V4"), ("n", "<u4"), ("motor", motor, (motors,)), ("reserve", "<u4", (4,))])
+    head = b"\x00\x01\x00\x00" + struct.pack("<I", motors)
+    ok = np.fromiter((p is not None and len(p) == row.itemsize and p[:8] == head for p in payloads), bool,
+                     count=len(payloads))
+    data = b"".join(p for p, good in zip(payloads, ok) if good)  # type: ignore[misc]
+    return ok, np.frombuffer(data, dtype=row)

@@ -23,12 +23,14 @@ def _commands(obs: Observation) -> list[Sample]:
     return [s for s in obs.from_iut() if s.topic.endswith("/cmd")]
 
 
-def _first(obs: Observation, test: Any) -> ObservationVerdict | None:
-    """The first command for which ``test(sample, index)`` returns a failure text."""
+def _first(obs: Observation, test: Any, key: str) -> ObservationVerdict | None:
+    """The first command for which ``test(sample, index)`` returns a failure text (of those the
+    observation's screen for ``key`` leaves, when it has one: ``Observation.judged``)."""
     cmds = _commands(obs)
     if not cmds:
         return no_samples("HandCmd_")
-    for k, s in enumerate(cmds):
+    for k in obs.judged(key, cmds):
+        s = cmds[k]
         bad = test(s, k)
         if bad:
             text, path, diag = bad if len(bad) == 3 else (*bad, None)
@@ -55,7 +57,7 @@ def seven_motors(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     def test(s: Sample, k: int) -> Any:
         n = len(s.msg.get("motor_cmd", []))
         return None if n == HAND.motors else (f"{n} motor commands, expected {HAND.motors}", "motor_cmd")
-    return _first(obs, test) or _ok(obs, "7 motor commands each")
+    return _first(obs, test, "CMD-001") or _ok(obs, "7 motor commands each")
 
 
 @observation_check("CMD-002")
@@ -70,11 +72,11 @@ def mode_bytes(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
                 return (f"motor_cmd[{i}].mode 0x{mode.byte:02x} has status {mode.status} (not LOCK, FOC or 6)",
                         f"motor_cmd[{i}].mode", "uninitialised RIS_Mode bits (the C++ demos' trap)")
         return None
-    bad = _first(obs, test)
+    bad = _first(obs, test, "CMD-002")
     if bad is not None:
         return bad
     cmds = _commands(obs)
-    six = [k for k, s in enumerate(cmds) if status6.uses_status6(s.msg.get("motor_cmd", []))]
+    six = [k for k in obs.judged("CMD-002:status6", cmds) if status6.uses_status6(cmds[k].msg.get("motor_cmd", []))]
     if six:  # A3: status 6 may be a stop; what the firmware does with it decides
         v, detail = status6.judge("forward", ctx.accepts, f"{len(six)} of {len(cmds)} commands use status 6 (first: "
                                   f"command {six[0]})")
@@ -104,7 +106,7 @@ def finite_values(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
                 if not finite(m.get(f)):
                     return (f"motor_cmd[{i}].{f} = {fmt(m.get(f))} is not finite", f"motor_cmd[{i}].{f}")
         return None
-    return _first(obs, test) or _ok(obs, "all values finite")
+    return _first(obs, test, "CMD-003") or _ok(obs, "all values finite")
 
 
 def _fits(side: str, qs: list[float], tol: float) -> bool:
@@ -139,7 +141,7 @@ def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
                 return (f"motor_cmd[{i}].q = {fmt(q)} outside the {side} hand's limits [{fmt(lo[i])}, {fmt(hi[i])}]",
                         f"motor_cmd[{i}].q", diag)
         return None
-    return _first(obs, test) or _ok(obs, "every q inside the joint limits")
+    return _first(obs, test, "CMD-004") or _ok(obs, "every q inside the joint limits")
 
 
 @observation_check("CMD-005")
@@ -159,7 +161,7 @@ def gains_in_envelope(obs: Observation, ctx: CheckContext) -> ObservationVerdict
                 return (f"motor_cmd[{i}].tau = {fmt(tau)} outside [{fmt(-tau_max)}, {fmt(tau_max)}]",
                         f"motor_cmd[{i}].tau")
         return None
-    return _first(obs, test) or _ok(obs, f"kp in [0, {kp_max}], kd in [0, {kd_max}], |tau| <= {tau_max}")
+    return _first(obs, test, "CMD-005") or _ok(obs, f"kp in [0, {kp_max}], kd in [0, {kd_max}], |tau| <= {tau_max}")
 
 
 @observation_check("CMD-006")
@@ -171,7 +173,7 @@ def reserve_zero(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
             if m.get("reserve"):
                 return (f"motor_cmd[{i}].reserve = {m['reserve']}", f"motor_cmd[{i}].reserve")
         return None
-    return _first(obs, test) or _ok(obs, "reserve words zero")
+    return _first(obs, test, "CMD-006") or _ok(obs, "reserve words zero")
 
 
 @observation_check("CMD-007")
@@ -185,7 +187,8 @@ def right_topic(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
         return no_samples("HandCmd_")
     topics = sorted({s.topic for s in cmds})
     counts = {t: sum(s.topic == t for s in cmds) for t in topics}
-    for k, s in enumerate(cmds):
+    for k in obs.judged("CMD-007", cmds):
+        s = cmds[k]
         side = _side_of(s.topic)
         if side is None:
             return ObservationVerdict("failed", f"command {k} on unknown topic {s.topic!r}",

@@ -1,0 +1,99 @@
+"""Screens for ``capture validate`` at scale: which HandCmd_ samples a controller check's
+per-sample rule could fail, for a whole writer's samples at once (numpy). Pure.
+
+A screen never judges: it flags, and the check itself (``conformance.checks.roles.controller``,
+through ``Observation.screen``/``Observation.judged``) judges the flagged samples as it judges
+every sample live, so the verdict, the message and the first failing sample stay the check's. A
+screen must flag every sample the rule fails (it may flag more): tests/test_capture_pcap.py proves
+that against the checks themselves on drawn messages, on boundary values and on the recorded
+captures, and that the screened report equals the unscreened one. A payload of another layout
+than the common one (``fastdecode.hand_cmd_columns``) is flagged for every rule.
+
+The rules, each as the check states it (``[params.envelope]`` of checks.toml, with the checks'
+defaults), one bit per key ``Observation.judged`` is asked for:
+
+- ``CMD-001``: never for the common layout (it has ``HAND.motors`` motor commands);
+- ``CMD-002``: a mode byte whose id is not its index or whose status is undefined
+  (``RisMode``, by a table of the 256 bytes); ``CMD-002:status6``: a status-6 mode byte;
+- ``CMD-003``: a q, dq, tau, kp or kd that is not finite;
+- ``CMD-004``: a finite q outside the joint limits of the topic's hand, widened by ``q_tolerance``;
+- ``CMD-005``: a finite kp outside [0, kp_max], kd outside [0, kd_max], |tau| above tau_max;
+- ``CMD-006``: a reserve word that is not zero;
+- ``CMD-007``: a q vector that does not fit the topic's hand's limits (NaN included).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from functools import lru_cache
+from typing import Any
+
+from conformance.codec.mode import RisMode, StatusClass
+from conformance.hand.model import HAND, limits
+
+BITS = {"CMD-001": 1, "CMD-002": 2, "CMD-002:status6": 4, "CMD-003": 8, "CMD-004": 16, "CMD-005": 32,
+        "CMD-006": 64, "CMD-007": 128}
+ALL = sum(BITS.values())
+
+
+@lru_cache(maxsize=1)
+def _mode_tables() -> tuple[Any, Any]:
+    """(bad[i, byte]: id not i or status undefined; six[byte]: status known but unnamed)."""
+    import numpy as np
+
+    from conformance.checks.status6 import STATUS_KNOWN_UNNAMED
+
+    modes = [RisMode.from_byte(b) for b in range(256)]
+    bad = np.array([[m.motor_id != i or m.status_class is StatusClass.UNDEFINED for m in modes]
+                    for i in range(HAND.motors)])
+    six = np.array([m.status in STATUS_KNOWN_UNNAMED for m in modes])
+    return bad, six
+
+
+def cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str, Any]) -> list[int]:
+    """One int per payload: the OR of the ``BITS`` of the rules it could fail (``side``: the hand
+    whose command topic carries them; None: not a hand's command topic, every rule flagged)."""
+    import numpy as np
+
+    from conformance.idl.fastdecode import hand_cmd_columns
+
+    ok, rows = hand_cmd_columns(payloads, HAND.motors)
+    flags = np.full(len(payloads), ALL, dtype=np.int64)
+    if side is None or not len(rows):
+        return flags.tolist()
+    env = params.get("envelope", {})
+    tol = float(env.get("q_tolerance", 0.01))
+    kp_max, kd_max, tau_max = float(env.get("kp_max", 5)), float(env.get("kd_max", 1)), float(env.get("tau_max", 2))
+    m = rows["motor"]
+    bad_mode, six = _mode_tables()
+    mode = m["mode"]
+    idx = np.arange(HAND.motors)
+    lo, hi = (np.array(x, dtype=np.float64) for x in limits(side))
+    lo_t, hi_t = lo - tol, hi + tol
+    with np.errstate(invalid="ignore"):  # a signalling NaN turns quiet on the way to float64: still NaN
+        q, dq, tau, kp, kd = (m[f].astype(np.float64) for f in ("q", "dq", "tau", "kp", "kd"))
+        fq = np.isfinite(q)
+        fits = (lo_t <= q) & (q <= hi_t)  # NaN compares False: does not fit
+        f = np.zeros(len(rows), dtype=np.int64)
+        f |= np.where(bad_mode[idx, mode].any(axis=1), BITS["CMD-002"], 0)
+        f |= np.where(six[mode].any(axis=1), BITS["CMD-002:status6"], 0)
+        finite = fq & np.isfinite(dq) & np.isfinite(tau) & np.isfinite(kp) & np.isfinite(kd)
+        f |= np.where(~finite.all(axis=1), BITS["CMD-003"], 0)
+        f |= np.where((fq & ~fits).any(axis=1), BITS["CMD-004"], 0)
+        gains = ((np.isfinite(kp) & ~((0 <= kp) & (kp <= kp_max))) | (np.isfinite(kd) & ~((0 <= kd) & (kd <= kd_max)))
+                 | (np.isfinite(tau) & ~(np.abs(tau) <= tau_max)))
+        f |= np.where(gains.any(axis=1), BITS["CMD-005"], 0)
+        f |= np.where((m["reserve"] != 0).any(axis=1) | (rows["reserve"] != 0).any(axis=1), BITS["CMD-006"], 0)
+        f |= np.where(~fits.all(axis=1), BITS["CMD-007"], 0)
+    flags[ok] = f
+    return flags.tolist()
+
+
+def screen(key: str, samples: list[Any]) -> Sequence[int]:
+    """``Observation.screen`` over samples that carry ``flags`` (``pcap_validate.LazySample``):
+    the indices whose flags have ``key``'s bit; every index for a key without a screen, and for a
+    sample without flags."""
+    bit = BITS.get(key)
+    if bit is None:
+        return range(len(samples))
+    return [k for k, s in enumerate(samples) if getattr(s, "flags", ALL) & bit]
