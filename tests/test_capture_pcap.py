@@ -617,3 +617,68 @@ def test_the_command_screens_flag_every_recorded_command_a_check_fails():
                                               if s.payload and len(s.payload) < 400))
     (flags,) = screens.cmd_flags([cdr.encode_hand_cmd(jsonmap.hand_cmd_from_json(bad))], "left", PARAMS)
     assert {k for k, b in screens.BITS.items() if flags & b} == {"CMD-003", "CMD-007"}
+
+
+_STATE_KEYS = ("STATE-001", "STATE-003:left", "STATE-003:right")
+
+
+def _assert_states_conservative(payload: bytes) -> None:
+    from conformance.capture import screens
+    from conformance.hand.model import state_topics
+
+    msg = fastdecode.to_json("HandState_", payload)
+    (flags,) = screens.state_flags([payload], PARAMS)
+    for key in _STATE_KEYS:
+        check, _, side = key.partition(":")
+        side = side or "left"
+        obs = Observation(plan_for("hand", side), (0.0, 1.0), [Sample(0.5, state_topics(side)[0], msg)])
+        ctx = CheckContext(profile=load_profile("dex3"), side=side, params=PARAMS)
+        if observation_impl(check)(obs, ctx).verdict != "passed":
+            assert flags & screens.BITS[key], (key, msg)
+
+
+def _boundary_state():
+    """HandState_ payloads of the common layout: q at and beside both hands' limits (tolerance
+    included), NaN and infinities, every sensor count 0..10."""
+    from conformance.codec.f32 import f32_step, to_f32
+    from conformance.hand.model import HAND, limits
+    from conformance.idl.types import make_hand_state
+
+    tol = float(PARAMS.get("envelope", {}).get("q_tolerance", 0.01))
+    near = [float("nan"), float("inf"), float("-inf"), 0.0]
+    for side in ("left", "right"):
+        lo, hi = limits(side)
+        near += [x + d for x in (*lo, *hi) for d in (-tol, 0.0, tol, -0.5 * tol, 0.5 * tol)]
+        near += [f32_step(to_f32(x + d), up) for x in (*lo, *hi) for d in (-tol, tol) for up in (True, False)]
+    q = hst.one_of(hst.sampled_from(near), hst.floats(-0.25, 0.25, width=32), hst.floats(width=32))
+
+    def encode(side, fraction, changes, sensors):
+        lo, hi = limits(side)
+        qs = [lo[i] + fraction * (hi[i] - lo[i]) for i in range(HAND.motors)]
+        for i, v in changes:
+            qs[i] = v
+        return cdr.encode_hand_state(make_hand_state(q=qs, press_sensors=sensors))
+    return hst.builds(encode, hst.sampled_from(["left", "right"]), hst.sampled_from([0.0, 0.5, 1.0]),
+                      hst.lists(hst.tuples(hst.integers(0, HAND.motors - 1), q), max_size=2), hst.integers(0, 10))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(payload=_boundary_state())
+def test_the_state_screens_flag_every_state_a_check_fails_at_the_bounds(payload):
+    _assert_states_conservative(payload)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(state=messages(HandState_, max_seq=9))
+def test_the_state_screens_flag_every_drawn_state_a_check_fails(state):
+    _assert_states_conservative(cdr.encode_hand_state(state))
+
+
+def test_the_state_screens_flag_every_recorded_state_a_check_fails():
+    seen = 0
+    for name in EXPECTED:
+        for s in read_pcap(fixture(name)).samples[:300]:
+            if s.payload and fastdecode.fast_hand_state(s.payload) is not None:
+                _assert_states_conservative(s.payload)
+                seen += 1
+    assert seen > 100

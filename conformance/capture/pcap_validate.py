@@ -285,7 +285,7 @@ class LazySample:
 
 def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[str, ...],
               lazy: bool = True) -> PcapReport:
-    from conformance.capture.screens import cmd_flags
+    from conformance.capture.screens import cmd_flags, state_flags
     from conformance.checks.catalogue import PARAMS
     from conformance.checks.observation import AnnouncedType, Sample
     from conformance.idl.fastdecode import to_json_cached
@@ -371,8 +371,13 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
                                 f"({f.status}); a reference reader would not have matched it")
             continue
         writers_on.setdefault(topic, set()).add(w)
-        flags = (cmd_flags([s.payload for s in got], next((x for x in SIDES if cmd_topic(x) == topic), None), PARAMS)
-                 if lazy and kind == "HandCmd_" else [-1] * len(got))
+        if not lazy:
+            flags = [-1] * len(got)
+        elif kind == "HandCmd_":
+            flags = cmd_flags([s.payload for s in got], next((x for x in SIDES if cmd_topic(x) == topic), None),
+                              PARAMS)
+        else:
+            flags = state_flags([s.payload for s in got], PARAMS)
         for s, flag in zip(got, flags):
             if lazy:
                 smp = LazySample(s, topic, kind, "harness" if st.harness else "iut", decoded, flag)
@@ -419,8 +424,8 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
                     if s.topic == cmd_topic(side)]
             end = max((s.t for s in sent), default=t1)
             obs = _observation("hand", side, (t0, end if sent else t1),
-                               sorted(iut_state + sent, key=lambda s: s.t), ann)
-            rate_obs = _observation("hand", side, (t0, t1), obs.samples, ann)
+                               sorted(iut_state + sent, key=lambda s: s.t), ann, lazy)
+            rate_obs = _observation("hand", side, (t0, t1), obs.samples, ann, lazy)
             _judge(report, HAND_CHECKS, obs, side, PARAMS, frames, sample_writer, rate_obs=rate_obs)
     if not report.checks and not report.problems:
         raise NothingToJudge(

@@ -20,6 +20,13 @@ defaults), one bit per key ``Observation.judged`` is asked for:
 - ``CMD-005``: a finite kp outside [0, kp_max], kd outside [0, kd_max], |tau| above tau_max;
 - ``CMD-006``: a reserve word that is not zero;
 - ``CMD-007``: a q vector that does not fit the topic's hand's limits (NaN included).
+
+For HandState_ (:func:`state_flags`; the hand checks, ``conformance.checks.roles.hand``):
+
+- ``STATE-001``: a pressure sensor count the check does not accept (the common layout has
+  ``HAND.motors`` motor states);
+- ``STATE-003:<side>``: a q outside ``side``'s joint limits widened by ``q_tolerance`` (NaN
+  included), for both sides (a run's states may come on the other hand's topic).
 """
 
 from __future__ import annotations
@@ -32,7 +39,7 @@ from conformance.codec.mode import RisMode, StatusClass
 from conformance.hand.model import HAND, limits
 
 BITS = {"CMD-001": 1, "CMD-002": 2, "CMD-002:status6": 4, "CMD-003": 8, "CMD-004": 16, "CMD-005": 32,
-        "CMD-006": 64, "CMD-007": 128}
+        "CMD-006": 64, "CMD-007": 128, "STATE-001": 256, "STATE-003:left": 512, "STATE-003:right": 1024}
 ALL = sum(BITS.values())
 
 
@@ -97,3 +104,27 @@ def screen(key: str, samples: list[Any]) -> Sequence[int]:
     if bit is None:
         return range(len(samples))
     return [k for k, s in enumerate(samples) if getattr(s, "flags", ALL) & bit]
+
+
+def state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> list[int]:
+    """One int per HandState_ payload: the OR of the ``BITS`` of the rules it could fail."""
+    import numpy as np
+
+    from conformance.checks.roles.hand import SENSOR_COUNTS
+    from conformance.hand.model import SIDES
+    from conformance.idl.fastdecode import hand_state_columns
+
+    ok, rows, sensors = hand_state_columns(payloads, HAND.motors)
+    flags = np.full(len(payloads), ALL, dtype=np.int64)
+    if not len(rows):
+        return flags.tolist()
+    tol = float(params.get("envelope", {}).get("q_tolerance", 0.01))
+    f = np.where(np.isin(sensors, SENSOR_COUNTS), 0, BITS["STATE-001"]).astype(np.int64)
+    with np.errstate(invalid="ignore"):  # signalling NaNs turn quiet in float64: still NaN
+        q = rows["motor"]["q"].astype(np.float64)
+        for side in SIDES:
+            lo, hi = (np.array(x, dtype=np.float64) for x in limits(side))
+            inside = (lo - tol <= q) & (q <= hi + tol)  # NaN compares False: outside
+            f |= np.where(inside.all(axis=1), 0, BITS[f"STATE-003:{side}"])
+    flags[ok] = f
+    return flags.tolist()

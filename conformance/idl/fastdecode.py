@@ -238,3 +238,26 @@ def hand_cmd_columns(payloads: list[bytes | None], motors: int) -> tuple[Any, An
                      count=len(payloads))
     data = b"".join(p for p, good in zip(payloads, ok) if good)  # type: ignore[misc]
     return ok, np.frombuffer(data, dtype=row)
+
+
+def hand_state_columns(payloads: list[bytes | None], motors: int) -> tuple[Any, Any, Any]:
+    """HandState_ payloads as numpy columns (see :func:`hand_cmd_columns`): ``(ok, rows,
+    sensors)``, ``ok`` marking the common layout (CDR_LE, options 0, ``motors`` motor states, any
+    number of pressure sensors, the length :func:`fast_hand_state` requires), ``rows`` the motor
+    states of those (``motor["mode"|"q"]`` of shape (rows, motors)) and ``sensors`` their pressure
+    sensor counts."""
+    import numpy as np
+
+    motor = np.dtype([("mode", "u1"), ("pad", "V3"), ("q", "<f4"), ("rest", "V48")])
+    row = np.dtype([("hdr", "V4"), ("n", "<u4"), ("motor", motor, (motors,)), ("sensors", "<u4")])
+    head = b"\x00\x01\x00\x00" + struct.pack("<I", motors)
+    k = row.itemsize
+
+    def common(p: bytes | None) -> bool:
+        if p is None or len(p) < k or p[:8] != head:
+            return False
+        (sensors,) = struct.unpack_from("<I", p, k - 4)
+        return k + 104 * sensors + _TAIL == len(p)
+    ok = np.fromiter((common(p) for p in payloads), bool, count=len(payloads))
+    rows = np.frombuffer(b"".join(p[:k] for p, good in zip(payloads, ok) if good), dtype=row)  # type: ignore[index]
+    return ok, rows, rows["sensors"]

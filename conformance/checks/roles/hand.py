@@ -65,7 +65,8 @@ def lengths(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     states = _states(obs)
     if not states:
         return no_samples("HandState_")
-    for k, s in enumerate(states):
+    for k in obs.judged("STATE-001", states):  # every state, or those a bulk reader's screen left
+        s = states[k]
         n, p = len(s.msg.get("motor_state", [])), len(s.msg.get("press_sensor_state", []))
         if n != HAND.motors or p not in SENSOR_COUNTS:
             return ObservationVerdict("failed", f"state {k}: {n} motor states and {p} pressure sensors "
@@ -187,7 +188,8 @@ def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     beyond = sum(any(not lo[i] <= num(m.get("q")) <= hi[i] for i, m in enumerate(c.msg.get("motor_cmd", [])[:HAND.motors]))
                  for c in sent)
     phases = _phases(sent, obs.window[1])
-    for k, s in enumerate(states):
+    for k in obs.judged(f"STATE-003:{obs.plan.side}", states):  # see Observation.judged
+        s = states[k]
         for i, q in enumerate(_q(s)[:HAND.motors]):
             if not lo[i] - tol <= q <= hi[i] + tol:
                 diag = None
