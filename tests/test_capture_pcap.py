@@ -619,7 +619,7 @@ def test_the_command_screens_flag_every_recorded_command_a_check_fails():
     assert {k for k, b in screens.BITS.items() if flags & b} == {"CMD-003", "CMD-007"}
 
 
-_STATE_KEYS = ("STATE-001", "STATE-003:left", "STATE-003:right")
+_STATE_KEYS = ("STATE-001", "STATE-003:left", "STATE-003:right", "STATE-004")
 
 
 def _assert_states_conservative(payload: bytes) -> None:
@@ -635,6 +635,12 @@ def _assert_states_conservative(payload: bytes) -> None:
         ctx = CheckContext(profile=load_profile("dex3"), side=side, params=PARAMS)
         if observation_impl(check)(obs, ctx).verdict != "passed":
             assert flags & screens.BITS[key], (key, msg)
+    if not flags & screens.BITS["STATE-004"]:  # STATE-004 counts such a state's readings valid unread
+        from conformance.checks.roles.common import num
+        from conformance.hand.model import PressureClass, classify_pressure
+
+        assert all(classify_pressure(num(v)).kind is PressureClass.VALID
+                   for p in msg.get("press_sensor_state", []) for v in p["pressure"]), msg
 
 
 def _boundary_state():
@@ -652,14 +658,29 @@ def _boundary_state():
         near += [f32_step(to_f32(x + d), up) for x in (*lo, *hi) for d in (-tol, tol) for up in (True, False)]
     q = hst.one_of(hst.sampled_from(near), hst.floats(-0.25, 0.25, width=32), hst.floats(width=32))
 
-    def encode(side, fraction, changes, sensors):
+    from conformance.codec.f32 import f32_step
+
+    vmin, none = float(HAND.pressure_valid_min), float(HAND.pressure_no_value)
+    raw = hst.one_of(hst.sampled_from([vmin, f32_step(vmin, False), f32_step(vmin, True), none, f32_step(none, True),
+                                       3.0, 0.0, float("nan"), float("inf"), float("-inf"), 1e30]),
+                     hst.floats(width=32))
+
+    def encode(side, fraction, changes, sensors, readings):
         lo, hi = limits(side)
         qs = [lo[i] + fraction * (hi[i] - lo[i]) for i in range(HAND.motors)]
         for i, v in changes:
             qs[i] = v
-        return cdr.encode_hand_state(make_hand_state(q=qs, press_sensors=sensors))
+        msg = jsonmap.hand_state_to_json(make_hand_state(q=qs, press_sensors=sensors))
+        for p in msg["press_sensor_state"]:  # valid readings, then a few at and beside the rule's values
+            p["pressure"] = [vmin] * len(p["pressure"])
+        for j, n, v in readings:
+            if msg["press_sensor_state"]:
+                sensor = msg["press_sensor_state"][j % len(msg["press_sensor_state"])]
+                sensor["pressure"][n % len(sensor["pressure"])] = jsonmap.float_to_json(v)
+        return cdr.encode_hand_state(jsonmap.hand_state_from_json(msg))
     return hst.builds(encode, hst.sampled_from(["left", "right"]), hst.sampled_from([0.0, 0.5, 1.0]),
-                      hst.lists(hst.tuples(hst.integers(0, HAND.motors - 1), q), max_size=2), hst.integers(0, 10))
+                      hst.lists(hst.tuples(hst.integers(0, HAND.motors - 1), q), max_size=2), hst.integers(0, 10),
+                      hst.lists(hst.tuples(hst.integers(0, 9), hst.integers(0, 11), raw), max_size=2))
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])

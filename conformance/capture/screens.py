@@ -26,7 +26,10 @@ For HandState_ (:func:`state_flags`; the hand checks, ``conformance.checks.roles
 - ``STATE-001``: a pressure sensor count the check does not accept (the common layout has
   ``HAND.motors`` motor states);
 - ``STATE-003:<side>``: a q outside ``side``'s joint limits widened by ``q_tolerance`` (NaN
-  included), for both sides (a run's states may come on the other hand's topic).
+  included), for both sides (a run's states may come on the other hand's topic);
+- ``STATE-004``: a pressure reading that is not a finite value >= ``HAND.pressure_valid_min``
+  (the no-value marker included): every reading of a state left unflagged classifies as valid,
+  which STATE-004 counts without classifying them again.
 """
 
 from __future__ import annotations
@@ -39,7 +42,8 @@ from conformance.codec.mode import RisMode, StatusClass
 from conformance.hand.model import HAND, limits
 
 BITS = {"CMD-001": 1, "CMD-002": 2, "CMD-002:status6": 4, "CMD-003": 8, "CMD-004": 16, "CMD-005": 32,
-        "CMD-006": 64, "CMD-007": 128, "STATE-001": 256, "STATE-003:left": 512, "STATE-003:right": 1024}
+        "CMD-006": 64, "CMD-007": 128, "STATE-001": 256, "STATE-003:left": 512, "STATE-003:right": 1024,
+        "STATE-004": 2048}
 ALL = sum(BITS.values())
 
 
@@ -112,7 +116,7 @@ def state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> list[in
 
     from conformance.checks.roles.hand import SENSOR_COUNTS
     from conformance.hand.model import SIDES
-    from conformance.idl.fastdecode import hand_state_columns
+    from conformance.idl.fastdecode import hand_state_columns, hand_state_pressures
 
     ok, rows, sensors = hand_state_columns(payloads, HAND.motors)
     flags = np.full(len(payloads), ALL, dtype=np.int64)
@@ -126,5 +130,11 @@ def state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> list[in
             lo, hi = (np.array(x, dtype=np.float64) for x in limits(side))
             inside = (lo - tol <= q) & (q <= hi + tol)  # NaN compares False: outside
             f |= np.where(inside.all(axis=1), 0, BITS[f"STATE-003:{side}"])
+        good = [p for p, k in zip(payloads, ok) if k]
+        for count in np.unique(sensors).tolist():
+            at = np.flatnonzero(sensors == count)
+            press = hand_state_pressures([good[i] for i in at], HAND.motors, count).astype(np.float64)
+            valid = (np.isfinite(press) & (press >= HAND.pressure_valid_min)).reshape(len(at), -1).all(axis=1)
+            f[at] |= np.where(valid, 0, BITS["STATE-004"])
     flags[ok] = f
     return flags.tolist()

@@ -261,3 +261,15 @@ def hand_state_columns(payloads: list[bytes | None], motors: int) -> tuple[Any, 
     ok = np.fromiter((common(p) for p in payloads), bool, count=len(payloads))
     rows = np.frombuffer(b"".join(p[:k] for p, good in zip(payloads, ok) if good), dtype=row)  # type: ignore[index]
     return ok, rows, rows["sensors"]
+
+
+def hand_state_pressures(payloads: list[bytes], motors: int, sensors: int) -> Any:
+    """The ``pressure`` arrays of HandState_ payloads of the common layout with ``sensors``
+    pressure sensors (:func:`hand_state_columns`), as float32 of shape (payloads, sensors, 12)."""
+    import numpy as np
+
+    press = np.dtype([("pressure", "<f4", (12,)), ("rest", "V56")])
+    start = 8 + 56 * motors + 4
+    end = start + press.itemsize * sensors
+    data = b"".join(p[start:end] for p in payloads)
+    return np.frombuffer(data, dtype=press).reshape(len(payloads), sensors)["pressure"]

@@ -223,7 +223,15 @@ def pressure(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     if not states:
         return no_samples("HandState_")
     counts = {c.value: 0 for c in PressureClass}
-    for k, s in enumerate(states):
+    done = 0
+    for k in [*obs.judged("STATE-004", states), len(states)]:
+        # the states a bulk reader's screen passed over (Observation.judged): every reading valid
+        counts[PressureClass.VALID.value] += sum(len(p.get("pressure", [])) for x in states[done:k]
+                                                 for p in x.msg.get("press_sensor_state", []))
+        done = k + 1
+        if k == len(states):
+            break
+        s = states[k]
         for j, p in enumerate(s.msg.get("press_sensor_state", [])):
             for n, v in enumerate(p.get("pressure", [])):
                 r = classify_pressure(num(v))
