@@ -703,3 +703,18 @@ def test_the_state_screens_flag_every_recorded_state_a_check_fails():
                 _assert_states_conservative(s.payload)
                 seen += 1
     assert seen > 100
+
+
+def test_the_screens_give_the_same_flags_read_in_chunks(monkeypatch):
+    from conformance.capture import screens
+
+    for name, kind in (("c_controller", "HandCmd_"), ("sim_hand", "HandState_"), ("hand_pressure_scaled", "HandState_")):
+        payloads = [s.payload for s in read_pcap(fixture(name)).samples
+                    if s.payload and "malformed" not in fastdecode.to_json(kind, s.payload)]
+        def flags(payloads=payloads, kind=kind):
+            return (screens.cmd_flags(payloads, "left", PARAMS) if kind == "HandCmd_"
+                    else screens.state_flags(payloads, PARAMS))
+        whole = flags()
+        monkeypatch.setattr(screens, "CHUNK", 7)
+        assert flags() == whole and len(whole) == len(payloads) > 20
+        monkeypatch.setattr(screens, "CHUNK", 65536)

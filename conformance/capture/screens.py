@@ -61,9 +61,16 @@ def _mode_tables() -> tuple[Any, Any]:
     return bad, six
 
 
+CHUNK = 65536  # payloads read into columns at a time: the columns' memory does not grow with the capture
+
+
 def cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str, Any]) -> list[int]:
     """One int per payload: the OR of the ``BITS`` of the rules it could fail (``side``: the hand
     whose command topic carries them; None: not a hand's command topic, every rule flagged)."""
+    return [f for i in range(0, len(payloads), CHUNK) for f in _cmd_flags(payloads[i:i + CHUNK], side, params)]
+
+
+def _cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str, Any]) -> list[int]:
     import numpy as np
 
     from conformance.idl.fastdecode import hand_cmd_columns
@@ -112,6 +119,10 @@ def screen(key: str, samples: list[Any]) -> Sequence[int]:
 
 def state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> list[int]:
     """One int per HandState_ payload: the OR of the ``BITS`` of the rules it could fail."""
+    return [f for i in range(0, len(payloads), CHUNK) for f in _state_flags(payloads[i:i + CHUNK], params)]
+
+
+def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> list[int]:
     import numpy as np
 
     from conformance.checks.roles.hand import SENSOR_COUNTS
