@@ -19,6 +19,7 @@ from pathlib import Path
 import dpkt
 import pytest
 from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as hst
 
 from conformance.capture import rtps
 from conformance.capture.pcap import read_pcap
@@ -425,3 +426,295 @@ def test_state_002_judges_a_phase_whose_first_state_is_malformed():
     ctx = CheckContext(profile=load_profile("dex3"), side="left", params=PARAMS)
     assert observation_impl("STATE-002")(obs, ctx).verdict == "passed"
     assert observation_impl("STATE-001")(obs, ctx).verdict == "failed"  # the malformed state is reported there
+
+
+# --- at scale: the lazy path (messages decoded when read) against the simple one ---------------------
+
+
+def _reports(tr, **kw) -> tuple[str, str]:
+    """The JSON and the text report of the lazy path and of the simple one (equal, asserted)."""
+    from conformance.capture.pcap_validate import render_text
+
+    a, b = validate_traffic(tr, lazy=True, **kw), validate_traffic(tr, lazy=False, **kw)
+    assert json.dumps(a.to_json()) == json.dumps(b.to_json())
+    assert render_text(a) == render_text(b)
+    return a, b
+
+
+@pytest.mark.parametrize("name", list(EXPECTED))
+def test_the_lazy_path_gives_the_simple_paths_report_on_every_recorded_capture(name):
+    _reports(read_pcap(fixture(name)))
+
+
+def _plant(name: str, kind: str, nth: int, fault) -> tuple[list[tuple[float, bytes]], int]:
+    """The fixture's frames with the ``nth`` unfragmented ``kind`` sample changed by ``fault`` (a
+    function of its JSON message), and the frame number that now carries the fault."""
+    tr = read_pcap(fixture(name))
+    pkts = frames(name)
+    enc, dec = ((cdr.encode_hand_cmd, jsonmap.hand_cmd_from_json) if kind == "HandCmd_"
+                else (cdr.encode_hand_state, jsonmap.hand_state_from_json))
+    size = {"HandCmd_": lambda m: "motor_cmd" in m, "HandState_": lambda m: "motor_state" in m}[kind]
+    mine = [s for s in tr.samples if s.fragments == 1 and s.payload
+            and size(fastdecode.to_json(kind, s.payload)) and not fastdecode.to_json(kind, s.payload).get("malformed")]
+    s = mine[nth]
+    msg = fastdecode.to_json(kind, s.payload)
+    fault(msg)
+    new = enc(dec(msg))
+    assert len(new) == len(s.payload) and new[:4] == s.payload[:4]
+    ts, buf = pkts[s.frame - 1]
+    assert buf.count(s.payload) == 1
+    pkts[s.frame - 1] = (ts, buf.replace(s.payload, new))
+    return pkts, s.frame
+
+
+def _set(path: str, value):
+    def fault(msg):
+        *head, last = path
+        node = msg
+        for p in head:
+            node = node[p]
+        node[last] = value
+    return fault
+
+
+PLANTED = [  # (fixture, kind, which sample, fault, the check that must name its frame)
+    ("c_controller", "HandCmd_", 40, _set(("motor_cmd", 2, "mode"), 0x13), "CMD-002"),
+    ("c_controller", "HandCmd_", 41, _set(("motor_cmd", 3, "q"), "nan"), "CMD-003"),
+    ("c_controller", "HandCmd_", 42, _set(("motor_cmd", 1, "q"), 9.0), "CMD-004"),
+    ("c_controller", "HandCmd_", 43, _set(("motor_cmd", 0, "kp"), 50.0), "CMD-005"),
+    ("c_controller", "HandCmd_", 44, _set(("reserve", 2), 1), "CMD-006"),
+    ("sim_hand", "HandState_", 30, _set(("motor_state", 4, "q"), 9.0), "STATE-003"),
+    ("sim_hand", "HandState_", 31, _set(("press_sensor_state", 2, "pressure", 5), 3.0), "STATE-004"),
+]
+
+
+@pytest.mark.parametrize("planted", PLANTED, ids=[p[4] for p in PLANTED])
+def test_a_planted_fault_is_found_at_its_frame_by_both_paths(tmp_path, planted):
+    name, kind, nth, fault, check = planted
+    pkts, frame = _plant(name, kind, nth, fault)
+    tr = read_pcap(write(tmp_path / "planted.pcap", pkts))
+    lazy, _simple = _reports(tr)
+    got = next(c for c in lazy.checks if c.check == check)
+    assert got.verdict == "failed" and got.frame == frame, got.to_json()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st_keys=hst.lists(hst.tuples(hst.sampled_from("ab"), hst.integers(-3, 40)), max_size=80))
+def test_the_readers_seen_set_is_a_set(st_keys):
+    from conformance.capture.pcap import _Seen
+
+    seen, want = _Seen(), set()
+    for key in st_keys:
+        assert (key in seen) == (key in want)
+        seen.add(key)
+        want.add(key)
+        assert key in seen
+    assert all((k in seen) == (k in want) for k in [(w, n) for w in "ab" for n in range(-5, 45)])
+
+
+# --- the screens (conformance/capture/screens.py): every sample a check fails is flagged -------------
+
+_CMD_KEYS = ("CMD-001", "CMD-002", "CMD-002:status6", "CMD-003", "CMD-004", "CMD-005", "CMD-006", "CMD-007")
+
+
+def _live_fails(key: str, side: str, msg: dict) -> bool:
+    """Whether the check behind ``key`` fails (or, for the status-6 scan, counts) this one command
+    alone on ``side``'s command topic: the live function, no screen."""
+    from conformance.checks import status6
+    from conformance.hand.model import cmd_topic
+
+    if key == "CMD-002:status6":
+        return status6.uses_status6(msg.get("motor_cmd", []))
+    obs = Observation(plan_for("controller", side), (0.0, 1.0), [Sample(0.5, cmd_topic(side), msg)])
+    ctx = CheckContext(profile=load_profile("dex3"), side=side, params=PARAMS)
+    v = observation_impl(key)(obs, ctx)
+    if key == "CMD-002" and "use status 6" in v.detail:  # the status-6 scan's verdict: its own key
+        return False
+    return v.verdict != "passed"
+
+
+def _assert_conservative(payload: bytes) -> None:
+    from conformance.capture import screens
+    from conformance.hand.model import SIDES
+
+    msg = fastdecode.to_json("HandCmd_", payload)
+    for side in SIDES:
+        (flags,) = screens.cmd_flags([payload], side, PARAMS)
+        for key in _CMD_KEYS:
+            if _live_fails(key, side, msg):
+                assert flags & screens.BITS[key], (key, side, msg)
+
+
+def _boundary_cmd():
+    """HandCmd_ payloads of the common layout with values at and beside every rule's bounds."""
+    from conformance.codec.f32 import f32_from_bits, f32_step, to_f32
+    from conformance.hand.model import HAND, limits
+
+    env = PARAMS.get("envelope", {})
+    tol = float(env.get("q_tolerance", 0.01))
+    special = [0.0, -0.0, float("nan"), float("inf"), float("-inf"), f32_from_bits(0x7F800001),
+               f32_step(0.0, True), f32_step(0.0, False)]
+    near = {}  # per field: the values at and beside its bounds
+    q = []
+    for side in ("left", "right"):
+        lo, hi = limits(side)
+        q += [x + d for x in (*lo, *hi) for d in (-tol, 0.0, tol, -2 * tol, 2 * tol, -0.5 * tol, 0.5 * tol)]
+        q += [f32_step(to_f32(x + d), up) for x in (*lo, *hi) for d in (-tol, tol) for up in (True, False)]
+    near["q"] = near["dq"] = q
+    for name, field, default in (("kp_max", "kp", 5), ("kd_max", "kd", 1), ("tau_max", "tau", 2)):
+        b = float(env.get(name, default))
+        near[field] = [b, -b, f32_step(b, True), f32_step(b, False), f32_step(-b, True), f32_step(-b, False)]
+
+    def values(field):
+        return hst.tuples(hst.just(field), hst.one_of(hst.sampled_from(near.get(field, [0.0]) + special),
+                                                      hst.floats(width=32)), hst.integers(0, 255),
+                          hst.sampled_from([1, 0xFFFFFFFF]))
+    change = hst.tuples(hst.integers(0, HAND.motors - 1),
+                        hst.sampled_from(["mode", "q", "dq", "tau", "kp", "kd", "reserve", "top"]).flatmap(values))
+
+    def encode(side, fraction, changes):
+        from conformance.checks.observation import hold_command
+
+        msg = hold_command(side, fraction)
+        for i, (field, v, byte, word) in changes:
+            if field == "mode":
+                msg["motor_cmd"][i]["mode"] = byte
+            elif field == "reserve":
+                msg["motor_cmd"][i]["reserve"] = word
+            elif field == "top":
+                msg["reserve"][i % 4] = word
+            else:
+                msg["motor_cmd"][i][field] = jsonmap.float_to_json(v)
+        return cdr.encode_hand_cmd(jsonmap.hand_cmd_from_json(msg))
+    return hst.builds(encode, hst.sampled_from(["left", "right"]), hst.sampled_from([0.0, 0.5, 1.0]),
+                      hst.lists(change, min_size=1, max_size=3))
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(payload=_boundary_cmd())
+def test_the_command_screens_flag_every_command_a_check_fails_at_the_bounds(payload):
+    _assert_conservative(payload)
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cmd=messages(HandCmd_, max_seq=9))
+def test_the_command_screens_flag_every_drawn_command_a_check_fails(cmd):
+    _assert_conservative(cdr.encode_hand_cmd(cmd))
+
+
+def test_the_command_screens_flag_every_recorded_command_a_check_fails():
+    from conformance.capture import screens
+
+    seen = 0
+    for name in EXPECTED:
+        for s in read_pcap(fixture(name)).samples[:300]:
+            if s.payload and fastdecode.fast_hand_cmd(s.payload) is not None:
+                _assert_conservative(s.payload)
+                seen += 1
+    assert seen > 100
+    # and a screen can fail: a command with a NaN q is flagged for CMD-003 and CMD-007 only
+    bad = fastdecode.to_json("HandCmd_", next(s.payload for s in read_pcap(fixture("driver_nan_target")).samples
+                                              if s.payload and len(s.payload) < 400))
+    (flags,) = screens.cmd_flags([cdr.encode_hand_cmd(jsonmap.hand_cmd_from_json(bad))], "left", PARAMS)
+    assert {k for k, b in screens.BITS.items() if flags & b} == {"CMD-003", "CMD-007"}
+
+
+_STATE_KEYS = ("STATE-001", "STATE-003:left", "STATE-003:right", "STATE-004")
+
+
+def _assert_states_conservative(payload: bytes) -> None:
+    from conformance.capture import screens
+    from conformance.hand.model import state_topics
+
+    msg = fastdecode.to_json("HandState_", payload)
+    (flags,) = screens.state_flags([payload], PARAMS)
+    for key in _STATE_KEYS:
+        check, _, side = key.partition(":")
+        side = side or "left"
+        obs = Observation(plan_for("hand", side), (0.0, 1.0), [Sample(0.5, state_topics(side)[0], msg)])
+        ctx = CheckContext(profile=load_profile("dex3"), side=side, params=PARAMS)
+        if observation_impl(check)(obs, ctx).verdict != "passed":
+            assert flags & screens.BITS[key], (key, msg)
+    if not flags & screens.BITS["STATE-004"]:  # STATE-004 counts such a state's readings valid unread
+        from conformance.checks.roles.common import num
+        from conformance.hand.model import PressureClass, classify_pressure
+
+        assert all(classify_pressure(num(v)).kind is PressureClass.VALID
+                   for p in msg.get("press_sensor_state", []) for v in p["pressure"]), msg
+
+
+def _boundary_state():
+    """HandState_ payloads of the common layout: q at and beside both hands' limits (tolerance
+    included), NaN and infinities, every sensor count 0..10."""
+    from conformance.codec.f32 import f32_step, to_f32
+    from conformance.hand.model import HAND, limits
+    from conformance.idl.types import make_hand_state
+
+    tol = float(PARAMS.get("envelope", {}).get("q_tolerance", 0.01))
+    near = [float("nan"), float("inf"), float("-inf"), 0.0]
+    for side in ("left", "right"):
+        lo, hi = limits(side)
+        near += [x + d for x in (*lo, *hi) for d in (-tol, 0.0, tol, -0.5 * tol, 0.5 * tol)]
+        near += [f32_step(to_f32(x + d), up) for x in (*lo, *hi) for d in (-tol, tol) for up in (True, False)]
+    q = hst.one_of(hst.sampled_from(near), hst.floats(-0.25, 0.25, width=32), hst.floats(width=32))
+
+    from conformance.codec.f32 import f32_step
+
+    vmin, none = float(HAND.pressure_valid_min), float(HAND.pressure_no_value)
+    raw = hst.one_of(hst.sampled_from([vmin, f32_step(vmin, False), f32_step(vmin, True), none, f32_step(none, True),
+                                       3.0, 0.0, float("nan"), float("inf"), float("-inf"), 1e30]),
+                     hst.floats(width=32))
+
+    def encode(side, fraction, changes, sensors, readings):
+        lo, hi = limits(side)
+        qs = [lo[i] + fraction * (hi[i] - lo[i]) for i in range(HAND.motors)]
+        for i, v in changes:
+            qs[i] = v
+        msg = jsonmap.hand_state_to_json(make_hand_state(q=qs, press_sensors=sensors))
+        for p in msg["press_sensor_state"]:  # valid readings, then a few at and beside the rule's values
+            p["pressure"] = [vmin] * len(p["pressure"])
+        for j, n, v in readings:
+            if msg["press_sensor_state"]:
+                sensor = msg["press_sensor_state"][j % len(msg["press_sensor_state"])]
+                sensor["pressure"][n % len(sensor["pressure"])] = jsonmap.float_to_json(v)
+        return cdr.encode_hand_state(jsonmap.hand_state_from_json(msg))
+    return hst.builds(encode, hst.sampled_from(["left", "right"]), hst.sampled_from([0.0, 0.5, 1.0]),
+                      hst.lists(hst.tuples(hst.integers(0, HAND.motors - 1), q), max_size=2), hst.integers(0, 10),
+                      hst.lists(hst.tuples(hst.integers(0, 9), hst.integers(0, 11), raw), max_size=2))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(payload=_boundary_state())
+def test_the_state_screens_flag_every_state_a_check_fails_at_the_bounds(payload):
+    _assert_states_conservative(payload)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(state=messages(HandState_, max_seq=9))
+def test_the_state_screens_flag_every_drawn_state_a_check_fails(state):
+    _assert_states_conservative(cdr.encode_hand_state(state))
+
+
+def test_the_state_screens_flag_every_recorded_state_a_check_fails():
+    seen = 0
+    for name in EXPECTED:
+        for s in read_pcap(fixture(name)).samples[:300]:
+            if s.payload and fastdecode.fast_hand_state(s.payload) is not None:
+                _assert_states_conservative(s.payload)
+                seen += 1
+    assert seen > 100
+
+
+def test_the_screens_give_the_same_flags_read_in_chunks(monkeypatch):
+    from conformance.capture import screens
+
+    for name, kind in (("c_controller", "HandCmd_"), ("sim_hand", "HandState_"), ("hand_pressure_scaled", "HandState_")):
+        payloads = [s.payload for s in read_pcap(fixture(name)).samples
+                    if s.payload and "malformed" not in fastdecode.to_json(kind, s.payload)]
+        def flags(payloads=payloads, kind=kind):
+            return (screens.cmd_flags(payloads, "left", PARAMS) if kind == "HandCmd_"
+                    else screens.state_flags(payloads, PARAMS))
+        whole = flags()
+        monkeypatch.setattr(screens, "CHUNK", 7)
+        assert flags() == whole and len(whole) == len(payloads) > 20
+        monkeypatch.setattr(screens, "CHUNK", 65536)

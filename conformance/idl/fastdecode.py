@@ -219,3 +219,57 @@ def to_json_cached(kind: str, data: bytes | None, cache: dict[tuple[str, bytes],
     if msg is None:
         msg = cache[key] = to_json(kind, data)
     return msg
+
+
+def hand_cmd_columns(payloads: list[bytes | None], motors: int) -> tuple[Any, Any]:
+    """HandCmd_ payloads as numpy columns, for screens over many samples at once: ``(ok, rows)``
+    where ``ok`` (bool, one per payload) marks the payloads of the common layout (CDR_LE, options
+    0, ``motors`` motor commands, no trailing bytes) and ``rows`` is a structured array of those
+    alone, in order, with the fields of the JSON mapping (``motor["mode"|"q"|"dq"|"tau"|"kp"|"kd"|
+    "reserve"]`` of shape (rows, motors), ``reserve`` of shape (rows, 4)): the values
+    :func:`fast_hand_cmd` maps, read by numpy from the same bytes."""
+    import numpy as np
+
+    motor = np.dtype([("mode", "u1"), ("pad", "V3"), ("q", "<f4"), ("dq", "<f4"), ("tau", "<f4"), ("kp", "<f4"),
+                      ("kd", "<f4"), ("reserve", "<u4")])
+    row = np.dtype([("hdr", "V4"), ("n", "<u4"), ("motor", motor, (motors,)), ("reserve", "<u4", (4,))])
+    head = b"\x00\x01\x00\x00" + struct.pack("<I", motors)
+    ok = np.fromiter((p is not None and len(p) == row.itemsize and p[:8] == head for p in payloads), bool,
+                     count=len(payloads))
+    data = b"".join(p for p, good in zip(payloads, ok) if good)  # type: ignore[misc]
+    return ok, np.frombuffer(data, dtype=row)
+
+
+def hand_state_columns(payloads: list[bytes | None], motors: int) -> tuple[Any, Any, Any]:
+    """HandState_ payloads as numpy columns (see :func:`hand_cmd_columns`): ``(ok, rows,
+    sensors)``, ``ok`` marking the common layout (CDR_LE, options 0, ``motors`` motor states, any
+    number of pressure sensors, the length :func:`fast_hand_state` requires), ``rows`` the motor
+    states of those (``motor["mode"|"q"]`` of shape (rows, motors)) and ``sensors`` their pressure
+    sensor counts."""
+    import numpy as np
+
+    motor = np.dtype([("mode", "u1"), ("pad", "V3"), ("q", "<f4"), ("rest", "V48")])
+    row = np.dtype([("hdr", "V4"), ("n", "<u4"), ("motor", motor, (motors,)), ("sensors", "<u4")])
+    head = b"\x00\x01\x00\x00" + struct.pack("<I", motors)
+    k = row.itemsize
+
+    def common(p: bytes | None) -> bool:
+        if p is None or len(p) < k or p[:8] != head:
+            return False
+        (sensors,) = struct.unpack_from("<I", p, k - 4)
+        return k + 104 * sensors + _TAIL == len(p)
+    ok = np.fromiter((common(p) for p in payloads), bool, count=len(payloads))
+    rows = np.frombuffer(b"".join(p[:k] for p, good in zip(payloads, ok) if good), dtype=row)  # type: ignore[index]
+    return ok, rows, rows["sensors"]
+
+
+def hand_state_pressures(payloads: list[bytes], motors: int, sensors: int) -> Any:
+    """The ``pressure`` arrays of HandState_ payloads of the common layout with ``sensors``
+    pressure sensors (:func:`hand_state_columns`), as float32 of shape (payloads, sensors, 12)."""
+    import numpy as np
+
+    press = np.dtype([("pressure", "<f4", (12,)), ("rest", "V56")])
+    start = 8 + 56 * motors + 4
+    end = start + press.itemsize * sensors
+    data = b"".join(p[start:end] for p in payloads)
+    return np.frombuffer(data, dtype=press).reshape(len(payloads), sensors)["pressure"]

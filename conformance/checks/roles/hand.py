@@ -65,7 +65,8 @@ def lengths(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     states = _states(obs)
     if not states:
         return no_samples("HandState_")
-    for k, s in enumerate(states):
+    for k in obs.judged("STATE-001", states):  # every state, or those a bulk reader's screen left
+        s = states[k]
         n, p = len(s.msg.get("motor_state", [])), len(s.msg.get("press_sensor_state", []))
         if n != HAND.motors or p not in SENSOR_COUNTS:
             return ObservationVerdict("failed", f"state {k}: {n} motor states and {p} pressure sensors "
@@ -187,7 +188,8 @@ def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     beyond = sum(any(not lo[i] <= num(m.get("q")) <= hi[i] for i, m in enumerate(c.msg.get("motor_cmd", [])[:HAND.motors]))
                  for c in sent)
     phases = _phases(sent, obs.window[1])
-    for k, s in enumerate(states):
+    for k in obs.judged(f"STATE-003:{obs.plan.side}", states):  # see Observation.judged
+        s = states[k]
         for i, q in enumerate(_q(s)[:HAND.motors]):
             if not lo[i] - tol <= q <= hi[i] + tol:
                 diag = None
@@ -221,7 +223,15 @@ def pressure(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     if not states:
         return no_samples("HandState_")
     counts = {c.value: 0 for c in PressureClass}
-    for k, s in enumerate(states):
+    done = 0
+    for k in [*obs.judged("STATE-004", states), len(states)]:
+        # the states a bulk reader's screen passed over (Observation.judged): every reading valid
+        counts[PressureClass.VALID.value] += sum(len(p.get("pressure", [])) for x in states[done:k]
+                                                 for p in x.msg.get("press_sensor_state", []))
+        done = k + 1
+        if k == len(states):
+            break
+        s = states[k]
         for j, p in enumerate(s.msg.get("press_sensor_state", [])):
             for n, v in enumerate(p.get("pressure", [])):
                 r = classify_pressure(num(v))
