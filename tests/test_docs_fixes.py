@@ -84,9 +84,9 @@ def test_replay_db_brings_back_every_stored_finding(tmp_path):
     """Issue 16 item 8: worker A's findings all come back in worker B (--replay-db), not only one."""
     import json
 
-    def worker(name, *args):
+    def worker(name, *args, db="db"):
         r = subprocess.run([*CLI, "fuzz", "--iut", "python:fixtures.mutants.codec_wraps_around:Handler", "--mode",
-                            "nightly", "--findings", str(tmp_path / name), "--db", str(tmp_path / "db"), "--json",
+                            "nightly", "--findings", str(tmp_path / name), "--db", str(tmp_path / db), "--json",
                             *args], cwd=ROOT, capture_output=True, text=True, timeout=120, check=False,
                            env=dict(os.environ, PYTHONPATH=str(ROOT)))
         assert r.returncode in (0, 1), r.stderr[-2000:]
@@ -99,7 +99,11 @@ def test_replay_db_brings_back_every_stored_finding(tmp_path):
     # every stored bug comes back (the replay passes may also surface another bug that a stored
     # example holds beside the one it was stored for: more, never fewer)
     assert set(a) <= set(b), set(a) - set(b)
-    assert set(b.values()) & set(a.values())  # from the same exact inputs (B may meet a smaller one first)
+    # B's bugs came out of the database, not from exploring: --replay-db against an empty database
+    # finds nothing. (Not "the same finding ids": one stored example holds several of this mutant's
+    # bugs, and B, replaying them in the database's order, may meet each bug first in another
+    # stored example than A saved it from; seen in a fresh-clone CI run, every bug back, no id shared.)
+    assert worker("c", "--replay-db", db="empty-db") == {}
 
 
 @pytest.mark.dds
