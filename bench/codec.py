@@ -2,7 +2,9 @@
 
     .venv/bin/python bench/codec.py [--seconds 1.0]
 
-Prints frames/s for encode, decode and the stream reader, and CRC throughput in MB/s. The
+Prints frames/s for encode, decode and the stream reader (frame search and CRC check; then again
+with the consumer reading every event's ``frame``, which the reader decodes when read), and CRC
+throughput in MB/s. The
 baseline does the same struct work with zlib's CRC-32 (a C routine), so the ratio shows what the
 reference codec's declarations, validation and Unitree word order cost. A second table times the
 stream reader against its version before issue 11's fast path (tests/_reader_before.py, kept as
@@ -19,7 +21,7 @@ import time
 import zlib
 from collections.abc import Callable
 
-from conformance.codec import FrameReader, MotorCmdFrame, RisMode, decode_frame, encode_frame
+from conformance.codec import FrameEvent, FrameReader, MotorCmdFrame, RisMode, decode_frame, encode_frame
 from conformance.codec.crc import crc32_bytes
 
 FMT = struct.Struct("<2sBBhhihhI")
@@ -73,6 +75,15 @@ def main() -> None:
         r.close()
         return r.frames
 
+    def reader_frames() -> int:  # a consumer that reads every frame's values (decoded on read)
+        r, n = FrameReader(), 0
+        for k in range(0, len(stream), 256):
+            for e in r.feed(stream[k:k + 256]):
+                if type(e) is FrameEvent:
+                    n += e.frame is not None
+        r.close()
+        return n
+
     def reader_base() -> int:
         n, i, data = 0, 0, base_stream
         while (i := data.find(b"\xfe\xee", i)) >= 0 and i + 20 <= len(data):
@@ -93,7 +104,8 @@ def main() -> None:
         return len(buf64)
 
     rows = [("encode (frames/s)", enc, enc_base), ("decode (frames/s)", dec, dec_base),
-            ("stream reader (frames/s)", reader, reader_base), ("CRC over 1 KiB (MB/s)", crc, crc_base)]
+            ("stream reader (frames/s)", reader, reader_base),
+            ("  ... reading every .frame", reader_frames, reader_base), ("CRC over 1 KiB (MB/s)", crc, crc_base)]
     print(f"{'operation':28} {'reference':>14} {'struct+zlib':>14} {'ratio':>7}")
     for name, fn, base in rows:
         a, b = rate(fn, s), rate(base, s)

@@ -103,3 +103,43 @@ def test_frames_built_from_slots_are_frozen_and_equal():
         pass
     else:
         raise AssertionError("a frame from frame_from_fields is mutable")
+
+
+@settings(max_examples=60, deadline=None)  # the machine is shared: no per-example time limit
+@given(st.integers(0, 700), st.integers(1, 700), st.sampled_from([b"", b"\x00", b"\xfe", b"\x00\xfe\xee"]),
+       st.sampled_from([7, 256, 4096, 1 << 20]))
+def test_long_runs_beyond_one_pass_and_broken_candidates_among_them(n_good, broken_at, noise, chunk):
+    """Runs longer than the reader judges in one pass (``_RUN``), a run of broken candidates with
+    good headers (a bridge computing another CRC), and a break anywhere: the same events."""
+    from conformance.codec.reader import _RUN
+
+    blobs = [MotorCmdFrame(RisMode(i % 7, 1, i & 1), i, -i, i * 977, i % 300, 3).encode() for i in range(n_good)]
+    bad = [b[:16] + bytes(4) for b in blobs[:300]]
+    stream = b"".join(blobs[:broken_at]) + noise + b"".join(bad) + b"".join(blobs[broken_at:])
+    cuts = list(range(chunk, len(stream), chunk))
+    new = _run(FrameReader, stream, cuts)
+    assert _norm(new) == _norm(_run(before.FrameReader, stream, cuts))
+    assert sum(isinstance(e, FrameEvent) for e in new) == n_good and n_good + 300 > _RUN
+
+
+def test_a_frame_event_is_a_record_not_a_plain_tuple():
+    import pickle
+
+    raw = MotorCmdFrame(RisMode(2, 1, 0), 1, 2, 3, 4, 5).encode()
+    (e,) = FrameReader().feed(raw)
+    assert (e.offset, e.raw, e.frame) == (0, raw, decode_frame(raw)) and type(e.frame) is MotorCmdFrame
+    assert e == FrameEvent(0, raw) == FrameEvent(0, raw, decode_frame(raw))
+    assert e != (0, raw, None) and e != FrameEvent(1, raw) and e != Discarded(0, raw, "crc")
+    assert pickle.loads(pickle.dumps(e)) == e
+    match e:
+        case FrameEvent(offset, got, frame):
+            assert (offset, got, frame) == (0, raw, decode_frame(raw))
+    other = MotorCmdFrame(RisMode(3, 1, 0), 1, 2, 3, 4, 5)  # a frame that is not raw's decode is kept
+    kept = FrameEvent(0, raw, other)
+    assert kept.frame == other and kept != e and "RisMode" in repr(kept)
+    for name in ("offset", "raw", "frame"):
+        try:
+            setattr(e, name, None)
+        except AttributeError:
+            continue
+        raise AssertionError(f"FrameEvent.{name} is writable")

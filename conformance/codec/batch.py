@@ -36,7 +36,6 @@ from functools import lru_cache
 import numpy as np
 
 from conformance.codec.crc import crc32_bytes
-from conformance.codec.frame import frame_from_fields
 from conformance.codec.layout import CRC_SPAN, FIELDS, FRAME_LENGTH, HEADER, STRUCT
 from conformance.codec.reader import Discarded, Event, FrameEvent
 
@@ -266,7 +265,7 @@ def events(data: bytes | bytearray | memoryview, result: BatchResult) -> list[Ev
     out: list[tuple[int, Event]] = []
     for off in result.frame_offsets.tolist():
         chunk = raw[off:off + _N]
-        out.append((off, FrameEvent(off, chunk, frame_from_fields(*STRUCT.unpack(chunk)))))
+        out.append((off, FrameEvent(off, chunk)))
     for off, length, reason in zip(result.run_offsets.tolist(), result.run_lengths.tolist(),
                                    result.run_reasons.tolist()):
         out.append((off, Discarded(off, raw[off:off + length], REASONS[reason])))
