@@ -160,3 +160,38 @@ def test_a_bug_in_the_sim_verb_exits_4(monkeypatch: pytest.MonkeyPatch, capsys: 
     assert main(["sim", "--domain", "42", "--duration", "0"]) == EXIT_INTERNAL
     err = capsys.readouterr().err
     assert "dex3-conformance sim: internal error" in err and "ValueError: planted harness bug" in err
+
+
+def test_a_closed_stdout_ends_quietly_like_a_sigpiped_command() -> None:
+    """``capture validate ... | head``: the reader of the pipe goes away; that is neither a bug in
+    the harness (no traceback, not exit 4) nor the user's mistake: exit 141 (128 + SIGPIPE)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from conformance.cli import EXIT_PIPE_CLOSED
+
+    capture = Path(__file__).resolve().parents[1] / "fixtures" / "captures" / "c_hand.pcap.gz"
+    read, write = os.pipe()
+    os.close(read)  # the reader is gone before the first byte: every write fails
+    try:
+        proc = subprocess.run([sys.executable, "-m", "conformance", "capture", "validate", str(capture)],
+                              stdout=write, stderr=subprocess.PIPE, timeout=120)
+    finally:
+        os.close(write)
+    err = proc.stderr.decode()
+    assert proc.returncode == EXIT_PIPE_CLOSED == 141, err
+    assert "Traceback" not in err and "internal error" not in err and "Exception ignored" not in err, err
+
+
+def test_a_broken_pipe_that_is_not_stdout_is_still_a_harness_bug(monkeypatch: pytest.MonkeyPatch,
+                                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    import conformance.suite.runner
+
+    def _planted(*a: object, **k: object) -> None:
+        raise BrokenPipeError(32, "Broken pipe (some other pipe)")
+
+    monkeypatch.setattr(conformance.suite.runner, "run_suite", _planted)
+    assert main(["run", "--iut", REF, "--check", "MODE-001", "--no-progress"]) == EXIT_INTERNAL
+    assert "internal error" in capsys.readouterr().err

@@ -34,6 +34,7 @@ EXIT_NONCONFORMANT = 1
 EXIT_USAGE = 2
 EXIT_UNREACHABLE = 3
 EXIT_INTERNAL = 4
+EXIT_PIPE_CLOSED = 141  # 128 + SIGPIPE: what a shell reports for a command whose reader went away
 
 PROG = "dex3-conformance"
 # Whose fault -> (exit code, what the message says before the error's own text), first match wins.
@@ -146,6 +147,33 @@ def open_iut_from_args(args: Any, **extra: Any) -> Any:
     return open_iut(args.iut, **options)
 
 
+def _stdout_reader_gone() -> bool:
+    """Whether standard output is a pipe or socket whose reader has gone (poll reports an error
+    or hang-up on it), as opposed to a BrokenPipeError from some other pipe."""
+    import select
+
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in poller.poll(0))
+    except (OSError, ValueError, AttributeError):  # no file descriptor behind stdout
+        return False
+
+
+def _pipe_closed() -> int:
+    """Standard output's reader went away (``... | head``): stop quietly, as a command killed by
+    SIGPIPE would. Not a harness bug; the output the reader wanted was written. Later writes (the
+    interpreter flushes stdout at exit) go to /dev/null instead of raising again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # no real file descriptor behind stdout (an in-process caller)
+        pass
+    return EXIT_PIPE_CLOSED
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -159,9 +187,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "no_sandbox", False):
         print("dex3-conformance: --no-sandbox: launched IUT programs share this machine's network", file=sys.stderr)
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()  # inside the try: a pipe closed early shows here, not at the interpreter's exit
+        return code
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError as exc:
+        if _stdout_reader_gone():
+            return _pipe_closed()
+        return error_exit(exc, args.error_prefix)  # another pipe (an IUT's, say): not ours to hide
     except Exception as exc:  # whose fault it is decides the exit code: FAULTS
         return error_exit(exc, args.error_prefix)
     finally:
