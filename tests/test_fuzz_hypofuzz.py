@@ -27,7 +27,6 @@ from pathlib import Path
 
 import pytest
 from conftest import require_tool
-from test_fuzz_redis import redis_url  # noqa: F401 - the fixture: a real redis-server on loopback
 
 ROOT = Path(__file__).resolve().parents[1]
 MUTANT = "python:fixtures.mutants.fuzz_empty_frame_crash:Handler"
@@ -162,7 +161,7 @@ def rendered_text(url: str, want: list[str], within_s: float, profile: Path) -> 
 
 
 @pytest.mark.slow
-def test_two_hosts_share_one_campaign_through_redis(redis_url, tmp_path):  # noqa: F811
+def test_two_hosts_share_one_campaign_through_redis(redis_url, tmp_path):
     require_tool("chromium", "the HypoFuzz dashboard is checked as a browser renders it")
     db = redis_url + "/3"
     a = _host(tmp_path / "host-a", db)
