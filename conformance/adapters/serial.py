@@ -235,7 +235,9 @@ class SerialIut(AdapterBase):
 
     def _account(self, events: list[Event], out: SerialRead) -> None:
         for ev in events:
-            ev = replace(ev, offset=ev.offset + self._base) if self._base else ev
+            if self._base:  # offsets in the whole line's stream, not this reader's
+                ev = (FrameEvent(ev.offset + self._base, ev.raw, ev.frame) if isinstance(ev, FrameEvent)
+                      else replace(ev, offset=ev.offset + self._base))
             if isinstance(ev, FrameEvent):
                 out.frames.append(ev)
                 self.stats["frames"] += 1
