@@ -25,13 +25,12 @@ from dataclasses import dataclass
 from itertools import repeat, starmap
 from operator import itemgetter
 
-from conformance.codec.frame import _MODES, MotorCmdFrame, _FrameSlots, frame_from_fields
+from conformance.codec.frame import MotorCmdFrame, frame_from_fields
 from conformance.codec.layout import FRAME_LENGTH, HEADER, STRUCT
 
 _N = FRAME_LENGTH
 _unpack = STRUCT.unpack
 _item0, _item1 = itemgetter(0), itemgetter(1)
-_new = object.__new__
 _iter_frames = struct.Struct(f"{_N}s").iter_unpack  # a buffer of whole frames, one 1-tuple each
 
 
@@ -65,17 +64,8 @@ class FrameEvent(tuple):
     def frame(self) -> MotorCmdFrame:
         """The frame's values (decoded from ``raw`` on each read, unless given at construction)."""
         f = self[2]
-        if f is None:  # frame_from_fields, inlined: this runs once per frame a consumer reads
-            _, mode, res, tor, spd, pos, kp, kd, _ = _unpack(self[1])
-            f = _new(_FrameSlots)
-            f.mode = _MODES[mode]
-            f.tor_des = tor
-            f.spd_des = spd
-            f.pos_des = pos
-            f.k_pos = kp
-            f.k_spd = kd
-            f.res = res
-            f.__class__ = MotorCmdFrame
+        if f is None:
+            f = frame_from_fields(*_unpack(self[1]))
         return f
 
     def __eq__(self, other: object) -> bool:
@@ -107,6 +97,7 @@ class _DiscardedSlots:
     __slots__ = Discarded.__slots__  # type: ignore[attr-defined]
 
 
+_new = object.__new__
 _tuple_new = tuple.__new__
 
 # The CRC check without a per-frame byte swap. Unitree's CRC is CRC-32/MPEG-2 over the frame's
