@@ -161,74 +161,252 @@ def _open(fh: BinaryIO):
         raise PcapFormatError(f"not a pcap or pcapng file: {exc}") from None
 
 
-def read_pcap(path: str | Path) -> Traffic:
-    """The RTPS traffic of one pcap/pcapng file (PcapFormatError: not such a file; OSError)."""
+def read_pcap(path: str | Path, *, _general: bool = False) -> Traffic:
+    """The RTPS traffic of one pcap/pcapng file (PcapFormatError: not such a file; OSError).
+
+    The packets of a classic pcap file that have the common shape of an application sample
+    (``conformance.capture.pcap_fast``) take a fast path; every other packet, and every other
+    file, goes through the general per-packet path (dpkt, ``rtps.parse_message``) in frame order,
+    so both give the same :class:`Traffic`. ``_general`` forces the general path for every packet
+    (the tests compare the two)."""
     from conformance.idl.fastdecode import gc_paused
 
     with gc_paused():  # one object per sample, all kept: see gc_paused
-        return _read(path)
+        return _read(path, _general)
 
 
-def _read(path: str | Path) -> Traffic:
+class _Reading:
+    """One read in progress: the :class:`Traffic` so far, what the general path keeps across
+    packets (seen pairs, DATA_FRAG and IPv4 reassembly, the payloads interned) and the last frame
+    number given out."""
+
+    def __init__(self, path: str | Path, linktype: int) -> None:
+        self.tr = Traffic(path=str(path))
+        self.linktype = linktype
+        self.seen = _Seen()
+        self.frag = rtps.Reassembler()
+        self.defrag = _Defrag()
+        self.interned: dict[bytes, bytes] = {}  # a hand at rest repeats its bytes: keep one copy
+        self.frame = 0
+
+    def records(self, records) -> None:
+        """Frames as dpkt's reader yields them ((timestamp, bytes)), numbered on from ``frame``."""
+        tr = self.tr
+        for ts, buf in records:
+            self.frame += 1
+            ts = float(ts)
+            if tr.first_t is None:
+                tr.first_t = ts
+            tr.last_t = ts
+            self.packet(self.frame, ts, buf)
+
+    def packet(self, frame: int, ts: float, buf: bytes) -> None:
+        """One frame through the general path (dpkt's link, IPv4 and UDP layers, then RTPS)."""
+        import dpkt
+
+        tr = self.tr
+        try:
+            ip = _ipv4_of(self.linktype, buf)
+        except (dpkt.dpkt.UnpackError, dpkt.dpkt.NeedData, struct.error, IndexError) as exc:
+            tr.counts["frames_undecodable"] += 1
+            tr.malformed.append((frame, f"link/IP layer does not decode: {exc}"))
+            return
+        if isinstance(ip, str):
+            tr.counts["frames_not_ipv4"] += 1
+            return
+        if ip.p != dpkt.ip.IP_PROTO_UDP:
+            tr.counts["frames_not_udp"] += 1
+            return
+        first_frame = frame
+        if ip.mf or ip.offset:
+            tr.counts["ipv4_fragments"] += 1
+            whole = self.defrag.add(ip, frame)
+            if whole is None:
+                return
+            raw, first_frame = whole
+            try:
+                udp_payload = dpkt.udp.UDP(raw).data
+            except (dpkt.dpkt.UnpackError, dpkt.dpkt.NeedData) as exc:
+                tr.malformed.append((frame, f"reassembled UDP datagram does not decode: {exc}"))
+                return
+        else:
+            udp = ip.data
+            if not isinstance(udp, dpkt.udp.UDP):
+                tr.malformed.append((frame, "UDP header does not decode"))
+                return
+            udp_payload = udp.data
+        _rtps(tr, bytes(udp_payload), first_frame, ts, self.seen, self.frag, self.interned)
+
+
+def _read(path: str | Path, general: bool) -> Traffic:
     import dpkt
 
-    tr = Traffic(path=str(path))
-    seen = _Seen()
-    frag = rtps.Reassembler()
-    defrag = _Defrag()
-    interned: dict[bytes, bytes] = {}  # a hand at rest repeats its bytes: keep one copy
+    from conformance.capture import pcap_fast
+
     with _open_file(path) as fh:
+        head = fh.read(24)
+        fh.seek(0)
         reader = _open(fh)
         linktype = reader.datalink()
+        st = _Reading(path, linktype)
+        tr = st.tr
         tr.link_types.add(LINK_NAMES.get(linktype, str(linktype)))
         if linktype not in LINK_NAMES:
             raise PcapFormatError(f"link type {linktype} is not one this reader knows "
                                   f"({', '.join(sorted(set(LINK_NAMES.values())))})")
-        frame = 0
+        fast = (not general and isinstance(reader, dpkt.pcap.Reader) and head[:4] in pcap_fast.PCAP_MAGICS
+                and linktype in pcap_fast.LINKS)
         try:
-            for ts, buf in reader:
-                frame += 1
-                ts = float(ts)
-                if tr.first_t is None:
-                    tr.first_t = ts
-                tr.last_t = ts
-                try:
-                    ip = _ipv4_of(linktype, buf)
-                except (dpkt.dpkt.UnpackError, dpkt.dpkt.NeedData, struct.error, IndexError) as exc:
-                    tr.counts["frames_undecodable"] += 1
-                    tr.malformed.append((frame, f"link/IP layer does not decode: {exc}"))
-                    continue
-                if isinstance(ip, str):
-                    tr.counts["frames_not_ipv4"] += 1
-                    continue
-                if ip.p != dpkt.ip.IP_PROTO_UDP:
-                    tr.counts["frames_not_udp"] += 1
-                    continue
-                first_frame = frame
-                if ip.mf or ip.offset:
-                    tr.counts["ipv4_fragments"] += 1
-                    whole = defrag.add(ip, frame)
-                    if whole is None:
-                        continue
-                    raw, first_frame = whole
-                    try:
-                        udp_payload = dpkt.udp.UDP(raw).data
-                    except (dpkt.dpkt.UnpackError, dpkt.dpkt.NeedData) as exc:
-                        tr.malformed.append((frame, f"reassembled UDP datagram does not decode: {exc}"))
-                        continue
-                else:
-                    udp = ip.data
-                    if not isinstance(udp, dpkt.udp.UDP):
-                        tr.malformed.append((frame, "UDP header does not decode"))
-                        continue
-                    udp_payload = udp.data
-                _rtps(tr, bytes(udp_payload), first_frame, ts, seen, frag, interned)
+            if fast:
+                _read_fast(st, fh, head)
+            else:
+                st.records(reader)
         except (dpkt.dpkt.NeedData, dpkt.dpkt.UnpackError, struct.error, ValueError) as exc:
-            tr.malformed.append((frame + 1, f"the file ends in a truncated or corrupt record: {exc}"))
-        tr.counts["frames"] = frame
-    tr.incomplete = frag.pending()
-    tr.counts["ipv4_fragments_incomplete"] = len(defrag.parts)
+            tr.malformed.append((st.frame + 1, f"the file ends in a truncated or corrupt record: {exc}"))
+        tr.counts["frames"] = st.frame
+    tr.incomplete = st.frag.pending()
+    tr.counts["ipv4_fragments_incomplete"] = len(st.defrag.parts)
     return tr
+
+
+_WINDOW = 8192  # records classified at once by pcap_fast.Window
+_BLOCK = 1 << 24  # bytes read at a time from a gzip'ed file
+
+
+def _read_fast(st: _Reading, fh: BinaryIO, head: bytes) -> None:
+    """The records after the file header (``fh`` is there), the common ones on the fast path: a
+    plain file mapped into memory, a gzip'ed one read in blocks. What is left at the end that is
+    not a whole record (a truncated file), and a record longer than a block of a gzip'ed file,
+    go to dpkt's reader, as they would without the fast path."""
+    import gzip
+    import io
+    import mmap
+
+    import dpkt
+    import numpy as np
+
+    from conformance.capture import pcap_fast
+
+    little, nano = pcap_fast.PCAP_MAGICS[head[:4]]
+
+    def windows(buf, pos: int) -> int:
+        arr = np.frombuffer(buf, dtype=np.uint8)
+        try:
+            while True:
+                offs, nxt = pcap_fast.walk(buf, pos, len(buf), little, _WINDOW)
+                if offs:
+                    _window(st, buf, pcap_fast.Window(arr, offs, little, nano, st.linktype))
+                if hasattr(buf, "madvise") and nxt - pos >= mmap.PAGESIZE:  # done with those pages
+                    lo = pos - pos % mmap.PAGESIZE
+                    buf.madvise(mmap.MADV_DONTNEED, lo, nxt - nxt % mmap.PAGESIZE - lo)
+                pos = nxt
+                if len(offs) < _WINDOW:
+                    return pos
+        finally:
+            del arr
+
+    if not isinstance(fh, gzip.GzipFile):
+        with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+            pos = windows(mm, len(head))
+            tail = mm[pos:]
+        if tail:
+            st.records(dpkt.pcap.Reader(io.BytesIO(head + tail)))
+        return
+    carry = b""
+    while True:
+        chunk = fh.read(_BLOCK)
+        if not chunk:
+            break
+        buf = carry + chunk if carry else chunk
+        carry = buf[windows(buf, 0):]
+        if len(carry) > _BLOCK:  # a record longer than a block: dpkt reads the rest
+            st.records(dpkt.pcap.Reader(_Chain(head + carry, fh)))
+            return
+    if carry:
+        st.records(dpkt.pcap.Reader(io.BytesIO(head + carry)))
+
+
+class _Chain:
+    """Bytes already read, then the rest of a file: what dpkt's reader reads from."""
+
+    def __init__(self, first: bytes, rest: BinaryIO) -> None:
+        self.first, self.rest = first, rest
+
+    def read(self, n: int) -> bytes:
+        got, self.first = self.first[:n], self.first[n:]
+        return got + self.rest.read(n - len(got)) if len(got) < n else got
+
+
+def _window(st: _Reading, buf, w) -> None:
+    """One pcap_fast.Window: its records in frame order, the common ones a run at a time."""
+    import numpy as np
+
+    tr = st.tr
+    n = len(w.offs)
+    base = st.frame
+    if tr.first_t is None:
+        tr.first_t = w.ts[0]
+    start = 0
+    for i in np.flatnonzero(~w.fast).tolist() + [n]:
+        if i > start:
+            _fast_run(st, buf, w, base, start, i)
+        if i == n:
+            break
+        st.frame = base + i + 1
+        tr.last_t = w.ts[i]
+        o = int(w.offs[i]) + 16
+        st.packet(st.frame, w.ts[i], buf[o:o + int(w.caplen[i])])
+        start = i + 1
+
+
+def _fast_run(st: _Reading, buf, w, base: int, a: int, b: int) -> None:
+    """Records ``a..b-1`` of a window, all of the common shape: one DATA each, taken as
+    :func:`_rtps` takes it (first (writer, sn) only, the payload interned)."""
+    import numpy as np
+
+    from conformance.capture import pcap_fast
+
+    tr, seen = st.tr, st.seen
+    st.frame = base + b
+    tr.last_t = w.ts[b - 1]
+    tr.counts["rtps_messages"] += b - a
+    sns = w.sn[a:b]
+    keep = np.ones(b - a, dtype=bool)
+    names = []
+    which = np.empty(b - a, dtype=np.intp)  # sample -> its writer's name in names
+    repeated = 0
+    for key, sel in pcap_fast.writers(w.guid[a:b]):
+        name = key.hex()  # rtps.guid_hex: prefix then the entity id, big endian
+        which[sel] = len(names)
+        names.append(name)
+        s = sns[sel]
+        run = seen.runs.get(name)
+        if (run is None or (s[0] == run[1] + 1 and not seen.extra[name])) and bool(np.all(np.diff(s) == 1)):
+            if run is None:
+                seen.runs[name], seen.extra[name] = [int(s[0]), int(s[-1])], set()
+            else:
+                run[1] = int(s[-1])
+            continue
+        for j, sn in zip(sel.tolist(), s.tolist()):  # repeats or out of order: one at a time
+            if (name, sn) in seen:
+                keep[j] = False
+                repeated += 1
+            else:
+                seen.add((name, sn))
+    if repeated:
+        tr.counts["data_repeated"] += repeated
+    kept = np.flatnonzero(keep) if repeated else np.arange(b - a)
+    idx = (kept + a).tolist()
+    ts = w.ts
+    interned = st.interned
+    payloads = []
+    for x, y in zip(w.payload_start[kept + a].tolist(), w.payload_end[kept + a].tolist()):
+        p = buf[x:y]
+        if len(interned) >= _INTERNED:
+            interned.clear()
+        payloads.append(interned.setdefault(p, p))
+    tr.samples.extend(map(RtpsSample, (kept + (base + a + 1)).tolist(), [ts[i] for i in idx],
+                          np.array(names, dtype=object)[which[kept]].tolist(), sns[kept].tolist(), payloads))
 
 
 def _rtps(tr: Traffic, payload: bytes, frame: int, ts: float, seen: _Seen,
