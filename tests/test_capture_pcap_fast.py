@@ -314,3 +314,27 @@ def test_a_planted_wrong_shape_test_is_caught(tmp_path, monkeypatch):
     path = _write(tmp_path / "q.pcap", [(1, 0, b"\x00" * 12 + b"\x08\x00" + _ip_udp(msg))])
     with pytest.raises(AssertionError):
         assert_same(path)
+
+
+def _common(sn: int, payload: bytes, heartbeat: bool) -> bytes:
+    body = struct.pack("<HH", 0, 16) + struct.pack(">II", 0, 0x103) + struct.pack("<iI", 0, sn) + payload
+    msg = b"RTPS\x02\x01\x01\x10" + PREFIXES[0] + struct.pack("<BBHiI", 9, 1, 8, 0, 0) + \
+        struct.pack("<BBH", 0x15, 0x05, len(body)) + body
+    if heartbeat:
+        msg += struct.pack("<BBH", 0x07, 0x03, 28) + bytes(28)
+    return b"\x00" * 12 + b"\x08\x00" + _ip_udp(msg)
+
+
+@pytest.mark.parametrize("size", range(10))
+@pytest.mark.parametrize("heartbeat", [False, True])
+@pytest.mark.parametrize("gz", [False, True])
+def test_a_short_payload_in_the_last_record_of_a_file_or_block_reads_the_same(tmp_path, monkeypatch, fast_records,
+                                                                                size, heartbeat, gz):
+    pkts = [_common(k + 1, bytes(range(k, k + size)), heartbeat) for k in range(30)]
+    path = _write(tmp_path / "s.pcap", [(1, k, p) for k, p in enumerate(pkts)], gz=gz)
+    for block in (1 << 24, 16 + len(pkts[0]) + 3, 2 * (16 + len(pkts[0]))):  # blocks end inside or after a record
+        monkeypatch.setattr(pcap, "_BLOCK", block)
+        fast_records[0] = 0
+        tr = assert_same(path)
+        assert [s.payload for s in tr.samples] == [bytes(range(k, k + size)) for k in range(30)]
+        assert fast_records[0] == 30 or gz and block < 16 + len(pkts[0]) + 16

@@ -275,7 +275,7 @@ _BLOCK = 1 << 24  # bytes read at a time from a gzip'ed file
 
 def _read_fast(st: _Reading, fh: BinaryIO, head: bytes) -> None:
     """The records after the file header (``fh`` is there), the common ones on the fast path: a
-    plain file mapped into memory, a gzip'ed one read in blocks. What is left at the end that is
+    plain file mapped into memory, a gzip'ed one (or one that does not map) read in blocks. What is left at the end that is
     not a whole record (a truncated file), and a record longer than a block of a gzip'ed file,
     go to dpkt's reader, as they would without the fast path."""
     import gzip
@@ -305,8 +305,14 @@ def _read_fast(st: _Reading, fh: BinaryIO, head: bytes) -> None:
         finally:
             del arr
 
+    mm = None
     if not isinstance(fh, gzip.GzipFile):
-        with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        try:
+            mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        except (OSError, ValueError, io.UnsupportedOperation):  # not a file that maps: read it in blocks
+            mm = None
+    if mm is not None:
+        with mm:
             pos = windows(mm, len(head))
             tail = mm[pos:]
         if tail:

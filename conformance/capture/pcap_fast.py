@@ -82,12 +82,16 @@ class Window:
         words = -(-(rt + PAYLOAD_AT) // 8)
         width = 8 * words
         # the first ``width`` bytes of every record, gathered 8 at a time through a view of the
-        # buffer as overlapping 8-byte words (one at every byte); a record shorter than that is
-        # read in bounds (clipped) and refused below by its length
+        # buffer as overlapping 8-byte words (one at every byte); the records that end less than
+        # ``width`` bytes before the buffer does, a byte at a time, the bytes past its end read as
+        # its last (a record that short is refused below by its length)
         every = np.ndarray((len(arr) - 7,), dtype=np.uint64, buffer=arr, strides=(1,))
         idx = o[:, None] + np.arange(0, width, 8, dtype=np.int64)
         np.minimum(idx, len(arr) - 8, out=idx)
         m = every[idx].view(np.uint8)
+        late = np.flatnonzero(o + width > len(arr))
+        if len(late):
+            m[late] = arr[np.minimum(o[late, None] + np.arange(width, dtype=np.int64), len(arr) - 1)]
 
         def field(at: int, fmt: str) -> np.ndarray:  # one unaligned integer column of m
             return np.ndarray((n,), dtype=fmt, buffer=m, offset=at, strides=(width,)).astype(np.int64)
