@@ -44,29 +44,46 @@ def outcome(path: Path, general: bool):
 
 
 def assert_same(path: Path) -> object:
-    fast, general = outcome(path, False), outcome(path, True)
+    """The general path's Traffic equals the fast path's, with runs of common records taken with
+    numpy and one at a time (whatever their length)."""
+    general = outcome(path, True)
+    short = pcap._SHORT_RUN
+    try:
+        pcap._SHORT_RUN = 10**9
+        one_by_one = outcome(path, False)
+        pcap._SHORT_RUN = 1
+        fast = outcome(path, False)
+    finally:
+        pcap._SHORT_RUN = short
+    for got in (one_by_one, fast):
+        _same(got, general)
+    return fast
+
+
+def _same(fast, general) -> None:
     if isinstance(general, tuple) or isinstance(fast, tuple):
         assert fast == general
-        return fast
+        return
     for f in dataclasses.fields(general):
         assert getattr(fast, f.name) == getattr(general, f.name), f.name
     assert dict(fast.counts) == dict(general.counts)  # no zero-valued counts on one side only
     assert [type(s.payload) for s in fast.samples] == [type(s.payload) for s in general.samples]
     assert [e.extra for _, e in fast.endpoints] == [e.extra for _, e in general.endpoints]
-    return fast
 
 
 @pytest.fixture
 def fast_records(monkeypatch):
-    """How many records each read took on the fast path (a spy on pcap._fast_run)."""
+    """How many records the reads took on the fast path (a spy on pcap._fast_run and _short_run;
+    assert_same reads twice on it)."""
     got = [0]
-    real = pcap._fast_run
+    for name in ("_fast_run", "_short_run"):
+        real = getattr(pcap, name)
 
-    def spy(st, buf, w, base, a, b):
-        got[0] += b - a
-        return real(st, buf, w, base, a, b)
+        def spy(st, buf, w, base, a, b, real=real):
+            got[0] += b - a
+            return real(st, buf, w, base, a, b)
 
-    monkeypatch.setattr(pcap, "_fast_run", spy)
+        monkeypatch.setattr(pcap, name, spy)
     return got
 
 
@@ -105,13 +122,23 @@ def bench_capture(tmp_path_factory) -> Path:
 def test_every_recorded_capture_reads_the_same_both_ways(path, fast_records):
     tr = assert_same(path)
     plain = sum(s.fragments == 1 for s in tr.samples)  # DATA_FRAG samples take the general path
-    assert fast_records[0] >= 0.9 * plain and (plain or "c_hand_wrong_idl" in path.name), (fast_records, plain)
+    assert fast_records[0] >= 2 * 0.9 * plain and (plain or "c_hand_wrong_idl" in path.name), (fast_records, plain)
+
+
+@pytest.mark.parametrize("short_run", [1, 10**9])
+def test_repeated_payloads_share_one_copy_on_the_fast_path_too(monkeypatch, short_run):
+    monkeypatch.setattr(pcap, "_SHORT_RUN", short_run)
+    for path in CAPTURES:
+        tr = read_pcap(path)
+        values = {s.payload for s in tr.samples}
+        assert len({id(s.payload) for s in tr.samples}) == len(values), path.name
+    assert len(values) < len(tr.samples) / 1.5  # sim_hand: a hand at rest repeats its bytes
 
 
 def test_the_benchmark_capture_reads_the_same_and_every_sample_takes_the_fast_path(bench_capture, fast_records):
     tr = assert_same(bench_capture)
     assert len(tr.samples) == 600 and len(tr.endpoints) == 4
-    assert fast_records[0] == 600
+    assert fast_records[0] == 2 * 600
 
 
 @pytest.mark.parametrize("window, block", [(1, 1 << 24), (3, 1 << 24), (7, 97), (8192, 1000), (8192, 5)])
@@ -142,7 +169,7 @@ def test_every_link_type_and_record_format_reads_the_same(tmp_path, linktype, li
     recs = [(int(ts), (round((ts % 1) * 1e9) + 7 if nano else round((ts % 1) * 1e6)), LINKS[linktype](buf[14:]))
             for ts, buf in pkts]
     tr = assert_same(_write(tmp_path / "l.pcap", recs, linktype=linktype, little=little, nano=nano))
-    assert tr.samples and fast_records[0] > len(tr.samples) // 2
+    assert tr.samples and fast_records[0] > len(tr.samples)  # more than half, twice
 
 
 def test_null_in_big_endian_host_order_and_a_wrong_family_read_the_same(tmp_path):
@@ -337,4 +364,4 @@ def test_a_short_payload_in_the_last_record_of_a_file_or_block_reads_the_same(tm
         fast_records[0] = 0
         tr = assert_same(path)
         assert [s.payload for s in tr.samples] == [bytes(range(k, k + size)) for k in range(30)]
-        assert fast_records[0] == 30 or gz and block < 16 + len(pkts[0]) + 16
+        assert fast_records[0] == 2 * 30 or gz and block < 16 + len(pkts[0]) + 16

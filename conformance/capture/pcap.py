@@ -187,6 +187,8 @@ class _Reading:
         self.frag = rtps.Reassembler()
         self.defrag = _Defrag()
         self.interned: dict[bytes, bytes] = {}  # a hand at rest repeats its bytes: keep one copy
+        self.shared: dict[int, bytes] = {}  # the same on the fast path, by fingerprint (pcap_fast.Window)
+        self.names: dict[bytes, str] = {}  # writer GUID bytes -> hex, on the fast path
         self.frame = 0
 
     def records(self, records) -> None:
@@ -354,8 +356,10 @@ def _window(st: _Reading, buf, w) -> None:
         tr.first_t = w.ts[0]
     start = 0
     for i in np.flatnonzero(~w.fast).tolist() + [n]:
-        if i > start:
+        if i - start >= _SHORT_RUN:
             _fast_run(st, buf, w, base, start, i)
+        elif i > start:
+            _short_run(st, buf, w, base, start, i)
         if i == n:
             break
         st.frame = base + i + 1
@@ -365,9 +369,46 @@ def _window(st: _Reading, buf, w) -> None:
         start = i + 1
 
 
+_SHORT_RUN = 32  # shorter runs of common records are taken one by one (numpy costs more per call)
+
+
+def _short_run(st: _Reading, buf, w, base: int, a: int, b: int) -> None:
+    """As :func:`_fast_run`, one record at a time (a few between general-path packets)."""
+    tr, seen, shared, names = st.tr, st.seen, st.shared, st.names
+    st.frame = base + b
+    tr.last_t = w.ts[b - 1]
+    tr.counts["rtps_messages"] += b - a
+    sn_l, ps, pe, fp, guid = w.lists()
+    ts = w.ts
+    add = tr.samples.append
+    repeated = 0
+    for i in range(a, b):
+        g = guid[16 * i:16 * i + 16]
+        name = names.get(g)
+        if name is None:
+            name = names[g] = g.hex()  # rtps.guid_hex: prefix then the entity id, big endian
+        sn = sn_l[i]
+        if (name, sn) in seen:
+            repeated += 1
+            continue
+        seen.add((name, sn))
+        p = buf[ps[i]:pe[i]]
+        c = shared.get(fp[i])
+        if c is not None and c == p:
+            p = c
+        else:
+            if len(shared) >= _INTERNED:
+                shared.clear()
+            shared[fp[i]] = p
+        add(RtpsSample(base + i + 1, ts[i], name, sn, p))
+    if repeated:
+        tr.counts["data_repeated"] += repeated
+
+
 def _fast_run(st: _Reading, buf, w, base: int, a: int, b: int) -> None:
     """Records ``a..b-1`` of a window, all of the common shape: one DATA each, taken as
-    :func:`_rtps` takes it (first (writer, sn) only, the payload interned)."""
+    :func:`_rtps` takes it (first (writer, sn) only). A payload equal to the last one with its
+    fingerprint is shared, as :func:`_rtps` interns them (a hand at rest repeats its bytes)."""
     import numpy as np
 
     from conformance.capture import pcap_fast
@@ -404,13 +445,20 @@ def _fast_run(st: _Reading, buf, w, base: int, a: int, b: int) -> None:
     kept = np.flatnonzero(keep) if repeated else np.arange(b - a)
     idx = (kept + a).tolist()
     ts = w.ts
-    interned = st.interned
+    shared = st.shared
     payloads = []
-    for x, y in zip(w.payload_start[kept + a].tolist(), w.payload_end[kept + a].tolist()):
+    add = payloads.append
+    for x, y, f in zip(w.payload_start[kept + a].tolist(), w.payload_end[kept + a].tolist(),
+                       w.fingerprint[kept + a].tolist()):
         p = buf[x:y]
-        if len(interned) >= _INTERNED:
-            interned.clear()
-        payloads.append(interned.setdefault(p, p))
+        c = shared.get(f)
+        if c is not None and c == p:
+            p = c
+        else:
+            if len(shared) >= _INTERNED:
+                shared.clear()
+            shared[f] = p
+        add(p)
     tr.samples.extend(map(RtpsSample, (kept + (base + a + 1)).tolist(), [ts[i] for i in idx],
                           np.array(names, dtype=object)[which[kept]].tolist(), sns[kept].tolist(), payloads))
 

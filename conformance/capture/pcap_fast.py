@@ -143,12 +143,31 @@ class Window:
             hb_ok &= (h[:, 0] == rtps.HEARTBEAT) & ((h[:, 1] & 1) == 1)
             hb_ok &= data_end + 4 + (h[:, 2].astype(np.int64) | (h[:, 3].astype(np.int64) << 8)) == size
         self.fast = ok & (alone | hb_ok)
-        self.payload_start = o + rt + PAYLOAD_AT
-        self.payload_end = o + rt + np.where(dlen == 0, size, data_end)
+        self.payload_start = ps = o + rt + PAYLOAD_AT
+        self.payload_end = pe = o + rt + np.where(dlen == 0, size, data_end)
+        # a fingerprint of each payload (three of its 8-byte words and its length), for sharing
+        # one copy of repeated payloads; equal payloads have equal fingerprints (the words of a
+        # payload shorter than 16 bytes may reach past it: then they may not, which only costs
+        # sharing), and the copies are compared before one is shared
+        last = len(arr) - 8
+        self.fingerprint = (every[np.minimum(ps + 8, last)] * np.uint64(0x9E3779B97F4A7C15)
+                            ^ every[np.minimum((ps + pe) // 2, last)]
+                            ^ every[np.clip(pe - 8, 0, last)] * np.uint64(0xC2B2AE3D27D4EB4F)
+                            ^ (pe - ps).astype(np.uint64))
         # writer GUID (prefix then entity id) as 16 bytes, and the sequence number
         self.guid = np.concatenate([m[:, rt + 8:rt + 20], m[:, rt + DATA_BODY + 8:rt + DATA_BODY + 12]], axis=1)
         # rtps._sn: (high << 32) | low, the high word signed
         self.sn = field(rt + DATA_BODY + 12, "<i4") * (1 << 32) + field(rt + DATA_BODY + 16, "<u4")
+
+        self._lists: tuple[list[int], list[int], list[int], list[int], bytes] | None = None
+
+    def lists(self) -> tuple[list[int], list[int], list[int], list[int], bytes]:
+        """(sn, payload start, payload end, fingerprint) as lists, and the GUIDs as 16-byte runs of
+        one bytes object: for taking a few records one at a time."""
+        if self._lists is None:
+            self._lists = (self.sn.tolist(), self.payload_start.tolist(), self.payload_end.tolist(),
+                           self.fingerprint.tolist(), self.guid.tobytes())
+        return self._lists
 
 
 def writers(guid: np.ndarray) -> list[tuple[bytes, np.ndarray]]:
