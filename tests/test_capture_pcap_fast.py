@@ -141,7 +141,7 @@ def test_the_benchmark_capture_reads_the_same_and_every_sample_takes_the_fast_pa
     assert fast_records[0] == 2 * 600
 
 
-@pytest.mark.parametrize("window, block", [(1, 1 << 24), (3, 1 << 24), (7, 97), (8192, 1000), (8192, 5)])
+@pytest.mark.parametrize("window, block", [(1, 1 << 24), (700, 1 << 24), (3000, 97), (1 << 22, 1000), (1 << 22, 5)])
 @pytest.mark.parametrize("gz", [False, True])
 def test_window_and_block_boundaries_do_not_matter(tmp_path, bench_capture, monkeypatch, window, block, gz):
     path = _write(tmp_path / "b.pcap", _as_recs(_records(bench_capture))[:150], gz=gz)

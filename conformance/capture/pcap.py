@@ -271,7 +271,7 @@ def _read(path: str | Path, general: bool) -> Traffic:
     return tr
 
 
-_WINDOW = 8192  # records classified at once by pcap_fast.Window
+_WINDOW = 1 << 22  # bytes of records classified at once by pcap_fast.Window
 _BLOCK = 1 << 24  # bytes read at a time from a gzip'ed file
 
 
@@ -295,14 +295,15 @@ def _read_fast(st: _Reading, fh: BinaryIO, head: bytes) -> None:
         arr = np.frombuffer(buf, dtype=np.uint8)
         try:
             while True:
-                offs, nxt = pcap_fast.walk(buf, pos, len(buf), little, _WINDOW)
+                stop = pos + _WINDOW
+                offs, nxt = pcap_fast.walk(buf, pos, len(buf), little, stop)
                 if offs:
                     _window(st, buf, pcap_fast.Window(arr, offs, little, nano, st.linktype))
                 if hasattr(buf, "madvise") and nxt - pos >= mmap.PAGESIZE:  # done with those pages
                     lo = pos - pos % mmap.PAGESIZE
                     buf.madvise(mmap.MADV_DONTNEED, lo, nxt - nxt % mmap.PAGESIZE - lo)
                 pos = nxt
-                if len(offs) < _WINDOW:
+                if not offs or nxt <= stop:  # the end of the buffer (or a record past it)
                     return pos
         finally:
             del arr

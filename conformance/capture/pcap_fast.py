@@ -51,14 +51,14 @@ PAYLOAD_AT = DATA_BODY + 4 + 16  # extraFlags, octetsToInlineQos, then the 16 by
 MIN_DATA = 20  # a DATA's fixed part (rtps._data refuses a shorter one)
 
 
-def walk(buf: Any, pos: int, end: int, little: bool, limit: int) -> tuple[list[int], int]:
-    """Offsets of the whole records in ``buf[pos:end]`` (at most ``limit`` of them), and where the
-    first record not taken starts (a record that runs past ``end``, or the limit)."""
+def walk(buf: Any, pos: int, end: int, little: bool, stop: int) -> tuple[list[int], int]:
+    """Offsets of the whole records in ``buf[pos:end]`` that start at ``stop`` or before, and where
+    the first record not taken starts (one that runs past ``end``, or starts after ``stop``)."""
     caplen = struct.Struct("<I" if little else ">I").unpack_from
     offs: list[int] = []
     add = offs.append
-    last = end - RECORD_HEADER
-    while pos <= last and len(offs) < limit:
+    last = min(end - RECORD_HEADER, stop)
+    while pos <= last:
         nxt = pos + RECORD_HEADER + caplen(buf, pos + 8)[0]
         if nxt > end:
             break
