@@ -17,7 +17,9 @@ flatters the figures. Then it prints, from the same run:
   with the time the full capture would take at that rate; ``--full`` also writes the whole hour
   into /tmp (about 3.6 GB) and validates it. Each validation runs in a child process of its own and
   reports its peak resident set (VmHWM), beside the simple path (every message decoded and kept,
-  ``validate_traffic(lazy=False)``) on the same slice as the baseline.
+  ``validate_traffic(lazy=False)``) on the same slice as the baseline;
+- ``read_pcap`` alone on the slice (and on the full file with ``--full``), beside the general path
+  (every packet through dpkt and ``rtps.parse_message``, ``read_pcap(_general=True)``) on the slice.
 
 The machine is shared: run it under ``nice`` and read the load average printed beside the figures.
 """
@@ -262,6 +264,37 @@ def _validate_one(path: str, lazy: bool, strict: bool) -> None:
                       "peak_mb": _rss_mb()}))
 
 
+def read_only(path: str, *, general: bool = False) -> tuple[float, int, float]:
+    """(seconds, samples, peak RSS in MB) of ``read_pcap`` alone on one file, in a child process of
+    its own; ``general``: every packet through the general path (dpkt per packet, the baseline)."""
+    import json
+    import subprocess
+
+    cmd = [sys.executable, __file__, "--read-one", path] + (["--general"] if general else [])
+    got = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if got.returncode != 0:
+        raise SystemExit(f"reading {path} failed: {got.stderr}")
+    r = json.loads(got.stdout.strip().splitlines()[-1])
+    return r["read"], r["samples"], r["peak_mb"]
+
+
+def _read_one(path: str, general: bool) -> None:
+    """The child of :func:`read_only`: prints one JSON line."""
+    import json
+
+    from conformance.capture.pcap import read_pcap
+
+    read_pcap(ROOT / "fixtures" / "captures" / "sim_hand.pcap.gz")  # imports (numpy, dpkt) before the clock
+    t = time.perf_counter()
+    tr = read_pcap(path, _general=general)
+    print(json.dumps({"read": time.perf_counter() - t, "samples": len(tr.samples), "peak_mb": _rss_mb()}))
+
+
+def _read_line(label: str, r: tuple[float, int, float]) -> str:
+    el, n, peak = r
+    return f"  {label:<40} {el:8.2f} s  {n / el:>9,.0f} samples/s  peak RSS {peak:,.0f} MB"
+
+
 def _line(label: str, r: tuple[float, float, int, bool, str, float]) -> str:
     t_read, t_judge, n, ok, first, peak = r
     el = t_read + t_judge
@@ -298,9 +331,14 @@ def main() -> None:
     ap.add_argument("--validate-one", metavar="PATH", help=argparse.SUPPRESS)
     ap.add_argument("--simple", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--strict", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--read-one", metavar="PATH", help=argparse.SUPPRESS)
+    ap.add_argument("--general", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.validate_one:
         _validate_one(a.validate_one, not a.simple, a.strict)
+        return
+    if a.read_one:
+        _read_one(a.read_one, a.general)
         return
 
     print(f"load average before: {_load()} (2 cores shared; run under nice)")
@@ -320,6 +358,8 @@ def main() -> None:
     r = validate(sl)
     print(_line("validate slice, lazy", r))
     print(_line("validate slice, simple path (baseline)", validate(sl, lazy=False)))
+    print(_read_line("read slice only (read_pcap)", read_only(sl)) + f"; load average {_load()}")
+    print(_read_line("read slice only, general path (baseline)", read_only(sl, general=True)))
     per_s = r[2] / (r[0] + r[1])
     full_n = round(a.seconds * (a.state_hz + a.cmd_hz))
     print(f"  projected for {a.seconds:g} s ({full_n:,} samples): {full_n / per_s:,.0f} s at the lazy rate")
@@ -333,6 +373,7 @@ def main() -> None:
                   f"{time.perf_counter() - t:.1f} s; load average {_load()}")
         if a.full:
             print(_line("validate full file, lazy", validate(a.out)) + f"  (target: < 60 s); load average {_load()}")
+            print(_read_line("read full file only (read_pcap)", read_only(a.out)) + f"; load average {_load()}")
     print(f"load average after: {_load()}")
     if not a.keep:
         for p in (a.out, sl, base):
