@@ -365,3 +365,24 @@ def test_a_short_payload_in_the_last_record_of_a_file_or_block_reads_the_same(tm
         tr = assert_same(path)
         assert [s.payload for s in tr.samples] == [bytes(range(k, k + size)) for k in range(30)]
         assert fast_records[0] == 2 * 30 or gz and block < 16 + len(pkts[0]) + 16
+
+
+def test_sequence_numbers_at_the_extremes_read_the_same(tmp_path):
+    def common(hi: int, lo: int) -> bytes:
+        body = struct.pack("<HH", 0, 16) + struct.pack(">II", 0, 0x103) + struct.pack("<II", hi, lo) + b"\x00\x01\x00\x00ab"
+        msg = b"RTPS\x02\x01\x01\x10" + PREFIXES[0] + struct.pack("<BBHiI", 9, 1, 8, 0, 0) + \
+            struct.pack("<BBH", 0x15, 0x05, len(body)) + body
+        return b"\x00" * 12 + b"\x08\x00" + _ip_udp(msg)
+
+    # 2**63 - 1 then -2**63: one apart in int64 arithmetic, not in the sequence numbers
+    words = [(0x7FFFFFFF, 0xFFFFFFFE), (0x7FFFFFFF, 0xFFFFFFFF), (0x80000000, 0), (0x80000000, 1),
+             (0x7FFFFFFF, 0xFFFFFFFF), (0x80000000, 0), (0, 1), (0xFFFFFFFF, 0xFFFFFFFF), (0, 0), (0, 1)]
+    pkts = [common(hi, lo) for hi, lo in words] * 4
+    tr = assert_same(_write(tmp_path / "x.pcap", [(1, k, p) for k, p in enumerate(pkts)]))
+    assert tr.counts["data_repeated"] == len(pkts) - 7
+    # a run of exactly those four, then (after a heartbeat-only message) the same four again: repeats
+    heartbeat = b"\x00" * 12 + b"\x08\x00" + _ip_udp(b"RTPS\x02\x01\x01\x10" + PREFIXES[0] +
+                                                    struct.pack("<BBH", 7, 3, 28) + bytes(28))
+    pkts = [common(hi, lo) for hi, lo in words[:4]] + [heartbeat] + [common(hi, lo) for hi, lo in words[:4]]
+    tr = assert_same(_write(tmp_path / "y.pcap", [(1, k, p) for k, p in enumerate(pkts)]))
+    assert tr.counts["data_repeated"] == 4

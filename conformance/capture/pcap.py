@@ -429,7 +429,10 @@ def _fast_run(st: _Reading, buf, w, base: int, a: int, b: int) -> None:
         names.append(name)
         s = sns[sel]
         run = seen.runs.get(name)
-        if (run is None or (s[0] == run[1] + 1 and not seen.extra[name])) and bool(np.all(np.diff(s) == 1)):
+        # one after the other, from one past the run seen so far (the span checked in Python ints:
+        # int64 differences wrap at the extremes of the sequence numbers)
+        if (run is None or (s[0] == run[1] + 1 and not seen.extra[name])) and bool(np.all(np.diff(s) == 1)) \
+                and int(s[-1]) - int(s[0]) == len(s) - 1:
             if run is None:
                 seen.runs[name], seen.extra[name] = [int(s[0]), int(s[-1])], set()
             else:
