@@ -327,8 +327,8 @@ def test_a_planted_wrong_shape_test_is_caught(tmp_path, monkeypatch):
     # the fast path taking DATA with inline QoS (flags 0x07) as if it had none: caught by the drawn packets
     real = pcap_fast.Window.__init__
 
-    def lax(self, arr, offs, little, nano, linktype):
-        real(self, arr, offs, little, nano, linktype)
+    def lax(self, arr, offs, fmt, linktype):
+        real(self, arr, offs, fmt, linktype)
         flags = arr[self.offs + 16 + 14 + 28 + pcap_fast.DATA_AT + 1]
         self.fast |= (flags == 0x07) & (arr[self.offs + 16 + 14 + 28] == ord("R"))
 
@@ -386,3 +386,92 @@ def test_sequence_numbers_at_the_extremes_read_the_same(tmp_path):
     pkts = [common(hi, lo) for hi, lo in words[:4]] + [heartbeat] + [common(hi, lo) for hi, lo in words[:4]]
     tr = assert_same(_write(tmp_path / "y.pcap", [(1, k, p) for k, p in enumerate(pkts)]))
     assert tr.counts["data_repeated"] == 4
+
+
+# ------------------------------------------------------------------------------------------ pcapng
+def _block(kind: int, body: bytes, e: str) -> bytes:
+    body += b"\x00" * (-len(body) % 4)
+    return struct.pack(e + "II", kind, 12 + len(body)) + body + struct.pack(e + "I", 12 + len(body))
+
+
+def _option(code: int, value: bytes, e: str) -> bytes:
+    return struct.pack(e + "HH", code, len(value)) + value + b"\x00" * (-len(value) % 4)
+
+
+def _write_ng(path: Path, pkts: list[tuple[int, bytes]], *, little: bool = True, tsresol: int | None = None,
+              tsoffset: int | None = None, extras: bool = False, epb_options: bool = False, gz: bool = False,
+              linktype: int = 1) -> Path:
+    """A pcapng file as dumpcap writes one (SHB, IDB, EPBs), with what else the format allows: an
+    IDB with if_tsresol and if_tsoffset, EPB options, other blocks between the packets (a name
+    resolution block, interface statistics, a second IDB), obsolete Packet blocks."""
+    e = "<" if little else ">"
+    out = [_block(0x0A0D0D0A, struct.pack(e + "IHHq", 0x1A2B3C4D, 1, 0, -1) + _option(0, b"", e), e)]
+    opts = b""
+    if tsresol is not None:
+        opts += _option(9, bytes([tsresol]), e)
+    if tsoffset is not None:
+        opts += _option(14, struct.pack(e + "q", tsoffset), e)
+    out.append(_block(1, struct.pack(e + "HHI", linktype, 0, 262144) + (opts + _option(0, b"", e) if opts else b""), e))
+    for k, (ticks, pkt) in enumerate(pkts):
+        if extras and k % 5 == 1:
+            out.append(_block(4, _option(0, b"", e), e))  # name resolution, empty
+        if extras and k % 7 == 3:
+            out.append(_block(5, struct.pack(e + "III", 0, ticks >> 32, ticks & 0xFFFFFFFF), e))  # statistics
+        if extras and k == 9:
+            out.append(_block(1, struct.pack(e + "HHI", 101, 0, 65535), e))  # a second interface: dpkt ignores it
+        hdr = struct.pack(e + "IIIII", 0, ticks >> 32, ticks & 0xFFFFFFFF, len(pkt), len(pkt))
+        if extras and k % 11 == 4:
+            out.append(_block(2, struct.pack(e + "HHIIII", 0, 0, ticks >> 32, ticks & 0xFFFFFFFF, len(pkt), len(pkt)) +
+                              pkt + b"\x00" * (-len(pkt) % 4), e))
+            continue
+        body = hdr + pkt + b"\x00" * (-len(pkt) % 4)
+        if epb_options and k % 3 == 0:
+            body += _option(1, b"a comment", e) + _option(0, b"", e)
+        out.append(_block(6, body, e))
+    data = b"".join(out)
+    path.write_bytes(gzip.compress(data, compresslevel=1) if gz else data)
+    return path
+
+
+@pytest.mark.parametrize("little", [True, False])
+@pytest.mark.parametrize("tsresol, tsoffset", [(None, None), (9, None), (6, 1_765_000_000), (0x80 | 20, -3)])
+@pytest.mark.parametrize("extras, epb_options", [(False, False), (True, True)])
+def test_pcapng_reads_the_same_both_ways(tmp_path, fast_records, little, tsresol, tsoffset, extras, epb_options):
+    scale = {None: 10**6, 9: 10**9, 6: 10**6, 0x80 | 20: 2**20}[tsresol]
+    pkts = [(round((ts - (tsoffset or 0)) * scale) + k % 3, buf) for k, (ts, buf) in enumerate(_records(CAPTURES[-1])[:400])]
+    tr = assert_same(_write_ng(tmp_path / "x.pcapng", pkts, little=little, tsresol=tsresol, tsoffset=tsoffset,
+                               extras=extras, epb_options=epb_options))
+    assert tr.samples and fast_records[0] > len(tr.samples) * (1.2 if epb_options else 1.6)
+
+
+@pytest.mark.parametrize("window, block", [(1, 1 << 24), (3000, 1000), (1 << 22, 1 << 24)])
+@pytest.mark.parametrize("gz", [False, True])
+def test_pcapng_window_and_block_boundaries_do_not_matter(tmp_path, bench_capture, monkeypatch, window, block, gz):
+    pkts = [(round(ts * 1e6), buf) for ts, buf in _records(bench_capture)[:150]]
+    monkeypatch.setattr(pcap, "_WINDOW", window)
+    monkeypatch.setattr(pcap, "_BLOCK", block)
+    assert len(assert_same(_write_ng(tmp_path / "b.pcapng", pkts, extras=True, gz=gz)).samples) >= 140
+
+
+def test_the_benchmark_capture_as_pcapng_takes_the_fast_path(tmp_path, bench_capture, fast_records):
+    pkts = [(round(ts * 1e6), buf) for ts, buf in _records(bench_capture)]
+    tr = assert_same(_write_ng(tmp_path / "b.pcapng", pkts))
+    assert len(tr.samples) == 600 and fast_records[0] == 2 * 600
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(data=hst.data())
+def test_a_pcapng_file_bit_flipped_or_cut_anywhere_reads_the_same(tmp_path, bench_capture, data):
+    pkts = [(round(ts * 1e6), buf) for ts, buf in _records(bench_capture)[:30]]
+    raw = bytearray(_write_ng(tmp_path / "src.pcapng", pkts, extras=True, epb_options=True).read_bytes())
+    for _ in range(data.draw(hst.integers(1, 3))):
+        at = data.draw(hst.integers(0, len(raw) - 1))
+        if data.draw(hst.booleans()):  # a block header or length, mostly
+            starts = [m for m in range(0, len(raw) - 8, 4) if raw[m:m + 4] in (b"\x06\x00\x00\x00", b"\x02\x00\x00\x00")]
+            at = min(data.draw(hst.sampled_from(starts)) + data.draw(hst.integers(0, 100)), len(raw) - 1)
+        raw[at] ^= 1 << data.draw(hst.integers(0, 7))
+    if data.draw(hst.booleans()):
+        raw = raw[:data.draw(hst.integers(0, len(raw)))]
+    path = tmp_path / "flipped.pcapng"
+    path.write_bytes(gzip.compress(bytes(raw), compresslevel=1) if data.draw(hst.booleans()) else bytes(raw))
+    assert_same(path)

@@ -242,6 +242,7 @@ class _Reading:
 
 def _read(path: str | Path, general: bool) -> Traffic:
     import dpkt
+    from dpkt import pcapng
 
     from conformance.capture import pcap_fast
 
@@ -256,11 +257,17 @@ def _read(path: str | Path, general: bool) -> Traffic:
         if linktype not in LINK_NAMES:
             raise PcapFormatError(f"link type {linktype} is not one this reader knows "
                                   f"({', '.join(sorted(set(LINK_NAMES.values())))})")
-        fast = (not general and isinstance(reader, dpkt.pcap.Reader) and head[:4] in pcap_fast.PCAP_MAGICS
-                and linktype in pcap_fast.LINKS)
+        fmt = None
+        if general or linktype not in pcap_fast.LINKS:
+            pass
+        elif isinstance(reader, dpkt.pcap.Reader) and head[:4] in pcap_fast.PCAP_MAGICS:
+            fmt = pcap_fast.Format(False, *pcap_fast.PCAP_MAGICS[head[:4]])
+        elif isinstance(reader, pcapng.Reader):
+            fmt = pcap_fast.Format(True, head[8:12] == b"\x4d\x3c\x2b\x1a", divisor=reader._divisor,
+                                   tsoffset=reader._tsoffset)
         try:
-            if fast:
-                _read_fast(st, fh, head)
+            if fmt is not None:
+                _read_fast(st, fh, fmt)
             else:
                 st.records(reader)
         except (dpkt.dpkt.NeedData, dpkt.dpkt.UnpackError, struct.error, ValueError) as exc:
@@ -275,36 +282,43 @@ _WINDOW = 1 << 22  # bytes of records classified at once by pcap_fast.Window
 _BLOCK = 1 << 24  # bytes read at a time from a gzip'ed file
 
 
-def _read_fast(st: _Reading, fh: BinaryIO, head: bytes) -> None:
-    """The records after the file header (``fh`` is there), the common ones on the fast path: a
-    plain file mapped into memory, a gzip'ed one (or one that does not map) read in blocks. What is left at the end that is
-    not a whole record (a truncated file), and a record longer than a block of a gzip'ed file,
-    go to dpkt's reader, as they would without the fast path."""
+def _read_fast(st: _Reading, fh: BinaryIO, fmt) -> None:
+    """The records after the file's header (``fh`` is where dpkt's reader left it: after the
+    pcap file header, or after the first interface description of a pcapng file), the common ones
+    on the fast path: a plain file mapped into memory, a gzip'ed one (or one that does not map)
+    read in blocks. What is left at the end that is not a whole record (a truncated file), a
+    record longer than a block of a gzip'ed file and a pcapng block that dpkt would read past its
+    length go to dpkt's reader, as they would without the fast path."""
     import gzip
     import io
     import mmap
 
     import dpkt
     import numpy as np
+    from dpkt import pcapng
 
     from conformance.capture import pcap_fast
 
-    little, nano = pcap_fast.PCAP_MAGICS[head[:4]]
+    start = fh.tell()
+    fh.seek(0)
+    head = fh.read(start)  # what dpkt's reader reads before the first record: given it again
+    walk = pcap_fast.walk_ng if fmt.ng else pcap_fast.walk
+    dpkt_reader = pcapng.Reader if fmt.ng else dpkt.pcap.Reader
 
     def windows(buf, pos: int) -> int:
         arr = np.frombuffer(buf, dtype=np.uint8)
         try:
             while True:
                 stop = pos + _WINDOW
-                offs, nxt = pcap_fast.walk(buf, pos, len(buf), little, stop)
+                offs, nxt = walk(buf, pos, len(buf), fmt.little, stop)
                 if offs:
-                    _window(st, buf, pcap_fast.Window(arr, offs, little, nano, st.linktype))
+                    _window(st, buf, pcap_fast.Window(arr, offs, fmt, st.linktype), fmt)
                 if hasattr(buf, "madvise") and nxt - pos >= mmap.PAGESIZE:  # done with those pages
                     lo = pos - pos % mmap.PAGESIZE
                     buf.madvise(mmap.MADV_DONTNEED, lo, nxt - nxt % mmap.PAGESIZE - lo)
+                if nxt <= stop:  # the end of the buffer (or a record past it)
+                    return nxt
                 pos = nxt
-                if not offs or nxt <= stop:  # the end of the buffer (or a record past it)
-                    return pos
         finally:
             del arr
 
@@ -316,10 +330,10 @@ def _read_fast(st: _Reading, fh: BinaryIO, head: bytes) -> None:
             mm = None
     if mm is not None:
         with mm:
-            pos = windows(mm, len(head))
+            pos = windows(mm, start)
             tail = mm[pos:]
-        if tail:
-            st.records(dpkt.pcap.Reader(io.BytesIO(head + tail)))
+        if tail:  # read as from a file (a BufferedReader refuses read(-2), as dpkt may ask)
+            st.records(dpkt_reader(io.BufferedReader(io.BytesIO(head + tail))))
         return
     carry = b""
     while True:
@@ -329,10 +343,10 @@ def _read_fast(st: _Reading, fh: BinaryIO, head: bytes) -> None:
         buf = carry + chunk if carry else chunk
         carry = buf[windows(buf, 0):]
         if len(carry) > _BLOCK:  # a record longer than a block: dpkt reads the rest
-            st.records(dpkt.pcap.Reader(_Chain(head + carry, fh)))
+            st.records(dpkt_reader(_Chain(head + carry, fh)))
             return
     if carry:
-        st.records(dpkt.pcap.Reader(io.BytesIO(head + carry)))
+        st.records(dpkt_reader(io.BufferedReader(io.BytesIO(head + carry))))
 
 
 class _Chain:
@@ -341,32 +355,55 @@ class _Chain:
     def __init__(self, first: bytes, rest: BinaryIO) -> None:
         self.first, self.rest = first, rest
 
-    def read(self, n: int) -> bytes:
+    def read(self, n: int = -1) -> bytes:
+        if n < -1:  # as a BufferedReader (a file, gzip's) says it
+            raise ValueError("read length must be non-negative or -1")
+        if n == -1:
+            got, self.first = self.first, b""
+            return got + self.rest.read()
         got, self.first = self.first[:n], self.first[n:]
         return got + self.rest.read(n - len(got)) if len(got) < n else got
 
 
-def _window(st: _Reading, buf, w) -> None:
+def _record(buf, w, i: int, fmt) -> tuple[float, bytes]:
+    """Record ``i`` of a window as dpkt's reader yields it (raising what it raises)."""
+    o = int(w.offs[i])
+    if not fmt.ng:
+        return w.ts[i], buf[o + 16:o + 16 + int(w.caplen[i])]
+    from dpkt import pcapng
+
+    kind, length = struct.unpack_from("<II" if fmt.little else ">II", buf, o)
+    block = buf[o:o + length]
+    if kind == 6:
+        b = pcapng.EnhancedPacketBlockLE(block) if fmt.little else pcapng.EnhancedPacketBlock(block)
+    else:
+        b = pcapng.PacketBlockLE(block) if fmt.little else pcapng.PacketBlock(block)
+    return float(fmt.tsoffset + (((b.ts_high << 32) | b.ts_low) / fmt.divisor)), b.pkt_data
+
+
+def _window(st: _Reading, buf, w, fmt) -> None:
     """One pcap_fast.Window: its records in frame order, the common ones a run at a time."""
     import numpy as np
 
     tr = st.tr
     n = len(w.offs)
     base = st.frame
-    if tr.first_t is None:
-        tr.first_t = w.ts[0]
     start = 0
     for i in np.flatnonzero(~w.fast).tolist() + [n]:
+        if start < i and tr.first_t is None:
+            tr.first_t = w.ts[start]
         if i - start >= _SHORT_RUN:
             _fast_run(st, buf, w, base, start, i)
         elif i > start:
             _short_run(st, buf, w, base, start, i)
         if i == n:
             break
+        ts, data = _record(buf, w, i, fmt)
         st.frame = base + i + 1
-        tr.last_t = w.ts[i]
-        o = int(w.offs[i]) + 16
-        st.packet(st.frame, w.ts[i], buf[o:o + int(w.caplen[i])])
+        if tr.first_t is None:
+            tr.first_t = ts
+        tr.last_t = ts
+        st.packet(st.frame, ts, data)
         start = i + 1
 
 

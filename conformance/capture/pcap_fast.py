@@ -16,6 +16,7 @@ to the general path, in frame order. tests/test_capture_pcap_fast.py proves the 
 from __future__ import annotations
 
 import struct
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -51,6 +52,27 @@ PAYLOAD_AT = DATA_BODY + 4 + 16  # extraFlags, octetsToInlineQos, then the 16 by
 MIN_DATA = 20  # a DATA's fixed part (rtps._data refuses a shorter one)
 
 
+@dataclass(frozen=True)
+class Format:
+    """How the records of a file are framed: classic pcap (``ng`` false; ``nano``: nanosecond
+    timestamps) or pcapng (its first interface's timestamp ``divisor`` and ``tsoffset``, as dpkt
+    reads them); ``little``: the byte order of the record headers."""
+
+    ng: bool
+    little: bool
+    nano: bool = False
+    divisor: float = 1e6
+    tsoffset: int = 0
+
+    @property
+    def data_at(self) -> int:  # where a record's packet starts
+        return EPB_HEADER if self.ng else RECORD_HEADER
+
+
+EPB, PB = 6, 2  # pcapng block types that carry a packet (Enhanced, the obsolete Packet block)
+EPB_HEADER = 28  # type, length, interface, ts high, ts low, caplen, len
+
+
 def walk(buf: Any, pos: int, end: int, little: bool, stop: int) -> tuple[list[int], int]:
     """Offsets of the whole records in ``buf[pos:end]`` that start at ``stop`` or before, and where
     the first record not taken starts (one that runs past ``end``, or starts after ``stop``)."""
@@ -67,16 +89,35 @@ def walk(buf: Any, pos: int, end: int, little: bool, stop: int) -> tuple[list[in
     return offs, pos
 
 
+def walk_ng(buf: Any, pos: int, end: int, little: bool, stop: int) -> tuple[list[int], int]:
+    """As :func:`walk` for the blocks of a pcapng file: the offsets of the whole packet blocks
+    (Enhanced and obsolete Packet blocks: dpkt's reader skips every other type by its length). A
+    block length under 8 (dpkt would read the rest of the file as that block) stops the walk."""
+    head = struct.Struct("<II" if little else ">II").unpack_from
+    offs: list[int] = []
+    add = offs.append
+    last = min(end - 8, stop)
+    while pos <= last:
+        kind, length = head(buf, pos)
+        nxt = pos + length
+        if length < 8 or nxt > end:
+            break
+        if kind == EPB or kind == PB:
+            add(pos)
+        pos = nxt
+    return offs, pos
+
+
 class Window:
     """The records of one window (offsets ``offs`` into ``arr``, at least one): their timestamps
     and, for those of the common shape (``fast``), the sample fields."""
 
-    def __init__(self, arr: np.ndarray, offs: list[int], little: bool, nano: bool, linktype: int) -> None:
+    def __init__(self, arr: np.ndarray, offs: list[int], fmt: Format, linktype: int) -> None:
         o = np.asarray(offs, dtype=np.int64)
         n = len(o)
         self.offs = o
         link_len, link_tests = LINKS[linktype]
-        d = RECORD_HEADER  # the packet's first byte, from the record's
+        d = fmt.data_at  # the packet's first byte, from the record's
         ip = d + link_len
         rt = ip + IP_HEADER + UDP_HEADER  # the RTPS message's
         words = -(-(rt + PAYLOAD_AT) // 8)
@@ -96,13 +137,24 @@ class Window:
         def field(at: int, fmt: str) -> np.ndarray:  # one unaligned integer column of m
             return np.ndarray((n,), dtype=fmt, buffer=m, offset=at, strides=(width,)).astype(np.int64)
 
-        e = "<" if little else ">"
-        sec, frac = field(0, e + "u4"), field(4, e + "u4")
-        self.caplen = caplen = field(8, e + "u4")
-        if nano:  # dpkt: sec + Decimal(nsec) / Decimal('1E9'), exact, then float(): correctly rounded
-            self.ts = [t / 1_000_000_000 for t in (sec * 1_000_000_000 + frac).tolist()]
-        else:  # dpkt: sec + usec / 1E6 in floats
-            self.ts = (sec.astype(np.float64) + frac.astype(np.float64) / 1e6).tolist()
+        e = "<" if fmt.little else ">"
+        ok = np.ones(n, dtype=bool)
+        if fmt.ng:  # an Enhanced Packet Block without options, its two lengths equal
+            self.caplen = caplen = field(20, e + "u4")
+            length = field(4, e + "u4")
+            ok &= (field(0, e + "u4") == EPB) & (length == EPB_HEADER + 4 + ((caplen + 3) & ~3))
+            trailer = np.ndarray((len(arr) - 3,), dtype=e + "u4", buffer=arr, strides=(1,))
+            ok &= trailer[np.clip(o + length - 4, 0, len(arr) - 4)] == length
+            ticks = (field(12, e + "u4").astype(np.uint64) << np.uint64(32)) | field(16, e + "u4").astype(np.uint64)
+            # dpkt: tsoffset + ((ts_high << 32) | ts_low) / divisor, in Python numbers
+            self.ts = [fmt.tsoffset + t / fmt.divisor for t in ticks.tolist()]
+        else:
+            sec, frac = field(0, e + "u4"), field(4, e + "u4")
+            self.caplen = caplen = field(8, e + "u4")
+            if fmt.nano:  # dpkt: sec + Decimal(nsec) / Decimal('1E9'), exact, then float(): correctly rounded
+                self.ts = [t / 1_000_000_000 for t in (sec * 1_000_000_000 + frac).tolist()]
+            else:  # dpkt: sec + usec / 1E6 in floats
+                self.ts = (sec.astype(np.float64) + frac.astype(np.float64) / 1e6).tolist()
         # the bytes every common packet has, under a mask
         want = np.zeros(width, dtype=np.uint8)
         mask = np.zeros(width, dtype=np.uint8)
@@ -122,7 +174,7 @@ class Window:
         fixed(rt + DATA_AT, bytes([rtps.DATA, 0x05]))
         fixed(rt + DATA_BODY + 2, b"\x10\x00")  # octetsToInlineQos 16
         cols = np.flatnonzero(mask)
-        ok = ~((m[:, cols] ^ want[cols]) & mask[cols]).any(axis=1)
+        ok &= ~((m[:, cols] ^ want[cols]) & mask[cols]).any(axis=1)
         if len(link_tests) > 1:
             at, size = d + link_tests[0][0], len(link_tests[0][1])
             got = np.ndarray((n,), dtype=f"V{size}", buffer=m, offset=at, strides=(width,))
