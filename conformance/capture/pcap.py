@@ -7,6 +7,11 @@ tells pcap from pcapng; ``dpkt.ethernet``, ``dpkt.sll``, ``dpkt.sll2``, ``dpkt.l
 repeats a reliable writer sends (one sample per writer GUID and sequence number, the first frame
 it came in), and returns a :class:`Traffic`: what ``conformance.capture.pcap_validate`` judges.
 
+Speed: dpkt opens the file (its header, a pcapng file's first interface) and reads every packet
+outside the common shape of an application sample; the packets of that shape (most of an hour of
+two hands) are found and taken by ``conformance.capture.pcap_fast`` with numpy over many records
+at once, proved to give what dpkt and ``rtps`` give (tests/test_capture_pcap_fast.py).
+
 Link types read: Ethernet (what ``tcpdump -i lo`` and ``-i eth0`` write on Linux), Linux cooked
 SLL and SLL2 (``tcpdump -i any``), BSD loopback/null, raw IPv4. IPv6 and other link types are
 counted and skipped, and said so in the report. Frame numbers are 1-based, as Wireshark numbers
@@ -164,11 +169,12 @@ def _open(fh: BinaryIO):
 def read_pcap(path: str | Path, *, _general: bool = False) -> Traffic:
     """The RTPS traffic of one pcap/pcapng file (PcapFormatError: not such a file; OSError).
 
-    The packets of a classic pcap file that have the common shape of an application sample
-    (``conformance.capture.pcap_fast``) take a fast path; every other packet, and every other
-    file, goes through the general per-packet path (dpkt, ``rtps.parse_message``) in frame order,
-    so both give the same :class:`Traffic`. ``_general`` forces the general path for every packet
-    (the tests compare the two)."""
+    The packets of a pcap or pcapng file that have the common shape of an application sample
+    (``conformance.capture.pcap_fast``) take a fast path; every other packet goes through the
+    general per-packet path (dpkt, ``rtps.parse_message``) in frame order, so both give the same
+    :class:`Traffic` (a modified pcap file, or a link type the fast path does not know, is read by
+    the general path alone). ``_general`` forces the general path for every packet (the tests
+    compare the two)."""
     from conformance.idl.fastdecode import gc_paused
 
     with gc_paused():  # one object per sample, all kept: see gc_paused

@@ -1,10 +1,12 @@
 """The fast path of :func:`conformance.capture.pcap.read_pcap`: the records of a classic pcap file
-walked with ``struct`` (no dpkt object per packet), then the packets of the common shape found
-with numpy over all the records of a window at once. Pure: buffers in, arrays out.
+(or the blocks of a pcapng file) walked with ``struct`` (no dpkt object per packet), then the
+packets of the common shape found with numpy over all the records of a window at once. Pure:
+buffers in, arrays out.
 
-The common shape is what Cyclone DDS sends for one application sample, on a link layer the
-reader knows: IPv4 with a 20-byte header (``0x45``), not a fragment, protocol UDP, its total
-length within the captured bytes; the UDP payload an RTPS message of INFO_TS (flags ``0x01``,
+The common shape is what Cyclone DDS sends for one application sample, in a pcap record or a
+pcapng Enhanced Packet Block without options, on a link layer the reader knows: IPv4 with a
+20-byte header (``0x45``), not a fragment, protocol UDP, its total length within the captured
+bytes; the UDP payload an RTPS message of INFO_TS (flags ``0x01``,
 8 bytes) then one DATA (flags ``0x05``: little endian, data, no inline QoS, no key;
 octetsToInlineQos 16; an application writer, entity kind not built-in) that reaches the
 message's end, or is followed by one HEARTBEAT (little endian) that does. Exactly the packets for
