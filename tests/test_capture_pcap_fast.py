@@ -475,3 +475,18 @@ def test_a_pcapng_file_bit_flipped_or_cut_anywhere_reads_the_same(tmp_path, benc
     path = tmp_path / "flipped.pcapng"
     path.write_bytes(gzip.compress(bytes(raw), compresslevel=1) if data.draw(hst.booleans()) else bytes(raw))
     assert_same(path)
+
+
+@pytest.mark.parametrize("length", [0, 4, 7, 8, 11])
+@pytest.mark.parametrize("gz, block", [(False, 1 << 24), (True, 1 << 24), (True, 700)])
+def test_a_pcapng_block_length_under_12_reads_the_same(tmp_path, bench_capture, monkeypatch, length, gz, block):
+    # dpkt reads length - 8 more bytes: a negative count reads the rest of the file (-1) or is refused
+    pkts = [(round(ts * 1e6), buf) for ts, buf in _records(bench_capture)[:40]]
+    raw = bytearray(_write_ng(tmp_path / "src.pcapng", pkts).read_bytes())
+    starts = [m for m in range(0, len(raw) - 8, 4) if raw[m:m + 4] == b"\x06\x00\x00\x00"]
+    struct.pack_into("<I", raw, starts[20] + 4, length)
+    path = tmp_path / "odd.pcapng"
+    path.write_bytes(gzip.compress(bytes(raw)) if gz else bytes(raw))
+    monkeypatch.setattr(pcap, "_BLOCK", block)
+    tr = assert_same(path)
+    assert tr.counts["frames"] >= 20
