@@ -268,9 +268,13 @@ def packet(draw) -> bytes:
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(pkts=hst.lists(packet(), min_size=1, max_size=25), gz=hst.booleans())
-def test_drawn_packets_read_the_same_both_ways(tmp_path, pkts, gz):
-    path = _write(tmp_path / "d.pcap", [(1_765_000_000, 10 * k, p) for k, p in enumerate(pkts)], gz=gz)
+@given(pkts=hst.lists(packet(), min_size=1, max_size=25), gz=hst.booleans(), ng=hst.booleans())
+def test_drawn_packets_read_the_same_both_ways(tmp_path, pkts, gz, ng):
+    if ng:
+        path = _write_ng(tmp_path / "d.pcapng", [(1_765_000_000_000_000 + 10 * k, p) for k, p in enumerate(pkts)],
+                         gz=gz, extras=len(pkts) % 2 == 1)
+    else:
+        path = _write(tmp_path / "d.pcap", [(1_765_000_000, 10 * k, p) for k, p in enumerate(pkts)], gz=gz)
     assert_same(path)
 
 
