@@ -1,8 +1,10 @@
 """The pcap reader's fast path (``conformance.capture.pcap_fast``) gives the same Traffic as the
 general path (dpkt and ``rtps.parse_message`` for every packet, ``read_pcap(_general=True)``): on
-every recorded capture, on the benchmark's generated traffic, in every record format and link
-type the fast path reads, at window and block boundaries, on Hypothesis-drawn packets around the
-common shape, and on bit-flipped and truncated files. A planted wrong offset is shown to be caught.
+every recorded capture, on the benchmark's generated traffic, in every record format (pcap in both
+byte orders, micro- and nanosecond; pcapng with its options and other blocks) and link type the
+fast path reads, at window and block boundaries, on Hypothesis-drawn packets around the common
+shape, and on bit-flipped and truncated files. Planted faults (a wrong payload offset, a shape
+test that lets inline QoS through) are shown to be caught.
 """
 
 from __future__ import annotations
