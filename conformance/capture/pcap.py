@@ -7,6 +7,11 @@ tells pcap from pcapng; ``dpkt.ethernet``, ``dpkt.sll``, ``dpkt.sll2``, ``dpkt.l
 repeats a reliable writer sends (one sample per writer GUID and sequence number, the first frame
 it came in), and returns a :class:`Traffic`: what ``conformance.capture.pcap_validate`` judges.
 
+Speed: dpkt opens the file (its header, a pcapng file's first interface) and reads every packet
+outside the common shape of an application sample; the packets of that shape (most of an hour of
+two hands) are found and taken by ``conformance.capture.pcap_fast`` with numpy over many records
+at once, proved to give what dpkt and ``rtps`` give (tests/test_capture_pcap_fast.py).
+
 Link types read: Ethernet (what ``tcpdump -i lo`` and ``-i eth0`` write on Linux), Linux cooked
 SLL and SLL2 (``tcpdump -i any``), BSD loopback/null, raw IPv4. IPv6 and other link types are
 counted and skipped, and said so in the report. Frame numbers are 1-based, as Wireshark numbers
@@ -161,74 +166,348 @@ def _open(fh: BinaryIO):
         raise PcapFormatError(f"not a pcap or pcapng file: {exc}") from None
 
 
-def read_pcap(path: str | Path) -> Traffic:
-    """The RTPS traffic of one pcap/pcapng file (PcapFormatError: not such a file; OSError)."""
+def read_pcap(path: str | Path, *, _general: bool = False) -> Traffic:
+    """The RTPS traffic of one pcap/pcapng file (PcapFormatError: not such a file; OSError).
+
+    The packets of a pcap or pcapng file that have the common shape of an application sample
+    (``conformance.capture.pcap_fast``) take a fast path; every other packet goes through the
+    general per-packet path (dpkt, ``rtps.parse_message``) in frame order, so both give the same
+    :class:`Traffic` (a modified pcap file, or a link type the fast path does not know, is read by
+    the general path alone). ``_general`` forces the general path for every packet (the tests
+    compare the two)."""
     from conformance.idl.fastdecode import gc_paused
 
     with gc_paused():  # one object per sample, all kept: see gc_paused
-        return _read(path)
+        return _read(path, _general)
 
 
-def _read(path: str | Path) -> Traffic:
+class _Reading:
+    """One read in progress: the :class:`Traffic` so far, what the general path keeps across
+    packets (seen pairs, DATA_FRAG and IPv4 reassembly, the payloads interned) and the last frame
+    number given out."""
+
+    def __init__(self, path: str | Path, linktype: int) -> None:
+        self.tr = Traffic(path=str(path))
+        self.linktype = linktype
+        self.seen = _Seen()
+        self.frag = rtps.Reassembler()
+        self.defrag = _Defrag()
+        self.interned: dict[bytes, bytes] = {}  # a hand at rest repeats its bytes: keep one copy
+        self.shared: dict[int, bytes] = {}  # the same on the fast path, by fingerprint (pcap_fast.Window)
+        self.names: dict[bytes, str] = {}  # writer GUID bytes -> hex, on the fast path
+        self.frame = 0
+
+    def records(self, records) -> None:
+        """Frames as dpkt's reader yields them ((timestamp, bytes)), numbered on from ``frame``."""
+        tr = self.tr
+        for ts, buf in records:
+            self.frame += 1
+            ts = float(ts)
+            if tr.first_t is None:
+                tr.first_t = ts
+            tr.last_t = ts
+            self.packet(self.frame, ts, buf)
+
+    def packet(self, frame: int, ts: float, buf: bytes) -> None:
+        """One frame through the general path (dpkt's link, IPv4 and UDP layers, then RTPS)."""
+        import dpkt
+
+        tr = self.tr
+        try:
+            ip = _ipv4_of(self.linktype, buf)
+        except (dpkt.dpkt.UnpackError, dpkt.dpkt.NeedData, struct.error, IndexError) as exc:
+            tr.counts["frames_undecodable"] += 1
+            tr.malformed.append((frame, f"link/IP layer does not decode: {exc}"))
+            return
+        if isinstance(ip, str):
+            tr.counts["frames_not_ipv4"] += 1
+            return
+        if ip.p != dpkt.ip.IP_PROTO_UDP:
+            tr.counts["frames_not_udp"] += 1
+            return
+        first_frame = frame
+        if ip.mf or ip.offset:
+            tr.counts["ipv4_fragments"] += 1
+            whole = self.defrag.add(ip, frame)
+            if whole is None:
+                return
+            raw, first_frame = whole
+            try:
+                udp_payload = dpkt.udp.UDP(raw).data
+            except (dpkt.dpkt.UnpackError, dpkt.dpkt.NeedData) as exc:
+                tr.malformed.append((frame, f"reassembled UDP datagram does not decode: {exc}"))
+                return
+        else:
+            udp = ip.data
+            if not isinstance(udp, dpkt.udp.UDP):
+                tr.malformed.append((frame, "UDP header does not decode"))
+                return
+            udp_payload = udp.data
+        _rtps(tr, bytes(udp_payload), first_frame, ts, self.seen, self.frag, self.interned)
+
+
+def _read(path: str | Path, general: bool) -> Traffic:
     import dpkt
+    from dpkt import pcapng
 
-    tr = Traffic(path=str(path))
-    seen = _Seen()
-    frag = rtps.Reassembler()
-    defrag = _Defrag()
-    interned: dict[bytes, bytes] = {}  # a hand at rest repeats its bytes: keep one copy
+    from conformance.capture import pcap_fast
+
     with _open_file(path) as fh:
+        head = fh.read(24)
+        fh.seek(0)
         reader = _open(fh)
         linktype = reader.datalink()
+        st = _Reading(path, linktype)
+        tr = st.tr
         tr.link_types.add(LINK_NAMES.get(linktype, str(linktype)))
         if linktype not in LINK_NAMES:
             raise PcapFormatError(f"link type {linktype} is not one this reader knows "
                                   f"({', '.join(sorted(set(LINK_NAMES.values())))})")
-        frame = 0
+        fmt = None
+        if general or linktype not in pcap_fast.LINKS:
+            pass
+        elif isinstance(reader, dpkt.pcap.Reader) and head[:4] in pcap_fast.PCAP_MAGICS:
+            fmt = pcap_fast.Format(False, *pcap_fast.PCAP_MAGICS[head[:4]])
+        elif isinstance(reader, pcapng.Reader):
+            fmt = pcap_fast.Format(True, head[8:12] == b"\x4d\x3c\x2b\x1a", divisor=reader._divisor,
+                                   tsoffset=reader._tsoffset)
         try:
-            for ts, buf in reader:
-                frame += 1
-                ts = float(ts)
-                if tr.first_t is None:
-                    tr.first_t = ts
-                tr.last_t = ts
-                try:
-                    ip = _ipv4_of(linktype, buf)
-                except (dpkt.dpkt.UnpackError, dpkt.dpkt.NeedData, struct.error, IndexError) as exc:
-                    tr.counts["frames_undecodable"] += 1
-                    tr.malformed.append((frame, f"link/IP layer does not decode: {exc}"))
-                    continue
-                if isinstance(ip, str):
-                    tr.counts["frames_not_ipv4"] += 1
-                    continue
-                if ip.p != dpkt.ip.IP_PROTO_UDP:
-                    tr.counts["frames_not_udp"] += 1
-                    continue
-                first_frame = frame
-                if ip.mf or ip.offset:
-                    tr.counts["ipv4_fragments"] += 1
-                    whole = defrag.add(ip, frame)
-                    if whole is None:
-                        continue
-                    raw, first_frame = whole
-                    try:
-                        udp_payload = dpkt.udp.UDP(raw).data
-                    except (dpkt.dpkt.UnpackError, dpkt.dpkt.NeedData) as exc:
-                        tr.malformed.append((frame, f"reassembled UDP datagram does not decode: {exc}"))
-                        continue
-                else:
-                    udp = ip.data
-                    if not isinstance(udp, dpkt.udp.UDP):
-                        tr.malformed.append((frame, "UDP header does not decode"))
-                        continue
-                    udp_payload = udp.data
-                _rtps(tr, bytes(udp_payload), first_frame, ts, seen, frag, interned)
+            if fmt is not None:
+                _read_fast(st, fh, fmt)
+            else:
+                st.records(reader)
         except (dpkt.dpkt.NeedData, dpkt.dpkt.UnpackError, struct.error, ValueError) as exc:
-            tr.malformed.append((frame + 1, f"the file ends in a truncated or corrupt record: {exc}"))
-        tr.counts["frames"] = frame
-    tr.incomplete = frag.pending()
-    tr.counts["ipv4_fragments_incomplete"] = len(defrag.parts)
+            tr.malformed.append((st.frame + 1, f"the file ends in a truncated or corrupt record: {exc}"))
+        tr.counts["frames"] = st.frame
+    tr.incomplete = st.frag.pending()
+    tr.counts["ipv4_fragments_incomplete"] = len(st.defrag.parts)
     return tr
+
+
+_WINDOW = 1 << 22  # bytes of records classified at once by pcap_fast.Window
+_BLOCK = 1 << 24  # bytes read at a time from a gzip'ed file
+
+
+def _read_fast(st: _Reading, fh: BinaryIO, fmt) -> None:
+    """The records after the file's header (``fh`` is where dpkt's reader left it: after the
+    pcap file header, or after the first interface description of a pcapng file), the common ones
+    on the fast path: a plain file mapped into memory, a gzip'ed one (or one that does not map)
+    read in blocks. What is left at the end that is not a whole record (a truncated file), a
+    record longer than a block of a gzip'ed file and a pcapng block that dpkt would read past its
+    length go to dpkt's reader, as they would without the fast path."""
+    import gzip
+    import io
+    import mmap
+
+    import dpkt
+    import numpy as np
+    from dpkt import pcapng
+
+    from conformance.capture import pcap_fast
+
+    start = fh.tell()
+    fh.seek(0)
+    head = fh.read(start)  # what dpkt's reader reads before the first record: given it again
+    walk = pcap_fast.walk_ng if fmt.ng else pcap_fast.walk
+    dpkt_reader = pcapng.Reader if fmt.ng else dpkt.pcap.Reader
+
+    def windows(buf, pos: int) -> int:
+        arr = np.frombuffer(buf, dtype=np.uint8)
+        try:
+            while True:
+                stop = pos + _WINDOW
+                offs, nxt = walk(buf, pos, len(buf), fmt.little, stop)
+                if offs:
+                    _window(st, buf, pcap_fast.Window(arr, offs, fmt, st.linktype), fmt)
+                if hasattr(buf, "madvise") and nxt - pos >= mmap.PAGESIZE:  # done with those pages
+                    lo = pos - pos % mmap.PAGESIZE
+                    buf.madvise(mmap.MADV_DONTNEED, lo, nxt - nxt % mmap.PAGESIZE - lo)
+                if nxt <= stop:  # the end of the buffer (or a record past it)
+                    return nxt
+                pos = nxt
+        finally:
+            del arr
+
+    mm = None
+    if not isinstance(fh, gzip.GzipFile):
+        try:
+            mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        except (OSError, ValueError, io.UnsupportedOperation):  # not a file that maps: read it in blocks
+            mm = None
+    if mm is not None:
+        with mm:
+            pos = windows(mm, start)
+            tail = mm[pos:]
+        if tail:  # read as from a file (a BufferedReader refuses read(-2), as dpkt may ask)
+            st.records(dpkt_reader(io.BufferedReader(io.BytesIO(head + tail))))
+        return
+    carry = b""
+    while True:
+        chunk = fh.read(_BLOCK)
+        if not chunk:
+            break
+        buf = carry + chunk if carry else chunk
+        carry = buf[windows(buf, 0):]
+        if len(carry) > _BLOCK:  # a record longer than a block: dpkt reads the rest
+            st.records(dpkt_reader(_Chain(head + carry, fh)))
+            return
+    if carry:
+        st.records(dpkt_reader(io.BufferedReader(io.BytesIO(head + carry))))
+
+
+class _Chain:
+    """Bytes already read, then the rest of a file: what dpkt's reader reads from."""
+
+    def __init__(self, first: bytes, rest: BinaryIO) -> None:
+        self.first, self.rest = first, rest
+
+    def read(self, n: int = -1) -> bytes:
+        if n < -1:  # as a BufferedReader (a file, gzip's) says it
+            raise ValueError("read length must be non-negative or -1")
+        if n == -1:
+            got, self.first = self.first, b""
+            return got + self.rest.read()
+        got, self.first = self.first[:n], self.first[n:]
+        return got + self.rest.read(n - len(got)) if len(got) < n else got
+
+
+def _record(buf, w, i: int, fmt) -> tuple[float, bytes]:
+    """Record ``i`` of a window as dpkt's reader yields it (raising what it raises)."""
+    o = int(w.offs[i])
+    if not fmt.ng:
+        return w.ts[i], buf[o + 16:o + 16 + int(w.caplen[i])]
+    from dpkt import pcapng
+
+    kind, length = struct.unpack_from("<II" if fmt.little else ">II", buf, o)
+    block = buf[o:o + length]
+    if kind == 6:
+        b = pcapng.EnhancedPacketBlockLE(block) if fmt.little else pcapng.EnhancedPacketBlock(block)
+    else:
+        b = pcapng.PacketBlockLE(block) if fmt.little else pcapng.PacketBlock(block)
+    return float(fmt.tsoffset + (((b.ts_high << 32) | b.ts_low) / fmt.divisor)), b.pkt_data
+
+
+def _window(st: _Reading, buf, w, fmt) -> None:
+    """One pcap_fast.Window: its records in frame order, the common ones a run at a time."""
+    import numpy as np
+
+    tr = st.tr
+    n = len(w.offs)
+    base = st.frame
+    start = 0
+    for i in np.flatnonzero(~w.fast).tolist() + [n]:
+        if start < i and tr.first_t is None:
+            tr.first_t = w.ts[start]
+        if i - start >= _SHORT_RUN:
+            _fast_run(st, buf, w, base, start, i)
+        elif i > start:
+            _short_run(st, buf, w, base, start, i)
+        if i == n:
+            break
+        ts, data = _record(buf, w, i, fmt)
+        st.frame = base + i + 1
+        if tr.first_t is None:
+            tr.first_t = ts
+        tr.last_t = ts
+        st.packet(st.frame, ts, data)
+        start = i + 1
+
+
+_SHORT_RUN = 32  # shorter runs of common records are taken one by one (numpy costs more per call)
+
+
+def _short_run(st: _Reading, buf, w, base: int, a: int, b: int) -> None:
+    """As :func:`_fast_run`, one record at a time (a few between general-path packets)."""
+    tr, seen, shared, names = st.tr, st.seen, st.shared, st.names
+    st.frame = base + b
+    tr.last_t = w.ts[b - 1]
+    tr.counts["rtps_messages"] += b - a
+    sn_l, ps, pe, fp, guid = w.lists()
+    ts = w.ts
+    add = tr.samples.append
+    repeated = 0
+    for i in range(a, b):
+        g = guid[16 * i:16 * i + 16]
+        name = names.get(g)
+        if name is None:
+            name = names[g] = g.hex()  # rtps.guid_hex: prefix then the entity id, big endian
+        sn = sn_l[i]
+        if (name, sn) in seen:
+            repeated += 1
+            continue
+        seen.add((name, sn))
+        p = buf[ps[i]:pe[i]]
+        c = shared.get(fp[i])
+        if c is not None and c == p:
+            p = c
+        else:
+            if len(shared) >= _INTERNED:
+                shared.clear()
+            shared[fp[i]] = p
+        add(RtpsSample(base + i + 1, ts[i], name, sn, p))
+    if repeated:
+        tr.counts["data_repeated"] += repeated
+
+
+def _fast_run(st: _Reading, buf, w, base: int, a: int, b: int) -> None:
+    """Records ``a..b-1`` of a window, all of the common shape: one DATA each, taken as
+    :func:`_rtps` takes it (first (writer, sn) only). A payload equal to the last one with its
+    fingerprint is shared, as :func:`_rtps` interns them (a hand at rest repeats its bytes)."""
+    import numpy as np
+
+    from conformance.capture import pcap_fast
+
+    tr, seen = st.tr, st.seen
+    st.frame = base + b
+    tr.last_t = w.ts[b - 1]
+    tr.counts["rtps_messages"] += b - a
+    sns = w.sn[a:b]
+    keep = np.ones(b - a, dtype=bool)
+    names = []
+    which = np.empty(b - a, dtype=np.intp)  # sample -> its writer's name in names
+    repeated = 0
+    for key, sel in pcap_fast.writers(w.guid[a:b]):
+        name = key.hex()  # rtps.guid_hex: prefix then the entity id, big endian
+        which[sel] = len(names)
+        names.append(name)
+        s = sns[sel]
+        run = seen.runs.get(name)
+        # one after the other, from one past the run seen so far (the span checked in Python ints:
+        # int64 differences wrap at the extremes of the sequence numbers)
+        if (run is None or (s[0] == run[1] + 1 and not seen.extra[name])) and bool(np.all(np.diff(s) == 1)) \
+                and int(s[-1]) - int(s[0]) == len(s) - 1:
+            if run is None:
+                seen.runs[name], seen.extra[name] = [int(s[0]), int(s[-1])], set()
+            else:
+                run[1] = int(s[-1])
+            continue
+        for j, sn in zip(sel.tolist(), s.tolist()):  # repeats or out of order: one at a time
+            if (name, sn) in seen:
+                keep[j] = False
+                repeated += 1
+            else:
+                seen.add((name, sn))
+    if repeated:
+        tr.counts["data_repeated"] += repeated
+    kept = np.flatnonzero(keep) if repeated else np.arange(b - a)
+    idx = (kept + a).tolist()
+    ts = w.ts
+    shared = st.shared
+    payloads = []
+    add = payloads.append
+    for x, y, f in zip(w.payload_start[kept + a].tolist(), w.payload_end[kept + a].tolist(),
+                       w.fingerprint[kept + a].tolist()):
+        p = buf[x:y]
+        c = shared.get(f)
+        if c is not None and c == p:
+            p = c
+        else:
+            if len(shared) >= _INTERNED:
+                shared.clear()
+            shared[f] = p
+        add(p)
+    tr.samples.extend(map(RtpsSample, (kept + (base + a + 1)).tolist(), [ts[i] for i in idx],
+                          np.array(names, dtype=object)[which[kept]].tolist(), sns[kept].tolist(), payloads))
 
 
 def _rtps(tr: Traffic, payload: bytes, frame: int, ts: float, seen: _Seen,
