@@ -285,7 +285,7 @@ class LazySample:
 
 def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[str, ...],
               lazy: bool = True) -> PcapReport:
-    from conformance.capture.screens import cmd_flags, state_flags
+    from conformance.capture.screens import cmd_columns, state_columns
     from conformance.checks.catalogue import PARAMS
     from conformance.checks.observation import AnnouncedType, Sample
     from conformance.idl.fastdecode import to_json_cached
@@ -336,17 +336,16 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
     per_writer: dict[str, list[RtpsSample]] = {}
     for s in traffic.samples:
         per_writer.setdefault(s.writer, []).append(s)
-    frames: dict[tuple[str, float], int] | _Where = {}
+    frames: dict[tuple[str, float], int] | _StoreWhere = {}
     iut_cmd: list[Any] = []
     iut_state: list[Any] = []
     all_cmd: list[Any] = []
-    sample_writer: dict[tuple[str, float], str] | _Where = {}
+    sample_writer: dict[tuple[str, float], str] | _StoreWhere = {}
     cache: dict[tuple[str, bytes], dict[str, Any]] = {}
     writers_on: dict[str, set[str]] = {}  # topic -> writer GUIDs whose samples are judged or used
-    judged: list[Any] = []  # the lazy samples in the order the simple path fills ``frames``
-    if lazy:
-        decoded = _Decoded()
-        frames, sample_writer = _Where(judged, "frame"), _Where(judged, "guid")
+    if lazy:  # the judged samples as columns, in the order the simple path fills ``frames``
+        store = _Store(_Decoded())
+        frames, sample_writer = _StoreWhere(store, "frame"), _StoreWhere(store, "guid")
     for w, got in per_writer.items():
         topic = topic_of(w)
         kind = kind_of(topic) if topic else None
@@ -371,22 +370,19 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
                                 f"({f.status}); a reference reader would not have matched it")
             continue
         writers_on.setdefault(topic, set()).add(w)
-        if not lazy:
-            flags = [-1] * len(got)
-        elif kind == "HandCmd_":
-            flags = cmd_flags([s.payload for s in got], next((x for x in SIDES if cmd_topic(x) == topic), None),
-                              PARAMS)
-        else:
-            flags = state_flags([s.payload for s in got], PARAMS)
-        for s, flag in zip(got, flags):
-            if lazy:
-                smp = LazySample(s, topic, kind, "harness" if st.harness else "iut", decoded, flag)
-                judged.append(smp)
+        if lazy:
+            payloads = [s.payload for s in got]
+            if kind == "HandCmd_":
+                cols = cmd_columns(payloads, next((x for x in SIDES if cmd_topic(x) == topic), None), PARAMS)
+                store.add(got, topic, kind, st.harness, *cols)
             else:
-                msg = to_json_cached(kind, s.payload, cache)
-                smp = Sample(s.t, topic, msg, "harness" if st.harness else "iut")
-                frames.setdefault((topic, s.t), s.frame)
-                sample_writer.setdefault((topic, s.t), w)
+                store.add(got, topic, kind, st.harness, *state_columns(payloads, PARAMS))
+            continue
+        for s in got:
+            msg = to_json_cached(kind, s.payload, cache)
+            smp = Sample(s.t, topic, msg, "harness" if st.harness else "iut")
+            frames.setdefault((topic, s.t), s.frame)
+            sample_writer.setdefault((topic, s.t), w)
             if kind == "HandCmd_":
                 all_cmd.append(smp)
                 if not st.harness:
@@ -398,9 +394,9 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
     t1 = traffic.last_t or t0
     announced = [(ep, findings[ep.guid]) for ep in endpoints if ep.guid in findings]
 
-    def role_participants(topics: tuple[str, ...], samples: list[Any]) -> set[str]:
-        """Participants other than this harness that write on ``topics`` (announced or seen)."""
-        seen = {s.topic for s in samples}
+    def role_participants(topics: tuple[str, ...], seen: set[str]) -> set[str]:
+        """Participants other than this harness that write on ``topics`` (announced or ``seen``:
+        the topics of the samples judged)."""
         parts = {_participant(w) for t in seen for w in writers_on.get(t, ())}
         parts |= {_participant(ep.guid) for ep in endpoints if ep.kind == "writer" and ep.topic in topics}
         return parts - harness
@@ -409,24 +405,31 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
         return [AnnouncedType(ep.topic, ep.type_name, f.minimal, f.complete, ep.kind) for ep, f in announced
                 if _participant(ep.guid) in parts]
 
+    if lazy:
+        store.finish()
+        _judge_sides(report, store, announced_by, role_participants, t0, t1, frames, sample_writer)
+        return _nothing_to_judge(report, traffic)
     for side in SIDES:
         mine = [s for s in iut_cmd if s.topic == cmd_topic(side)]
-        parts = role_participants((cmd_topic(side),), mine)
+        parts = role_participants((cmd_topic(side),), {s.topic for s in mine})
         if parts:
             obs = _observation("controller", side, (t0, t1), sorted(iut_cmd, key=lambda s: s.t), announced_by(parts),
                                lazy)
             _judge(report, CONTROLLER_CHECKS, obs, side, PARAMS, frames, sample_writer)
         states = [s for s in iut_state if s.topic in state_topics(side)]
-        parts = role_participants(state_topics(side), states)
+        parts = role_participants(state_topics(side), {s.topic for s in states})
         if parts:
             ann = announced_by(parts)
-            sent = [s.as_harness() if lazy else Sample(s.t, s.topic, s.msg, "harness") for s in all_cmd
-                    if s.topic == cmd_topic(side)]
+            sent = [Sample(s.t, s.topic, s.msg, "harness") for s in all_cmd if s.topic == cmd_topic(side)]
             end = max((s.t for s in sent), default=t1)
             obs = _observation("hand", side, (t0, end if sent else t1),
                                sorted(iut_state + sent, key=lambda s: s.t), ann, lazy)
             rate_obs = _observation("hand", side, (t0, t1), obs.samples, ann, lazy)
             _judge(report, HAND_CHECKS, obs, side, PARAMS, frames, sample_writer, rate_obs=rate_obs)
+    return _nothing_to_judge(report, traffic)
+
+
+def _nothing_to_judge(report: PcapReport, traffic: Traffic) -> PcapReport:
     if not report.checks and not report.problems:
         raise NothingToJudge(
             f"nothing to judge: {traffic.counts.get('frames', 0)} frames, {traffic.counts.get('rtps_messages', 0)} RTPS "
@@ -435,17 +438,200 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
     return report
 
 
-class _Where:
+def _judge_sides(report: PcapReport, store: _Store, announced_by: Any, role_participants: Any, t0: float, t1: float,
+                 frames: Any, sample_writer: Any) -> None:
+    """The lazy path's per-side observations, as the simple path builds them (``_validate``), over
+    the columns of ``store``: the same samples in the same order, as :class:`View` objects."""
+    import numpy as np
+
+    from conformance.checks.catalogue import PARAMS
+
+    is_cmd = np.array([k == "HandCmd_" for k in store.kinds], dtype=bool)[store.topic] if len(store.t) else \
+        np.zeros(0, bool)
+    iut_cmd = np.flatnonzero(is_cmd & ~store.harness)
+    all_cmd = np.flatnonzero(is_cmd)
+    iut_state = np.flatnonzero(~is_cmd & ~store.harness)
+
+    def on(idx: Any, topics: tuple[str, ...]) -> Any:
+        codes = [c for c, t in enumerate(store.topics) if t in topics]
+        return idx[np.isin(store.topic[idx], codes)]
+
+    def seen(idx: Any) -> set[str]:
+        return {store.topics[c] for c in np.unique(store.topic[idx]).tolist()}
+
+    def by_time(idx: Any, harness: Any) -> View:
+        order = np.argsort(store.t[idx], kind="stable")  # sorted(..., key=t) is stable too
+        return View(store, idx[order], harness[order])
+
+    for side in SIDES:
+        parts = role_participants((cmd_topic(side),), seen(on(iut_cmd, (cmd_topic(side),))))
+        if parts:
+            obs = _observation("controller", side, (t0, t1), by_time(iut_cmd, np.zeros(len(iut_cmd), bool)),
+                               announced_by(parts), True)
+            _judge(report, CONTROLLER_CHECKS, obs, side, PARAMS, frames, sample_writer)
+        parts = role_participants(state_topics(side), seen(on(iut_state, state_topics(side))))
+        if parts:
+            ann = announced_by(parts)
+            sent = on(all_cmd, (cmd_topic(side),))
+            end = float(store.t[sent].max()) if len(sent) else t1
+            both = np.concatenate([iut_state, sent])
+            view = by_time(both, np.concatenate([np.zeros(len(iut_state), bool), np.ones(len(sent), bool)]))
+            obs = _observation("hand", side, (t0, end if len(sent) else t1), view, ann, True)
+            rate_obs = _observation("hand", side, (t0, t1), view, ann, True)
+            _judge(report, HAND_CHECKS, obs, side, PARAMS, frames, sample_writer, rate_obs=rate_obs)
+
+
+class _Store:
+    """The lazy path's judged samples as columns, in the order the simple path fills ``frames``:
+    each sample's :class:`RtpsSample`, time, topic (a code into ``topics``), whether its writer is
+    this harness, the screens' flags (``conformance.capture.screens``), whether its payload has
+    the common layout and, for those, its q and pressure readings count. The checks read them
+    through :class:`View` objects; a message is decoded (``decoded``) only when a check reads it."""
+
+    def __init__(self, decoded: _Decoded) -> None:
+        self.decoded = decoded
+        self.src: list[RtpsSample] = []
+        self.topics: list[str] = []
+        self.kinds: list[str] = []
+        self._parts: list[tuple[Any, ...]] = []
+
+    def add(self, got: list[RtpsSample], topic: str, kind: str, harness: bool, flags: Any, common: Any, q: Any,
+            readings: Any = None) -> None:
+        import numpy as np
+
+        if topic not in self.topics:
+            self.topics.append(topic)
+            self.kinds.append(kind)
+        code = self.topics.index(topic)
+        n = len(got)
+        t = np.fromiter((s.t for s in got), dtype=np.float64, count=n)
+        if readings is None:
+            readings = np.full(n, -1, dtype=np.int64)
+        self._parts.append((t, np.full(n, code, dtype=np.int16), np.full(n, harness, dtype=bool), flags, common, q,
+                            readings))
+        self.src.extend(got)
+
+    def finish(self) -> None:
+        import numpy as np
+
+        from conformance.hand.model import HAND
+
+        empty = (np.zeros(0), np.zeros(0, np.int16), np.zeros(0, bool), np.zeros(0, np.int64), np.zeros(0, bool),
+                 np.zeros((0, HAND.motors), np.float32), np.zeros(0, np.int64))
+        cols = [np.concatenate([p[k] for p in self._parts]) if self._parts else empty[k] for k in range(7)]
+        self.t, self.topic, self.harness, self.flags, self.common, self.q, self.readings = cols
+        self._parts = []
+
+    def sample(self, i: int, harness: bool) -> LazySample:
+        code = int(self.topic[i])
+        return LazySample(self.src[i], self.topics[code], self.kinds[code], "harness" if harness else "iut",
+                          self.decoded, int(self.flags[i]))
+
+    def first(self, topic: Any, t: Any) -> int | None:
+        """The first sample with that topic and time (None: none)."""
+        import numpy as np
+
+        if topic not in self.topics or t is None:
+            return None
+        hit = np.flatnonzero((self.t == t) & (self.topic == self.topics.index(topic)))
+        return int(hit[0]) if len(hit) else None
+
+
+class _StoreWhere:
     """``frames``/``sample_writer`` of the simple path for the lazy one, without a dict entry per
     sample: the frame (``attr="frame"``) or writer GUID (``"guid"``) of the first judged sample with
     that topic and time, found when a report asks for it (once per failing check)."""
 
-    def __init__(self, samples: list[Any], attr: str) -> None:
-        self.samples, self.attr = samples, attr
+    def __init__(self, store: _Store, attr: str) -> None:
+        self.store, self.attr = store, attr
 
     def get(self, key: tuple[Any, Any]) -> Any:
-        topic, t = key
-        return next((getattr(s, self.attr) for s in self.samples if s.t == t and s.topic == topic), None)
+        i = self.store.first(*key)
+        return None if i is None else getattr(self.store.src[i], "frame" if self.attr == "frame" else "writer")
+
+
+class View:
+    """A sequence of samples of a :class:`_Store` (indices ``idx``, each with its writer role:
+    ``harness``) that the checks read as the list of ``Sample`` they get live: ``len``, indexing,
+    slices, iteration (each element a :class:`LazySample`, made when read). The checks' bulk
+    questions are duck-typed methods here (``Observation.from_iut``/``sent``, ``screens.screen``,
+    ``conformance.checks.roles.common``), each answering what the check's loop over the samples
+    would, from the columns; a question a view cannot answer exactly falls back to that loop."""
+
+    __slots__ = ("store", "idx", "harness")
+
+    def __init__(self, store: _Store, idx: Any, harness: Any) -> None:
+        self.store, self.idx, self.harness = store, idx, harness
+
+    def __len__(self) -> int:
+        return len(self.idx)
+
+    def __getitem__(self, k: Any) -> Any:
+        if isinstance(k, slice):
+            return View(self.store, self.idx[k], self.harness[k])
+        return self.store.sample(int(self.idx[k]), bool(self.harness[k]))
+
+    def __iter__(self) -> Any:
+        sample = self.store.sample
+        for i, h in zip(self.idx.tolist(), self.harness.tolist()):
+            yield sample(i, h)
+
+    def _where(self, mask: Any) -> View:
+        return View(self.store, self.idx[mask], self.harness[mask])
+
+    def _codes(self, keep: Any) -> list[int]:
+        return [c for c, t in enumerate(self.store.topics) if keep(t)]
+
+    def select(self, writer: str, topic_prefix: str = "") -> View:
+        """The samples of ``writer`` (``iut``/``harness``) on topics starting with ``topic_prefix``."""
+        import numpy as np
+
+        mask = self.harness if writer == "harness" else ~self.harness
+        if writer not in ("iut", "harness"):
+            mask = np.zeros(len(self.idx), bool)
+        if topic_prefix:
+            mask = mask & np.isin(self.store.topic[self.idx], self._codes(lambda t: t.startswith(topic_prefix)))
+        return self._where(mask)
+
+    def by_topic(self, keep: Any) -> View:
+        """The samples whose topic ``keep(topic)`` is true for."""
+        import numpy as np
+
+        return self._where(np.isin(self.store.topic[self.idx], self._codes(keep)))
+
+    def topic_groups(self) -> dict[str, View]:
+        """The samples by topic, the topics in the order they first appear."""
+        import numpy as np
+
+        codes = self.store.topic[self.idx]
+        uniq, first = np.unique(codes, return_index=True)
+        return {self.store.topics[int(c)]: self._where(codes == c) for _, c in sorted(zip(first.tolist(), uniq))}
+
+    def times(self) -> Any:
+        """The samples' times (float64)."""
+        return self.store.t[self.idx]
+
+    def flagged(self, bit: int) -> list[int]:
+        """The indices of the samples whose screen flags have ``bit``."""
+        import numpy as np
+
+        return np.flatnonzero(self.store.flags[self.idx] & bit).tolist()
+
+    def q_columns(self, kind: str) -> tuple[Any, Any]:
+        """(common, q): which samples are ``kind`` in the common layout, and their q (float64,
+        (samples, ``HAND.motors``), the values the decoded message holds; meaningless where not
+        common)."""
+        import numpy as np
+
+        is_kind = np.array([k == kind for k in self.store.kinds], dtype=bool)
+        codes = self.store.topic[self.idx]
+        return (self.store.common[self.idx] & is_kind[codes] if len(is_kind) else np.zeros(len(self.idx), bool),
+                self.store.q[self.idx].astype(np.float64))
+
+    def readings(self, a: int, b: int) -> int | None:
+        """The pressure readings the samples ``a:b`` carry, or None when one is not a common HandState_."""
+        r = self.store.readings[self.idx[a:b]]
+        return None if (r < 0).any() else int(r.sum())
 
 
 def _observation(plan_name: str, side: str, window: tuple[float, float], samples: list[Any], announced: list[Any],

@@ -67,18 +67,33 @@ CHUNK = 65536  # payloads read into columns at a time: the columns' memory does 
 def cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str, Any]) -> list[int]:
     """One int per payload: the OR of the ``BITS`` of the rules it could fail (``side``: the hand
     whose command topic carries them; None: not a hand's command topic, every rule flagged)."""
-    return [f for i in range(0, len(payloads), CHUNK) for f in _cmd_flags(payloads[i:i + CHUNK], side, params)]
+    return cmd_columns(payloads, side, params)[0].tolist()
 
 
-def _cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str, Any]) -> list[int]:
+def cmd_columns(payloads: list[bytes | None], side: str | None, params: dict[str, Any]) -> tuple[Any, Any, Any]:
+    """:func:`cmd_flags` as numpy (int64), with what the checks read in bulk from the same bytes:
+    ``common`` (bool: the payload has the common layout, ``fastdecode.hand_cmd_columns``) and ``q``
+    (float32, (payloads, ``HAND.motors``): the q of each common payload, 0 for the others)."""
+    import numpy as np
+
+    parts = [_cmd_flags(payloads[i:i + CHUNK], side, params) for i in range(0, len(payloads), CHUNK)]
+    if not parts:
+        return (np.zeros(0, np.int64), np.zeros(0, bool), np.zeros((0, HAND.motors), np.float32))
+    return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))  # type: ignore[return-value]
+
+
+def _cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str, Any]) -> tuple[Any, Any, Any]:
     import numpy as np
 
     from conformance.idl.fastdecode import hand_cmd_columns
 
     ok, rows = hand_cmd_columns(payloads, HAND.motors)
     flags = np.full(len(payloads), ALL, dtype=np.int64)
+    qcol = np.zeros((len(payloads), HAND.motors), dtype=np.float32)
+    if len(rows):
+        qcol[ok] = rows["motor"]["q"]
     if side is None or not len(rows):
-        return flags.tolist()
+        return flags, ok, qcol
     env = params.get("envelope", {})
     tol = float(env.get("q_tolerance", 0.01))
     kp_max, kd_max, tau_max = float(env.get("kp_max", 5)), float(env.get("kd_max", 1)), float(env.get("tau_max", 2))
@@ -104,7 +119,7 @@ def _cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str,
         f |= np.where((m["reserve"] != 0).any(axis=1) | (rows["reserve"] != 0).any(axis=1), BITS["CMD-006"], 0)
         f |= np.where(~fits.all(axis=1), BITS["CMD-007"], 0)
     flags[ok] = f
-    return flags.tolist()
+    return flags, ok, qcol
 
 
 def screen(key: str, samples: list[Any]) -> Sequence[int]:
@@ -114,15 +129,31 @@ def screen(key: str, samples: list[Any]) -> Sequence[int]:
     bit = BITS.get(key)
     if bit is None:
         return range(len(samples))
+    flagged = getattr(samples, "flagged", None)  # a pcap_validate.View: its flags are a column
+    if flagged is not None:
+        return flagged(bit)
     return [k for k, s in enumerate(samples) if getattr(s, "flags", ALL) & bit]
 
 
 def state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> list[int]:
     """One int per HandState_ payload: the OR of the ``BITS`` of the rules it could fail."""
-    return [f for i in range(0, len(payloads), CHUNK) for f in _state_flags(payloads[i:i + CHUNK], params)]
+    return state_columns(payloads, params)[0].tolist()
 
 
-def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> list[int]:
+def state_columns(payloads: list[bytes | None], params: dict[str, Any]) -> tuple[Any, Any, Any, Any]:
+    """:func:`state_flags` as numpy (int64), with ``common`` (bool, ``fastdecode.hand_state_columns``),
+    ``q`` (float32, (payloads, ``HAND.motors``), 0 for a payload not common) and ``readings`` (int64:
+    the pressure readings a common payload carries, 12 per sensor; -1 for the others)."""
+    import numpy as np
+
+    parts = [_state_flags(payloads[i:i + CHUNK], params) for i in range(0, len(payloads), CHUNK)]
+    if not parts:
+        return (np.zeros(0, np.int64), np.zeros(0, bool), np.zeros((0, HAND.motors), np.float32),
+                np.zeros(0, np.int64))
+    return tuple(np.concatenate([p[k] for p in parts]) for k in range(4))  # type: ignore[return-value]
+
+
+def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> tuple[Any, Any, Any, Any]:
     import numpy as np
 
     from conformance.checks.roles.hand import SENSOR_COUNTS
@@ -131,8 +162,12 @@ def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> list[i
 
     ok, rows, sensors = hand_state_columns(payloads, HAND.motors)
     flags = np.full(len(payloads), ALL, dtype=np.int64)
+    qcol = np.zeros((len(payloads), HAND.motors), dtype=np.float32)
+    readings = np.full(len(payloads), -1, dtype=np.int64)
     if not len(rows):
-        return flags.tolist()
+        return flags, ok, qcol, readings
+    qcol[ok] = rows["motor"]["q"]
+    readings[ok] = sensors.astype(np.int64) * 12  # PressSensorState_.pressure: float32[12]
     tol = float(params.get("envelope", {}).get("q_tolerance", 0.01))
     f = np.where(np.isin(sensors, SENSOR_COUNTS), 0, BITS["STATE-001"]).astype(np.int64)
     with np.errstate(invalid="ignore"):  # signalling NaNs turn quiet in float64: still NaN
@@ -148,4 +183,4 @@ def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> list[i
             valid = (np.isfinite(press) & (press >= HAND.pressure_valid_min)).reshape(len(at), -1).all(axis=1)
             f[at] |= np.where(valid, 0, BITS["STATE-004"])
     flags[ok] = f
-    return flags.tolist()
+    return flags, ok, qcol, readings

@@ -120,9 +120,15 @@ class Observation:
         return range(len(samples)) if self.screen is None else self.screen(key, samples)
 
     def from_iut(self, topic_prefix: str = "") -> list[Sample]:
+        select = getattr(self.samples, "select", None)  # a bulk reader's samples (pcap_validate.View)
+        if select is not None:
+            return select("iut", topic_prefix)
         return [s for s in self.samples if s.writer == "iut" and s.topic.startswith(topic_prefix)]
 
     def sent(self) -> list[Sample]:
+        select = getattr(self.samples, "select", None)
+        if select is not None:
+            return select("harness")
         return [s for s in self.samples if s.writer == "harness"]
 
 

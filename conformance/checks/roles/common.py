@@ -15,6 +15,8 @@ from conformance.idl.jsondiff import as_float
 
 def rate(samples: list[Sample]) -> dict[str, Any]:
     """Mean rate (Hz), median and worst gap (s) of a sample stream."""
+    if getattr(samples, "times", None) is not None:
+        return _rate_columns(samples)
     ts = sorted(s.t for s in samples)
     if len(ts) < 2:
         return {"samples": len(ts), "rate_hz": 0.0}
@@ -22,6 +24,45 @@ def rate(samples: list[Sample]) -> dict[str, Any]:
     span = ts[-1] - ts[0]
     return {"samples": len(ts), "rate_hz": round((len(ts) - 1) / span, 3) if span > 0 else math.inf,
             "median_gap_s": round(statistics.median(gaps), 6), "max_gap_s": round(max(gaps), 6)}
+
+
+def _rate_columns(samples: Any) -> dict[str, Any]:
+    """:func:`rate` of a bulk reader's samples, from their time column (numpy): the same sorted
+    times, the same differences, the median as ``statistics.median`` takes it."""
+    import numpy as np
+
+    ts = np.sort(samples.times())
+    if len(ts) < 2:
+        return {"samples": len(ts), "rate_hz": 0.0}
+    gaps = np.sort(np.diff(ts))
+    span = float(ts[-1]) - float(ts[0])
+    m = len(gaps)
+    median = float(gaps[m // 2]) if m % 2 else (float(gaps[m // 2 - 1]) + float(gaps[m // 2])) / 2
+    return {"samples": len(ts), "rate_hz": round((len(ts) - 1) / span, 3) if span > 0 else math.inf,
+            "median_gap_s": round(median, 6), "max_gap_s": round(float(gaps[-1]), 6)}
+
+
+def on_topics(samples: Any, keep: Any) -> Any:
+    """``[s for s in samples if keep(s.topic)]``, asked of a bulk reader's samples in bulk."""
+    by_topic = getattr(samples, "by_topic", None)
+    return by_topic(keep) if by_topic is not None else [s for s in samples if keep(s.topic)]
+
+
+def by_topic(samples: Any) -> dict[str, Any]:
+    """The samples grouped by topic, the topics in the order they first appear."""
+    groups = getattr(samples, "topic_groups", None)
+    if groups is not None:
+        return groups()
+    out: dict[str, list[Sample]] = {}
+    for s in samples:
+        out.setdefault(s.topic, []).append(s)
+    return out
+
+
+def times(samples: Any) -> Any:
+    """The samples' times (a bulk reader's as a numpy column)."""
+    col = getattr(samples, "times", None)
+    return col() if col is not None else [s.t for s in samples]
 
 
 def num(v: Any) -> float:

@@ -12,7 +12,7 @@ from typing import Any
 from conformance.checks import status6
 from conformance.checks.base import CheckContext, observation_check
 from conformance.checks.observation import Observation, ObservationVerdict, Sample
-from conformance.checks.roles.common import finite, fmt, judge_rate, no_samples, num, where
+from conformance.checks.roles.common import by_topic, finite, fmt, judge_rate, no_samples, num, on_topics, where
 from conformance.codec.mode import RisMode, StatusClass
 from conformance.hand.model import HAND, SIDES, cmd_topic, limits
 
@@ -20,7 +20,7 @@ _FLOATS = ("q", "dq", "tau", "kp", "kd")
 
 
 def _commands(obs: Observation) -> list[Sample]:
-    return [s for s in obs.from_iut() if s.topic.endswith("/cmd")]
+    return on_topics(obs.from_iut(), lambda topic: topic.endswith("/cmd"))
 
 
 def _first(obs: Observation, test: Any, key: str) -> ObservationVerdict | None:
@@ -185,8 +185,9 @@ def right_topic(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     cmds = _commands(obs)
     if not cmds:
         return no_samples("HandCmd_")
-    topics = sorted({s.topic for s in cmds})
-    counts = {t: sum(s.topic == t for s in cmds) for t in topics}
+    groups = by_topic(cmds)
+    topics = sorted(groups)
+    counts = {t: len(groups[t]) for t in topics}
     for k in obs.judged("CMD-007", cmds):
         s = cmds[k]
         side = _side_of(s.topic)
@@ -217,7 +218,7 @@ def cmd_rate(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     a swap is CMD-007's to report), from the commands' timestamps over the whole observation (a
     slow driver is observed until it has sent ``[params.observe] min_commands``)."""
     cmds = _commands(obs)
-    mine = [s for s in cmds if s.topic == obs.plan.cmd_topic]
+    mine = on_topics(cmds, lambda topic: topic == obs.plan.cmd_topic)
     topic = obs.plan.cmd_topic if mine or not cmds else cmds[0].topic
     timing = ctx.params.get("timing", {})
     return judge_rate(mine or cmds, "command", float(timing.get("min_cmd_rate_hz", 0.5)),

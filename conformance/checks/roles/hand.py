@@ -14,7 +14,7 @@ from typing import Any
 
 from conformance.checks.base import CheckContext, observation_check
 from conformance.checks.observation import Observation, ObservationVerdict, Sample
-from conformance.checks.roles.common import Motion, judge_rate, no_samples, num, where
+from conformance.checks.roles.common import Motion, by_topic, judge_rate, no_samples, num, on_topics, times, where
 from conformance.codec.mode import RisMode
 from conformance.hand.model import HAND, SIDES, PressureClass, classify_pressure, limits, state_topics
 
@@ -37,11 +37,8 @@ def _side_of(topic: str) -> str | None:
 
 def stray_states(obs: Observation) -> dict[str, list[Sample]]:
     """The IUT's states on state topics the run does not expect, by topic."""
-    out: dict[str, list[Sample]] = {}
-    for s in obs.from_iut():
-        if s.topic in ALL_STATE_TOPICS and s.topic not in obs.plan.state_topics:
-            out.setdefault(s.topic, []).append(s)
-    return out
+    return {topic: got for topic, got in by_topic(obs.from_iut()).items()
+            if topic in ALL_STATE_TOPICS and topic not in obs.plan.state_topics}
 
 
 def _misplaced(obs: Observation) -> list[Sample]:
@@ -56,7 +53,7 @@ def _misplaced(obs: Observation) -> list[Sample]:
 
 
 def _states(obs: Observation) -> list[Sample]:
-    own = [s for s in obs.from_iut() if s.topic in obs.plan.state_topics]
+    own = on_topics(obs.from_iut(), lambda topic: topic in obs.plan.state_topics)
     return own or _misplaced(obs)
 
 
@@ -126,44 +123,154 @@ def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     if not sent:
         return ObservationVerdict("skipped", "the harness sent no commands in this observation")
     motion = Motion.from_params(ctx.params)
-    judged = settled = 0
-    ts = [s.t for s in states]
-    ordered = all(a <= b for a, b in zip(ts, ts[1:]))  # states in time order: each phase by bisection
-    for start, end, commanded in _phases(sent, obs.window[1]):
-        inside = (states[bisect_right(ts, start):bisect_right(ts, end)] if ordered
-                  else [s for s in states if start < s.t <= end])
-        if not inside:
-            continue
-        target = _clamped(obs.plan.side, commanded)
-        # each joint's distance at the first state that reports it (a malformed or shorter first
-        # state, STATE-001's to report, must not leave later joints without a starting distance)
-        d0: list[float] = []
-        for first in inside:
-            d0 += [abs(q - target[i]) for i, q in enumerate(_q(first)[:len(target)]) if i >= len(d0)]
-            if len(d0) >= len(target):
-                break
-        judged += 1
-        settled += end - start >= motion.settle_s
-        for k, s in enumerate(inside):
-            since = s.t - start
-            for i, q in enumerate(_q(s)[:len(target)]):
-                d, bound = abs(q - target[i]), motion.bound(since, d0[i])
-                if not d <= bound:
-                    clamp = f" (commanded {commanded[i]:.3f}, clamped)" if commanded[i] != target[i] else ""
-                    what = (f"{d:.3f} rad from it {since:.2f} s after it was set (must settle within "
-                            f"{motion.settle_tolerance} rad by {motion.settle_s} s)") if motion.settled(since) else (
-                            f"{d:.3f} rad from it {since:.2f} s after it was set, farther than the {d0[i]:.3f} rad "
-                            f"it started from plus {motion.approach_tolerance} rad")
-                    diag = "the joint does not approach and settle at the commanded position"
-                    if _follows_past_limit(inside, i, commanded[i], target[i]):
-                        diag = (f"the hand follows a target beyond the joint limit ({commanded[i]:.3f}) without "
-                                f"clamping it to {target[i]} (P-HAND-3)")
-                    return ObservationVerdict("failed", f"joint {i} ({HAND.joints[i]}): target {target[i]:.3f}"
-                                              f"{clamp}, {what}", diag, evidence=where(s, k, f"motor_state[{i}].q"),
-                                              measurements={"phases": judged, "settled_phases": settled})
+    screened = _phase_screen(obs.plan.side, states, sent, obs.window[1], motion)
+    if screened is not None:  # a bulk reader's columns: only the phases the screen flags are judged here
+        flagged, judged, settled = screened
+        for _p, (start, _end, commanded, inside, judged_p, settled_p) in flagged:
+            bad = _phase_failure(obs, motion, start, commanded, inside, judged_p, settled_p)
+            if bad is not None:
+                return bad
+    else:
+        judged = settled = 0
+        ts = [s.t for s in states]
+        ordered = all(a <= b for a, b in zip(ts, ts[1:]))  # states in time order: each phase by bisection
+        for start, end, commanded in _phases(sent, obs.window[1]):
+            inside = (states[bisect_right(ts, start):bisect_right(ts, end)] if ordered
+                      else [s for s in states if start < s.t <= end])
+            if not inside:
+                continue
+            judged += 1
+            settled += end - start >= motion.settle_s
+            bad = _phase_failure(obs, motion, start, commanded, inside, judged, settled)
+            if bad is not None:
+                return bad
     return ObservationVerdict("passed", f"every joint approached its target in {judged} phases and settled within "
                               f"{motion.settle_tolerance} rad in {settled} ({len(states)} states)",
                               measurements={"phases": judged, "settled_phases": settled, "states": len(states)})
+
+
+def _phase_failure(obs: Observation, motion: Motion, start: float, commanded: list[float], inside: Any, judged: int,
+                   settled: int) -> ObservationVerdict | None:
+    """STATE-002 on one phase (its states ``inside``, not empty): the first state and joint that
+    does not approach or settle, or None."""
+    target = _clamped(obs.plan.side, commanded)
+    # each joint's distance at the first state that reports it (a malformed or shorter first
+    # state, STATE-001's to report, must not leave later joints without a starting distance)
+    d0: list[float] = []
+    for first in inside:
+        d0 += [abs(q - target[i]) for i, q in enumerate(_q(first)[:len(target)]) if i >= len(d0)]
+        if len(d0) >= len(target):
+            break
+    for k, s in enumerate(inside):
+        since = s.t - start
+        for i, q in enumerate(_q(s)[:len(target)]):
+            d, bound = abs(q - target[i]), motion.bound(since, d0[i])
+            if not d <= bound:
+                clamp = f" (commanded {commanded[i]:.3f}, clamped)" if commanded[i] != target[i] else ""
+                what = (f"{d:.3f} rad from it {since:.2f} s after it was set (must settle within "
+                        f"{motion.settle_tolerance} rad by {motion.settle_s} s)") if motion.settled(since) else (
+                        f"{d:.3f} rad from it {since:.2f} s after it was set, farther than the {d0[i]:.3f} rad "
+                        f"it started from plus {motion.approach_tolerance} rad")
+                diag = "the joint does not approach and settle at the commanded position"
+                if _follows_past_limit(inside, i, commanded[i], target[i]):
+                    diag = (f"the hand follows a target beyond the joint limit ({commanded[i]:.3f}) without "
+                            f"clamping it to {target[i]} (P-HAND-3)")
+                return ObservationVerdict("failed", f"joint {i} ({HAND.joints[i]}): target {target[i]:.3f}"
+                                          f"{clamp}, {what}", diag, evidence=where(s, k, f"motor_state[{i}].q"),
+                                          measurements={"phases": judged, "settled_phases": settled})
+    return None
+
+
+# A margin for the STATE-002 screen (rad and s): a state within it of its bound, or a phase within
+# it of the settle time, is flagged and judged by the check itself.
+_SCREEN_MARGIN = 1e-9
+
+
+def _phase_screen(side: str, states: Any, sent: Any, end: float, motion: Motion) -> Any:
+    """STATE-002's phases from a bulk reader's columns (numpy): ``(flagged, judged, settled)`` where
+    ``flagged`` lists, in order, the phases a state of which could fail the rule, each as ``(index,
+    (start, end, commanded, inside, judged so far, settled so far))`` for :func:`_phase_failure`,
+    and ``judged``/``settled`` count every phase as the check's loop does. None (the check's loop
+    judges every phase) unless every state and command has the common layout and the states are in
+    time order with the phases' states one after another (what a capture gives)."""
+    import numpy as np
+
+    state_cols, cmd_cols = getattr(states, "q_columns", None), getattr(sent, "q_columns", None)
+    if state_cols is None or cmd_cols is None:
+        return None
+    s_ok, q = state_cols("HandState_")
+    c_ok, cq = cmd_cols("HandCmd_")
+    if not (s_ok.all() and c_ok.all()) or not len(cq) or q.shape[1] != cq.shape[1]:
+        return None
+    ts, tc = states.times(), sent.times()
+    if np.any(np.diff(ts) < 0):
+        return None
+    new = np.ones(len(cq), dtype=bool)  # a run of identical targets (NaN equals nothing, as in _phases)
+    new[1:] = np.any(cq[1:] != cq[:-1], axis=1)
+    first = np.flatnonzero(new)
+    last = np.append(first[1:] - 1, len(cq) - 1)
+    starts = tc[first]
+    ends = np.append(tc[first[1:]], end)
+    lo_i, hi_i = np.searchsorted(ts, starts, "right"), np.searchsorted(ts, ends, "right")
+    full = hi_i > lo_i
+    if np.any(lo_i[full][1:] < hi_i[full][:-1]):  # phases' states overlap: the loop judges them
+        return None
+    judged_upto = np.cumsum(full)
+    settled_upto = np.cumsum(full & (ends - starts >= motion.settle_s))
+    lo, hi = (np.array(x, dtype=np.float64) for x in limits(side))
+    target = np.minimum(np.maximum(cq[last], lo), hi)
+    phase_of = np.full(len(ts), -1, dtype=np.int64)  # each state's phase (-1: in none, not judged)
+    which = np.flatnonzero(full)
+    counts = hi_i[which] - lo_i[which]
+    phase_of[_ranges(lo_i[which], counts)] = np.repeat(which, counts)
+    judged_states = np.flatnonzero(phase_of >= 0)
+    ph = phase_of[judged_states]
+    with np.errstate(invalid="ignore"):
+        d = np.abs(q[judged_states] - target[ph])
+        d0 = np.abs(q[lo_i[ph]] - target[ph])
+        since = ts[judged_states] - starts[ph]
+        approach = np.maximum(d0, motion.settle_tolerance) + motion.approach_tolerance
+        near_settled = (since >= motion.settle_s - _SCREEN_MARGIN)[:, None]
+        bound = np.where(near_settled, np.minimum(approach, motion.settle_tolerance), approach)
+        bad = ~(d <= bound - _SCREEN_MARGIN)
+    bad_phases = np.unique(ph[bad.any(axis=1)]).tolist()
+    flagged = []
+    for p in bad_phases:
+        k = int(last[p])
+        commanded = [num(m.get("q")) for m in sent[k].msg.get("motor_cmd", [])]
+        start = sent[int(first[p])].t
+        stop = sent[int(first[p + 1])].t if p + 1 < len(first) else end
+        flagged.append((p, (start, stop, commanded, states[int(lo_i[p]):int(hi_i[p])], int(judged_upto[p]),
+                            int(settled_upto[p]))))
+    total = int(judged_upto[-1]) if len(judged_upto) else 0
+    return flagged, total, int(settled_upto[-1]) if len(settled_upto) else 0
+
+
+def _ranges(starts: Any, counts: Any) -> Any:
+    """The concatenation of ``arange(s, s + c)`` for each start and count (numpy, no loop)."""
+    import numpy as np
+
+    total = int(counts.sum())
+    if not total:
+        return np.zeros(0, dtype=np.int64)
+    offsets = np.repeat(np.cumsum(counts) - counts, counts)
+    return np.repeat(starts, counts) + (np.arange(total) - offsets)
+
+
+def _beyond(sent: Any, lo: list[float], hi: list[float]) -> int:
+    """How many commands have a target beyond the joint limits ``lo``..``hi`` (a NaN included)."""
+    def one(c: Sample) -> bool:
+        return any(not lo[i] <= num(m.get("q")) <= hi[i] for i, m in enumerate(c.msg.get("motor_cmd", [])[:HAND.motors]))
+    cols = getattr(sent, "q_columns", None)
+    if cols is None:
+        return sum(one(c) for c in sent)
+    import numpy as np
+
+    common, q = cols("HandCmd_")  # a bulk reader's: q of the common layout in bulk, the others one by one
+    if q.shape[1] != HAND.motors:
+        return sum(one(c) for c in sent)
+    inside = (np.array(lo) <= q[common]) & (q[common] <= np.array(hi))  # NaN compares False: beyond
+    return int((~inside.all(axis=1)).sum()) + sum(one(sent[int(k)]) for k in np.flatnonzero(~common))
 
 
 def _commanded_before(sent: list[Sample], t: float) -> Sample | None:
@@ -185,15 +292,15 @@ def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     tol = float(ctx.params.get("envelope", {}).get("q_tolerance", 0.01))
     lo, hi = limits(obs.plan.side)
     sent = obs.sent()
-    beyond = sum(any(not lo[i] <= num(m.get("q")) <= hi[i] for i, m in enumerate(c.msg.get("motor_cmd", [])[:HAND.motors]))
-                 for c in sent)
-    phases = _phases(sent, obs.window[1])
+    beyond = _beyond(sent, lo, hi)
+    phases = None
     for k in obs.judged(f"STATE-003:{obs.plan.side}", states):  # see Observation.judged
         s = states[k]
         for i, q in enumerate(_q(s)[:HAND.motors]):
             if not lo[i] - tol <= q <= hi[i] + tol:
                 diag = None
                 c = _commanded_before(sent, s.t)
+                phases = _phases(sent, obs.window[1]) if phases is None else phases
                 phase = next((p for p in phases if p[0] < s.t <= p[1]), None)
                 if c is not None and phase is not None and i < len(c.msg.get("motor_cmd", [])):
                     tq = num(c.msg["motor_cmd"][i].get("q"))
@@ -226,8 +333,7 @@ def pressure(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     done = 0
     for k in [*obs.judged("STATE-004", states), len(states)]:
         # the states a bulk reader's screen passed over (Observation.judged): every reading valid
-        counts[PressureClass.VALID.value] += sum(len(p.get("pressure", [])) for x in states[done:k]
-                                                 for p in x.msg.get("press_sensor_state", []))
+        counts[PressureClass.VALID.value] += _readings(states, done, k)
         done = k + 1
         if k == len(states):
             break
@@ -246,6 +352,20 @@ def pressure(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
                               measurements=counts)
 
 
+def _latest(samples: Any) -> float:
+    ts = times(samples)
+    return float(ts.max()) if hasattr(ts, "max") else max(ts)
+
+
+def _readings(states: Any, a: int, b: int) -> int:
+    """The pressure readings the states ``a:b`` carry (a bulk reader counts them from its columns)."""
+    count = getattr(states, "readings", None)
+    got = count(a, b) if count is not None else None
+    if got is not None:
+        return got
+    return sum(len(p.get("pressure", [])) for x in states[a:b] for p in x.msg.get("press_sensor_state", []))
+
+
 def _timed_out(s: Sample) -> bool:
     ms = s.msg.get("motor_state", [])
     return bool(ms) and all(RisMode.from_byte(int(m.get("mode", 0)) & 0xFF).timeout for m in ms)
@@ -260,7 +380,7 @@ def timeout_reported(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
         return ObservationVerdict("skipped", "the harness sent no commands in this observation")
     if not states:
         return no_samples("HandState_")
-    t_last = max(s.t for s in sent)
+    t_last = _latest(sent)
     early = [s for s in states if s.t <= t_last and _timed_out(s)]
     if early:
         return ObservationVerdict("failed", "timeout reported while commands were still arriving",
@@ -291,13 +411,13 @@ def right_topic(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     """The hand's states come on a state topic the run expects (its own side's, the selected
     name or either, A10); states on the other hand's topic are fine when its own come too (a
     process serving both hands)."""
-    side, own = obs.plan.side, [s for s in obs.from_iut() if s.topic in obs.plan.state_topics]
+    side, own = obs.plan.side, on_topics(obs.from_iut(), lambda topic: topic in obs.plan.state_topics)
     stray = stray_states(obs)
-    counts = {t: sum(s.topic == t for s in obs.from_iut()) for t in ALL_STATE_TOPICS
-              if any(s.topic == t for s in obs.from_iut())}
+    groups = by_topic(obs.from_iut())
+    counts = {t: len(groups[t]) for t in ALL_STATE_TOPICS if t in groups}
     expected = " or ".join(obs.plan.state_topics)
     if own:
-        return ObservationVerdict("passed", f"{len(own)} states on {', '.join(sorted({s.topic for s in own}))}",
+        return ObservationVerdict("passed", f"{len(own)} states on {', '.join(sorted(by_topic(own)))}",
                                   measurements={"states_by_topic": counts})
     if not stray:
         return no_samples("HandState_")
