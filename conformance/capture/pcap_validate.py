@@ -353,7 +353,10 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
         f = findings.get(w)
         st = WriterStats(w, topic, ep.type_name if ep else (kind and f"(unannounced; {kind} by its samples)"),
                          _participant(w), _participant(w) in harness, type_status=f.status if f else None)
-        _stats(st, got, traffic.gaps.get(w, []))
+        if lazy:
+            t_col = _stats_columns(st, got, traffic.gaps.get(w, []))
+        else:
+            _stats(st, got, traffic.gaps.get(w, []))
         if st.sn_gaps:
             after, first, count = st.sn_gap_runs[0]
             report.notes.append(f"writer {w} on {topic or '?'}: {st.sn_gaps} sequence numbers missing in "
@@ -374,9 +377,9 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
             payloads = [s.payload for s in got]
             if kind == "HandCmd_":
                 cols = cmd_columns(payloads, next((x for x in SIDES if cmd_topic(x) == topic), None), PARAMS)
-                store.add(got, topic, kind, st.harness, *cols)
+                store.add(got, t_col, topic, kind, st.harness, *cols)
             else:
-                store.add(got, topic, kind, st.harness, *state_columns(payloads, PARAMS))
+                store.add(got, t_col, topic, kind, st.harness, *state_columns(payloads, PARAMS))
             continue
         for s in got:
             msg = to_json_cached(kind, s.payload, cache)
@@ -495,8 +498,9 @@ class _Store:
         self.kinds: list[str] = []
         self._parts: list[tuple[Any, ...]] = []
 
-    def add(self, got: list[RtpsSample], topic: str, kind: str, harness: bool, flags: Any, common: Any, q: Any,
-            readings: Any = None) -> None:
+    def add(self, got: list[RtpsSample], t: Any, topic: str, kind: str, harness: bool, flags: Any, common: Any,
+            q: Any, readings: Any = None) -> None:
+        """One writer's samples ``got`` (``t``: their times, float64) with their screen columns."""
         import numpy as np
 
         if topic not in self.topics:
@@ -504,7 +508,6 @@ class _Store:
             self.kinds.append(kind)
         code = self.topics.index(topic)
         n = len(got)
-        t = np.fromiter((s.t for s in got), dtype=np.float64, count=n)
         if readings is None:
             readings = np.full(n, -1, dtype=np.int64)
         self._parts.append((t, np.full(n, code, dtype=np.int16), np.full(n, harness, dtype=bool), flags, common, q,
@@ -692,6 +695,55 @@ def _stats(st: WriterStats, got: list[RtpsSample], gaps: list[Any]) -> None:
             if count:
                 st.sn_gaps += count
                 st.sn_gap_runs.append((fa, first, count))
+
+
+def _stats_columns(st: WriterStats, got: list[RtpsSample], gaps: list[Any]) -> Any:
+    """:func:`_stats` with numpy (the lazy path), to the same figures; returns the samples' times
+    (float64). The jitter is ``statistics.pstdev``'s (exact, then correctly rounded) wherever a
+    float64 estimate cannot tell which way its rounding to 3 decimals goes."""
+    import numpy as np
+
+    n = len(got)
+    ts = np.fromiter((s.t for s in got), dtype=np.float64, count=n)
+    st.samples = n
+    st.first_frame, st.last_frame = got[0].frame, got[-1].frame
+    st.fragmented = int(np.count_nonzero(np.fromiter((s.fragments for s in got), dtype=np.int64, count=n) > 1))
+    if n >= 2 and ts[-1] > ts[0]:
+        st.rate_hz = round((n - 1) / (float(ts[-1]) - float(ts[0])), 3)
+        d = np.diff(ts)
+        st.jitter_ms = _jitter_ms(d)
+        st.max_gap_ms = round(float(d.max()) * 1e3, 3)
+    merged, singles = _declared(gaps)
+    sns = np.fromiter((s.sn for s in got), dtype=np.int64, count=n)
+    frames = np.fromiter((s.frame for s in got), dtype=np.int64, count=n)
+    order = np.lexsort((frames, sns))  # sorted((sn, frame) ...)
+    sns, frames = sns[order], frames[order]
+    for k in np.flatnonzero(np.diff(sns) > 1).tolist():
+        count, first = _missing(int(sns[k]), int(sns[k + 1]), merged, singles)
+        if count:
+            st.sn_gaps += count
+            st.sn_gap_runs.append((int(frames[k]), first, count))
+    return ts
+
+
+def _jitter_ms(d: Any) -> float:
+    """``round(statistics.pstdev(d) * 1e3, 3)`` of the intervals ``d`` (float64): the two-pass
+    float64 standard deviation, when every value within its error bound rounds the same (the
+    rounding is monotonic, so the exact value's does too); else ``statistics.pstdev`` itself."""
+    import math
+
+    import numpy as np
+
+    mean = float(d.mean())
+    s = float(np.sqrt(np.mean((d - mean) ** 2)))
+    # the error of the two-pass variance is at most about n*eps relative plus (n*eps*mean)^2
+    # absolute (Chan, Golub, LeVeque 1983); a margin of 1000 on both
+    n, eps = len(d), np.finfo(np.float64).eps
+    err = 1000 * (n * eps * s + n * eps * abs(mean))
+    lo, hi = round(max(0.0, s - err) * 1e3, 3), round((s + err) * 1e3, 3)
+    if lo == hi and math.isfinite(s):
+        return lo
+    return round(statistics.pstdev(d.tolist()) * 1e3, 3)
 
 
 def _judge(report: PcapReport, ids: tuple[str, ...], obs: Any, side: str, params: dict[str, Any],

@@ -1,0 +1,376 @@
+"""``capture validate`` at scale, the judging side: the lazy path's columns (``pcap_validate._Store``
+and ``View``) and the checks' bulk hooks give the report of the simple path
+(``validate_traffic(lazy=False)``: every message decoded and kept, every sample judged by the
+checks' own loops), on traffic bench/capture.py generates (two hands at the issue's rates) with a
+fault planted for each check, on drawn observations at the rules' bounds (every STATE- and CMD-
+check on a View against the same samples as a list), and the jitter's fast path against
+``statistics.pstdev``. (Every recorded capture: tests/test_capture_pcap.py.)
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import statistics
+import struct
+from pathlib import Path
+
+import dpkt
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as hst
+
+from conformance.capture.pcap import RtpsSample, read_pcap
+from conformance.capture.pcap_validate import (
+    CONTROLLER_CHECKS,
+    HAND_CHECKS,
+    View,
+    _Decoded,
+    _jitter_ms,
+    _Store,
+    render_text,
+    validate_traffic,
+)
+from conformance.capture.screens import cmd_columns, screen, state_columns
+from conformance.checks.base import CheckContext
+from conformance.checks.catalogue import PARAMS
+from conformance.checks.observation import Observation, Sample, hold_command, plan_for
+from conformance.checks.registry import observation_impl
+from conformance.codec.mode import RisMode
+from conformance.codec.scaling import load_profile
+from conformance.hand.model import HAND, SIDES, cmd_topic, limits, state_topics
+from conformance.idl import cdr, fastdecode, jsonmap
+from conformance.idl.types import make_hand_state
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location("bench_capture", ROOT / "bench" / "capture.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+BENCH = _bench()
+
+
+def _reports(tr):
+    lazy, simple = validate_traffic(tr, lazy=True), validate_traffic(tr, lazy=False)
+    assert json.dumps(lazy.to_json()) == json.dumps(simple.to_json())
+    assert render_text(lazy) == render_text(simple)
+    return lazy
+
+
+def _frames(path: Path) -> list[tuple[float, bytes]]:
+    with open(path, "rb") as fh:
+        return [(float(ts), bytes(buf)) for ts, buf in dpkt.pcap.Reader(fh)]
+
+
+def _write(path: Path, pkts: list[tuple[float, bytes]]) -> Path:
+    with open(path, "wb") as fh:
+        w = dpkt.pcap.Writer(fh, snaplen=65535, linktype=dpkt.pcap.DLT_EN10MB)
+        for ts, buf in pkts:
+            w.writepkt(buf, ts=ts)
+    return path
+
+
+_DATA = 14 + 20 + 8 + 20 + 12  # bench frames: Ethernet, IPv4, UDP, RTPS header, INFO_TS, then DATA
+
+
+def _with_payload(buf: bytes, old: bytes, new: bytes) -> bytes:
+    """A bench frame (one DATA submessage, no inline QoS) carrying ``new`` instead of ``old``, its
+    IPv4, UDP and DATA lengths set to fit."""
+    assert buf[_DATA] == 0x15 and buf.endswith(old) and len(buf) == _DATA + 24 + len(old)
+    b = bytearray(buf[:-len(old)] + new)
+    grow = len(new) - len(old)
+    for off, fmt in ((14 + 2, ">H"), (14 + 20 + 4, ">H"), (_DATA + 2, "<H")):
+        (v,) = struct.unpack_from(fmt, b, off)
+        struct.pack_into(fmt, b, off, v + grow)
+    return bytes(b)
+
+
+def _slice(tmp_path: Path, seconds: float = 1.0, state_hz: float = 500.0, cmd_hz: float = 1000.0) -> Path:
+    path = tmp_path / "bench.pcap"
+    BENCH.generate(str(path), seconds, state_hz, cmd_hz)
+    return path
+
+
+def _plant(path: Path, topic: str, nth: int, change) -> tuple[Path, int]:
+    """The bench capture with the ``nth`` sample on ``topic`` replaced by ``change(payload)``
+    (bytes), and that sample's frame."""
+    tr = read_pcap(path)
+    writers = {ep.guid for _, ep in tr.endpoints if ep.topic == topic and ep.kind == "writer"}
+    s = [x for x in tr.samples if x.writer in writers][nth]
+    pkts = _frames(path)
+    ts, buf = pkts[s.frame - 1]
+    pkts[s.frame - 1] = (ts, _with_payload(buf, s.payload, change(s.payload)))
+    return _write(path.with_name("planted.pcap"), pkts), s.frame
+
+
+def _msg_fault(kind: str, fault, *, endianness: str = "little"):
+    """A payload change through the message's JSON mapping: ``fault(msg)`` edits it in place."""
+    def change(payload: bytes) -> bytes:
+        msg = fastdecode.to_json(kind, payload)
+        fault(msg)
+        obj = jsonmap.hand_cmd_from_json(msg) if kind == "HandCmd_" else jsonmap.hand_state_from_json(msg)
+        return cdr.encode(obj, endianness=endianness)
+    return change
+
+
+def _set(*path_value):
+    *path, value = path_value
+
+    def fault(msg):
+        node = msg
+        for p in path[:-1]:
+            node = node[p]
+        node[path[-1]] = value
+    return fault
+
+
+def _timeout_modes(msg, key):
+    for m in msg[key]:
+        r = RisMode.from_byte(m["mode"])
+        m["mode"] = RisMode(r.motor_id, r.status, 1).byte
+
+
+def _other_hand(msg):
+    for i, m in enumerate(hold_command("right", 0.5)["motor_cmd"]):
+        msg["motor_cmd"][i]["q"] = m["q"]
+
+
+def _toward_middle(msg):
+    """One joint 0.3 rad from where it was, toward the middle of its range (inside the limits)."""
+    lo, hi = limits("left")
+    i = max(range(HAND.motors), key=lambda j: hi[j] - lo[j])
+    q = msg["motor_state"][i]["q"]
+    msg["motor_state"][i]["q"] = q + 0.3 if q < (lo[i] + hi[i]) / 2 else q - 0.3
+
+
+L_CMD, L_STATE = cmd_topic("left"), state_topics("left")[0]
+# (name, topic, which sample, the change, the check that must fail (None: none), whether at that frame)
+PLANTED = [
+    ("cmd-6-motors", L_CMD, 300, _msg_fault("HandCmd_", lambda m: m.__setitem__("motor_cmd", m["motor_cmd"][:6])),
+     "CMD-001", True),
+    ("cmd-mode-id", L_CMD, 301, _msg_fault("HandCmd_", _set("motor_cmd", 2, "mode", 0x13)), "CMD-002", True),
+    ("cmd-status6", L_CMD, 302, _msg_fault("HandCmd_", _set("motor_cmd", 5, "mode", RisMode(5, 6, 0).byte)), None,
+     False),
+    ("cmd-nan-q", L_CMD, 303, _msg_fault("HandCmd_", _set("motor_cmd", 3, "q", "nan")), "CMD-003", True),
+    ("cmd-q-limits", L_CMD, 304, _msg_fault("HandCmd_", _set("motor_cmd", 1, "q", 9.0)), "CMD-004", True),
+    ("cmd-kp", L_CMD, 305, _msg_fault("HandCmd_", _set("motor_cmd", 0, "kp", 50.0)), "CMD-005", True),
+    ("cmd-reserve", L_CMD, 306, _msg_fault("HandCmd_", _set("reserve", 2, 1)), "CMD-006", True),
+    ("cmd-other-hand", L_CMD, 307, _msg_fault("HandCmd_", _other_hand), "CMD-007", True),
+    ("cmd-big-endian", L_CMD, 308, _msg_fault("HandCmd_", lambda m: None, endianness="big"), None, False),
+    ("cmd-trailing-byte", L_CMD, 309, lambda p: p + b"\x00", "CMD-001", True),
+    ("state-5-sensors", L_STATE, 100, _msg_fault("HandState_", lambda m: m.__setitem__(
+        "press_sensor_state", m["press_sensor_state"][:5])), "STATE-001", True),
+    ("state-nan-q", L_STATE, 101, _msg_fault("HandState_", _set("motor_state", 2, "q", "nan")), "STATE-002", True),
+    ("state-q-limits", L_STATE, 102, _msg_fault("HandState_", _set("motor_state", 4, "q", 9.0)), "STATE-003", True),
+    ("state-pressure", L_STATE, 103, _msg_fault("HandState_", _set("press_sensor_state", 2, "pressure", 5, 3.0)),
+     "STATE-004", True),
+    ("state-timed-out", L_STATE, 104, _msg_fault("HandState_", lambda m: _timeout_modes(m, "motor_state")), None,
+     False),
+    ("state-big-endian", L_STATE, 105, _msg_fault("HandState_", lambda m: None, endianness="big"), None, False),
+    ("state-truncated", L_STATE, 106, lambda p: p[:-3], "STATE-001", True),
+]
+
+
+@pytest.mark.parametrize("planted", PLANTED, ids=[p[0] for p in PLANTED])
+def test_a_planted_fault_in_bench_traffic_gives_the_simple_paths_report(tmp_path, planted):
+    _name, topic, nth, change, check, at_frame = planted
+    path, frame = _plant(_slice(tmp_path), topic, nth, change)
+    report = _reports(read_pcap(path))
+    if check is not None:
+        got = next(c for c in report.checks if c.check == check and c.side == "left")
+        assert got.failing, got.to_json()
+        if at_frame:
+            assert got.frame == frame, got.to_json()
+
+
+def test_a_phase_a_state_leaves_fails_state_002_at_that_state(tmp_path):
+    """Five states a phase (commands at 100 Hz a hand, states at 500): a state 0.3 rad off its
+    phase's first is found by STATE-002's screen and judged by the check, at its frame."""
+    path, frame = _plant(_slice(tmp_path, 1.0, state_hz=1000, cmd_hz=200), L_STATE, 202,
+                         _msg_fault("HandState_", _toward_middle))
+    report = _reports(read_pcap(path))
+    got = next(c for c in report.checks if c.check == "STATE-002" and c.side == "left")
+    assert got.verdict == "failed" and got.frame == frame, got.to_json()
+    assert [c.check for c in report.failures] == ["STATE-002"]
+
+
+def test_the_last_command_with_the_timeout_bit_and_timed_out_states(tmp_path):
+    """STATE-005 judged (the last command sets the timeout bit): skipped as cut short, then a
+    timed-out state while commands still come (cut short too: none after), then the last state
+    timed out too, after the last command (failed: the early one reported while commands came)."""
+    path = _slice(tmp_path, 1.0045, state_hz=1000, cmd_hz=200)  # the last command 4.5 ms before the end
+    tr = read_pcap(path)
+    left = {ep.guid for _, ep in tr.endpoints if ep.topic in (L_CMD, L_STATE) and ep.kind == "writer"}
+    cmds = [s for s in tr.samples if s.writer in left and len(s.payload) < 400]
+    states = [s for s in tr.samples if s.writer in left and len(s.payload) > 400]
+    last = len(states) - 1 if states[-1].t > cmds[-1].t else None
+    path, _ = _plant(path, L_CMD, len(cmds) - 1, _msg_fault("HandCmd_", lambda m: _timeout_modes(m, "motor_cmd")))
+    report = _reports(read_pcap(path))
+    assert next(c for c in report.checks if c.check == "STATE-005" and c.side == "left").verdict == "skipped"
+    path, early = _plant(path, L_STATE, 50, _msg_fault("HandState_", lambda m: _timeout_modes(m, "motor_state")))
+    report = _reports(read_pcap(path))
+    assert next(c for c in report.checks if c.check == "STATE-005" and c.side == "left").verdict == "skipped"
+    assert last is not None  # the bench's last left state comes after its last command
+    path, _ = _plant(path, L_STATE, last, _msg_fault("HandState_", lambda m: _timeout_modes(m, "motor_state")))
+    report = _reports(read_pcap(path))
+    got = next(c for c in report.checks if c.check == "STATE-005" and c.side == "left")
+    assert got.verdict == "failed" and got.frame == early, got.to_json()  # reported while commands came
+
+
+@pytest.mark.parametrize("rates", [(500, 1000), (1000, 200), (500, 2), (0.6, 0.6)], ids=str)
+def test_bench_traffic_at_other_rates_gives_the_simple_paths_report(tmp_path, rates):
+    """Phases of one state or none, of five, of a whole second (STATE-002 settling), and streams
+    too slow for CMD-008 and STATE-006."""
+    state_hz, cmd_hz = rates
+    report = _reports(read_pcap(_slice(tmp_path, 8.0 if cmd_hz < 1 else 1.5, state_hz, cmd_hz)))
+    if cmd_hz < 1:
+        assert {"CMD-008", "STATE-006"} <= {c.check for c in report.failures}
+
+
+# --- drawn observations: every check on a View equals the same check on the samples as a list ------
+
+def _store_view(items):
+    """(View, list of Sample) of the same samples: ``items`` are (t, topic, kind, writer, payload)."""
+    store = _Store(_Decoded())
+    for k, (t, topic, kind, writer, payload) in enumerate(items):
+        side = next((x for x in SIDES if cmd_topic(x) == topic), None)
+        cols = cmd_columns([payload], side, PARAMS) if kind == "HandCmd_" else state_columns([payload], PARAMS)
+        store.add([RtpsSample(k + 1, t, "w", k, payload)], np.array([t]), topic, kind, writer == "harness", *cols)
+    store.finish()
+    view = View(store, np.arange(len(items)), store.harness.copy())
+    plain = [Sample(t, topic, fastdecode.to_json(kind, payload), writer) for t, topic, kind, writer, payload in items]
+    return view, plain
+
+
+def _near(side: str, i: int) -> list[float]:
+    """q values at and beside what STATE-002/003 and CMD-004 compare: limits, tolerances, NaN."""
+    lo, hi = limits(side)
+    tol = float(PARAMS["envelope"]["q_tolerance"])
+    m = PARAMS.get("motion", {})
+    steps = [0.0, tol, float(m.get("settle_tolerance", 0.05)), float(m.get("approach_tolerance", 0.2)),
+             float(m.get("settle_tolerance", 0.05)) + float(m.get("approach_tolerance", 0.2))]
+    out = [x + sign * d + e for x in (lo[i], hi[i], (lo[i] + hi[i]) / 2) for d in steps for sign in (1, -1)
+           for e in (0.0, 1e-7, -1e-7)]
+    return out + [math.nan, math.inf]
+
+
+# STATE-002's bounds from a target (settle_tolerance, and approach_tolerance above it), and a
+# little on either side (more than float32's rounding near 1 rad)
+_MOTION = PARAMS.get("motion", {})
+_DELTAS = [sign * (b + e) for b in (float(_MOTION.get("settle_tolerance", 0.05)),
+                                    float(_MOTION.get("settle_tolerance", 0.05)) + float(_MOTION.get("approach_tolerance", 0.2)))
+           for e in (0.0, 1e-6, -1e-6, 1e-5, -1e-5) for sign in (1, -1)]
+
+
+@hst.composite
+def _hand_observation(draw):
+    side = draw(hst.sampled_from(SIDES))
+    settle = float(PARAMS.get("motion", {}).get("settle_s", 0.5))
+    t, items = 0.0, []
+    for _phase in range(draw(hst.integers(1, 4))):
+        frac = draw(hst.sampled_from([-0.5, 0.0, 0.5, 1.0, 1.5]))
+        cmd = hold_command(side, frac)
+        raw = [m["q"] for m in cmd["motor_cmd"]]
+        if draw(hst.booleans()):
+            i = draw(hst.integers(0, 6))
+            raw[i] = draw(hst.sampled_from(_near(side, i)))
+            cmd["motor_cmd"][i]["q"] = jsonmap.float_to_json(raw[i])
+        cmd_payload = cdr.encode(jsonmap.hand_cmd_from_json(cmd), endianness=draw(
+            hst.sampled_from(["little", "little", "big"])))
+        for _ in range(draw(hst.integers(1, 2))):  # a run of identical targets
+            items.append((t, cmd_topic(side), "HandCmd_", "harness", cmd_payload))
+            t += draw(hst.sampled_from([0.0, 0.01, 0.2]))
+        lo, hi = limits(side)
+        target = [min(max(q, lo[i]), hi[i]) for i, q in enumerate(raw)]
+        for _ in range(draw(hst.integers(0, 4))):
+            q = list(target)
+            for _ in range(draw(hst.integers(0, 2))):
+                i = draw(hst.integers(0, 6))
+                q[i] = draw(hst.one_of(hst.sampled_from(_near(side, i)), hst.floats(-0.3, 0.3).map(
+                    lambda d, base=target[i]: base + d), hst.sampled_from(_DELTAS).map(
+                    lambda d, base=target[i]: base + d)))
+            msg = jsonmap.hand_state_to_json(make_hand_state(q=[0.0] * HAND.motors,
+                                                             press_sensors=draw(hst.sampled_from([7, 7, 5]))))
+            for i in range(HAND.motors):
+                msg["motor_state"][i]["q"] = jsonmap.float_to_json(q[i])
+            for p in msg["press_sensor_state"]:
+                p["pressure"] = [100000.0] * len(p["pressure"])
+            topic = draw(hst.sampled_from([state_topics(side)[0], state_topics(side)[0],
+                                           state_topics("right" if side == "left" else "left")[0]]))
+            dt = draw(hst.sampled_from([0.0, 0.001, settle - 1e-9, settle, settle + 1e-9, 0.1]))
+            payload = cdr.encode(jsonmap.hand_state_from_json(msg), endianness=draw(
+                hst.sampled_from(["little", "little", "little", "big"])))
+            items.append((t + dt, topic, "HandState_", "iut", payload))
+        t += settle + draw(hst.sampled_from([0.0, 0.3, -0.3]))
+    items.sort(key=lambda x: x[0])
+    return side, items, t
+
+
+def _same_verdicts(plan: str, side: str, items, window, checks) -> None:
+    view, plain = _store_view(items)
+    ctx = CheckContext(profile=load_profile("dex3"), side=side, params=PARAMS)
+    a = Observation(plan_for(plan, side), window, view, [], [], screen=screen)
+    b = Observation(plan_for(plan, side), window, plain)
+    for cid in checks:
+        if cid.startswith("TYPE-"):
+            continue
+        va, vb = observation_impl(cid)(a, ctx), observation_impl(cid)(b, ctx)
+        assert va == vb, (cid, va, vb)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(drawn=_hand_observation())
+def test_every_hand_check_on_a_view_equals_the_check_on_a_list(drawn):
+    side, items, end = drawn
+    _same_verdicts("hand", side, items, (0.0, end), HAND_CHECKS)
+
+
+@hst.composite
+def _controller_observation(draw):
+    side = draw(hst.sampled_from(SIDES))
+    items, t = [], 0.0
+    for _ in range(draw(hst.integers(0, 6))):
+        hand = draw(hst.sampled_from(SIDES))
+        cmd = hold_command(hand, draw(hst.sampled_from([0.0, 0.5, 1.0])))
+        for _ in range(draw(hst.integers(0, 2))):
+            i = draw(hst.integers(0, 6))
+            field = draw(hst.sampled_from(["q", "kp", "kd", "tau", "mode", "reserve"]))
+            if field == "q":
+                cmd["motor_cmd"][i]["q"] = jsonmap.float_to_json(draw(hst.sampled_from(_near(hand, i))))
+            elif field == "mode":
+                cmd["motor_cmd"][i]["mode"] = draw(hst.integers(0, 255))
+            elif field == "reserve":
+                cmd["motor_cmd"][i]["reserve"] = 1
+            else:
+                cmd["motor_cmd"][i][field] = jsonmap.float_to_json(draw(hst.sampled_from([0.0, 5.0, 50.0, -1.0, math.nan])))
+        topic = draw(hst.sampled_from([cmd_topic(side), cmd_topic(side), cmd_topic("right" if side == "left" else "left")]))
+        payload = cdr.encode(jsonmap.hand_cmd_from_json(cmd), endianness=draw(hst.sampled_from(["little", "big"])))
+        items.append((t, topic, "HandCmd_", "iut", payload))
+        t += draw(hst.sampled_from([0.001, 0.01, 2.5]))
+    return side, items, t
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(drawn=_controller_observation())
+def test_every_controller_check_on_a_view_equals_the_check_on_a_list(drawn):
+    side, items, end = drawn
+    _same_verdicts("controller", side, items, (0.0, end + 0.1), CONTROLLER_CHECKS)
+
+
+# --- the writers' figures ---------------------------------------------------------------------------
+
+@settings(max_examples=300, deadline=None)
+@given(ts=hst.lists(hst.floats(0, 1e4, allow_nan=False), min_size=2, max_size=60),
+       regular=hst.booleans(), step=hst.sampled_from([0.002, 0.004, 1e-6, 0.5]))
+def test_the_jitter_equals_statistics_pstdev(ts, regular, step):
+    if regular:  # capture times a fixed period apart, with rounding noise: a variance near zero
+        ts = [1_765_000_000.0 + k * step for k in range(len(ts))]
+    d = np.diff(np.array(ts))
+    assert _jitter_ms(d) == round(statistics.pstdev(d.tolist()) * 1e3, 3)
