@@ -302,6 +302,10 @@ def _hand_observation(draw):
                 msg["motor_state"][i]["q"] = jsonmap.float_to_json(q[i])
             for p in msg["press_sensor_state"]:
                 p["pressure"] = [100000.0] * len(p["pressure"])
+            timeouts = draw(hst.sampled_from(["none", "none", "all", "some"]))  # STATE-005's states
+            for i, m in enumerate(msg["motor_state"]):
+                r = RisMode.from_byte(m["mode"])
+                m["mode"] = RisMode(r.motor_id, r.status, int(timeouts == "all" or timeouts == "some" and i % 2)).byte
             topic = draw(hst.sampled_from([state_topics(side)[0], state_topics(side)[0],
                                            state_topics("right" if side == "left" else "left")[0]]))
             dt = draw(hst.sampled_from([0.0, 0.001, settle - 1e-9, settle, settle + 1e-9, 0.1]))

@@ -619,7 +619,7 @@ def test_the_command_screens_flag_every_recorded_command_a_check_fails():
     assert {k for k, b in screens.BITS.items() if flags & b} == {"CMD-003", "CMD-007"}
 
 
-_STATE_KEYS = ("STATE-001", "STATE-003:left", "STATE-003:right", "STATE-004")
+_STATE_KEYS = ("STATE-001", "STATE-003:left", "STATE-003:right", "STATE-004", "STATE-005")
 
 
 def _assert_states_conservative(payload: bytes) -> None:
@@ -631,6 +631,12 @@ def _assert_states_conservative(payload: bytes) -> None:
     for key in _STATE_KEYS:
         check, _, side = key.partition(":")
         side = side or "left"
+        if check == "STATE-005":  # the states that report a timeout (STATE-005 reads those alone)
+            from conformance.checks.roles.hand import _timed_out
+
+            if _timed_out(Sample(0.5, state_topics(side)[0], msg)):
+                assert flags & screens.BITS[key], (key, msg)
+            continue
         obs = Observation(plan_for("hand", side), (0.0, 1.0), [Sample(0.5, state_topics(side)[0], msg)])
         ctx = CheckContext(profile=load_profile("dex3"), side=side, params=PARAMS)
         if observation_impl(check)(obs, ctx).verdict != "passed":
@@ -665,7 +671,7 @@ def _boundary_state():
                                        3.0, 0.0, float("nan"), float("inf"), float("-inf"), 1e30]),
                      hst.floats(width=32))
 
-    def encode(side, fraction, changes, sensors, readings):
+    def encode(side, fraction, changes, sensors, readings, modes):
         lo, hi = limits(side)
         qs = [lo[i] + fraction * (hi[i] - lo[i]) for i in range(HAND.motors)]
         for i, v in changes:
@@ -677,10 +683,21 @@ def _boundary_state():
             if msg["press_sensor_state"]:
                 sensor = msg["press_sensor_state"][j % len(msg["press_sensor_state"])]
                 sensor["pressure"][n % len(sensor["pressure"])] = jsonmap.float_to_json(v)
+        from conformance.codec.mode import RisMode
+
+        for i, byte in modes:  # the timeout bit from motor i on (every motor's: STATE-005), or one mode byte
+            if byte is not None:
+                msg["motor_state"][i]["mode"] = byte
+                continue
+            for m in msg["motor_state"][i:]:
+                r = RisMode.from_byte(m["mode"])
+                m["mode"] = RisMode(r.motor_id, r.status, 1).byte
         return cdr.encode_hand_state(jsonmap.hand_state_from_json(msg))
     return hst.builds(encode, hst.sampled_from(["left", "right"]), hst.sampled_from([0.0, 0.5, 1.0]),
                       hst.lists(hst.tuples(hst.integers(0, HAND.motors - 1), q), max_size=2), hst.integers(0, 10),
-                      hst.lists(hst.tuples(hst.integers(0, 9), hst.integers(0, 11), raw), max_size=2))
+                      hst.lists(hst.tuples(hst.integers(0, 9), hst.integers(0, 11), raw), max_size=2),
+                      hst.lists(hst.tuples(hst.integers(0, HAND.motors - 1),
+                                           hst.one_of(hst.none(), hst.integers(0, 255))), max_size=2))
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -810,15 +810,15 @@ def _timeout_unjudgeable(obs: Any, params: dict[str, Any]) -> str | None:
 def _timeout_cut_short(obs: Any, params: dict[str, Any]) -> str | None:
     """A STATE-005 failure that is only the capture ending: no timed-out state after the last
     command, and fewer seconds of states after it than the timeout and its tolerance."""
-    from conformance.checks.roles.hand import _states, _timed_out
+    from conformance.checks.roles.hand import _latest, _states, seen_after, timed_out_states
 
     timing = params.get("timing", {})
     limit, tol = float(timing.get("timeout_s", 1.0)), float(timing.get("timeout_tolerance_s", 0.25))
-    t_last = max(s.t for s in obs.sent())
-    after = [s for s in _states(obs) if s.t > t_last]
-    if any(_timed_out(s) for s in after):
+    t_last = _latest(obs.sent())
+    states = _states(obs)
+    if any(s.t > t_last for s in timed_out_states(obs, states)):
         return None
-    span = after[-1].t - t_last if after else 0.0
+    span = seen_after(states, t_last)
     if span > limit + tol:
         return None
     return (f"the capture holds {span:.2f} s of states after the last command, not the {limit + tol:g} s the "

@@ -29,7 +29,8 @@ For HandState_ (:func:`state_flags`; the hand checks, ``conformance.checks.roles
   included), for both sides (a run's states may come on the other hand's topic);
 - ``STATE-004``: a pressure reading that is not a finite value >= ``HAND.pressure_valid_min``
   (the no-value marker included): every reading of a state left unflagged classifies as valid,
-  which STATE-004 counts without classifying them again.
+  which STATE-004 counts without classifying them again;
+- ``STATE-005``: every motor state's mode byte has the timeout bit (a state that reports a timeout).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ from conformance.hand.model import HAND, limits
 
 BITS = {"CMD-001": 1, "CMD-002": 2, "CMD-002:status6": 4, "CMD-003": 8, "CMD-004": 16, "CMD-005": 32,
         "CMD-006": 64, "CMD-007": 128, "STATE-001": 256, "STATE-003:left": 512, "STATE-003:right": 1024,
-        "STATE-004": 2048}
+        "STATE-004": 2048, "STATE-005": 4096}
 ALL = sum(BITS.values())
 
 
@@ -59,6 +60,14 @@ def _mode_tables() -> tuple[Any, Any]:
                     for i in range(HAND.motors)])
     six = np.array([m.status in STATUS_KNOWN_UNNAMED for m in modes])
     return bad, six
+
+
+@lru_cache(maxsize=1)
+def _timeout_table() -> Any:
+    """timeout[byte]: the mode byte's timeout bit."""
+    import numpy as np
+
+    return np.array([bool(RisMode.from_byte(b).timeout) for b in range(256)])
 
 
 CHUNK = 65536  # payloads read into columns at a time: the columns' memory does not grow with the capture
@@ -168,8 +177,10 @@ def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> tuple[
         return flags, ok, qcol, readings
     qcol[ok] = rows["motor"]["q"]
     readings[ok] = sensors.astype(np.int64) * 12  # PressSensorState_.pressure: float32[12]
+    timeout = _timeout_table()
     tol = float(params.get("envelope", {}).get("q_tolerance", 0.01))
     f = np.where(np.isin(sensors, SENSOR_COUNTS), 0, BITS["STATE-001"]).astype(np.int64)
+    f |= np.where(timeout[rows["motor"]["mode"]].all(axis=1), BITS["STATE-005"], 0)
     with np.errstate(invalid="ignore"):  # signalling NaNs turn quiet in float64: still NaN
         q = rows["motor"]["q"].astype(np.float64)
         for side in SIDES:

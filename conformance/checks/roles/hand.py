@@ -352,6 +352,23 @@ def pressure(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
                               measurements=counts)
 
 
+def timed_out_states(obs: Observation, states: Any) -> list[Sample]:
+    """The states that report a timeout, in order (of those a bulk reader's screen leaves)."""
+    return [s for s in (states[k] for k in obs.judged("STATE-005", states)) if _timed_out(s)]
+
+
+def seen_after(states: Any, t_last: float) -> float:
+    """How long after ``t_last`` the last of the states later than it came (0: none came)."""
+    ts = times(states)
+    if hasattr(ts, "max"):
+        import numpy as np
+
+        later = np.flatnonzero(ts > t_last)
+        return float(ts[later[-1]]) - t_last if len(later) else 0.0
+    after = [t for t in ts if t > t_last]
+    return after[-1] - t_last if after else 0.0
+
+
 def _latest(samples: Any) -> float:
     ts = times(samples)
     return float(ts.max()) if hasattr(ts, "max") else max(ts)
@@ -381,14 +398,14 @@ def timeout_reported(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     if not states:
         return no_samples("HandState_")
     t_last = _latest(sent)
-    early = [s for s in states if s.t <= t_last and _timed_out(s)]
+    timed = timed_out_states(obs, states)
+    early = [s for s in timed if s.t <= t_last]
     if early:
         return ObservationVerdict("failed", "timeout reported while commands were still arriving",
                                   evidence=where(early[0], 0))
-    after = [s for s in states if s.t > t_last]
-    hit = next((s for s in after if _timed_out(s)), None)
+    hit = next((s for s in timed if s.t > t_last), None)
     if hit is None:
-        seen = (after[-1].t - t_last) if after else 0.0
+        seen = seen_after(states, t_last)
         return ObservationVerdict("failed", f"no timeout reported within {seen:.2f} s after the last command "
                                   f"(limit {limit} s + {tol} s)", "timeout protection not implemented or not reported")
     latency = hit.t - t_last
