@@ -195,22 +195,17 @@ def _phase_screen(side: str, states: Any, sent: Any, end: float, motion: Motion)
     time order with the phases' states one after another (what a capture gives)."""
     import numpy as np
 
-    state_cols, cmd_cols = getattr(states, "q_columns", None), getattr(sent, "q_columns", None)
-    if state_cols is None or cmd_cols is None:
+    state_cols = getattr(states, "q_columns", None)
+    runs = _phase_runs(sent, end)
+    if state_cols is None or runs is None:
         return None
     s_ok, q = state_cols("HandState_")
-    c_ok, cq = cmd_cols("HandCmd_")
-    if not (s_ok.all() and c_ok.all()) or not len(cq) or q.shape[1] != cq.shape[1]:
+    first, last, starts, ends, cq = runs
+    if not s_ok.all() or q.shape[1] != cq.shape[1]:
         return None
-    ts, tc = states.times(), sent.times()
+    ts = states.times()
     if np.any(np.diff(ts) < 0):
         return None
-    new = np.ones(len(cq), dtype=bool)  # a run of identical targets (NaN equals nothing, as in _phases)
-    new[1:] = np.any(cq[1:] != cq[:-1], axis=1)
-    first = np.flatnonzero(new)
-    last = np.append(first[1:] - 1, len(cq) - 1)
-    starts = tc[first]
-    ends = np.append(tc[first[1:]], end)
     lo_i, hi_i = np.searchsorted(ts, starts, "right"), np.searchsorted(ts, ends, "right")
     full = hi_i > lo_i
     if np.any(lo_i[full][1:] < hi_i[full][:-1]):  # phases' states overlap: the loop judges them
@@ -246,6 +241,48 @@ def _phase_screen(side: str, states: Any, sent: Any, end: float, motion: Motion)
     return flagged, total, int(settled_upto[-1]) if len(settled_upto) else 0
 
 
+def _phase_runs(sent: Any, end: float) -> Any:
+    """:func:`_phases` from a bulk reader's columns: ``(first, last, starts, ends, q)``, the index of
+    each phase's first and last command, its start and end, and every command's q (float64), or
+    None unless every command has the common layout."""
+    import numpy as np
+
+    cmd_cols = getattr(sent, "q_columns", None)
+    if cmd_cols is None:
+        return None
+    c_ok, cq = cmd_cols("HandCmd_")
+    if not c_ok.all() or not len(cq) or cq.shape[1] != HAND.motors:
+        return None
+    tc = sent.times()
+    new = np.ones(len(cq), dtype=bool)  # a run of identical targets (NaN equals nothing, as in _phases)
+    new[1:] = np.any(cq[1:] != cq[:-1], axis=1)
+    first = np.flatnonzero(new)
+    last = np.append(first[1:] - 1, len(cq) - 1)
+    return first, last, tc[first], np.append(tc[first[1:]], end), cq
+
+
+def _phase_at(sent: Any, end: float, t: float) -> tuple[float, float] | None:
+    """(start, end) of the first phase (:func:`_phases`) holding ``t`` (start < t <= end), or None."""
+    import numpy as np
+
+    runs = _phase_runs(sent, end)
+    if runs is None:
+        return next(((a, b) for a, b, _ in _phases(sent, end) if a < t <= b), None)
+    _first, _last, starts, ends, _q = runs
+    hit = np.flatnonzero((starts < t) & (t <= ends))
+    return (float(starts[hit[0]]), float(ends[hit[0]])) if len(hit) else None
+
+
+def _between(states: Any, a: float, b: float) -> list[Sample]:
+    """The states with a < t <= b, in order."""
+    ts = times(states)
+    if not hasattr(ts, "max"):
+        return [x for x in states if a < x.t <= b]
+    import numpy as np
+
+    return [states[int(k)] for k in np.flatnonzero((ts > a) & (ts <= b))]
+
+
 def _ranges(starts: Any, counts: Any) -> Any:
     """The concatenation of ``arange(s, s + c)`` for each start and count (numpy, no loop)."""
     import numpy as np
@@ -274,6 +311,13 @@ def _beyond(sent: Any, lo: list[float], hi: list[float]) -> int:
 
 
 def _commanded_before(sent: list[Sample], t: float) -> Sample | None:
+    ts = times(sent) if hasattr(sent, "times") else None
+    if ts is not None:  # a bulk reader's commands: by bisection when in time order, as the loop finds
+        import numpy as np
+
+        if not np.any(np.diff(ts) < 0):
+            k = int(np.searchsorted(ts, t, "left"))
+            return sent[k - 1] if k else None
     last = None
     for c in sent:
         if c.t >= t:
@@ -293,18 +337,16 @@ def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     lo, hi = limits(obs.plan.side)
     sent = obs.sent()
     beyond = _beyond(sent, lo, hi)
-    phases = None
     for k in obs.judged(f"STATE-003:{obs.plan.side}", states):  # see Observation.judged
         s = states[k]
         for i, q in enumerate(_q(s)[:HAND.motors]):
             if not lo[i] - tol <= q <= hi[i] + tol:
                 diag = None
                 c = _commanded_before(sent, s.t)
-                phases = _phases(sent, obs.window[1]) if phases is None else phases
-                phase = next((p for p in phases if p[0] < s.t <= p[1]), None)
+                phase = _phase_at(sent, obs.window[1], s.t)
                 if c is not None and phase is not None and i < len(c.msg.get("motor_cmd", [])):
                     tq = num(c.msg["motor_cmd"][i].get("q"))
-                    inside = [x for x in states if phase[0] < x.t <= phase[1]]
+                    inside = _between(states, phase[0], phase[1])
                     if _follows_past_limit(inside, i, tq, lo[i] if q < lo[i] else hi[i]):
                         diag = (f"the hand follows a target beyond the joint limit ({tq:.3f}) without clamping it "
                                 f"into [{lo[i]}, {hi[i]}] (P-HAND-3)")
