@@ -378,3 +378,56 @@ def test_the_jitter_equals_statistics_pstdev(ts, regular, step):
         ts = [1_765_000_000.0 + k * step for k in range(len(ts))]
     d = np.diff(np.array(ts))
     assert _jitter_ms(d) == round(statistics.pstdev(d.tolist()) * 1e3, 3)
+
+
+# --- the columns read all at once equal the columns read payload by payload -------------------------
+
+def _payload_pool():
+    from conformance.idl.types import make_hand_cmd
+
+    cmd = cdr.encode_hand_cmd(make_hand_cmd(q=0.25))
+    st7 = cdr.encode_hand_state(make_hand_state(q=[0.1] * HAND.motors, press_sensors=7))
+    st5 = cdr.encode_hand_state(make_hand_state(q=[0.1] * HAND.motors, press_sensors=5))
+    be_cmd = cdr.encode(make_hand_cmd(q=0.25), endianness="big")
+    be_st = cdr.encode(make_hand_state(q=[0.1] * HAND.motors, press_sensors=7), endianness="big")
+    odd = bytearray(st7)
+    struct.pack_into("<I", odd, 8 + 56 * HAND.motors, 6)  # a sensor count the length does not fit
+    six = cdr.encode_hand_cmd(make_hand_cmd(q=0.25, motors=6)) + b"\x00" * 28  # the length of 7, 6 motors
+    return [cmd, st7, st5, be_cmd, be_st, bytes(odd), six, cmd[:-1], st7 + b"\x00", None, b""]
+
+
+POOL = _payload_pool()
+
+
+@settings(max_examples=300, deadline=None)
+@given(picks=hst.lists(hst.integers(0, len(POOL) - 1), max_size=12), same=hst.sampled_from([None, 0, 1, 4, 5, 6]),
+       noise=hst.lists(hst.tuples(hst.integers(0, 11), hst.integers(0, 1300), hst.integers(0, 255)), max_size=3))
+def test_the_columns_read_all_at_once_equal_the_columns_read_one_by_one(picks, same, noise):
+    got = [POOL[same if same is not None else k] for k in picks]  # often one length: the block path
+    got = [bytearray(p) if p is not None else None for p in got]
+    for i, off, byte in noise:  # a flipped byte here and there (headers, lengths, counts included)
+        if got and got[i % len(got)] is not None and got[i % len(got)]:
+            got[i % len(got)][off % len(got[i % len(got)])] = byte
+    payloads = [bytes(p) if p is not None else None for p in got]
+    import numpy as np
+
+    motor = np.dtype([("mode", "u1"), ("pad", "V3"), ("q", "<f4"), ("dq", "<f4"), ("tau", "<f4"), ("kp", "<f4"),
+                      ("kd", "<f4"), ("reserve", "<u4")])
+    row = np.dtype([("hdr", "V4"), ("n", "<u4"), ("motor", motor, (HAND.motors,)), ("reserve", "<u4", (4,))])
+    head = b"\x00\x01\x00\x00" + struct.pack("<I", HAND.motors)
+    ok, rows = fastdecode.hand_cmd_columns(payloads, HAND.motors)
+    ok1, rows1 = fastdecode._hand_cmd_columns_each(payloads, row, head)
+    assert ok.tolist() == ok1.tolist() and rows.tobytes() == rows1.tobytes() and rows.dtype == rows1.dtype
+    smotor = np.dtype([("mode", "u1"), ("pad", "V3"), ("q", "<f4"), ("rest", "V48")])
+    srow = np.dtype([("hdr", "V4"), ("n", "<u4"), ("motor", smotor, (HAND.motors,)), ("sensors", "<u4")])
+    ok, rows, sensors = fastdecode.hand_state_columns(payloads, HAND.motors)
+    ok1, rows1, sensors1 = fastdecode._hand_state_columns_each(payloads, srow, head)
+    assert ok.tolist() == ok1.tolist() and rows.tobytes() == rows1.tobytes() and sensors.tolist() == sensors1.tolist()
+    good = [p for p, k in zip(payloads, ok.tolist()) if k]
+    for count in set(sensors.tolist()):
+        mine = [p for p, c in zip(good, sensors.tolist()) if c == count]
+        a = fastdecode.hand_state_pressures(mine, HAND.motors, count)
+        start = 8 + 56 * HAND.motors + 4
+        ref = np.frombuffer(b"".join(p[start:start + 104 * count] for p in mine),
+                            dtype=np.dtype([("pressure", "<f4", (12,)), ("rest", "V56")])).reshape(len(mine), count)
+        assert a.tobytes() == ref["pressure"].tobytes()

@@ -44,6 +44,7 @@ from __future__ import annotations
 import statistics
 from collections import Counter
 from dataclasses import dataclass, field
+from operator import attrgetter
 from typing import Any
 
 from conformance.capture.pcap import RtpsSample, Traffic
@@ -169,7 +170,8 @@ def _harness_participants(endpoints: list[Endpoint]) -> set[str]:
 def missing_discovery(traffic: Traffic) -> str | None:
     """What is missing to judge the capture, or None (see the module doc)."""
     announced = {ep.guid for _, ep in traffic.endpoints}
-    orphans = Counter(s.writer for s in traffic.samples if s.writer not in announced)
+    orphans = Counter({w: n for w, n in Counter(map(attrgetter("writer"), traffic.samples)).items()
+                       if w not in announced})  # (most_common keeps the order of first appearance)
     if not orphans:
         return None
     lines = [f"{len(orphans)} writer(s) sent samples but no SEDP announcement in the capture names their topic "
@@ -230,6 +232,18 @@ def validate_traffic(traffic: Traffic, *, writers: dict[str, str] | None = None,
 
     with gc_paused():
         return _validate(traffic, writers, topics, lazy)
+
+
+def _per_writer(samples: list[RtpsSample]) -> dict[str, list[RtpsSample]]:
+    """The samples by writer GUID, in order; the writers in the order they first appear."""
+    import numpy as np
+
+    writers = list(map(attrgetter("writer"), samples))
+    codes = {w: k for k, w in enumerate(dict.fromkeys(writers))}
+    if len(codes) <= 1:
+        return {w: list(samples) for w in codes}
+    of = np.fromiter(map(codes.__getitem__, writers), dtype=np.int64, count=len(writers))
+    return {w: list(map(samples.__getitem__, np.flatnonzero(of == k).tolist())) for w, k in codes.items()}
 
 
 class _Decoded:
@@ -333,9 +347,7 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
         return ep.topic if ep is not None and ep.kind == "writer" else assigned.get(w)
 
     # group the samples per writer; build the checks' samples
-    per_writer: dict[str, list[RtpsSample]] = {}
-    for s in traffic.samples:
-        per_writer.setdefault(s.writer, []).append(s)
+    per_writer = _per_writer(traffic.samples)
     frames: dict[tuple[str, float], int] | _StoreWhere = {}
     iut_cmd: list[Any] = []
     iut_state: list[Any] = []
@@ -374,7 +386,7 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
             continue
         writers_on.setdefault(topic, set()).add(w)
         if lazy:
-            payloads = [s.payload for s in got]
+            payloads = list(map(attrgetter("payload"), got))
             if kind == "HandCmd_":
                 cols = cmd_columns(payloads, next((x for x in SIDES if cmd_topic(x) == topic), None), PARAMS)
                 store.add(got, t_col, topic, kind, st.harness, *cols)
@@ -704,18 +716,18 @@ def _stats_columns(st: WriterStats, got: list[RtpsSample], gaps: list[Any]) -> A
     import numpy as np
 
     n = len(got)
-    ts = np.fromiter((s.t for s in got), dtype=np.float64, count=n)
+    ts = np.fromiter(map(attrgetter("t"), got), dtype=np.float64, count=n)
     st.samples = n
     st.first_frame, st.last_frame = got[0].frame, got[-1].frame
-    st.fragmented = int(np.count_nonzero(np.fromiter((s.fragments for s in got), dtype=np.int64, count=n) > 1))
+    st.fragmented = int(np.count_nonzero(np.fromiter(map(attrgetter("fragments"), got), dtype=np.int64, count=n) > 1))
     if n >= 2 and ts[-1] > ts[0]:
         st.rate_hz = round((n - 1) / (float(ts[-1]) - float(ts[0])), 3)
         d = np.diff(ts)
         st.jitter_ms = _jitter_ms(d)
         st.max_gap_ms = round(float(d.max()) * 1e3, 3)
     merged, singles = _declared(gaps)
-    sns = np.fromiter((s.sn for s in got), dtype=np.int64, count=n)
-    frames = np.fromiter((s.frame for s in got), dtype=np.int64, count=n)
+    sns = np.fromiter(map(attrgetter("sn"), got), dtype=np.int64, count=n)
+    frames = np.fromiter(map(attrgetter("frame"), got), dtype=np.int64, count=n)
     order = np.lexsort((frames, sns))  # sorted((sn, frame) ...)
     sns, frames = sns[order], frames[order]
     for k in np.flatnonzero(np.diff(sns) > 1).tolist():

@@ -234,6 +234,29 @@ def hand_cmd_columns(payloads: list[bytes | None], motors: int) -> tuple[Any, An
                       ("kd", "<f4"), ("reserve", "<u4")])
     row = np.dtype([("hdr", "V4"), ("n", "<u4"), ("motor", motor, (motors,)), ("reserve", "<u4", (4,))])
     head = b"\x00\x01\x00\x00" + struct.pack("<I", motors)
+    block = _block(payloads)
+    if block is not None and block.shape[1] == row.itemsize:  # every payload that long: all at once
+        ok = (block[:, :8] == np.frombuffer(head, np.uint8)).all(axis=1)
+        return ok, block[ok].view(row).reshape(-1)
+    return _hand_cmd_columns_each(payloads, row, head)
+
+
+def _block(payloads: list[bytes | None]) -> Any:
+    """The payloads as one (payloads, length) uint8 array when they all have one length, else None."""
+    import numpy as np
+
+    if not payloads or None in payloads:
+        return None
+    lens = np.fromiter(map(len, payloads), dtype=np.int64, count=len(payloads))  # type: ignore[arg-type]
+    if (lens != lens[0]).any() or not lens[0]:
+        return None
+    return np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), int(lens[0]))  # type: ignore[arg-type]
+
+
+def _hand_cmd_columns_each(payloads: list[bytes | None], row: Any, head: bytes) -> tuple[Any, Any]:
+    """:func:`hand_cmd_columns` payload by payload (any mix of lengths)."""
+    import numpy as np
+
     ok = np.fromiter((p is not None and len(p) == row.itemsize and p[:8] == head for p in payloads), bool,
                      count=len(payloads))
     data = b"".join(p for p, good in zip(payloads, ok) if good)  # type: ignore[misc]
@@ -251,6 +274,21 @@ def hand_state_columns(payloads: list[bytes | None], motors: int) -> tuple[Any, 
     motor = np.dtype([("mode", "u1"), ("pad", "V3"), ("q", "<f4"), ("rest", "V48")])
     row = np.dtype([("hdr", "V4"), ("n", "<u4"), ("motor", motor, (motors,)), ("sensors", "<u4")])
     head = b"\x00\x01\x00\x00" + struct.pack("<I", motors)
+    k = row.itemsize
+    block = _block(payloads)
+    if block is not None and block.shape[1] >= k:  # every payload that long: all at once
+        length = block.shape[1]
+        sensors = np.ascontiguousarray(block[:, k - 4:k]).view("<u4").reshape(-1).astype(np.int64)
+        ok = (block[:, :8] == np.frombuffer(head, np.uint8)).all(axis=1) & (k + 104 * sensors + _TAIL == length)
+        rows = np.ascontiguousarray(block[ok, :k]).view(row).reshape(-1)
+        return ok, rows, rows["sensors"]
+    return _hand_state_columns_each(payloads, row, head)
+
+
+def _hand_state_columns_each(payloads: list[bytes | None], row: Any, head: bytes) -> tuple[Any, Any, Any]:
+    """:func:`hand_state_columns` payload by payload (any mix of lengths)."""
+    import numpy as np
+
     k = row.itemsize
 
     def common(p: bytes | None) -> bool:
@@ -271,5 +309,9 @@ def hand_state_pressures(payloads: list[bytes], motors: int, sensors: int) -> An
     press = np.dtype([("pressure", "<f4", (12,)), ("rest", "V56")])
     start = 8 + 56 * motors + 4
     end = start + press.itemsize * sensors
-    data = b"".join(p[start:end] for p in payloads)
+    block = _block(payloads)
+    if block is not None and block.shape[1] >= end:  # every payload that long: all at once
+        data = np.ascontiguousarray(block[:, start:end]).tobytes()
+    else:
+        data = b"".join(p[start:end] for p in payloads)
     return np.frombuffer(data, dtype=press).reshape(len(payloads), sensors)["pressure"]
