@@ -224,6 +224,30 @@ def test_the_last_command_with_the_timeout_bit_and_timed_out_states(tmp_path):
     assert got.verdict == "failed" and got.frame == early, got.to_json()  # reported while commands came
 
 
+def test_states_on_the_other_hands_topic_give_the_simple_paths_report(tmp_path):
+    """The left hand's state writer announced on rt/dex3/right/state, the right's gone, and a writer
+    on rt/dex3/left/state that sends nothing: the left observation judges the states on the right
+    topic as its own published on the wrong topic (STATE-007), the right one as states outside its
+    limits."""
+    import dataclasses
+
+    tr = read_pcap(_slice(tmp_path, 1.0))
+    right = {ep.guid for _, ep in tr.endpoints if ep.topic == state_topics("right")[0]}
+    silent = [(f, dataclasses.replace(ep, guid=ep.guid[:-8] + "00000303")) for f, ep in tr.endpoints
+              if ep.topic == L_STATE]
+    tr.endpoints = [(f, dataclasses.replace(ep, topic=state_topics("right")[0]) if ep.topic == L_STATE else ep)
+                    for f, ep in tr.endpoints if ep.guid not in right] + silent
+    tr.samples = [s for s in tr.samples if s.writer not in right]
+    left = [s for s in tr.samples if len(s.payload) > 400]
+    for k, s in enumerate(left):  # 3 in 5 in the other byte order: not the common layout, judged one by one
+        if k % 5 < 3:
+            s.payload = cdr.encode(cdr.decode_hand_state(s.payload), endianness="big")
+    report = _reports(tr)
+    got = next(c for c in report.checks if c.check == "STATE-007" and c.side == "left")
+    assert got.verdict == "failed" and "published on rt/dex3/right/state" in got.diagnosis, got.to_json()
+    assert next(c for c in report.checks if c.check == "STATE-001" and c.side == "left").verdict == "passed"
+
+
 @pytest.mark.parametrize("rates", [(500, 1000), (1000, 200), (500, 2), (0.6, 0.6)], ids=str)
 def test_bench_traffic_at_other_rates_gives_the_simple_paths_report(tmp_path, rates):
     """Phases of one state or none, of five, of a whole second (STATE-002 settling), and streams

@@ -46,10 +46,27 @@ def _misplaced(obs: Observation) -> list[Sample]:
     only when none came on the expected topics, from the topic whose states fit this hand best."""
     best: list[Sample] = []
     for got in stray_states(obs).values():
-        mine = [s for s in got if _fit(obs.plan.side, s)]
-        if len(mine) * 2 > len(got) and len(mine) > len(best):
+        mine = _fitting(obs.plan.side, got)
+        if mine * 2 > len(got) and mine > len(best):
             best = got
     return best
+
+
+def _fitting(side: str, states: Any, tol: float = 0.01) -> int:
+    """How many of ``states`` fit ``side``'s joint limits (:func:`_fit`; a bulk reader's common
+    states from their q column, the others one by one)."""
+    cols = getattr(states, "q_columns", None)
+    if cols is None:
+        return sum(1 for s in states if _fit(side, s, tol))
+    import numpy as np
+
+    common, q = cols("HandState_")
+    if q.shape[1] != HAND.motors:
+        return sum(1 for s in states if _fit(side, s, tol))
+    lo, hi = limits(side)
+    low, high = np.array([x - tol for x in lo]), np.array([x + tol for x in hi])
+    fits = ((low <= q[common]) & (q[common] <= high)).all(axis=1)  # NaN compares False: does not fit
+    return int(fits.sum()) + sum(1 for k in np.flatnonzero(~common).tolist() if _fit(side, states[k], tol))
 
 
 def _states(obs: Observation) -> list[Sample]:
