@@ -171,6 +171,8 @@ PLANTED = [
     ("state-q-limits", L_STATE, 102, _msg_fault("HandState_", _set("motor_state", 4, "q", 9.0)), "STATE-003", True),
     ("state-pressure", L_STATE, 103, _msg_fault("HandState_", _set("press_sensor_state", 2, "pressure", 5, 3.0)),
      "STATE-004", True),
+    ("state-no-value", L_STATE, 107, _msg_fault("HandState_", _set("press_sensor_state", 1, "pressure", 7, 30000.0)),
+     None, False),
     ("state-timed-out", L_STATE, 104, _msg_fault("HandState_", lambda m: _timeout_modes(m, "motor_state")), None,
      False),
     ("state-big-endian", L_STATE, 105, _msg_fault("HandState_", lambda m: None, endianness="big"), None, False),
@@ -324,8 +326,10 @@ def _hand_observation(draw):
                                                              press_sensors=draw(hst.sampled_from([7, 7, 5]))))
             for i in range(HAND.motors):
                 msg["motor_state"][i]["q"] = jsonmap.float_to_json(q[i])
+            readings = draw(hst.sampled_from([100000.0, 100000.0, 30000.0, 3.0, 30000.5]))
             for p in msg["press_sensor_state"]:
                 p["pressure"] = [100000.0] * len(p["pressure"])
+                p["pressure"][draw(hst.integers(0, 11))] = readings
             timeouts = draw(hst.sampled_from(["none", "none", "all", "some"]))  # STATE-005's states
             for i, m in enumerate(msg["motor_state"]):
                 r = RisMode.from_byte(m["mode"])

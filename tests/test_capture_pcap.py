@@ -641,12 +641,14 @@ def _assert_states_conservative(payload: bytes) -> None:
         ctx = CheckContext(profile=load_profile("dex3"), side=side, params=PARAMS)
         if observation_impl(check)(obs, ctx).verdict != "passed":
             assert flags & screens.BITS[key], (key, msg)
-    if not flags & screens.BITS["STATE-004"]:  # STATE-004 counts such a state's readings valid unread
+    if not flags & screens.BITS["STATE-004"]:  # STATE-004 counts such a state's readings from columns
         from conformance.checks.roles.common import num
         from conformance.hand.model import PressureClass, classify_pressure
 
-        assert all(classify_pressure(num(v)).kind is PressureClass.VALID
-                   for p in msg.get("press_sensor_state", []) for v in p["pressure"]), msg
+        kinds = [classify_pressure(num(v)).kind for p in msg.get("press_sensor_state", []) for v in p["pressure"]]
+        assert PressureClass.OUT_OF_SPEC not in kinds, msg
+        (_f, _c, _q, readings, no_value), = zip(*screens.state_columns([payload], PARAMS))
+        assert (readings, no_value) == (len(kinds), kinds.count(PressureClass.NO_VALUE)), msg
 
 
 def _boundary_state():

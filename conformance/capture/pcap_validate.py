@@ -511,7 +511,7 @@ class _Store:
         self._parts: list[tuple[Any, ...]] = []
 
     def add(self, got: list[RtpsSample], t: Any, topic: str, kind: str, harness: bool, flags: Any, common: Any,
-            q: Any, readings: Any = None) -> None:
+            q: Any, readings: Any = None, no_value: Any = None) -> None:
         """One writer's samples ``got`` (``t``: their times, float64) with their screen columns."""
         import numpy as np
 
@@ -521,9 +521,9 @@ class _Store:
         code = self.topics.index(topic)
         n = len(got)
         if readings is None:
-            readings = np.full(n, -1, dtype=np.int64)
+            readings = no_value = np.full(n, -1, dtype=np.int64)
         self._parts.append((t, np.full(n, code, dtype=np.int16), np.full(n, harness, dtype=bool), flags, common, q,
-                            readings))
+                            readings, no_value))
         self.src.extend(got)
 
     def finish(self) -> None:
@@ -532,9 +532,9 @@ class _Store:
         from conformance.hand.model import HAND
 
         empty = (np.zeros(0), np.zeros(0, np.int16), np.zeros(0, bool), np.zeros(0, np.int64), np.zeros(0, bool),
-                 np.zeros((0, HAND.motors), np.float32), np.zeros(0, np.int64))
-        cols = [np.concatenate([p[k] for p in self._parts]) if self._parts else empty[k] for k in range(7)]
-        self.t, self.topic, self.harness, self.flags, self.common, self.q, self.readings = cols
+                 np.zeros((0, HAND.motors), np.float32), np.zeros(0, np.int64), np.zeros(0, np.int64))
+        cols = [np.concatenate([p[k] for p in self._parts]) if self._parts else empty[k] for k in range(8)]
+        self.t, self.topic, self.harness, self.flags, self.common, self.q, self.readings, self.no_value = cols
         self._parts = []
 
     def sample(self, i: int, harness: bool) -> LazySample:
@@ -643,10 +643,13 @@ class View:
         return (self.store.common[self.idx] & is_kind[codes] if len(is_kind) else np.zeros(len(self.idx), bool),
                 self.store.q[self.idx].astype(np.float64))
 
-    def readings(self, a: int, b: int) -> int | None:
-        """The pressure readings the samples ``a:b`` carry, or None when one is not a common HandState_."""
+    def readings(self, a: int, b: int) -> tuple[int, int] | None:
+        """(all, no-value): the pressure readings the samples ``a:b`` carry and how many of them are
+        the no-value marker, or None when one is not a common HandState_."""
         r = self.store.readings[self.idx[a:b]]
-        return None if (r < 0).any() else int(r.sum())
+        if (r < 0).any():
+            return None
+        return int(r.sum()), int(self.store.no_value[self.idx[a:b]].sum())
 
 
 def _observation(plan_name: str, side: str, window: tuple[float, float], samples: list[Any], announced: list[Any],

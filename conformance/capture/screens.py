@@ -27,9 +27,10 @@ For HandState_ (:func:`state_flags`; the hand checks, ``conformance.checks.roles
   ``HAND.motors`` motor states);
 - ``STATE-003:<side>``: a q outside ``side``'s joint limits widened by ``q_tolerance`` (NaN
   included), for both sides (a run's states may come on the other hand's topic);
-- ``STATE-004``: a pressure reading that is not a finite value >= ``HAND.pressure_valid_min``
-  (the no-value marker included): every reading of a state left unflagged classifies as valid,
-  which STATE-004 counts without classifying them again;
+- ``STATE-004``: a pressure reading that is neither a finite value >= ``HAND.pressure_valid_min``
+  nor the no-value marker ``HAND.pressure_no_value``: every reading of a state left unflagged
+  classifies as valid or no-value, which STATE-004 counts (from ``readings`` and ``no_value``)
+  without classifying them again;
 - ``STATE-005``: every motor state's mode byte has the timeout bit (a state that reports a timeout).
 """
 
@@ -149,20 +150,21 @@ def state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> list[in
     return state_columns(payloads, params)[0].tolist()
 
 
-def state_columns(payloads: list[bytes | None], params: dict[str, Any]) -> tuple[Any, Any, Any, Any]:
+def state_columns(payloads: list[bytes | None], params: dict[str, Any]) -> tuple[Any, Any, Any, Any, Any]:
     """:func:`state_flags` as numpy (int64), with ``common`` (bool, ``fastdecode.hand_state_columns``),
-    ``q`` (float32, (payloads, ``HAND.motors``), 0 for a payload not common) and ``readings`` (int64:
-    the pressure readings a common payload carries, 12 per sensor; -1 for the others)."""
+    ``q`` (float32, (payloads, ``HAND.motors``), 0 for a payload not common), ``readings`` (int64:
+    the pressure readings a common payload carries, 12 per sensor; -1 for the others) and
+    ``no_value`` (int64: how many of them are the no-value marker; -1 for the others)."""
     import numpy as np
 
     parts = [_state_flags(payloads[i:i + CHUNK], params) for i in range(0, len(payloads), CHUNK)]
     if not parts:
         return (np.zeros(0, np.int64), np.zeros(0, bool), np.zeros((0, HAND.motors), np.float32),
-                np.zeros(0, np.int64))
-    return tuple(np.concatenate([p[k] for p in parts]) for k in range(4))  # type: ignore[return-value]
+                np.zeros(0, np.int64), np.zeros(0, np.int64))
+    return tuple(np.concatenate([p[k] for p in parts]) for k in range(5))  # type: ignore[return-value]
 
 
-def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> tuple[Any, Any, Any, Any]:
+def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> tuple[Any, Any, Any, Any, Any]:
     import numpy as np
 
     from conformance.checks.roles.hand import SENSOR_COUNTS
@@ -173,8 +175,9 @@ def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> tuple[
     flags = np.full(len(payloads), ALL, dtype=np.int64)
     qcol = np.zeros((len(payloads), HAND.motors), dtype=np.float32)
     readings = np.full(len(payloads), -1, dtype=np.int64)
+    no_value = np.full(len(payloads), -1, dtype=np.int64)
     if not len(rows):
-        return flags, ok, qcol, readings
+        return flags, ok, qcol, readings, no_value
     qcol[ok] = rows["motor"]["q"]
     readings[ok] = sensors.astype(np.int64) * 12  # PressSensorState_.pressure: float32[12]
     timeout = _timeout_table()
@@ -188,10 +191,14 @@ def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> tuple[
             inside = (lo - tol <= q) & (q <= hi + tol)  # NaN compares False: outside
             f |= np.where(inside.all(axis=1), 0, BITS[f"STATE-003:{side}"])
         good = [p for p, k in zip(payloads, ok) if k]
+        none = np.zeros(len(rows), dtype=np.int64)
         for count in np.unique(sensors).tolist():
             at = np.flatnonzero(sensors == count)
             press = hand_state_pressures([good[i] for i in at], HAND.motors, count).astype(np.float64)
-            valid = (np.isfinite(press) & (press >= HAND.pressure_valid_min)).reshape(len(at), -1).all(axis=1)
-            f[at] |= np.where(valid, 0, BITS["STATE-004"])
+            marker = (press == HAND.pressure_no_value).reshape(len(at), -1)
+            valid = (np.isfinite(press) & (press >= HAND.pressure_valid_min)).reshape(len(at), -1)
+            f[at] |= np.where((valid | marker).all(axis=1), 0, BITS["STATE-004"])
+            none[at] = marker.sum(axis=1)
     flags[ok] = f
-    return flags, ok, qcol, readings
+    no_value[ok] = none
+    return flags, ok, qcol, readings, no_value

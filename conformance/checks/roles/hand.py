@@ -392,7 +392,9 @@ def pressure(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     done = 0
     for k in [*obs.judged("STATE-004", states), len(states)]:
         # the states a bulk reader's screen passed over (Observation.judged): every reading valid
-        counts[PressureClass.VALID.value] += _readings(states, done, k)
+        valid, no_value = _unflagged_readings(states, done, k)
+        counts[PressureClass.VALID.value] += valid
+        counts[PressureClass.NO_VALUE.value] += no_value
         done = k + 1
         if k == len(states):
             break
@@ -433,13 +435,18 @@ def _latest(samples: Any) -> float:
     return float(ts.max()) if hasattr(ts, "max") else max(ts)
 
 
-def _readings(states: Any, a: int, b: int) -> int:
-    """The pressure readings the states ``a:b`` carry (a bulk reader counts them from its columns)."""
+def _unflagged_readings(states: Any, a: int, b: int) -> tuple[int, int]:
+    """(valid, no-value): the pressure readings of the states ``a:b``, which a bulk reader's screen
+    passed over (every reading valid or the no-value marker; its columns count them)."""
     count = getattr(states, "readings", None)
     got = count(a, b) if count is not None else None
     if got is not None:
-        return got
-    return sum(len(p.get("pressure", [])) for x in states[a:b] for p in x.msg.get("press_sensor_state", []))
+        return got[0] - got[1], got[1]
+    kinds = [classify_pressure(num(v)).kind for x in states[a:b] for p in x.msg.get("press_sensor_state", [])
+             for v in p.get("pressure", [])]
+    if PressureClass.OUT_OF_SPEC in kinds:  # a screen that is not conservative: a harness bug, said so
+        raise AssertionError("STATE-004: a state its screen passed over has an out-of-spec reading")
+    return kinds.count(PressureClass.VALID), kinds.count(PressureClass.NO_VALUE)
 
 
 def _timed_out(s: Sample) -> bool:
