@@ -612,11 +612,12 @@ def test_the_command_screens_flag_every_recorded_command_a_check_fails():
                 _assert_conservative(s.payload)
                 seen += 1
     assert seen > 100
-    # and a screen can fail: a command with a NaN q is flagged for CMD-003 and CMD-007 only
+    # and a screen can fail: a command with a NaN q is flagged for CMD-003 only (it fits neither
+    # hand's limits, so it cannot be the other hand's command, CMD-007)
     bad = fastdecode.to_json("HandCmd_", next(s.payload for s in read_pcap(fixture("driver_nan_target")).samples
                                               if s.payload and len(s.payload) < 400))
     (flags,) = screens.cmd_flags([cdr.encode_hand_cmd(jsonmap.hand_cmd_from_json(bad))], "left", PARAMS)
-    assert {k for k, b in screens.BITS.items() if flags & b} == {"CMD-003", "CMD-007"}
+    assert {k for k, b in screens.BITS.items() if flags & b} == {"CMD-003"}
 
 
 _STATE_KEYS = ("STATE-001", "STATE-003:left", "STATE-003:right", "STATE-004", "STATE-005")

@@ -825,13 +825,13 @@ def _timeout_unjudgeable(obs: Any, params: dict[str, Any]) -> str | None:
 def _timeout_cut_short(obs: Any, params: dict[str, Any]) -> str | None:
     """A STATE-005 failure that is only the capture ending: no timed-out state after the last
     command, and fewer seconds of states after it than the timeout and its tolerance."""
-    from conformance.checks.roles.hand import _latest, _states, seen_after, timed_out_states
+    from conformance.checks.roles.hand import _latest, _states, first_timed_out, seen_after
 
     timing = params.get("timing", {})
     limit, tol = float(timing.get("timeout_s", 1.0)), float(timing.get("timeout_tolerance_s", 0.25))
     t_last = _latest(obs.sent())
     states = _states(obs)
-    if any(s.t > t_last for s in timed_out_states(obs, states)):
+    if first_timed_out(obs, states, lambda t: t > t_last) is not None:
         return None
     span = seen_after(states, t_last)
     if span > limit + tol:

@@ -19,7 +19,8 @@ defaults), one bit per key ``Observation.judged`` is asked for:
 - ``CMD-004``: a finite q outside the joint limits of the topic's hand, widened by ``q_tolerance``;
 - ``CMD-005``: a finite kp outside [0, kp_max], kd outside [0, kd_max], |tau| above tau_max;
 - ``CMD-006``: a reserve word that is not zero;
-- ``CMD-007``: a q vector that does not fit the topic's hand's limits (NaN included).
+- ``CMD-007``: a q vector that does not fit the topic's hand's limits (NaN included) but fits the
+  other hand's.
 
 For HandState_ (:func:`state_flags`; the hand checks, ``conformance.checks.roles.hand``):
 
@@ -41,7 +42,7 @@ from functools import lru_cache
 from typing import Any
 
 from conformance.codec.mode import RisMode, StatusClass
-from conformance.hand.model import HAND, limits
+from conformance.hand.model import HAND, SIDES, limits
 
 BITS = {"CMD-001": 1, "CMD-002": 2, "CMD-002:status6": 4, "CMD-003": 8, "CMD-004": 16, "CMD-005": 32,
         "CMD-006": 64, "CMD-007": 128, "STATE-001": 256, "STATE-003:left": 512, "STATE-003:right": 1024,
@@ -127,7 +128,9 @@ def _cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str,
                  | (np.isfinite(tau) & ~(np.abs(tau) <= tau_max)))
         f |= np.where(gains.any(axis=1), BITS["CMD-005"], 0)
         f |= np.where((m["reserve"] != 0).any(axis=1) | (rows["reserve"] != 0).any(axis=1), BITS["CMD-006"], 0)
-        f |= np.where(~fits.all(axis=1), BITS["CMD-007"], 0)
+        lo_o, hi_o = (np.array(x, dtype=np.float64) for x in limits(next(x for x in SIDES if x != side)))
+        fits_other = ((lo_o - tol <= q) & (q <= hi_o + tol)).all(axis=1)  # NaN compares False: no fit
+        f |= np.where(~fits.all(axis=1) & fits_other, BITS["CMD-007"], 0)
     flags[ok] = f
     return flags, ok, qcol
 

@@ -413,9 +413,14 @@ def pressure(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
                               measurements=counts)
 
 
-def timed_out_states(obs: Observation, states: Any) -> list[Sample]:
-    """The states that report a timeout, in order (of those a bulk reader's screen leaves)."""
-    return [s for s in (states[k] for k in obs.judged("STATE-005", states)) if _timed_out(s)]
+def first_timed_out(obs: Observation, states: Any, when: Any) -> Sample | None:
+    """The first of the states whose time ``when`` accepts that reports a timeout (of those a bulk
+    reader's screen leaves: the others report none)."""
+    for k in obs.judged("STATE-005", states):
+        s = states[k]
+        if when(s.t) and _timed_out(s):
+            return s
+    return None
 
 
 def seen_after(states: Any, t_last: float) -> float:
@@ -464,12 +469,11 @@ def timeout_reported(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     if not states:
         return no_samples("HandState_")
     t_last = _latest(sent)
-    timed = timed_out_states(obs, states)
-    early = [s for s in timed if s.t <= t_last]
-    if early:
+    early = first_timed_out(obs, states, lambda t: t <= t_last)
+    if early is not None:
         return ObservationVerdict("failed", "timeout reported while commands were still arriving",
-                                  evidence=where(early[0], 0))
-    hit = next((s for s in timed if s.t > t_last), None)
+                                  evidence=where(early, 0))
+    hit = first_timed_out(obs, states, lambda t: t > t_last)
     if hit is None:
         seen = seen_after(states, t_last)
         return ObservationVerdict("failed", f"no timeout reported within {seen:.2f} s after the last command "
