@@ -459,3 +459,36 @@ def test_the_columns_read_all_at_once_equal_the_columns_read_one_by_one(picks, s
         ref = np.frombuffer(b"".join(p[start:start + 104 * count] for p in mine),
                             dtype=np.dtype([("pressure", "<f4", (12,)), ("rest", "V56")])).reshape(len(mine), count)
         assert a.tobytes() == ref["pressure"].tobytes()
+
+
+def _missing_one_by_one(traffic) -> str | None:
+    """missing_discovery's message as it was built sample by sample, per writer (the reference)."""
+    from collections import Counter
+
+    announced = {ep.guid for _, ep in traffic.endpoints}
+    orphans = Counter(s.writer for s in traffic.samples if s.writer not in announced)
+    if not orphans:
+        return None
+    lines = [f"{len(orphans)} writer(s) sent samples but no SEDP announcement in the capture names their topic "
+             "(the capture started after discovery?):"]
+    for w, n in orphans.most_common(10):
+        sizes = Counter(len(s.payload or b"") for s in traffic.samples if s.writer == w)
+        lines.append(f"  writer {w}: {n} samples, payload sizes {dict(sizes.most_common(3))}")
+    lines.append("name them: --writer GUID=TOPIC (e.g. --writer "
+                 f"{orphans.most_common(1)[0][0]}=rt/dex3/left/cmd), or --topic TOPIC to match every unannounced "
+                 "writer to the named topic whose type its samples decode as")
+    return "\n".join(lines)
+
+
+@pytest.mark.parametrize("keep", [0, 1, 2, 4])
+def test_what_is_missing_without_sedp_is_said_as_sample_by_sample(tmp_path, keep):
+    from conformance.capture.pcap_validate import missing_discovery
+
+    tr = read_pcap(_slice(tmp_path, 0.5))
+    tr.endpoints = tr.endpoints[:keep]
+    for k, s in enumerate(tr.samples):  # payload sizes of several kinds, ties in their counts
+        if k % 7 == 0:
+            s.payload = s.payload[:-4]
+        elif k % 11 == 0:
+            s.payload = None
+    assert missing_discovery(tr) == _missing_one_by_one(tr)

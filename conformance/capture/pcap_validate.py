@@ -176,8 +176,10 @@ def missing_discovery(traffic: Traffic) -> str | None:
         return None
     lines = [f"{len(orphans)} writer(s) sent samples but no SEDP announcement in the capture names their topic "
              "(the capture started after discovery?):"]
-    for w, n in orphans.most_common(10):
-        sizes = Counter(len(s.payload or b"") for s in traffic.samples if s.writer == w)
+    named = dict(orphans.most_common(10))
+    by_size = Counter((s.writer, len(s.payload or b"")) for s in traffic.samples if s.writer in named)  # one pass
+    for w, n in named.items():
+        sizes = Counter({size: k for (who, size), k in by_size.items() if who == w})
         lines.append(f"  writer {w}: {n} samples, payload sizes {dict(sizes.most_common(3))}")
     lines.append("name them: --writer GUID=TOPIC (e.g. --writer "
                  f"{orphans.most_common(1)[0][0]}=rt/dex3/left/cmd), or --topic TOPIC to match every unannounced "
