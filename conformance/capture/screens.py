@@ -172,9 +172,10 @@ def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> tuple[
 
     from conformance.checks.roles.hand import SENSOR_COUNTS
     from conformance.hand.model import SIDES
-    from conformance.idl.fastdecode import hand_state_columns, hand_state_pressures
+    from conformance.idl.fastdecode import hand_state_columns, hand_state_pressures, payload_block
 
-    ok, rows, sensors = hand_state_columns(payloads, HAND.motors)
+    block = payload_block(payloads)
+    ok, rows, sensors = hand_state_columns(payloads, HAND.motors, block)
     flags = np.full(len(payloads), ALL, dtype=np.int64)
     qcol = np.zeros((len(payloads), HAND.motors), dtype=np.float32)
     readings = np.full(len(payloads), -1, dtype=np.int64)
@@ -193,11 +194,13 @@ def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> tuple[
             lo, hi = (np.array(x, dtype=np.float64) for x in limits(side))
             inside = (lo - tol <= q) & (q <= hi + tol)  # NaN compares False: outside
             f |= np.where(inside.all(axis=1), 0, BITS[f"STATE-003:{side}"])
-        good = [p for p, k in zip(payloads, ok) if k]
+        good = [p for p, k in zip(payloads, ok) if k] if block is None else []
+        in_block = np.flatnonzero(ok)
         none = np.zeros(len(rows), dtype=np.int64)
         for count in np.unique(sensors).tolist():
             at = np.flatnonzero(sensors == count)
-            press = hand_state_pressures([good[i] for i in at], HAND.motors, count).astype(np.float64)
+            press = (hand_state_pressures([good[i] for i in at], HAND.motors, count) if block is None else
+                     hand_state_pressures([], HAND.motors, count, block, in_block[at])).astype(np.float64)
             marker = (press == HAND.pressure_no_value).reshape(len(at), -1)
             valid = (np.isfinite(press) & (press >= HAND.pressure_valid_min)).reshape(len(at), -1)
             f[at] |= np.where((valid | marker).all(axis=1), 0, BITS["STATE-004"])

@@ -234,14 +234,14 @@ def hand_cmd_columns(payloads: list[bytes | None], motors: int) -> tuple[Any, An
                       ("kd", "<f4"), ("reserve", "<u4")])
     row = np.dtype([("hdr", "V4"), ("n", "<u4"), ("motor", motor, (motors,)), ("reserve", "<u4", (4,))])
     head = b"\x00\x01\x00\x00" + struct.pack("<I", motors)
-    block = _block(payloads)
+    block = payload_block(payloads)
     if block is not None and block.shape[1] == row.itemsize:  # every payload that long: all at once
         ok = (block[:, :8] == np.frombuffer(head, np.uint8)).all(axis=1)
         return ok, block[ok].view(row).reshape(-1)
     return _hand_cmd_columns_each(payloads, row, head)
 
 
-def _block(payloads: list[bytes | None]) -> Any:
+def payload_block(payloads: list[bytes | None]) -> Any:
     """The payloads as one (payloads, length) uint8 array when they all have one length, else None."""
     import numpy as np
 
@@ -263,7 +263,10 @@ def _hand_cmd_columns_each(payloads: list[bytes | None], row: Any, head: bytes) 
     return ok, np.frombuffer(data, dtype=row)
 
 
-def hand_state_columns(payloads: list[bytes | None], motors: int) -> tuple[Any, Any, Any]:
+_UNREAD = object()
+
+
+def hand_state_columns(payloads: list[bytes | None], motors: int, block: Any = _UNREAD) -> tuple[Any, Any, Any]:
     """HandState_ payloads as numpy columns (see :func:`hand_cmd_columns`): ``(ok, rows,
     sensors)``, ``ok`` marking the common layout (CDR_LE, options 0, ``motors`` motor states, any
     number of pressure sensors, the length :func:`fast_hand_state` requires), ``rows`` the motor
@@ -275,7 +278,8 @@ def hand_state_columns(payloads: list[bytes | None], motors: int) -> tuple[Any, 
     row = np.dtype([("hdr", "V4"), ("n", "<u4"), ("motor", motor, (motors,)), ("sensors", "<u4")])
     head = b"\x00\x01\x00\x00" + struct.pack("<I", motors)
     k = row.itemsize
-    block = _block(payloads)
+    if block is _UNREAD:  # (``block``: the caller's payload_block of the same payloads)
+        block = payload_block(payloads)
     if block is not None and block.shape[1] >= k:  # every payload that long: all at once
         length = block.shape[1]
         sensors = np.ascontiguousarray(block[:, k - 4:k]).view("<u4").reshape(-1).astype(np.int64)
@@ -301,7 +305,7 @@ def _hand_state_columns_each(payloads: list[bytes | None], row: Any, head: bytes
     return ok, rows, rows["sensors"]
 
 
-def hand_state_pressures(payloads: list[bytes], motors: int, sensors: int) -> Any:
+def hand_state_pressures(payloads: list[bytes], motors: int, sensors: int, block: Any = None, rows: Any = None) -> Any:
     """The ``pressure`` arrays of HandState_ payloads of the common layout with ``sensors``
     pressure sensors (:func:`hand_state_columns`), as float32 of shape (payloads, sensors, 12)."""
     import numpy as np
@@ -309,7 +313,10 @@ def hand_state_pressures(payloads: list[bytes], motors: int, sensors: int) -> An
     press = np.dtype([("pressure", "<f4", (12,)), ("rest", "V56")])
     start = 8 + 56 * motors + 4
     end = start + press.itemsize * sensors
-    block = _block(payloads)
+    if block is not None and rows is not None:  # the rows ``rows`` of the caller's payload_block, not payloads
+        got = np.ascontiguousarray(block[rows, start:end])
+        return got.view(press).reshape(len(rows), sensors)["pressure"]
+    block = payload_block(payloads)
     if block is not None and block.shape[1] >= end:  # every payload that long: all at once
         data = np.ascontiguousarray(block[:, start:end]).tobytes()
     else:
