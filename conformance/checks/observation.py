@@ -104,7 +104,10 @@ def observation_done(plan: ObservationPlan, elapsed_s: float, iut_samples: int) 
 class Observation:
     plan: ObservationPlan
     window: tuple[float, float]  # monotonic start and end
-    samples: list[Sample] = field(default_factory=list)  # everything seen, both writers
+    # everything seen, both writers; a bulk reader (``capture validate`` of a long pcap) passes a
+    # sequence of its own (``pcap_validate.View``) that answers the checks' questions over whole
+    # streams from columns (``from_iut``/``sent`` here, the helpers of ``checks.roles.common``)
+    samples: list[Sample] = field(default_factory=list)
     frames: list[WireFrame] = field(default_factory=list)
     announced: list[AnnouncedType] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)  # what the adapter saw go wrong (discarded runs, unsent commands)
