@@ -575,10 +575,11 @@ class View:
     ``conformance.checks.roles.common``), each answering what the check's loop over the samples
     would, from the columns; a question a view cannot answer exactly falls back to that loop."""
 
-    __slots__ = ("store", "idx", "harness")
+    __slots__ = ("store", "idx", "harness", "_memo")
 
     def __init__(self, store: _Store, idx: Any, harness: Any) -> None:
         self.store, self.idx, self.harness = store, idx, harness
+        self._memo: dict[Any, Any] = {}  # answers asked again (a view never changes)
 
     def __len__(self) -> int:
         return len(self.idx)
@@ -603,18 +604,24 @@ class View:
         """The samples of ``writer`` (``iut``/``harness``) on topics starting with ``topic_prefix``."""
         import numpy as np
 
+        if ("select", writer, topic_prefix) in self._memo:
+            return self._memo["select", writer, topic_prefix]
         mask = self.harness if writer == "harness" else ~self.harness
         if writer not in ("iut", "harness"):
             mask = np.zeros(len(self.idx), bool)
         if topic_prefix:
             mask = mask & np.isin(self.store.topic[self.idx], self._codes(lambda t: t.startswith(topic_prefix)))
-        return self._where(mask)
+        got = self._memo["select", writer, topic_prefix] = self._where(mask)
+        return got
 
     def by_topic(self, keep: Any) -> View:
         """The samples whose topic ``keep(topic)`` is true for."""
         import numpy as np
 
-        return self._where(np.isin(self.store.topic[self.idx], self._codes(keep)))
+        codes = tuple(self._codes(keep))
+        if ("by_topic", codes) not in self._memo:
+            self._memo["by_topic", codes] = self._where(np.isin(self.store.topic[self.idx], codes))
+        return self._memo["by_topic", codes]
 
     def topic_groups(self) -> dict[str, View]:
         """The samples by topic, the topics in the order they first appear."""
