@@ -647,10 +647,15 @@ class View:
         common)."""
         import numpy as np
 
-        is_kind = np.array([k == kind for k in self.store.kinds], dtype=bool)
-        codes = self.store.topic[self.idx]
-        return (self.store.common[self.idx] & is_kind[codes] if len(is_kind) else np.zeros(len(self.idx), bool),
-                self.store.q[self.idx].astype(np.float64))
+        if ("q", kind) not in self._memo:
+            is_kind = np.array([k == kind for k in self.store.kinds], dtype=bool)
+            codes = self.store.topic[self.idx]
+            got = (self.store.common[self.idx] & is_kind[codes] if len(is_kind) else np.zeros(len(self.idx), bool),
+                   self.store.q[self.idx].astype(np.float64))
+            for a in got:
+                a.flags.writeable = False  # shared by the checks that ask
+            self._memo["q", kind] = got
+        return self._memo["q", kind]
 
     def readings(self, a: int, b: int) -> tuple[int, int] | None:
         """(all, no-value): the pressure readings the samples ``a:b`` carry and how many of them are
