@@ -492,3 +492,30 @@ def test_what_is_missing_without_sedp_is_said_as_sample_by_sample(tmp_path, keep
         elif k % 11 == 0:
             s.payload = None
     assert missing_discovery(tr) == _missing_one_by_one(tr)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_bit_flipped_bench_traffic_gives_the_simple_paths_report(tmp_path, seed):
+    """Bits flipped in the samples (NaNs, limits, modes, lengths, headers: whatever they hit) and
+    now and then in the packet headers: the lazy path's report is the simple path's, or both refuse
+    the file alike."""
+    import random
+
+    from conformance.capture.pcap_validate import MissingDiscovery, NothingToJudge
+
+    rng = random.Random(seed)
+    pkts = _frames(_slice(tmp_path, 0.4))
+    out = []
+    for ts, buf in pkts:
+        b = bytearray(buf)
+        if rng.random() < 0.3:
+            for _ in range(rng.choice((1, 1, 2, 5))):
+                lo = _DATA + 24 if rng.random() < 0.9 and len(b) > _DATA + 24 else 14
+                b[rng.randrange(lo, len(b))] ^= 1 << rng.randrange(8)
+        out.append((ts, bytes(b)))
+    tr = read_pcap(_write(tmp_path / "flipped.pcap", out))
+    try:
+        _reports(tr)
+    except (MissingDiscovery, NothingToJudge) as exc:
+        with pytest.raises(type(exc)):
+            validate_traffic(tr, lazy=False)
