@@ -205,7 +205,7 @@ _SCREEN_MARGIN = 1e-9
 
 def _phase_screen(side: str, states: Any, sent: Any, end: float, motion: Motion) -> Any:
     """STATE-002's phases from a bulk reader's columns (numpy): ``(flagged, judged, settled)`` where
-    ``flagged`` lists, in order, the phases a state of which could fail the rule, each as ``(index,
+    ``flagged`` yields, in order, the phases a state of which could fail the rule, each as ``(index,
     (start, end, commanded, inside, judged so far, settled so far))`` for :func:`_phase_failure`,
     and ``judged``/``settled`` count every phase as the check's loop does. None (the check's loop
     judges every phase) unless every state and command has the common layout and the states are in
@@ -246,16 +246,16 @@ def _phase_screen(side: str, states: Any, sent: Any, end: float, motion: Motion)
         bound = np.where(near_settled, np.minimum(approach, motion.settle_tolerance), approach)
         bad = ~(d <= bound - _SCREEN_MARGIN)
     bad_phases = np.unique(ph[bad.any(axis=1)]).tolist()
-    flagged = []
-    for p in bad_phases:
-        k = int(last[p])
-        commanded = [num(m.get("q")) for m in sent[k].msg.get("motor_cmd", [])]
-        start = sent[int(first[p])].t
-        stop = sent[int(first[p + 1])].t if p + 1 < len(first) else end
-        flagged.append((p, (start, stop, commanded, states[int(lo_i[p]):int(hi_i[p])], int(judged_upto[p]),
-                            int(settled_upto[p]))))
+
+    def flagged() -> Any:  # made one by one: the check stops at the first that fails
+        for p in bad_phases:
+            commanded = [num(m.get("q")) for m in sent[int(last[p])].msg.get("motor_cmd", [])]
+            start = sent[int(first[p])].t
+            stop = sent[int(first[p + 1])].t if p + 1 < len(first) else end
+            yield p, (start, stop, commanded, states[int(lo_i[p]):int(hi_i[p])], int(judged_upto[p]),
+                      int(settled_upto[p]))
     total = int(judged_upto[-1]) if len(judged_upto) else 0
-    return flagged, total, int(settled_upto[-1]) if len(settled_upto) else 0
+    return flagged(), total, int(settled_upto[-1]) if len(settled_upto) else 0
 
 
 def _phase_runs(sent: Any, end: float) -> Any:
