@@ -44,6 +44,7 @@ from __future__ import annotations
 import statistics
 from collections import Counter
 from dataclasses import dataclass, field
+from operator import attrgetter
 from typing import Any
 
 from conformance.capture.pcap import RtpsSample, Traffic
@@ -169,13 +170,16 @@ def _harness_participants(endpoints: list[Endpoint]) -> set[str]:
 def missing_discovery(traffic: Traffic) -> str | None:
     """What is missing to judge the capture, or None (see the module doc)."""
     announced = {ep.guid for _, ep in traffic.endpoints}
-    orphans = Counter(s.writer for s in traffic.samples if s.writer not in announced)
+    orphans = Counter({w: n for w, n in Counter(map(attrgetter("writer"), traffic.samples)).items()
+                       if w not in announced})  # (most_common keeps the order of first appearance)
     if not orphans:
         return None
     lines = [f"{len(orphans)} writer(s) sent samples but no SEDP announcement in the capture names their topic "
              "(the capture started after discovery?):"]
-    for w, n in orphans.most_common(10):
-        sizes = Counter(len(s.payload or b"") for s in traffic.samples if s.writer == w)
+    named = dict(orphans.most_common(10))
+    by_size = Counter((s.writer, len(s.payload or b"")) for s in traffic.samples if s.writer in named)  # one pass
+    for w, n in named.items():
+        sizes = Counter({size: k for (who, size), k in by_size.items() if who == w})
         lines.append(f"  writer {w}: {n} samples, payload sizes {dict(sizes.most_common(3))}")
     lines.append("name them: --writer GUID=TOPIC (e.g. --writer "
                  f"{orphans.most_common(1)[0][0]}=rt/dex3/left/cmd), or --topic TOPIC to match every unannounced "
@@ -232,6 +236,18 @@ def validate_traffic(traffic: Traffic, *, writers: dict[str, str] | None = None,
         return _validate(traffic, writers, topics, lazy)
 
 
+def _per_writer(samples: list[RtpsSample]) -> dict[str, list[RtpsSample]]:
+    """The samples by writer GUID, in order; the writers in the order they first appear."""
+    import numpy as np
+
+    writers = list(map(attrgetter("writer"), samples))
+    codes = {w: k for k, w in enumerate(dict.fromkeys(writers))}
+    if len(codes) <= 1:
+        return {w: list(samples) for w in codes}
+    of = np.fromiter(map(codes.__getitem__, writers), dtype=np.int64, count=len(writers))
+    return {w: list(map(samples.__getitem__, np.flatnonzero(of == k).tolist())) for w, k in codes.items()}
+
+
 class _Decoded:
     """The message of a payload, decoded on demand; the last few kept (a check reads one sample's
     message several times in a row, and the next check starts over)."""
@@ -285,7 +301,7 @@ class LazySample:
 
 def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[str, ...],
               lazy: bool = True) -> PcapReport:
-    from conformance.capture.screens import cmd_flags, state_flags
+    from conformance.capture.screens import cmd_columns, state_columns
     from conformance.checks.catalogue import PARAMS
     from conformance.checks.observation import AnnouncedType, Sample
     from conformance.idl.fastdecode import to_json_cached
@@ -333,20 +349,17 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
         return ep.topic if ep is not None and ep.kind == "writer" else assigned.get(w)
 
     # group the samples per writer; build the checks' samples
-    per_writer: dict[str, list[RtpsSample]] = {}
-    for s in traffic.samples:
-        per_writer.setdefault(s.writer, []).append(s)
-    frames: dict[tuple[str, float], int] | _Where = {}
+    per_writer = _per_writer(traffic.samples)
+    frames: dict[tuple[str, float], int] | _StoreWhere = {}
     iut_cmd: list[Any] = []
     iut_state: list[Any] = []
     all_cmd: list[Any] = []
-    sample_writer: dict[tuple[str, float], str] | _Where = {}
+    sample_writer: dict[tuple[str, float], str] | _StoreWhere = {}
     cache: dict[tuple[str, bytes], dict[str, Any]] = {}
     writers_on: dict[str, set[str]] = {}  # topic -> writer GUIDs whose samples are judged or used
-    judged: list[Any] = []  # the lazy samples in the order the simple path fills ``frames``
-    if lazy:
-        decoded = _Decoded()
-        frames, sample_writer = _Where(judged, "frame"), _Where(judged, "guid")
+    if lazy:  # the judged samples as columns, in the order the simple path fills ``frames``
+        store = _Store(_Decoded())
+        frames, sample_writer = _StoreWhere(store, "frame"), _StoreWhere(store, "guid")
     for w, got in per_writer.items():
         topic = topic_of(w)
         kind = kind_of(topic) if topic else None
@@ -354,7 +367,10 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
         f = findings.get(w)
         st = WriterStats(w, topic, ep.type_name if ep else (kind and f"(unannounced; {kind} by its samples)"),
                          _participant(w), _participant(w) in harness, type_status=f.status if f else None)
-        _stats(st, got, traffic.gaps.get(w, []))
+        if lazy:
+            t_col = _stats_columns(st, got, traffic.gaps.get(w, []))
+        else:
+            _stats(st, got, traffic.gaps.get(w, []))
         if st.sn_gaps:
             after, first, count = st.sn_gap_runs[0]
             report.notes.append(f"writer {w} on {topic or '?'}: {st.sn_gaps} sequence numbers missing in "
@@ -371,22 +387,19 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
                                 f"({f.status}); a reference reader would not have matched it")
             continue
         writers_on.setdefault(topic, set()).add(w)
-        if not lazy:
-            flags = [-1] * len(got)
-        elif kind == "HandCmd_":
-            flags = cmd_flags([s.payload for s in got], next((x for x in SIDES if cmd_topic(x) == topic), None),
-                              PARAMS)
-        else:
-            flags = state_flags([s.payload for s in got], PARAMS)
-        for s, flag in zip(got, flags):
-            if lazy:
-                smp = LazySample(s, topic, kind, "harness" if st.harness else "iut", decoded, flag)
-                judged.append(smp)
+        if lazy:
+            payloads = list(map(attrgetter("payload"), got))
+            if kind == "HandCmd_":
+                cols = cmd_columns(payloads, next((x for x in SIDES if cmd_topic(x) == topic), None), PARAMS)
+                store.add(got, t_col, topic, kind, st.harness, *cols)
             else:
-                msg = to_json_cached(kind, s.payload, cache)
-                smp = Sample(s.t, topic, msg, "harness" if st.harness else "iut")
-                frames.setdefault((topic, s.t), s.frame)
-                sample_writer.setdefault((topic, s.t), w)
+                store.add(got, t_col, topic, kind, st.harness, *state_columns(payloads, PARAMS))
+            continue
+        for s in got:
+            msg = to_json_cached(kind, s.payload, cache)
+            smp = Sample(s.t, topic, msg, "harness" if st.harness else "iut")
+            frames.setdefault((topic, s.t), s.frame)
+            sample_writer.setdefault((topic, s.t), w)
             if kind == "HandCmd_":
                 all_cmd.append(smp)
                 if not st.harness:
@@ -398,9 +411,9 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
     t1 = traffic.last_t or t0
     announced = [(ep, findings[ep.guid]) for ep in endpoints if ep.guid in findings]
 
-    def role_participants(topics: tuple[str, ...], samples: list[Any]) -> set[str]:
-        """Participants other than this harness that write on ``topics`` (announced or seen)."""
-        seen = {s.topic for s in samples}
+    def role_participants(topics: tuple[str, ...], seen: set[str]) -> set[str]:
+        """Participants other than this harness that write on ``topics`` (announced or ``seen``:
+        the topics of the samples judged)."""
         parts = {_participant(w) for t in seen for w in writers_on.get(t, ())}
         parts |= {_participant(ep.guid) for ep in endpoints if ep.kind == "writer" and ep.topic in topics}
         return parts - harness
@@ -409,24 +422,31 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
         return [AnnouncedType(ep.topic, ep.type_name, f.minimal, f.complete, ep.kind) for ep, f in announced
                 if _participant(ep.guid) in parts]
 
+    if lazy:
+        store.finish()
+        _judge_sides(report, store, announced_by, role_participants, t0, t1, frames, sample_writer)
+        return _nothing_to_judge(report, traffic)
     for side in SIDES:
         mine = [s for s in iut_cmd if s.topic == cmd_topic(side)]
-        parts = role_participants((cmd_topic(side),), mine)
+        parts = role_participants((cmd_topic(side),), {s.topic for s in mine})
         if parts:
             obs = _observation("controller", side, (t0, t1), sorted(iut_cmd, key=lambda s: s.t), announced_by(parts),
                                lazy)
             _judge(report, CONTROLLER_CHECKS, obs, side, PARAMS, frames, sample_writer)
         states = [s for s in iut_state if s.topic in state_topics(side)]
-        parts = role_participants(state_topics(side), states)
+        parts = role_participants(state_topics(side), {s.topic for s in states})
         if parts:
             ann = announced_by(parts)
-            sent = [s.as_harness() if lazy else Sample(s.t, s.topic, s.msg, "harness") for s in all_cmd
-                    if s.topic == cmd_topic(side)]
+            sent = [Sample(s.t, s.topic, s.msg, "harness") for s in all_cmd if s.topic == cmd_topic(side)]
             end = max((s.t for s in sent), default=t1)
             obs = _observation("hand", side, (t0, end if sent else t1),
                                sorted(iut_state + sent, key=lambda s: s.t), ann, lazy)
             rate_obs = _observation("hand", side, (t0, t1), obs.samples, ann, lazy)
             _judge(report, HAND_CHECKS, obs, side, PARAMS, frames, sample_writer, rate_obs=rate_obs)
+    return _nothing_to_judge(report, traffic)
+
+
+def _nothing_to_judge(report: PcapReport, traffic: Traffic) -> PcapReport:
     if not report.checks and not report.problems:
         raise NothingToJudge(
             f"nothing to judge: {traffic.counts.get('frames', 0)} frames, {traffic.counts.get('rtps_messages', 0)} RTPS "
@@ -435,17 +455,215 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
     return report
 
 
-class _Where:
+def _judge_sides(report: PcapReport, store: _Store, announced_by: Any, role_participants: Any, t0: float, t1: float,
+                 frames: Any, sample_writer: Any) -> None:
+    """The lazy path's per-side observations, as the simple path builds them (``_validate``), over
+    the columns of ``store``: the same samples in the same order, as :class:`View` objects."""
+    import numpy as np
+
+    from conformance.checks.catalogue import PARAMS
+
+    is_cmd = np.array([k == "HandCmd_" for k in store.kinds], dtype=bool)[store.topic] if len(store.t) else \
+        np.zeros(0, bool)
+    iut_cmd = np.flatnonzero(is_cmd & ~store.harness)
+    all_cmd = np.flatnonzero(is_cmd)
+    iut_state = np.flatnonzero(~is_cmd & ~store.harness)
+
+    def on(idx: Any, topics: tuple[str, ...]) -> Any:
+        codes = [c for c, t in enumerate(store.topics) if t in topics]
+        return idx[np.isin(store.topic[idx], codes)]
+
+    def seen(idx: Any) -> set[str]:
+        return {store.topics[c] for c in np.unique(store.topic[idx]).tolist()}
+
+    def by_time(idx: Any, harness: Any) -> View:
+        order = np.argsort(store.t[idx], kind="stable")  # sorted(..., key=t) is stable too
+        return View(store, idx[order], harness[order])
+
+    for side in SIDES:
+        parts = role_participants((cmd_topic(side),), seen(on(iut_cmd, (cmd_topic(side),))))
+        if parts:
+            obs = _observation("controller", side, (t0, t1), by_time(iut_cmd, np.zeros(len(iut_cmd), bool)),
+                               announced_by(parts), True)
+            _judge(report, CONTROLLER_CHECKS, obs, side, PARAMS, frames, sample_writer)
+        parts = role_participants(state_topics(side), seen(on(iut_state, state_topics(side))))
+        if parts:
+            ann = announced_by(parts)
+            sent = on(all_cmd, (cmd_topic(side),))
+            end = float(store.t[sent].max()) if len(sent) else t1
+            both = np.concatenate([iut_state, sent])
+            view = by_time(both, np.concatenate([np.zeros(len(iut_state), bool), np.ones(len(sent), bool)]))
+            obs = _observation("hand", side, (t0, end if len(sent) else t1), view, ann, True)
+            rate_obs = _observation("hand", side, (t0, t1), view, ann, True)
+            _judge(report, HAND_CHECKS, obs, side, PARAMS, frames, sample_writer, rate_obs=rate_obs)
+
+
+class _Store:
+    """The lazy path's judged samples as columns, in the order the simple path fills ``frames``:
+    each sample's :class:`RtpsSample`, time, topic (a code into ``topics``), whether its writer is
+    this harness, the screens' flags (``conformance.capture.screens``), whether its payload has
+    the common layout and, for those, its q and pressure readings count. The checks read them
+    through :class:`View` objects; a message is decoded (``decoded``) only when a check reads it."""
+
+    def __init__(self, decoded: _Decoded) -> None:
+        self.decoded = decoded
+        self.src: list[RtpsSample] = []
+        self.topics: list[str] = []
+        self.kinds: list[str] = []
+        self._parts: list[tuple[Any, ...]] = []
+
+    def add(self, got: list[RtpsSample], t: Any, topic: str, kind: str, harness: bool, flags: Any, common: Any,
+            q: Any, readings: Any = None, no_value: Any = None) -> None:
+        """One writer's samples ``got`` (``t``: their times, float64) with their screen columns."""
+        import numpy as np
+
+        if topic not in self.topics:
+            self.topics.append(topic)
+            self.kinds.append(kind)
+        code = self.topics.index(topic)
+        n = len(got)
+        if readings is None:
+            readings = no_value = np.full(n, -1, dtype=np.int64)
+        self._parts.append((t, np.full(n, code, dtype=np.int16), np.full(n, harness, dtype=bool), flags, common, q,
+                            readings, no_value))
+        self.src.extend(got)
+
+    def finish(self) -> None:
+        import numpy as np
+
+        from conformance.hand.model import HAND
+
+        empty = (np.zeros(0), np.zeros(0, np.int16), np.zeros(0, bool), np.zeros(0, np.int64), np.zeros(0, bool),
+                 np.zeros((0, HAND.motors), np.float32), np.zeros(0, np.int64), np.zeros(0, np.int64))
+        cols = [np.concatenate([p[k] for p in self._parts]) if self._parts else empty[k] for k in range(8)]
+        self.t, self.topic, self.harness, self.flags, self.common, self.q, self.readings, self.no_value = cols
+        self._parts = []
+
+    def sample(self, i: int, harness: bool) -> LazySample:
+        code = int(self.topic[i])
+        return LazySample(self.src[i], self.topics[code], self.kinds[code], "harness" if harness else "iut",
+                          self.decoded, int(self.flags[i]))
+
+    def first(self, topic: Any, t: Any) -> int | None:
+        """The first sample with that topic and time (None: none)."""
+        import numpy as np
+
+        if topic not in self.topics or t is None:
+            return None
+        hit = np.flatnonzero((self.t == t) & (self.topic == self.topics.index(topic)))
+        return int(hit[0]) if len(hit) else None
+
+
+class _StoreWhere:
     """``frames``/``sample_writer`` of the simple path for the lazy one, without a dict entry per
     sample: the frame (``attr="frame"``) or writer GUID (``"guid"``) of the first judged sample with
     that topic and time, found when a report asks for it (once per failing check)."""
 
-    def __init__(self, samples: list[Any], attr: str) -> None:
-        self.samples, self.attr = samples, attr
+    def __init__(self, store: _Store, attr: str) -> None:
+        self.store, self.attr = store, attr
 
     def get(self, key: tuple[Any, Any]) -> Any:
-        topic, t = key
-        return next((getattr(s, self.attr) for s in self.samples if s.t == t and s.topic == topic), None)
+        i = self.store.first(*key)
+        return None if i is None else getattr(self.store.src[i], "frame" if self.attr == "frame" else "writer")
+
+
+class View:
+    """A sequence of samples of a :class:`_Store` (indices ``idx``, each with its writer role:
+    ``harness``) that the checks read as the list of ``Sample`` they get live: ``len``, indexing,
+    slices, iteration (each element a :class:`LazySample`, made when read). The checks' bulk
+    questions are duck-typed methods here (``Observation.from_iut``/``sent``, ``screens.screen``,
+    ``conformance.checks.roles.common``), each answering what the check's loop over the samples
+    would, from the columns; a question a view cannot answer exactly falls back to that loop."""
+
+    __slots__ = ("store", "idx", "harness", "_memo")
+
+    def __init__(self, store: _Store, idx: Any, harness: Any) -> None:
+        self.store, self.idx, self.harness = store, idx, harness
+        self._memo: dict[Any, Any] = {}  # answers asked again (a view never changes)
+
+    def __len__(self) -> int:
+        return len(self.idx)
+
+    def __getitem__(self, k: Any) -> Any:
+        if isinstance(k, slice):
+            return View(self.store, self.idx[k], self.harness[k])
+        return self.store.sample(int(self.idx[k]), bool(self.harness[k]))
+
+    def __iter__(self) -> Any:
+        sample = self.store.sample
+        for i, h in zip(self.idx.tolist(), self.harness.tolist()):
+            yield sample(i, h)
+
+    def _where(self, mask: Any) -> View:
+        return View(self.store, self.idx[mask], self.harness[mask])
+
+    def _codes(self, keep: Any) -> list[int]:
+        return [c for c, t in enumerate(self.store.topics) if keep(t)]
+
+    def select(self, writer: str, topic_prefix: str = "") -> View:
+        """The samples of ``writer`` (``iut``/``harness``) on topics starting with ``topic_prefix``."""
+        import numpy as np
+
+        if ("select", writer, topic_prefix) in self._memo:
+            return self._memo["select", writer, topic_prefix]
+        mask = self.harness if writer == "harness" else ~self.harness
+        if writer not in ("iut", "harness"):
+            mask = np.zeros(len(self.idx), bool)
+        if topic_prefix:
+            mask = mask & np.isin(self.store.topic[self.idx], self._codes(lambda t: t.startswith(topic_prefix)))
+        got = self._memo["select", writer, topic_prefix] = self._where(mask)
+        return got
+
+    def by_topic(self, keep: Any) -> View:
+        """The samples whose topic ``keep(topic)`` is true for."""
+        import numpy as np
+
+        codes = tuple(self._codes(keep))
+        if ("by_topic", codes) not in self._memo:
+            self._memo["by_topic", codes] = self._where(np.isin(self.store.topic[self.idx], codes))
+        return self._memo["by_topic", codes]
+
+    def topic_groups(self) -> dict[str, View]:
+        """The samples by topic, the topics in the order they first appear."""
+        import numpy as np
+
+        codes = self.store.topic[self.idx]
+        uniq, first = np.unique(codes, return_index=True)
+        return {self.store.topics[int(c)]: self._where(codes == c) for _, c in sorted(zip(first.tolist(), uniq))}
+
+    def times(self) -> Any:
+        """The samples' times (float64)."""
+        return self.store.t[self.idx]
+
+    def flagged(self, bit: int) -> list[int]:
+        """The indices of the samples whose screen flags have ``bit``."""
+        import numpy as np
+
+        return np.flatnonzero(self.store.flags[self.idx] & bit).tolist()
+
+    def q_columns(self, kind: str) -> tuple[Any, Any]:
+        """(common, q): which samples are ``kind`` in the common layout, and their q (float64,
+        (samples, ``HAND.motors``), the values the decoded message holds; meaningless where not
+        common)."""
+        import numpy as np
+
+        if ("q", kind) not in self._memo:
+            is_kind = np.array([k == kind for k in self.store.kinds], dtype=bool)
+            codes = self.store.topic[self.idx]
+            got = (self.store.common[self.idx] & is_kind[codes] if len(is_kind) else np.zeros(len(self.idx), bool),
+                   self.store.q[self.idx].astype(np.float64))
+            for a in got:
+                a.flags.writeable = False  # shared by the checks that ask
+            self._memo["q", kind] = got
+        return self._memo["q", kind]
+
+    def readings(self, a: int, b: int) -> tuple[int, int] | None:
+        """(all, no-value): the pressure readings the samples ``a:b`` carry and how many of them are
+        the no-value marker, or None when one is not a common HandState_."""
+        r = self.store.readings[self.idx[a:b]]
+        if (r < 0).any():
+            return None
+        return int(r.sum()), int(self.store.no_value[self.idx[a:b]].sum())
 
 
 def _observation(plan_name: str, side: str, window: tuple[float, float], samples: list[Any], announced: list[Any],
@@ -506,6 +724,55 @@ def _stats(st: WriterStats, got: list[RtpsSample], gaps: list[Any]) -> None:
             if count:
                 st.sn_gaps += count
                 st.sn_gap_runs.append((fa, first, count))
+
+
+def _stats_columns(st: WriterStats, got: list[RtpsSample], gaps: list[Any]) -> Any:
+    """:func:`_stats` with numpy (the lazy path), to the same figures; returns the samples' times
+    (float64). The jitter is ``statistics.pstdev``'s (exact, then correctly rounded) wherever a
+    float64 estimate cannot tell which way its rounding to 3 decimals goes."""
+    import numpy as np
+
+    n = len(got)
+    ts = np.fromiter(map(attrgetter("t"), got), dtype=np.float64, count=n)
+    st.samples = n
+    st.first_frame, st.last_frame = got[0].frame, got[-1].frame
+    st.fragmented = int(np.count_nonzero(np.fromiter(map(attrgetter("fragments"), got), dtype=np.int64, count=n) > 1))
+    if n >= 2 and ts[-1] > ts[0]:
+        st.rate_hz = round((n - 1) / (float(ts[-1]) - float(ts[0])), 3)
+        d = np.diff(ts)
+        st.jitter_ms = _jitter_ms(d)
+        st.max_gap_ms = round(float(d.max()) * 1e3, 3)
+    merged, singles = _declared(gaps)
+    sns = np.fromiter(map(attrgetter("sn"), got), dtype=np.int64, count=n)
+    frames = np.fromiter(map(attrgetter("frame"), got), dtype=np.int64, count=n)
+    order = np.lexsort((frames, sns))  # sorted((sn, frame) ...)
+    sns, frames = sns[order], frames[order]
+    for k in np.flatnonzero(np.diff(sns) > 1).tolist():
+        count, first = _missing(int(sns[k]), int(sns[k + 1]), merged, singles)
+        if count:
+            st.sn_gaps += count
+            st.sn_gap_runs.append((int(frames[k]), first, count))
+    return ts
+
+
+def _jitter_ms(d: Any) -> float:
+    """``round(statistics.pstdev(d) * 1e3, 3)`` of the intervals ``d`` (float64): the two-pass
+    float64 standard deviation, when every value within its error bound rounds the same (the
+    rounding is monotonic, so the exact value's does too); else ``statistics.pstdev`` itself."""
+    import math
+
+    import numpy as np
+
+    mean = float(d.mean())
+    s = float(np.sqrt(np.mean((d - mean) ** 2)))
+    # the error of the two-pass variance is at most about n*eps relative plus (n*eps*mean)^2
+    # absolute (Chan, Golub, LeVeque 1983); a margin of 1000 on both
+    n, eps = len(d), np.finfo(np.float64).eps
+    err = 1000 * (n * eps * s + n * eps * abs(mean))
+    lo, hi = round(max(0.0, s - err) * 1e3, 3), round((s + err) * 1e3, 3)
+    if lo == hi and math.isfinite(s):
+        return lo
+    return round(statistics.pstdev(d.tolist()) * 1e3, 3)
 
 
 def _judge(report: PcapReport, ids: tuple[str, ...], obs: Any, side: str, params: dict[str, Any],
@@ -572,15 +839,15 @@ def _timeout_unjudgeable(obs: Any, params: dict[str, Any]) -> str | None:
 def _timeout_cut_short(obs: Any, params: dict[str, Any]) -> str | None:
     """A STATE-005 failure that is only the capture ending: no timed-out state after the last
     command, and fewer seconds of states after it than the timeout and its tolerance."""
-    from conformance.checks.roles.hand import _states, _timed_out
+    from conformance.checks.roles.hand import _latest, _states, first_timed_out, seen_after
 
     timing = params.get("timing", {})
     limit, tol = float(timing.get("timeout_s", 1.0)), float(timing.get("timeout_tolerance_s", 0.25))
-    t_last = max(s.t for s in obs.sent())
-    after = [s for s in _states(obs) if s.t > t_last]
-    if any(_timed_out(s) for s in after):
+    t_last = _latest(obs.sent())
+    states = _states(obs)
+    if first_timed_out(obs, states, lambda t: t > t_last) is not None:
         return None
-    span = after[-1].t - t_last if after else 0.0
+    span = seen_after(states, t_last)
     if span > limit + tol:
         return None
     return (f"the capture holds {span:.2f} s of states after the last command, not the {limit + tol:g} s the "

@@ -19,7 +19,8 @@ defaults), one bit per key ``Observation.judged`` is asked for:
 - ``CMD-004``: a finite q outside the joint limits of the topic's hand, widened by ``q_tolerance``;
 - ``CMD-005``: a finite kp outside [0, kp_max], kd outside [0, kd_max], |tau| above tau_max;
 - ``CMD-006``: a reserve word that is not zero;
-- ``CMD-007``: a q vector that does not fit the topic's hand's limits (NaN included).
+- ``CMD-007``: a q vector that does not fit the topic's hand's limits (NaN included) but fits the
+  other hand's.
 
 For HandState_ (:func:`state_flags`; the hand checks, ``conformance.checks.roles.hand``):
 
@@ -27,9 +28,11 @@ For HandState_ (:func:`state_flags`; the hand checks, ``conformance.checks.roles
   ``HAND.motors`` motor states);
 - ``STATE-003:<side>``: a q outside ``side``'s joint limits widened by ``q_tolerance`` (NaN
   included), for both sides (a run's states may come on the other hand's topic);
-- ``STATE-004``: a pressure reading that is not a finite value >= ``HAND.pressure_valid_min``
-  (the no-value marker included): every reading of a state left unflagged classifies as valid,
-  which STATE-004 counts without classifying them again.
+- ``STATE-004``: a pressure reading that is neither a finite value >= ``HAND.pressure_valid_min``
+  nor the no-value marker ``HAND.pressure_no_value``: every reading of a state left unflagged
+  classifies as valid or no-value, which STATE-004 counts (from ``readings`` and ``no_value``)
+  without classifying them again;
+- ``STATE-005``: every motor state's mode byte has the timeout bit (a state that reports a timeout).
 """
 
 from __future__ import annotations
@@ -39,11 +42,11 @@ from functools import lru_cache
 from typing import Any
 
 from conformance.codec.mode import RisMode, StatusClass
-from conformance.hand.model import HAND, limits
+from conformance.hand.model import HAND, SIDES, limits
 
 BITS = {"CMD-001": 1, "CMD-002": 2, "CMD-002:status6": 4, "CMD-003": 8, "CMD-004": 16, "CMD-005": 32,
         "CMD-006": 64, "CMD-007": 128, "STATE-001": 256, "STATE-003:left": 512, "STATE-003:right": 1024,
-        "STATE-004": 2048}
+        "STATE-004": 2048, "STATE-005": 4096}
 ALL = sum(BITS.values())
 
 
@@ -61,24 +64,47 @@ def _mode_tables() -> tuple[Any, Any]:
     return bad, six
 
 
+@lru_cache(maxsize=1)
+def _timeout_table() -> Any:
+    """timeout[byte]: the mode byte's timeout bit."""
+    import numpy as np
+
+    return np.array([bool(RisMode.from_byte(b).timeout) for b in range(256)])
+
+
 CHUNK = 65536  # payloads read into columns at a time: the columns' memory does not grow with the capture
 
 
 def cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str, Any]) -> list[int]:
     """One int per payload: the OR of the ``BITS`` of the rules it could fail (``side``: the hand
     whose command topic carries them; None: not a hand's command topic, every rule flagged)."""
-    return [f for i in range(0, len(payloads), CHUNK) for f in _cmd_flags(payloads[i:i + CHUNK], side, params)]
+    return cmd_columns(payloads, side, params)[0].tolist()
 
 
-def _cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str, Any]) -> list[int]:
+def cmd_columns(payloads: list[bytes | None], side: str | None, params: dict[str, Any]) -> tuple[Any, Any, Any]:
+    """:func:`cmd_flags` as numpy (int64), with what the checks read in bulk from the same bytes:
+    ``common`` (bool: the payload has the common layout, ``fastdecode.hand_cmd_columns``) and ``q``
+    (float32, (payloads, ``HAND.motors``): the q of each common payload, 0 for the others)."""
+    import numpy as np
+
+    parts = [_cmd_flags(payloads[i:i + CHUNK], side, params) for i in range(0, len(payloads), CHUNK)]
+    if not parts:
+        return (np.zeros(0, np.int64), np.zeros(0, bool), np.zeros((0, HAND.motors), np.float32))
+    return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))  # type: ignore[return-value]
+
+
+def _cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str, Any]) -> tuple[Any, Any, Any]:
     import numpy as np
 
     from conformance.idl.fastdecode import hand_cmd_columns
 
     ok, rows = hand_cmd_columns(payloads, HAND.motors)
     flags = np.full(len(payloads), ALL, dtype=np.int64)
+    qcol = np.zeros((len(payloads), HAND.motors), dtype=np.float32)
+    if len(rows):
+        qcol[ok] = rows["motor"]["q"]
     if side is None or not len(rows):
-        return flags.tolist()
+        return flags, ok, qcol
     env = params.get("envelope", {})
     tol = float(env.get("q_tolerance", 0.01))
     kp_max, kd_max, tau_max = float(env.get("kp_max", 5)), float(env.get("kd_max", 1)), float(env.get("tau_max", 2))
@@ -102,9 +128,11 @@ def _cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str,
                  | (np.isfinite(tau) & ~(np.abs(tau) <= tau_max)))
         f |= np.where(gains.any(axis=1), BITS["CMD-005"], 0)
         f |= np.where((m["reserve"] != 0).any(axis=1) | (rows["reserve"] != 0).any(axis=1), BITS["CMD-006"], 0)
-        f |= np.where(~fits.all(axis=1), BITS["CMD-007"], 0)
+        lo_o, hi_o = (np.array(x, dtype=np.float64) for x in limits(next(x for x in SIDES if x != side)))
+        fits_other = ((lo_o - tol <= q) & (q <= hi_o + tol)).all(axis=1)  # NaN compares False: no fit
+        f |= np.where(~fits.all(axis=1) & fits_other, BITS["CMD-007"], 0)
     flags[ok] = f
-    return flags.tolist()
+    return flags, ok, qcol
 
 
 def screen(key: str, samples: list[Any]) -> Sequence[int]:
@@ -114,38 +142,69 @@ def screen(key: str, samples: list[Any]) -> Sequence[int]:
     bit = BITS.get(key)
     if bit is None:
         return range(len(samples))
+    flagged = getattr(samples, "flagged", None)  # a pcap_validate.View: its flags are a column
+    if flagged is not None:
+        return flagged(bit)
     return [k for k, s in enumerate(samples) if getattr(s, "flags", ALL) & bit]
 
 
 def state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> list[int]:
     """One int per HandState_ payload: the OR of the ``BITS`` of the rules it could fail."""
-    return [f for i in range(0, len(payloads), CHUNK) for f in _state_flags(payloads[i:i + CHUNK], params)]
+    return state_columns(payloads, params)[0].tolist()
 
 
-def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> list[int]:
+def state_columns(payloads: list[bytes | None], params: dict[str, Any]) -> tuple[Any, Any, Any, Any, Any]:
+    """:func:`state_flags` as numpy (int64), with ``common`` (bool, ``fastdecode.hand_state_columns``),
+    ``q`` (float32, (payloads, ``HAND.motors``), 0 for a payload not common), ``readings`` (int64:
+    the pressure readings a common payload carries, 12 per sensor; -1 for the others) and
+    ``no_value`` (int64: how many of them are the no-value marker; -1 for the others)."""
+    import numpy as np
+
+    parts = [_state_flags(payloads[i:i + CHUNK], params) for i in range(0, len(payloads), CHUNK)]
+    if not parts:
+        return (np.zeros(0, np.int64), np.zeros(0, bool), np.zeros((0, HAND.motors), np.float32),
+                np.zeros(0, np.int64), np.zeros(0, np.int64))
+    return tuple(np.concatenate([p[k] for p in parts]) for k in range(5))  # type: ignore[return-value]
+
+
+def _state_flags(payloads: list[bytes | None], params: dict[str, Any]) -> tuple[Any, Any, Any, Any, Any]:
     import numpy as np
 
     from conformance.checks.roles.hand import SENSOR_COUNTS
     from conformance.hand.model import SIDES
-    from conformance.idl.fastdecode import hand_state_columns, hand_state_pressures
+    from conformance.idl.fastdecode import hand_state_columns, hand_state_pressures, payload_block
 
-    ok, rows, sensors = hand_state_columns(payloads, HAND.motors)
+    block = payload_block(payloads)
+    ok, rows, sensors = hand_state_columns(payloads, HAND.motors, block)
     flags = np.full(len(payloads), ALL, dtype=np.int64)
+    qcol = np.zeros((len(payloads), HAND.motors), dtype=np.float32)
+    readings = np.full(len(payloads), -1, dtype=np.int64)
+    no_value = np.full(len(payloads), -1, dtype=np.int64)
     if not len(rows):
-        return flags.tolist()
+        return flags, ok, qcol, readings, no_value
+    qcol[ok] = rows["motor"]["q"]
+    readings[ok] = sensors.astype(np.int64) * 12  # PressSensorState_.pressure: float32[12]
+    timeout = _timeout_table()
     tol = float(params.get("envelope", {}).get("q_tolerance", 0.01))
     f = np.where(np.isin(sensors, SENSOR_COUNTS), 0, BITS["STATE-001"]).astype(np.int64)
+    f |= np.where(timeout[rows["motor"]["mode"]].all(axis=1), BITS["STATE-005"], 0)
     with np.errstate(invalid="ignore"):  # signalling NaNs turn quiet in float64: still NaN
         q = rows["motor"]["q"].astype(np.float64)
         for side in SIDES:
             lo, hi = (np.array(x, dtype=np.float64) for x in limits(side))
             inside = (lo - tol <= q) & (q <= hi + tol)  # NaN compares False: outside
             f |= np.where(inside.all(axis=1), 0, BITS[f"STATE-003:{side}"])
-        good = [p for p, k in zip(payloads, ok) if k]
+        good = [p for p, k in zip(payloads, ok) if k] if block is None else []
+        in_block = np.flatnonzero(ok)
+        none = np.zeros(len(rows), dtype=np.int64)
         for count in np.unique(sensors).tolist():
             at = np.flatnonzero(sensors == count)
-            press = hand_state_pressures([good[i] for i in at], HAND.motors, count).astype(np.float64)
-            valid = (np.isfinite(press) & (press >= HAND.pressure_valid_min)).reshape(len(at), -1).all(axis=1)
-            f[at] |= np.where(valid, 0, BITS["STATE-004"])
+            press = (hand_state_pressures([good[i] for i in at], HAND.motors, count) if block is None else
+                     hand_state_pressures([], HAND.motors, count, block, in_block[at])).astype(np.float64)
+            marker = (press == HAND.pressure_no_value).reshape(len(at), -1)
+            valid = (np.isfinite(press) & (press >= HAND.pressure_valid_min)).reshape(len(at), -1)
+            f[at] |= np.where((valid | marker).all(axis=1), 0, BITS["STATE-004"])
+            none[at] = marker.sum(axis=1)
     flags[ok] = f
-    return flags.tolist()
+    no_value[ok] = none
+    return flags, ok, qcol, readings, no_value

@@ -14,7 +14,7 @@ from typing import Any
 
 from conformance.checks.base import CheckContext, observation_check
 from conformance.checks.observation import Observation, ObservationVerdict, Sample
-from conformance.checks.roles.common import Motion, judge_rate, no_samples, num, where
+from conformance.checks.roles.common import Motion, by_topic, judge_rate, no_samples, num, on_topics, times, where
 from conformance.codec.mode import RisMode
 from conformance.hand.model import HAND, SIDES, PressureClass, classify_pressure, limits, state_topics
 
@@ -37,11 +37,8 @@ def _side_of(topic: str) -> str | None:
 
 def stray_states(obs: Observation) -> dict[str, list[Sample]]:
     """The IUT's states on state topics the run does not expect, by topic."""
-    out: dict[str, list[Sample]] = {}
-    for s in obs.from_iut():
-        if s.topic in ALL_STATE_TOPICS and s.topic not in obs.plan.state_topics:
-            out.setdefault(s.topic, []).append(s)
-    return out
+    return {topic: got for topic, got in by_topic(obs.from_iut()).items()
+            if topic in ALL_STATE_TOPICS and topic not in obs.plan.state_topics}
 
 
 def _misplaced(obs: Observation) -> list[Sample]:
@@ -49,14 +46,31 @@ def _misplaced(obs: Observation) -> list[Sample]:
     only when none came on the expected topics, from the topic whose states fit this hand best."""
     best: list[Sample] = []
     for got in stray_states(obs).values():
-        mine = [s for s in got if _fit(obs.plan.side, s)]
-        if len(mine) * 2 > len(got) and len(mine) > len(best):
+        mine = _fitting(obs.plan.side, got)
+        if mine * 2 > len(got) and mine > len(best):
             best = got
     return best
 
 
+def _fitting(side: str, states: Any, tol: float = 0.01) -> int:
+    """How many of ``states`` fit ``side``'s joint limits (:func:`_fit`; a bulk reader's common
+    states from their q column, the others one by one)."""
+    cols = getattr(states, "q_columns", None)
+    if cols is None:
+        return sum(1 for s in states if _fit(side, s, tol))
+    import numpy as np
+
+    common, q = cols("HandState_")
+    if q.shape[1] != HAND.motors:
+        return sum(1 for s in states if _fit(side, s, tol))
+    lo, hi = limits(side)
+    low, high = np.array([x - tol for x in lo]), np.array([x + tol for x in hi])
+    fits = ((low <= q[common]) & (q[common] <= high)).all(axis=1)  # NaN compares False: does not fit
+    return int(fits.sum()) + sum(1 for k in np.flatnonzero(~common).tolist() if _fit(side, states[k], tol))
+
+
 def _states(obs: Observation) -> list[Sample]:
-    own = [s for s in obs.from_iut() if s.topic in obs.plan.state_topics]
+    own = on_topics(obs.from_iut(), lambda topic: topic in obs.plan.state_topics)
     return own or _misplaced(obs)
 
 
@@ -126,47 +140,201 @@ def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     if not sent:
         return ObservationVerdict("skipped", "the harness sent no commands in this observation")
     motion = Motion.from_params(ctx.params)
-    judged = settled = 0
-    ts = [s.t for s in states]
-    ordered = all(a <= b for a, b in zip(ts, ts[1:]))  # states in time order: each phase by bisection
-    for start, end, commanded in _phases(sent, obs.window[1]):
-        inside = (states[bisect_right(ts, start):bisect_right(ts, end)] if ordered
-                  else [s for s in states if start < s.t <= end])
-        if not inside:
-            continue
-        target = _clamped(obs.plan.side, commanded)
-        # each joint's distance at the first state that reports it (a malformed or shorter first
-        # state, STATE-001's to report, must not leave later joints without a starting distance)
-        d0: list[float] = []
-        for first in inside:
-            d0 += [abs(q - target[i]) for i, q in enumerate(_q(first)[:len(target)]) if i >= len(d0)]
-            if len(d0) >= len(target):
-                break
-        judged += 1
-        settled += end - start >= motion.settle_s
-        for k, s in enumerate(inside):
-            since = s.t - start
-            for i, q in enumerate(_q(s)[:len(target)]):
-                d, bound = abs(q - target[i]), motion.bound(since, d0[i])
-                if not d <= bound:
-                    clamp = f" (commanded {commanded[i]:.3f}, clamped)" if commanded[i] != target[i] else ""
-                    what = (f"{d:.3f} rad from it {since:.2f} s after it was set (must settle within "
-                            f"{motion.settle_tolerance} rad by {motion.settle_s} s)") if motion.settled(since) else (
-                            f"{d:.3f} rad from it {since:.2f} s after it was set, farther than the {d0[i]:.3f} rad "
-                            f"it started from plus {motion.approach_tolerance} rad")
-                    diag = "the joint does not approach and settle at the commanded position"
-                    if _follows_past_limit(inside, i, commanded[i], target[i]):
-                        diag = (f"the hand follows a target beyond the joint limit ({commanded[i]:.3f}) without "
-                                f"clamping it to {target[i]} (P-HAND-3)")
-                    return ObservationVerdict("failed", f"joint {i} ({HAND.joints[i]}): target {target[i]:.3f}"
-                                              f"{clamp}, {what}", diag, evidence=where(s, k, f"motor_state[{i}].q"),
-                                              measurements={"phases": judged, "settled_phases": settled})
+    screened = _phase_screen(obs.plan.side, states, sent, obs.window[1], motion)
+    if screened is not None:  # a bulk reader's columns: only the phases the screen flags are judged here
+        flagged, judged, settled = screened
+        for _p, (start, _end, commanded, inside, judged_p, settled_p) in flagged:
+            bad = _phase_failure(obs, motion, start, commanded, inside, judged_p, settled_p)
+            if bad is not None:
+                return bad
+    else:
+        judged = settled = 0
+        ts = [s.t for s in states]
+        ordered = all(a <= b for a, b in zip(ts, ts[1:]))  # states in time order: each phase by bisection
+        for start, end, commanded in _phases(sent, obs.window[1]):
+            inside = (states[bisect_right(ts, start):bisect_right(ts, end)] if ordered
+                      else [s for s in states if start < s.t <= end])
+            if not inside:
+                continue
+            judged += 1
+            settled += end - start >= motion.settle_s
+            bad = _phase_failure(obs, motion, start, commanded, inside, judged, settled)
+            if bad is not None:
+                return bad
     return ObservationVerdict("passed", f"every joint approached its target in {judged} phases and settled within "
                               f"{motion.settle_tolerance} rad in {settled} ({len(states)} states)",
                               measurements={"phases": judged, "settled_phases": settled, "states": len(states)})
 
 
+def _phase_failure(obs: Observation, motion: Motion, start: float, commanded: list[float], inside: Any, judged: int,
+                   settled: int) -> ObservationVerdict | None:
+    """STATE-002 on one phase (its states ``inside``, not empty): the first state and joint that
+    does not approach or settle, or None."""
+    target = _clamped(obs.plan.side, commanded)
+    # each joint's distance at the first state that reports it (a malformed or shorter first
+    # state, STATE-001's to report, must not leave later joints without a starting distance)
+    d0: list[float] = []
+    for first in inside:
+        d0 += [abs(q - target[i]) for i, q in enumerate(_q(first)[:len(target)]) if i >= len(d0)]
+        if len(d0) >= len(target):
+            break
+    for k, s in enumerate(inside):
+        since = s.t - start
+        for i, q in enumerate(_q(s)[:len(target)]):
+            d, bound = abs(q - target[i]), motion.bound(since, d0[i])
+            if not d <= bound:
+                clamp = f" (commanded {commanded[i]:.3f}, clamped)" if commanded[i] != target[i] else ""
+                what = (f"{d:.3f} rad from it {since:.2f} s after it was set (must settle within "
+                        f"{motion.settle_tolerance} rad by {motion.settle_s} s)") if motion.settled(since) else (
+                        f"{d:.3f} rad from it {since:.2f} s after it was set, farther than the {d0[i]:.3f} rad "
+                        f"it started from plus {motion.approach_tolerance} rad")
+                diag = "the joint does not approach and settle at the commanded position"
+                if _follows_past_limit(inside, i, commanded[i], target[i]):
+                    diag = (f"the hand follows a target beyond the joint limit ({commanded[i]:.3f}) without "
+                            f"clamping it to {target[i]} (P-HAND-3)")
+                return ObservationVerdict("failed", f"joint {i} ({HAND.joints[i]}): target {target[i]:.3f}"
+                                          f"{clamp}, {what}", diag, evidence=where(s, k, f"motor_state[{i}].q"),
+                                          measurements={"phases": judged, "settled_phases": settled})
+    return None
+
+
+# A margin for the STATE-002 screen (rad and s): a state within it of its bound, or a phase within
+# it of the settle time, is flagged and judged by the check itself.
+_SCREEN_MARGIN = 1e-9
+
+
+def _phase_screen(side: str, states: Any, sent: Any, end: float, motion: Motion) -> Any:
+    """STATE-002's phases from a bulk reader's columns (numpy): ``(flagged, judged, settled)`` where
+    ``flagged`` yields, in order, the phases a state of which could fail the rule, each as ``(index,
+    (start, end, commanded, inside, judged so far, settled so far))`` for :func:`_phase_failure`,
+    and ``judged``/``settled`` count every phase as the check's loop does. None (the check's loop
+    judges every phase) unless every state and command has the common layout and the states are in
+    time order with the phases' states one after another (what a capture gives)."""
+    import numpy as np
+
+    state_cols = getattr(states, "q_columns", None)
+    runs = _phase_runs(sent, end)
+    if state_cols is None or runs is None:
+        return None
+    s_ok, q = state_cols("HandState_")
+    first, last, starts, ends, cq = runs
+    if not s_ok.all() or q.shape[1] != cq.shape[1]:
+        return None
+    ts = states.times()
+    if np.any(np.diff(ts) < 0):
+        return None
+    lo_i, hi_i = np.searchsorted(ts, starts, "right"), np.searchsorted(ts, ends, "right")
+    full = hi_i > lo_i
+    if np.any(lo_i[full][1:] < hi_i[full][:-1]):  # phases' states overlap: the loop judges them
+        return None
+    judged_upto = np.cumsum(full)
+    settled_upto = np.cumsum(full & (ends - starts >= motion.settle_s))
+    lo, hi = (np.array(x, dtype=np.float64) for x in limits(side))
+    target = np.minimum(np.maximum(cq[last], lo), hi)
+    phase_of = np.full(len(ts), -1, dtype=np.int64)  # each state's phase (-1: in none, not judged)
+    which = np.flatnonzero(full)
+    counts = hi_i[which] - lo_i[which]
+    phase_of[_ranges(lo_i[which], counts)] = np.repeat(which, counts)
+    judged_states = np.flatnonzero(phase_of >= 0)
+    ph = phase_of[judged_states]
+    with np.errstate(invalid="ignore"):
+        d = np.abs(q[judged_states] - target[ph])
+        d0 = np.abs(q[lo_i[ph]] - target[ph])
+        since = ts[judged_states] - starts[ph]
+        approach = np.maximum(d0, motion.settle_tolerance) + motion.approach_tolerance
+        near_settled = (since >= motion.settle_s - _SCREEN_MARGIN)[:, None]
+        bound = np.where(near_settled, np.minimum(approach, motion.settle_tolerance), approach)
+        bad = ~(d <= bound - _SCREEN_MARGIN)
+    bad_phases = np.unique(ph[bad.any(axis=1)]).tolist()
+
+    def flagged() -> Any:  # made one by one: the check stops at the first that fails
+        for p in bad_phases:
+            commanded = [num(m.get("q")) for m in sent[int(last[p])].msg.get("motor_cmd", [])]
+            start = sent[int(first[p])].t
+            stop = sent[int(first[p + 1])].t if p + 1 < len(first) else end
+            yield p, (start, stop, commanded, states[int(lo_i[p]):int(hi_i[p])], int(judged_upto[p]),
+                      int(settled_upto[p]))
+    total = int(judged_upto[-1]) if len(judged_upto) else 0
+    return flagged(), total, int(settled_upto[-1]) if len(settled_upto) else 0
+
+
+def _phase_runs(sent: Any, end: float) -> Any:
+    """:func:`_phases` from a bulk reader's columns: ``(first, last, starts, ends, q)``, the index of
+    each phase's first and last command, its start and end, and every command's q (float64), or
+    None unless every command has the common layout."""
+    import numpy as np
+
+    cmd_cols = getattr(sent, "q_columns", None)
+    if cmd_cols is None:
+        return None
+    c_ok, cq = cmd_cols("HandCmd_")
+    if not c_ok.all() or not len(cq) or cq.shape[1] != HAND.motors:
+        return None
+    tc = sent.times()
+    new = np.ones(len(cq), dtype=bool)  # a run of identical targets (NaN equals nothing, as in _phases)
+    new[1:] = np.any(cq[1:] != cq[:-1], axis=1)
+    first = np.flatnonzero(new)
+    last = np.append(first[1:] - 1, len(cq) - 1)
+    return first, last, tc[first], np.append(tc[first[1:]], end), cq
+
+
+def _phase_at(sent: Any, end: float, t: float) -> tuple[float, float] | None:
+    """(start, end) of the first phase (:func:`_phases`) holding ``t`` (start < t <= end), or None."""
+    import numpy as np
+
+    runs = _phase_runs(sent, end)
+    if runs is None:
+        return next(((a, b) for a, b, _ in _phases(sent, end) if a < t <= b), None)
+    _first, _last, starts, ends, _q = runs
+    hit = np.flatnonzero((starts < t) & (t <= ends))
+    return (float(starts[hit[0]]), float(ends[hit[0]])) if len(hit) else None
+
+
+def _between(states: Any, a: float, b: float) -> list[Sample]:
+    """The states with a < t <= b, in order."""
+    ts = times(states)
+    if not hasattr(ts, "max"):
+        return [x for x in states if a < x.t <= b]
+    import numpy as np
+
+    return [states[int(k)] for k in np.flatnonzero((ts > a) & (ts <= b))]
+
+
+def _ranges(starts: Any, counts: Any) -> Any:
+    """The concatenation of ``arange(s, s + c)`` for each start and count (numpy, no loop)."""
+    import numpy as np
+
+    total = int(counts.sum())
+    if not total:
+        return np.zeros(0, dtype=np.int64)
+    offsets = np.repeat(np.cumsum(counts) - counts, counts)
+    return np.repeat(starts, counts) + (np.arange(total) - offsets)
+
+
+def _beyond(sent: Any, lo: list[float], hi: list[float]) -> int:
+    """How many commands have a target beyond the joint limits ``lo``..``hi`` (a NaN included)."""
+    def one(c: Sample) -> bool:
+        return any(not lo[i] <= num(m.get("q")) <= hi[i] for i, m in enumerate(c.msg.get("motor_cmd", [])[:HAND.motors]))
+    cols = getattr(sent, "q_columns", None)
+    if cols is None:
+        return sum(one(c) for c in sent)
+    import numpy as np
+
+    common, q = cols("HandCmd_")  # a bulk reader's: q of the common layout in bulk, the others one by one
+    if q.shape[1] != HAND.motors:
+        return sum(one(c) for c in sent)
+    inside = (np.array(lo) <= q[common]) & (q[common] <= np.array(hi))  # NaN compares False: beyond
+    return int((~inside.all(axis=1)).sum()) + sum(one(sent[int(k)]) for k in np.flatnonzero(~common))
+
+
 def _commanded_before(sent: list[Sample], t: float) -> Sample | None:
+    ts = times(sent) if hasattr(sent, "times") else None
+    if ts is not None:  # a bulk reader's commands: by bisection when in time order, as the loop finds
+        import numpy as np
+
+        if not np.any(np.diff(ts) < 0):
+            k = int(np.searchsorted(ts, t, "left"))
+            return sent[k - 1] if k else None
     last = None
     for c in sent:
         if c.t >= t:
@@ -185,19 +353,17 @@ def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     tol = float(ctx.params.get("envelope", {}).get("q_tolerance", 0.01))
     lo, hi = limits(obs.plan.side)
     sent = obs.sent()
-    beyond = sum(any(not lo[i] <= num(m.get("q")) <= hi[i] for i, m in enumerate(c.msg.get("motor_cmd", [])[:HAND.motors]))
-                 for c in sent)
-    phases = _phases(sent, obs.window[1])
+    beyond = _beyond(sent, lo, hi)
     for k in obs.judged(f"STATE-003:{obs.plan.side}", states):  # see Observation.judged
         s = states[k]
         for i, q in enumerate(_q(s)[:HAND.motors]):
             if not lo[i] - tol <= q <= hi[i] + tol:
                 diag = None
                 c = _commanded_before(sent, s.t)
-                phase = next((p for p in phases if p[0] < s.t <= p[1]), None)
+                phase = _phase_at(sent, obs.window[1], s.t)
                 if c is not None and phase is not None and i < len(c.msg.get("motor_cmd", [])):
                     tq = num(c.msg["motor_cmd"][i].get("q"))
-                    inside = [x for x in states if phase[0] < x.t <= phase[1]]
+                    inside = _between(states, phase[0], phase[1])
                     if _follows_past_limit(inside, i, tq, lo[i] if q < lo[i] else hi[i]):
                         diag = (f"the hand follows a target beyond the joint limit ({tq:.3f}) without clamping it "
                                 f"into [{lo[i]}, {hi[i]}] (P-HAND-3)")
@@ -226,8 +392,9 @@ def pressure(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     done = 0
     for k in [*obs.judged("STATE-004", states), len(states)]:
         # the states a bulk reader's screen passed over (Observation.judged): every reading valid
-        counts[PressureClass.VALID.value] += sum(len(p.get("pressure", [])) for x in states[done:k]
-                                                 for p in x.msg.get("press_sensor_state", []))
+        valid, no_value = _unflagged_readings(states, done, k)
+        counts[PressureClass.VALID.value] += valid
+        counts[PressureClass.NO_VALUE.value] += no_value
         done = k + 1
         if k == len(states):
             break
@@ -246,6 +413,47 @@ def pressure(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
                               measurements=counts)
 
 
+def first_timed_out(obs: Observation, states: Any, when: Any) -> Sample | None:
+    """The first of the states whose time ``when`` accepts that reports a timeout (of those a bulk
+    reader's screen leaves: the others report none)."""
+    for k in obs.judged("STATE-005", states):
+        s = states[k]
+        if when(s.t) and _timed_out(s):
+            return s
+    return None
+
+
+def seen_after(states: Any, t_last: float) -> float:
+    """How long after ``t_last`` the last of the states later than it came (0: none came)."""
+    ts = times(states)
+    if hasattr(ts, "max"):
+        import numpy as np
+
+        later = np.flatnonzero(ts > t_last)
+        return float(ts[later[-1]]) - t_last if len(later) else 0.0
+    after = [t for t in ts if t > t_last]
+    return after[-1] - t_last if after else 0.0
+
+
+def _latest(samples: Any) -> float:
+    ts = times(samples)
+    return float(ts.max()) if hasattr(ts, "max") else max(ts)
+
+
+def _unflagged_readings(states: Any, a: int, b: int) -> tuple[int, int]:
+    """(valid, no-value): the pressure readings of the states ``a:b``, which a bulk reader's screen
+    passed over (every reading valid or the no-value marker; its columns count them)."""
+    count = getattr(states, "readings", None)
+    got = count(a, b) if count is not None else None
+    if got is not None:
+        return got[0] - got[1], got[1]
+    kinds = [classify_pressure(num(v)).kind for x in states[a:b] for p in x.msg.get("press_sensor_state", [])
+             for v in p.get("pressure", [])]
+    if PressureClass.OUT_OF_SPEC in kinds:  # a screen that is not conservative: a harness bug, said so
+        raise AssertionError("STATE-004: a state its screen passed over has an out-of-spec reading")
+    return kinds.count(PressureClass.VALID), kinds.count(PressureClass.NO_VALUE)
+
+
 def _timed_out(s: Sample) -> bool:
     ms = s.msg.get("motor_state", [])
     return bool(ms) and all(RisMode.from_byte(int(m.get("mode", 0)) & 0xFF).timeout for m in ms)
@@ -260,15 +468,14 @@ def timeout_reported(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
         return ObservationVerdict("skipped", "the harness sent no commands in this observation")
     if not states:
         return no_samples("HandState_")
-    t_last = max(s.t for s in sent)
-    early = [s for s in states if s.t <= t_last and _timed_out(s)]
-    if early:
+    t_last = _latest(sent)
+    early = first_timed_out(obs, states, lambda t: t <= t_last)
+    if early is not None:
         return ObservationVerdict("failed", "timeout reported while commands were still arriving",
-                                  evidence=where(early[0], 0))
-    after = [s for s in states if s.t > t_last]
-    hit = next((s for s in after if _timed_out(s)), None)
+                                  evidence=where(early, 0))
+    hit = first_timed_out(obs, states, lambda t: t > t_last)
     if hit is None:
-        seen = (after[-1].t - t_last) if after else 0.0
+        seen = seen_after(states, t_last)
         return ObservationVerdict("failed", f"no timeout reported within {seen:.2f} s after the last command "
                                   f"(limit {limit} s + {tol} s)", "timeout protection not implemented or not reported")
     latency = hit.t - t_last
@@ -291,13 +498,13 @@ def right_topic(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     """The hand's states come on a state topic the run expects (its own side's, the selected
     name or either, A10); states on the other hand's topic are fine when its own come too (a
     process serving both hands)."""
-    side, own = obs.plan.side, [s for s in obs.from_iut() if s.topic in obs.plan.state_topics]
+    side, own = obs.plan.side, on_topics(obs.from_iut(), lambda topic: topic in obs.plan.state_topics)
     stray = stray_states(obs)
-    counts = {t: sum(s.topic == t for s in obs.from_iut()) for t in ALL_STATE_TOPICS
-              if any(s.topic == t for s in obs.from_iut())}
+    groups = by_topic(obs.from_iut())
+    counts = {t: len(groups[t]) for t in ALL_STATE_TOPICS if t in groups}
     expected = " or ".join(obs.plan.state_topics)
     if own:
-        return ObservationVerdict("passed", f"{len(own)} states on {', '.join(sorted({s.topic for s in own}))}",
+        return ObservationVerdict("passed", f"{len(own)} states on {', '.join(sorted(by_topic(own)))}",
                                   measurements={"states_by_topic": counts})
     if not stray:
         return no_samples("HandState_")
