@@ -275,6 +275,17 @@ def _store_view(items):
     return view, plain
 
 
+def test_a_view_is_the_checks_bulk_samples_and_a_list_is_not():
+    """The checks take their column answers only from a ``BulkSamples``: a View that lost one of
+    the protocol's questions would be judged by the checks' loops, right but about ten times
+    slower, and no report comparison would notice."""
+    from conformance.checks.observation import BulkSamples
+
+    view = View(_Store(_Decoded()), np.arange(0), np.zeros(0, bool))
+    assert isinstance(view, BulkSamples) and isinstance(view[0:0], BulkSamples)
+    assert not isinstance([], BulkSamples) and not isinstance((), BulkSamples)
+
+
 def _near(side: str, i: int) -> list[float]:
     """q values at and beside what STATE-002/003 and CMD-004 compare: limits, tolerances, NaN."""
     lo, hi = limits(side)

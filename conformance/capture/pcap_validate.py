@@ -570,10 +570,10 @@ class _StoreWhere:
 class View:
     """A sequence of samples of a :class:`_Store` (indices ``idx``, each with its writer role:
     ``harness``) that the checks read as the list of ``Sample`` they get live: ``len``, indexing,
-    slices, iteration (each element a :class:`LazySample`, made when read). The checks' bulk
-    questions are duck-typed methods here (``Observation.from_iut``/``sent``, ``screens.screen``,
-    ``conformance.checks.roles.common``), each answering what the check's loop over the samples
-    would, from the columns; a question a view cannot answer exactly falls back to that loop."""
+    slices, iteration (each element a :class:`LazySample`, made when read). It is a
+    ``conformance.checks.observation.BulkSamples``: it answers each of that protocol's questions
+    as the check's loop over the samples would, from the columns (a question a view cannot answer
+    exactly falls back to that loop)."""
 
     __slots__ = ("store", "idx", "harness", "_memo")
 

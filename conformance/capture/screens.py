@@ -142,9 +142,10 @@ def screen(key: str, samples: list[Any]) -> Sequence[int]:
     bit = BITS.get(key)
     if bit is None:
         return range(len(samples))
-    flagged = getattr(samples, "flagged", None)  # a pcap_validate.View: its flags are a column
-    if flagged is not None:
-        return flagged(bit)
+    from conformance.checks.observation import BulkSamples
+
+    if isinstance(samples, BulkSamples):  # a pcap_validate.View: its flags are a column
+        return samples.flagged(bit)
     return [k for k, s in enumerate(samples) if getattr(s, "flags", ALL) & bit]
 
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 from conformance.codec.mode import RisMode
 from conformance.hand.model import HAND, cmd_topic, limits, state_topics
@@ -100,13 +100,53 @@ def observation_done(plan: ObservationPlan, elapsed_s: float, iut_samples: int) 
     return iut_samples >= plan.min_iut_samples or elapsed_s >= cap
 
 
+@runtime_checkable
+class BulkSamples(Protocol):
+    """Samples a bulk reader hands the checks in place of a list (``capture validate`` of a long
+    pcap: ``conformance.capture.pcap_validate.View``): a sequence of :class:`Sample` (len,
+    indexing, slices, iteration) that also answers the checks' questions over a whole stream from
+    columns, each exactly as the check's own loop over the samples would. A check asks
+    ``isinstance(samples, BulkSamples)`` and otherwise runs that loop; this class is the one list
+    of the questions."""
+
+    def __len__(self) -> int: ...
+    def __getitem__(self, k: Any) -> Any: ...
+    def __iter__(self) -> Any: ...
+
+    def select(self, writer: str, topic_prefix: str = "") -> BulkSamples:
+        """The samples of ``writer`` (``iut``/``harness``) on topics starting with ``topic_prefix``."""
+        ...
+
+    def by_topic(self, keep: Callable[[str], bool]) -> BulkSamples:
+        """The samples whose topic ``keep`` accepts."""
+        ...
+
+    def topic_groups(self) -> dict[str, BulkSamples]:
+        """The samples by topic, the topics in the order they first appear."""
+        ...
+
+    def times(self) -> Any:
+        """The samples' times, a numpy float64 column."""
+        ...
+
+    def flagged(self, bit: int) -> list[int]:
+        """The indices of the samples whose screen flags (``conformance.capture.screens``) have ``bit``."""
+        ...
+
+    def q_columns(self, kind: str) -> tuple[Any, Any]:
+        """(common, q): which samples are ``kind`` in the common layout, and their q (float64)."""
+        ...
+
+    def readings(self, a: int, b: int) -> tuple[int, int] | None:
+        """(all, no-value) pressure readings of the samples ``a:b``; None if one is not common."""
+        ...
+
+
 @dataclass
 class Observation:
     plan: ObservationPlan
     window: tuple[float, float]  # monotonic start and end
-    # everything seen, both writers; a bulk reader (``capture validate`` of a long pcap) passes a
-    # sequence of its own (``pcap_validate.View``) that answers the checks' questions over whole
-    # streams from columns (``from_iut``/``sent`` here, the helpers of ``checks.roles.common``)
+    # everything seen, both writers; a bulk reader passes a BulkSamples instead of a list
     samples: list[Sample] = field(default_factory=list)
     frames: list[WireFrame] = field(default_factory=list)
     announced: list[AnnouncedType] = field(default_factory=list)
@@ -123,15 +163,13 @@ class Observation:
         return range(len(samples)) if self.screen is None else self.screen(key, samples)
 
     def from_iut(self, topic_prefix: str = "") -> list[Sample]:
-        select = getattr(self.samples, "select", None)  # a bulk reader's samples (pcap_validate.View)
-        if select is not None:
-            return select("iut", topic_prefix)
+        if isinstance(self.samples, BulkSamples):
+            return self.samples.select("iut", topic_prefix)  # type: ignore[return-value]
         return [s for s in self.samples if s.writer == "iut" and s.topic.startswith(topic_prefix)]
 
     def sent(self) -> list[Sample]:
-        select = getattr(self.samples, "select", None)
-        if select is not None:
-            return select("harness")
+        if isinstance(self.samples, BulkSamples):
+            return self.samples.select("harness")  # type: ignore[return-value]
         return [s for s in self.samples if s.writer == "harness"]
 
 

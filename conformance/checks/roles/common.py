@@ -9,13 +9,13 @@ from dataclasses import dataclass
 from itertools import pairwise
 from typing import Any
 
-from conformance.checks.observation import ObservationVerdict, Sample
+from conformance.checks.observation import BulkSamples, ObservationVerdict, Sample
 from conformance.idl.jsondiff import as_float
 
 
 def rate(samples: list[Sample]) -> dict[str, Any]:
     """Mean rate (Hz), median and worst gap (s) of a sample stream."""
-    if getattr(samples, "times", None) is not None:
+    if isinstance(samples, BulkSamples):
         return _rate_columns(samples)
     ts = sorted(s.t for s in samples)
     if len(ts) < 2:
@@ -44,15 +44,13 @@ def _rate_columns(samples: Any) -> dict[str, Any]:
 
 def on_topics(samples: Any, keep: Any) -> Any:
     """``[s for s in samples if keep(s.topic)]``, asked of a bulk reader's samples in bulk."""
-    by_topic = getattr(samples, "by_topic", None)
-    return by_topic(keep) if by_topic is not None else [s for s in samples if keep(s.topic)]
+    return samples.by_topic(keep) if isinstance(samples, BulkSamples) else [s for s in samples if keep(s.topic)]
 
 
 def by_topic(samples: Any) -> dict[str, Any]:
     """The samples grouped by topic, the topics in the order they first appear."""
-    groups = getattr(samples, "topic_groups", None)
-    if groups is not None:
-        return groups()
+    if isinstance(samples, BulkSamples):
+        return samples.topic_groups()
     out: dict[str, list[Sample]] = {}
     for s in samples:
         out.setdefault(s.topic, []).append(s)
@@ -61,8 +59,7 @@ def by_topic(samples: Any) -> dict[str, Any]:
 
 def times(samples: Any) -> Any:
     """The samples' times (a bulk reader's as a numpy column)."""
-    col = getattr(samples, "times", None)
-    return col() if col is not None else [s.t for s in samples]
+    return samples.times() if isinstance(samples, BulkSamples) else [s.t for s in samples]
 
 
 def num(v: Any) -> float:

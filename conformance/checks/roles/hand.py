@@ -13,7 +13,7 @@ from bisect import bisect_right
 from typing import Any
 
 from conformance.checks.base import CheckContext, observation_check
-from conformance.checks.observation import Observation, ObservationVerdict, Sample
+from conformance.checks.observation import BulkSamples, Observation, ObservationVerdict, Sample
 from conformance.checks.roles.common import Motion, by_topic, judge_rate, no_samples, num, on_topics, times, where
 from conformance.codec.mode import RisMode
 from conformance.hand.model import HAND, SIDES, PressureClass, classify_pressure, limits, state_topics
@@ -55,7 +55,7 @@ def _misplaced(obs: Observation) -> list[Sample]:
 def _fitting(side: str, states: Any, tol: float = 0.01) -> int:
     """How many of ``states`` fit ``side``'s joint limits (:func:`_fit`; a bulk reader's common
     states from their q column, the others one by one)."""
-    cols = getattr(states, "q_columns", None)
+    cols = states.q_columns if isinstance(states, BulkSamples) else None
     if cols is None:
         return sum(1 for s in states if _fit(side, s, tol))
     import numpy as np
@@ -212,7 +212,7 @@ def _phase_screen(side: str, states: Any, sent: Any, end: float, motion: Motion)
     time order with the phases' states one after another (what a capture gives)."""
     import numpy as np
 
-    state_cols = getattr(states, "q_columns", None)
+    state_cols = states.q_columns if isinstance(states, BulkSamples) else None
     runs = _phase_runs(sent, end)
     if state_cols is None or runs is None:
         return None
@@ -264,7 +264,7 @@ def _phase_runs(sent: Any, end: float) -> Any:
     None unless every command has the common layout."""
     import numpy as np
 
-    cmd_cols = getattr(sent, "q_columns", None)
+    cmd_cols = sent.q_columns if isinstance(sent, BulkSamples) else None
     if cmd_cols is None:
         return None
     c_ok, cq = cmd_cols("HandCmd_")
@@ -292,11 +292,11 @@ def _phase_at(sent: Any, end: float, t: float) -> tuple[float, float] | None:
 
 def _between(states: Any, a: float, b: float) -> list[Sample]:
     """The states with a < t <= b, in order."""
-    ts = times(states)
-    if not hasattr(ts, "max"):
+    if not isinstance(states, BulkSamples):
         return [x for x in states if a < x.t <= b]
     import numpy as np
 
+    ts = states.times()
     return [states[int(k)] for k in np.flatnonzero((ts > a) & (ts <= b))]
 
 
@@ -315,7 +315,7 @@ def _beyond(sent: Any, lo: list[float], hi: list[float]) -> int:
     """How many commands have a target beyond the joint limits ``lo``..``hi`` (a NaN included)."""
     def one(c: Sample) -> bool:
         return any(not lo[i] <= num(m.get("q")) <= hi[i] for i, m in enumerate(c.msg.get("motor_cmd", [])[:HAND.motors]))
-    cols = getattr(sent, "q_columns", None)
+    cols = sent.q_columns if isinstance(sent, BulkSamples) else None
     if cols is None:
         return sum(one(c) for c in sent)
     import numpy as np
@@ -328,7 +328,7 @@ def _beyond(sent: Any, lo: list[float], hi: list[float]) -> int:
 
 
 def _commanded_before(sent: list[Sample], t: float) -> Sample | None:
-    ts = times(sent) if hasattr(sent, "times") else None
+    ts = sent.times() if isinstance(sent, BulkSamples) else None
     if ts is not None:  # a bulk reader's commands: by bisection when in time order, as the loop finds
         import numpy as np
 
@@ -426,7 +426,7 @@ def first_timed_out(obs: Observation, states: Any, when: Any) -> Sample | None:
 def seen_after(states: Any, t_last: float) -> float:
     """How long after ``t_last`` the last of the states later than it came (0: none came)."""
     ts = times(states)
-    if hasattr(ts, "max"):
+    if isinstance(states, BulkSamples):
         import numpy as np
 
         later = np.flatnonzero(ts > t_last)
@@ -436,15 +436,13 @@ def seen_after(states: Any, t_last: float) -> float:
 
 
 def _latest(samples: Any) -> float:
-    ts = times(samples)
-    return float(ts.max()) if hasattr(ts, "max") else max(ts)
+    return float(samples.times().max()) if isinstance(samples, BulkSamples) else max(s.t for s in samples)
 
 
 def _unflagged_readings(states: Any, a: int, b: int) -> tuple[int, int]:
     """(valid, no-value): the pressure readings of the states ``a:b``, which a bulk reader's screen
     passed over (every reading valid or the no-value marker; its columns count them)."""
-    count = getattr(states, "readings", None)
-    got = count(a, b) if count is not None else None
+    got = states.readings(a, b) if isinstance(states, BulkSamples) else None
     if got is not None:
         return got[0] - got[1], got[1]
     kinds = [classify_pressure(num(v)).kind for x in states[a:b] for p in x.msg.get("press_sensor_state", [])
