@@ -9,7 +9,6 @@ check on a View against the same samples as a list), and the jitter's fast path 
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import statistics
@@ -19,6 +18,7 @@ from pathlib import Path
 import dpkt
 import numpy as np
 import pytest
+from conftest import bench_script
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as hst
 
@@ -47,14 +47,7 @@ from conformance.idl.types import make_hand_state
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _bench():
-    spec = importlib.util.spec_from_file_location("bench_capture", ROOT / "bench" / "capture.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-BENCH = _bench()
+BENCH = bench_script("capture")  # its traffic generator
 
 
 def _reports(tr):

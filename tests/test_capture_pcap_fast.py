@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import dataclasses
 import gzip
-import importlib.util
 import struct
 from pathlib import Path
 
 import dpkt
 import pytest
+from conftest import bench_script
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as hst
 
@@ -27,14 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CAPTURES = sorted((ROOT / "fixtures" / "captures").glob("*.pcap.gz"))
 
 
-def _bench():
-    spec = importlib.util.spec_from_file_location("bench_capture", ROOT / "bench" / "capture.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-BENCH = _bench()
+BENCH = bench_script("capture")  # its traffic generator
 
 
 def outcome(path: Path, general: bool):
