@@ -44,9 +44,6 @@ from conformance.hand.model import HAND, SIDES, cmd_topic, limits, state_topics
 from conformance.idl import cdr, fastdecode, jsonmap
 from conformance.idl.types import make_hand_state
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
 BENCH = bench_script("capture")  # its traffic generator
 
 
