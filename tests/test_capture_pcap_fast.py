@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import gzip
+import os
 import struct
 from pathlib import Path
 
@@ -489,3 +490,50 @@ def test_a_pcapng_block_length_under_12_reads_the_same(tmp_path, bench_capture, 
     monkeypatch.setattr(pcap, "_BLOCK", block)
     tr = assert_same(path)
     assert tr.counts["frames"] >= 20
+
+
+def test_a_file_that_shrinks_while_it_is_read_is_reported_not_a_crash(tmp_path, bench_capture, monkeypatch):
+    """Another program rewrites the capture while it is validated: the reader reads a file cut
+    short, as it reads any cut file (the general path's Traffic of what is left), never a signal. A memory mapping of the
+    file would die with SIGBUS on the pages past the new end, so the reader must not map it."""
+    import mmap
+
+    def refuse(*_a, **_k):
+        raise AssertionError("read_pcap mapped the file: a file that shrinks would kill it with SIGBUS")
+
+    monkeypatch.setattr(mmap, "mmap", refuse)
+    monkeypatch.setattr(pcap, "_BLOCK", 4096)  # several reads of the file
+    path = tmp_path / "shrinking.pcap"
+    whole = bench_capture.read_bytes()
+    path.write_bytes(whole)
+    opened = pcap._open_file
+
+    class Shrinking:
+        """The file, cut to a third of its length (plus 7 bytes, inside a record) after its third read."""
+
+        def __init__(self, fh):
+            self.fh, self.reads = fh, 0
+
+        def read(self, n=-1):
+            self.reads += 1
+            if self.reads == 3:
+                os.truncate(path, len(whole) // 3 + 7)
+            return self.fh.read(n)
+
+        def __getattr__(self, name):
+            return getattr(self.fh, name)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.fh.close()
+
+    monkeypatch.setattr(pcap, "_open_file", lambda p: Shrinking(opened(p)))
+    tr = read_pcap(path)
+    assert 0 < tr.counts["frames"] < 600
+    cut = tmp_path / "cut.pcap"  # what the reader saw: the file as it is now, read by the general path
+    cut.write_bytes(path.read_bytes())
+    expected = read_pcap(cut, _general=True)
+    expected.path = tr.path
+    _same(tr, expected)

@@ -285,19 +285,21 @@ def _read(path: str | Path, general: bool) -> Traffic:
 
 
 _WINDOW = 1 << 22  # bytes of records classified at once by pcap_fast.Window
-_BLOCK = 1 << 24  # bytes read at a time from a gzip'ed file
+_BLOCK = 1 << 24  # bytes read at a time from the file (plain or gzip'ed)
 
 
 def _read_fast(st: _Reading, fh: BinaryIO, fmt) -> None:
     """The records after the file's header (``fh`` is where dpkt's reader left it: after the
     pcap file header, or after the first interface description of a pcapng file), the common ones
-    on the fast path: a plain file mapped into memory, a gzip'ed one (or one that does not map)
-    read in blocks. What is left at the end that is not a whole record (a truncated file), a
-    record longer than a block of a gzip'ed file and a pcapng block that dpkt would read past its
-    length go to dpkt's reader, as they would without the fast path."""
-    import gzip
+    on the fast path, the file (plain or gzip'ed) read in blocks. What is left at the end that is
+    not a whole record (a truncated file), a record longer than a block and a pcapng block that
+    dpkt would read past its length go to dpkt's reader, as they would without the fast path.
+
+    Not mapped into memory: a file that shrinks while it is read (another program rewriting it)
+    would kill a mapping's reader with SIGBUS, and no report; read in blocks it ends in a
+    truncated record, like any cut file, and as fast (the benchmark's hour, twice each way:
+    10.0-13.9 s mapped, 11.9-13.8 s in blocks)."""
     import io
-    import mmap
 
     import dpkt
     import numpy as np
@@ -319,28 +321,12 @@ def _read_fast(st: _Reading, fh: BinaryIO, fmt) -> None:
                 offs, nxt = walk(buf, pos, len(buf), fmt.little, stop)
                 if offs:
                     _window(st, buf, pcap_fast.Window(arr, offs, fmt, st.linktype), fmt)
-                if hasattr(buf, "madvise") and nxt - pos >= mmap.PAGESIZE:  # done with those pages
-                    lo = pos - pos % mmap.PAGESIZE
-                    buf.madvise(mmap.MADV_DONTNEED, lo, nxt - nxt % mmap.PAGESIZE - lo)
                 if nxt <= stop:  # the end of the buffer (or a record past it)
                     return nxt
                 pos = nxt
         finally:
             del arr
 
-    mm = None
-    if not isinstance(fh, gzip.GzipFile):
-        try:
-            mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
-        except (OSError, ValueError, io.UnsupportedOperation):  # not a file that maps: read it in blocks
-            mm = None
-    if mm is not None:
-        with mm:
-            pos = windows(mm, start)
-            tail = mm[pos:]
-        if tail:  # read as from a file (a BufferedReader refuses read(-2), as dpkt may ask)
-            st.records(dpkt_reader(io.BufferedReader(io.BytesIO(head + tail))))
-        return
     carry = b""
     while True:
         chunk = fh.read(_BLOCK)
