@@ -113,6 +113,22 @@ def test_the_cli_reports_and_exits(tmp_path, capsys):
     assert "missing.bin" in capsys.readouterr().err
 
 
+def test_a_raw_dump_is_read_not_mapped(tmp_path, monkeypatch):
+    """A dump that shrinks while it is validated (a sniffer restarted onto the same file) would
+    kill a reader that maps it with SIGBUS, and no report: the dump is read, never mapped."""
+    import mmap
+
+    def refuse(*_a, **_k):
+        raise AssertionError("the serial dump was mapped: a dump that shrinks would kill the reader with SIGBUS")
+
+    monkeypatch.setattr(mmap, "mmap", refuse)
+    path = tmp_path / "dump.bin"
+    path.write_bytes(b"".join(rounds(5)))
+    assert validate_serial_file(path).to_json()["counts"]["frames"] == 35
+    (tmp_path / "empty.bin").write_bytes(b"")
+    assert validate_serial_file(tmp_path / "empty.bin").to_json()["counts"]["frames"] == 0
+
+
 def test_a_pcap_that_is_not_serial_is_refused(tmp_path):
     import dpkt
 

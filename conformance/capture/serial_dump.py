@@ -30,8 +30,6 @@ the hand does not have, late frames (from the sniffer's times, which are not the
 from __future__ import annotations
 
 import calendar
-import mmap
-import os
 import re
 from dataclasses import dataclass, field
 from datetime import datetime
@@ -63,18 +61,20 @@ class SerialDumpError(ValueError):
 class SerialDump:
     """A dump's bytes and, for packet captures, where each packet starts and when it was taken."""
 
-    data: bytes | mmap.mmap
+    data: bytes
     format: str  # "raw", "pcap" or "pcapng"
     linktype: int | None = None
     packet_offsets: np.ndarray | None = None  # int64: stream offset of each packet's first byte
     packet_times_ns: np.ndarray | None = None  # int64: capture time of each packet (ns since the epoch)
 
 
-def _raw(path: Path) -> bytes | mmap.mmap:
+def _raw(path: Path) -> bytes:
+    """The dump's bytes, read whole. Not mapped into memory: a dump that shrinks while it is read
+    (a sniffer restarted onto the same file) would kill a mapping's reader with SIGBUS, and no
+    report; read, it is the bytes that were there (the batch validator holds arrays the size of
+    the dump anyway)."""
     with open(path, "rb") as fh:
-        if os.fstat(fh.fileno()).st_size == 0:
-            return b""
-        return mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        return fh.read()
 
 
 def read_serial_dump(path: str | Path, fmt: str = "auto") -> SerialDump:
@@ -191,7 +191,7 @@ def _read_pcap(path: Path, kind: str) -> SerialDump:
     return SerialDump(b"".join(payloads), kind, linktype, offsets.astype(np.int64), np.array(times, np.int64))
 
 
-def reader_result(data: bytes | mmap.mmap, chunk: int = 1 << 16) -> BatchResult:
+def reader_result(data: bytes | bytearray | memoryview, chunk: int = 1 << 16) -> BatchResult:
     """The stream reader itself over ``data`` (in ``chunk``-byte pieces), as a BatchResult."""
     r = FrameReader()
     frames: list[int] = []
@@ -323,7 +323,7 @@ def _cycle(ids: np.ndarray) -> list[int] | None:
     return order if follows * 2 >= len(ids) - 1 else None  # most transitions follow it
 
 
-def analyse_dump(data: bytes | mmap.mmap | bytearray, packet_offsets: np.ndarray | None = None,
+def analyse_dump(data: bytes | bytearray | memoryview, packet_offsets: np.ndarray | None = None,
                  packet_times_ns: np.ndarray | None = None, *, engine: str = "batch", fmt: str = "raw",
                  linktype: int | None = None, max_listed: int = 20) -> SerialDumpReport:
     """Validate one dump's bytes (module docstring). ``packet_offsets``/``packet_times_ns`` for a

@@ -1,6 +1,6 @@
 """The stream reader's verdict over a whole buffer at once, vectorised with numpy. No I/O inside.
 
-:func:`validate_buffer` gives, for a buffer held in memory (bytes, or an mmap of a dump), exactly
+:func:`validate_buffer` gives, for a buffer held in memory (the bytes of a dump), exactly
 what :class:`~conformance.codec.reader.FrameReader` gives when fed the same bytes (in any chunks)
 and closed: the offsets of every intact frame and every discarded run with its reason. The
 reader's rules (see its docstring) are applied to arrays:
