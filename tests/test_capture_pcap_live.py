@@ -80,8 +80,12 @@ CASES = {
 
 
 def _ports(domain: int) -> str:
-    base = 7400 + 250 * domain  # Cyclone's default port mapping: every port of a domain in [base, base + 250)
-    return f"udp portrange {base}-{base + 249}"
+    """The packets sent to ``domain``'s ports (Cyclone's default mapping: [7400 + 250 d, + 250)).
+    Sent *to*, not from: Cyclone sends from an ephemeral port, which may fall in another domain's
+    range, so ``udp portrange`` also caught a concurrent run's samples (a CMD-002 of the
+    mode-shifted driver, recorded in the NaN driver's capture on a fresh-clone CI run)."""
+    base = 7400 + 250 * domain
+    return f"udp dst portrange {base}-{base + 249}"
 
 
 def record(out: Path, domain: int, argv: list[str], *, iface: str = "lo") -> subprocess.CompletedProcess[str]:
