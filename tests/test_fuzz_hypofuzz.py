@@ -176,8 +176,10 @@ def test_two_hosts_share_one_campaign_through_redis(redis_url, tmp_path):
     ra, _ = _stop_when(a, tmp_path / "host-a", _shrunk_and_idle, BUDGET)
     assert [f["signature"] for f in ra["findings"]] == [SIG], ra
     shrunk = ra["findings"][0]["id"]
-    first_a = ra["first_failures"][SIG]
-    assert first_a["id"] != shrunk  # generation found an unshrunk input first; HypoFuzz shrank it
+    # What A stores is the minimal input: HypoFuzz shrank a bigger first failure to it, or (as a
+    # fresh-clone CI run once saw) generation met it first, Hypothesis trying simple inputs early;
+    # the first failure's id equalling the stored one is no fault.
+    assert SIG in ra["first_failures"], ra
     assert json.loads((tmp_path / "host-a/findings" / f"{shrunk}.json").read_text())["case"]["args"] == {"frame": ""}
 
     rb, _ = _stop_when(_host(tmp_path / "host-b", db, "--no-dashboard"), tmp_path / "host-b", _shrunk_and_idle,
