@@ -68,14 +68,19 @@ def _validate(args: argparse.Namespace) -> int:
               f"harness {header.get('harness_version', '?')})")
         for name, n in sorted(report.counts.items()):
             print(f"  {name}: {n}")
-        for p in report.problems[: args.max_problems]:
-            print(f"PROBLEM {p}")
-        if len(report.problems) > args.max_problems:
-            print(f"... and {len(report.problems) - args.max_problems} more problems")
+        _print_listed(report.problems, args.max_problems, "PROBLEM", "problems")
         for n in report.notes[:10]:
             print(f"note    {n}")
         print(f"{'OK' if report.ok else 'FAIL'}: {len(report.problems)} problems, {len(report.notes)} notes")
     return EXIT_OK if report.ok else EXIT_NONCONFORMANT
+
+
+def _print_listed(items: list[str], limit: int, tag: str, what: str) -> None:
+    """The first ``limit`` items, one line each after ``tag``, then how many more there are."""
+    for item in items[:limit]:
+        print(f"{tag} {item}")
+    if len(items) > limit:
+        print(f"... and {len(items) - limit} more {what}")
 
 
 def _replay(args: argparse.Namespace) -> int:
@@ -105,10 +110,7 @@ def _replay(args: argparse.Namespace) -> int:
         iut.close()
     for name, n in sorted(report.counts.items()):
         print(f"  {name}: {n}")
-    for d in report.differences[: args.max_diffs]:
-        print(f"DIFF {d}")
-    if len(report.differences) > args.max_diffs:
-        print(f"... and {len(report.differences) - args.max_diffs} more differences")
+    _print_listed(report.differences, args.max_diffs, "DIFF", "differences")
     print(f"{'SAME' if report.ok else 'DIFFERENT'}: {len(report.differences)} differences "
           f"(recorded with {header.get('iut') or '?'}, replayed to {args.iut})")
     return EXIT_OK if report.ok else EXIT_NONCONFORMANT
