@@ -230,6 +230,10 @@ def test_states_on_the_other_hands_topic_give_the_simple_paths_report(tmp_path):
     tr.endpoints = [(f, dataclasses.replace(ep, topic=state_topics("right")[0]) if ep.topic == L_STATE else ep)
                     for f, ep in tr.endpoints if ep.guid not in right] + silent
     tr.samples = [s for s in tr.samples if s.writer not in right]
+    # a driver reads the left state topic (else DDS would send nothing there: see _unsent below)
+    f, ep = silent[0]
+    tr.endpoints.append((f, dataclasses.replace(ep, kind="reader", guid="0110eeee" + "0" * 16 + "00000407",
+                                                participant="0110eeee" + "0" * 16 + "000001c1")))
     left = [s for s in tr.samples if len(s.payload) > 400]
     for k, s in enumerate(left):  # 3 in 5 in the other byte order: not the common layout, judged one by one
         if k % 5 < 3:
@@ -238,6 +242,102 @@ def test_states_on_the_other_hands_topic_give_the_simple_paths_report(tmp_path):
     got = next(c for c in report.checks if c.check == "STATE-007" and c.side == "left")
     assert got.verdict == "failed" and "published on rt/dex3/right/state" in got.diagnosis, got.to_json()
     assert next(c for c in report.checks if c.check == "STATE-001" and c.side == "left").verdict == "passed"
+
+
+# --- what DDS puts on the wire: a writer sends only to matched readers (issue 24 item 5) ---------
+
+@pytest.fixture(scope="module")
+def small_bench(tmp_path_factory):
+    """Half a second of bench traffic (no reader announced in it: the bench announces writers only)."""
+    return read_pcap(_slice(tmp_path_factory.mktemp("bench"), 0.5, state_hz=200, cmd_hz=200))
+
+
+def _participant_of(tr, topic: str) -> str:
+    return next(ep.guid[:24] for _, ep in tr.endpoints if ep.kind == "writer" and ep.topic == topic)
+
+
+def _as_heard(tr, drop: str, readers=(), unannounce: str | None = None):
+    """``tr`` without the samples of the writers on ``drop`` (their announcements kept), with a
+    reader endpoint announced per (participant prefix, topic) of ``readers``, and without the
+    announcement of the writer on ``unannounce`` (a capture started after its discovery)."""
+    import copy
+    import dataclasses
+
+    out = copy.copy(tr)
+    out.counts = copy.copy(tr.counts)
+    gone = {ep.guid for _, ep in tr.endpoints if ep.kind == "writer" and ep.topic == drop}
+    out.samples = [s for s in tr.samples if s.writer not in gone]
+    out.endpoints = [(f, ep) for f, ep in tr.endpoints if not (ep.kind == "writer" and ep.topic == unannounce)]
+    f0, like = tr.endpoints[0]
+    for k, (prefix, topic) in enumerate(readers):
+        typed = next((ep for _, ep in tr.endpoints if ep.topic == topic), None) or \
+            next(ep for _, ep in tr.endpoints if ep.topic == L_STATE)  # rt/lf/...: the state type
+        out.endpoints.append((f0, dataclasses.replace(typed, kind="reader", topic=topic,
+                                                      guid=f"{prefix}{k + 1:06x}07", participant=prefix + "000001c1")))
+    return out
+
+
+NO_STATES = "no reader of HandState_ on rt/dex3/left/state appears in the capture's discovery: DDS sent no states"
+NO_CMDS = "no reader of HandCmd_ on rt/dex3/left/cmd appears in the capture's discovery: DDS sent no commands"
+# name -> (topic whose samples are gone, readers as (whose participant, topic), whether the reason is given)
+AS_HEARD = {
+    "no-reader": (L_STATE, [], NO_STATES),
+    "reader-of-the-other-hand": (L_STATE, [("driver", state_topics("right")[0])], NO_STATES),
+    "reader-of-the-other-name": (L_STATE, [("driver", state_topics("left")[1])], NO_STATES),
+    "reader-in-the-writers-participant": (L_STATE, [("hand", L_STATE)], NO_STATES),
+    "reader-silent": (L_STATE, [("driver", L_STATE)], None),
+    "reader-of-a-third-participant-silent": (L_STATE, [("third", L_STATE)], None),
+    "no-command-reader": (L_CMD, [], NO_CMDS),
+    "command-reader-silent": (L_CMD, [("third", L_CMD)], None),
+}
+
+
+@pytest.mark.parametrize("case", AS_HEARD)
+def test_checks_of_samples_no_reader_was_sent_are_skipped_with_the_reason(small_bench, case):
+    """Where the capture's discovery holds no reader of a writer's topic (outside the writer's own
+    participant, whose readers DDS serves in the process), DDS sent nothing: the checks of those
+    samples are skipped with that reason (both paths), never failed as "the IUT published nothing".
+    Where a reader is announced and nothing came, that stays the IUT's failure, judged as before (the
+    left observation holds the right hand's samples too: "no command on the left hand's topic ...; 50
+    on rt/dex3/right/cmd" is CMD-007's, the states' own STATE-001 says none came)."""
+    drop, readers, reason = AS_HEARD[case]
+    who = {"driver": _participant_of(small_bench, L_CMD), "hand": _participant_of(small_bench, L_STATE),
+           "third": "0110eeee" + "0" * 16}
+    report = _reports(_as_heard(small_bench, drop, [(who[w], t) for w, t in readers]))
+    role = "CMD-" if drop == L_CMD else "STATE-"
+    judged = [c for c in report.checks if c.side == "left" and c.check.startswith(role)]
+    assert len(judged) == (8 if role == "CMD-" else 7)
+    other = [c for c in report.checks if not (c.side == "left" and c.check.startswith(role))]
+    if reason is not None:
+        for c in judged:
+            assert c.verdict == "skipped" and c.detail == f"{reason}, so {c.check} cannot be judged", c.to_json()
+        assert not [c for c in other if c.failing and not c.check.startswith("STATE-00")], \
+            [c.to_json() for c in report.failures]  # (the left hand without commands: its STATE-002 and so on)
+    else:
+        assert not [c for c in judged if c.detail.startswith("no reader")], [c.to_json() for c in judged]
+        failed = next(c for c in judged if c.failing)
+        assert failed.check == ("CMD-007" if role == "CMD-" else "STATE-001"), failed.to_json()
+        assert failed.diagnosis == ("the driver publishes on the right hand's topic only: if that is the hand it drives, "
+                                    "run with --side right" if role == "CMD-" else "the IUT published nothing"), \
+            failed.to_json()
+    assert next(c for c in report.checks if c.side == "left" and c.check == ("TYPE-001" if role == "CMD-" else
+                                                                            "TYPE-002")).verdict == "passed"
+    assert all(c.verdict == "passed" for c in report.checks if c.side == "right" and c.check != "STATE-005"), \
+        [c.to_json() for c in report.checks if c.side == "right"]  # samples there: judged, reader or not
+
+
+def test_a_capture_started_after_discovery_cannot_tell_and_judges_as_before(small_bench):
+    """The left driver's writer unannounced (the capture began after discovery): a reader may have
+    been announced before it too, so the left hand's silence is judged as before, and a note says
+    why no skip; with the writer named, its commands are judged and the states still fail."""
+    tr = _as_heard(small_bench, L_STATE, unannounce=L_CMD)
+    for report in (_reports(tr), validate_traffic(tr, writers={_participant_of(small_bench, L_CMD) + "00000103":
+                                                                   L_CMD})):
+        first = next(c for c in report.checks if c.side == "left" and c.check == "STATE-001")
+        assert first.verdict == "failed" and first.diagnosis == "the IUT published nothing", first.to_json()
+        assert any(n.startswith(NO_STATES + ", or the reader was announced before the capture started")
+                   for n in report.notes), report.notes
+    assert next(c for c in report.checks if c.side == "left" and c.check == "CMD-001").verdict == "passed"
 
 
 @pytest.mark.parametrize("rates", [(500, 1000), (1000, 200), (500, 2), (0.6, 0.6)], ids=str)

@@ -200,3 +200,34 @@ def test_a_capture_of_any_interface_is_linux_cooked_and_reads_the_same(tmp_path,
     assert tr.link_types & {"linux-sll", "linux-sll2"}, tr.link_types
     report = validate_traffic(tr)
     assert {c.check for c in report.failures} == {"CMD-003"}
+
+
+def test_a_driver_without_a_state_reader_gets_the_state_checks_skipped_not_failed(tmp_path):
+    """A writer sends samples only to matched readers (issue 24 item 5): a driver that publishes
+    HandCmd_ and reads no HandState_ (fixtures/iuts/slow_driver.py at 100 Hz), recorded beside the
+    simulator as the hand, puts no state on the wire. Offline its commands are judged and pass; the
+    hand's sample checks are skipped because discovery shows no reader, never failed as "the IUT
+    published nothing"; TYPE-002 is still judged from the hand's SEDP."""
+    from conformance.idl.cyclone_config import loopback_config
+
+    d = free_domain()
+    sim = f"{PY} -m conformance sim --domain {d} --side left --rate 100 --duration 5"
+    driver = (f"env CYCLONEDDS_URI={shlex.quote(loopback_config(d))} {PY} -m fixtures.iuts.slow_driver --domain {d} "
+              "--side left --period 0.01 --count 100")
+    pcap = tmp_path / "no_state_reader.pcap"
+    proc = record(pcap, d, ["sh", "-c", f"{sim} & {driver}; kill $!; wait"])
+    tr = read_pcap(pcap)
+    assert {ep.topic for _, ep in tr.endpoints if ep.kind == "reader"} == {"rt/dex3/left/cmd"}, proc.stderr[-2000:]
+    report = validate_traffic(tr)
+    assert report.counts["samples_HandCmd_"] > 20 and report.counts["samples_HandState_"] == 0, report.counts
+    verdicts = {c.check: c for c in report.checks}
+    assert {c: v.verdict for c, v in verdicts.items() if c.startswith(("CMD", "TYPE"))} == \
+        {c: "passed" for c in ("TYPE-001", "TYPE-002", *(f"CMD-00{k}" for k in range(1, 9)))}, \
+        [c.to_json() for c in report.checks]
+    for k in (1, 2, 3, 4, 5, 6, 7):
+        c = verdicts[f"STATE-00{k}"]
+        assert c.verdict == "skipped" and c.detail.startswith(
+            "no reader of HandState_ on rt/dex3/left/state appears in the capture's discovery: DDS sent no states"), \
+            c.to_json()
+    assert report.ok and not report.failures
+    assert validate_traffic(tr, lazy=False).to_json() == report.to_json()

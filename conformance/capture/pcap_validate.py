@@ -26,6 +26,11 @@ What it does (docs/capture.md, "DDS traffic from pcap files"):
   (timeout) is judged only where commands with the timeout bit set stop and states follow for
   longer than the timeout plus its tolerance, otherwise skipped with the reason. STATE-002's last
   phase ends with the last command (no plan says how long it was held).
+- **What DDS put on the wire.** A writer sends samples only to matched readers. Where the side's
+  writers (other than this harness's) sent no sample and the capture's SEDP shows no reader of
+  their topics outside their own participants, the role's checks other than TYPE-00x are skipped
+  with that reason, not failed as "the IUT published nothing" (:func:`_unsent`; a capture that
+  started after discovery cannot tell, said in a note, and is judged as before).
 - **Per writer:** samples, rate and jitter (standard deviation of the inter-arrival times) from
   the capture timestamps, sequence-number gaps (sns missing between the first and last seen and
   not declared irrelevant by a GAP), repeats dropped, fragments. A gap is a note: a capture that
@@ -422,9 +427,11 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
         return [AnnouncedType(ep.topic, ep.type_name, f.minimal, f.complete, ep.kind) for ep, f in announced
                 if _participant(ep.guid) in parts]
 
+    unsent = {(role, side): _unsent(report, endpoints, harness, writers_on, topics, unannounced is None)
+              for side in SIDES for role, topics in (("controller", (cmd_topic(side),)), ("hand", state_topics(side)))}
     if lazy:
         store.finish()
-        _judge_sides(report, store, announced_by, role_participants, t0, t1, frames, sample_writer)
+        _judge_sides(report, store, announced_by, role_participants, t0, t1, frames, sample_writer, unsent)
         return _nothing_to_judge(report, traffic)
     for side in SIDES:
         mine = [s for s in iut_cmd if s.topic == cmd_topic(side)]
@@ -432,7 +439,8 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
         if parts:
             obs = _observation("controller", side, (t0, t1), sorted(iut_cmd, key=lambda s: s.t), announced_by(parts),
                                lazy)
-            _judge(report, CONTROLLER_CHECKS, obs, side, PARAMS, frames, sample_writer)
+            _judge(report, CONTROLLER_CHECKS, obs, side, PARAMS, frames, sample_writer,
+                   unsent=unsent["controller", side])
         states = [s for s in iut_state if s.topic in state_topics(side)]
         parts = role_participants(state_topics(side), {s.topic for s in states})
         if parts:
@@ -442,8 +450,35 @@ def _validate(traffic: Traffic, writers: dict[str, str] | None, topics: tuple[st
             obs = _observation("hand", side, (t0, end if sent else t1),
                                sorted(iut_state + sent, key=lambda s: s.t), ann, lazy)
             rate_obs = _observation("hand", side, (t0, t1), obs.samples, ann, lazy)
-            _judge(report, HAND_CHECKS, obs, side, PARAMS, frames, sample_writer, rate_obs=rate_obs)
+            _judge(report, HAND_CHECKS, obs, side, PARAMS, frames, sample_writer, rate_obs=rate_obs,
+                   unsent=unsent["hand", side])
     return _nothing_to_judge(report, traffic)
+
+
+def _unsent(report: PcapReport, endpoints: list[Endpoint], harness: set[str], writers_on: dict[str, set[str]],
+            topics: tuple[str, ...], discovery_complete: bool) -> str | None:
+    """Why DDS put none of the samples of the writers on ``topics`` (one side's command topic, or
+    its state topics) on the wire, or None: a writer sends only to matched readers, and the
+    capture's SEDP shows no reader of these writers' topics outside their own participants (this
+    harness's readers count: a recording of a run has them). None as well when a writer other than
+    this harness sent samples there (they are judged), when no such writer is announced, or when a
+    reader is (its writer published nothing: a failure, as live). When the capture started after
+    discovery (``discovery_complete`` false: writers without SEDP) a reader may have been announced
+    before it: None, said in a note of ``report``."""
+    if any(_participant(w) not in harness for t in topics for w in writers_on.get(t, ())):
+        return None
+    writers = [ep for ep in endpoints if ep.kind == "writer" and ep.topic in topics and _participant(ep.guid) not in harness]
+    if not writers or any(r.kind == "reader" and r.topic == w.topic and _participant(r.guid) != _participant(w.guid)
+                          for w in writers for r in endpoints):
+        return None
+    kind = kind_of(writers[0].topic)
+    why = (f"no reader of {kind} on {' or '.join(dict.fromkeys(w.topic for w in writers))} appears in the capture's "
+           f"discovery: DDS sent no {'commands' if kind == 'HandCmd_' else 'states'}")
+    if discovery_complete:
+        return why
+    report.notes.append(f"{why}, or the reader was announced before the capture started (writers without SEDP): "
+                        "which cannot be told, so the checks of these samples are judged as if DDS had sent them")
+    return None
 
 
 def _nothing_to_judge(report: PcapReport, traffic: Traffic) -> PcapReport:
@@ -456,7 +491,7 @@ def _nothing_to_judge(report: PcapReport, traffic: Traffic) -> PcapReport:
 
 
 def _judge_sides(report: PcapReport, store: _Store, announced_by: Any, role_participants: Any, t0: float, t1: float,
-                 frames: Any, sample_writer: Any) -> None:
+                 frames: Any, sample_writer: Any, unsent: dict[tuple[str, str], str | None]) -> None:
     """The lazy path's per-side observations, as the simple path builds them (``_validate``), over
     the columns of ``store``: the same samples in the same order, as :class:`View` objects."""
     import numpy as np
@@ -485,7 +520,8 @@ def _judge_sides(report: PcapReport, store: _Store, announced_by: Any, role_part
         if parts:
             obs = _observation("controller", side, (t0, t1), by_time(iut_cmd, np.zeros(len(iut_cmd), bool)),
                                announced_by(parts), True)
-            _judge(report, CONTROLLER_CHECKS, obs, side, PARAMS, frames, sample_writer)
+            _judge(report, CONTROLLER_CHECKS, obs, side, PARAMS, frames, sample_writer,
+                   unsent=unsent["controller", side])
         parts = role_participants(state_topics(side), seen(on(iut_state, state_topics(side))))
         if parts:
             ann = announced_by(parts)
@@ -495,7 +531,8 @@ def _judge_sides(report: PcapReport, store: _Store, announced_by: Any, role_part
             view = by_time(both, np.concatenate([np.zeros(len(iut_state), bool), np.ones(len(sent), bool)]))
             obs = _observation("hand", side, (t0, end if len(sent) else t1), view, ann, True)
             rate_obs = _observation("hand", side, (t0, t1), view, ann, True)
-            _judge(report, HAND_CHECKS, obs, side, PARAMS, frames, sample_writer, rate_obs=rate_obs)
+            _judge(report, HAND_CHECKS, obs, side, PARAMS, frames, sample_writer, rate_obs=rate_obs,
+                   unsent=unsent["hand", side])
 
 
 class _Store:
@@ -776,7 +813,9 @@ def _jitter_ms(d: Any) -> float:
 
 
 def _judge(report: PcapReport, ids: tuple[str, ...], obs: Any, side: str, params: dict[str, Any],
-           frames: Any, sample_writer: Any, rate_obs: Any = None) -> None:
+           frames: Any, sample_writer: Any, rate_obs: Any = None, unsent: str | None = None) -> None:
+    """``ids`` on ``obs`` into ``report``; ``unsent``: why DDS sent none of the samples the checks
+    other than TYPE-00x judge (:func:`_unsent`), which are then skipped with it."""
     from conformance.checks.base import CheckContext
     from conformance.checks.registry import observation_impl
     from conformance.codec.scaling import load_profile
@@ -788,6 +827,9 @@ def _judge(report: PcapReport, ids: tuple[str, ...], obs: Any, side: str, params
             report.checks.append(CheckOutcome(cid, side, "type-mismatch", f"as {mismatch.check}: the types of this "
                                               "observation's endpoints mismatch (not judged on samples)",
                                               mismatch.diagnosis, mismatch.frame, mismatch.topic, mismatch.writer))
+            continue
+        if unsent and not cid.startswith("TYPE-"):
+            report.checks.append(CheckOutcome(cid, side, "skipped", f"{unsent}, so {cid} cannot be judged"))
             continue
         if cid == "STATE-005":
             why = _timeout_unjudgeable(obs, params)
