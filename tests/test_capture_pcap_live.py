@@ -211,11 +211,13 @@ def test_a_driver_without_a_state_reader_gets_the_state_checks_skipped_not_faile
     from conformance.idl.cyclone_config import loopback_config
 
     d = free_domain()
-    sim = f"{PY} -m conformance sim --domain {d} --side left --rate 100 --duration 5"
+    ready = tmp_path / "sim.out"
+    sim = f"{PY} -m conformance sim --domain {d} --side left --rate 100 --duration 30 >{ready}"
+    wait = f"i=0; until grep -q ready {ready} || [ $i -ge 300 ]; do sleep 0.1; i=$((i+1)); done"  # bounded: 30 s
     driver = (f"env CYCLONEDDS_URI={shlex.quote(loopback_config(d))} {PY} -m fixtures.iuts.slow_driver --domain {d} "
-              "--side left --period 0.01 --count 100")
+              "--side left --period 0.01 --count 100 --delay 0.5")  # the delay: discovery first
     pcap = tmp_path / "no_state_reader.pcap"
-    proc = record(pcap, d, ["sh", "-c", f"{sim} & {driver}; kill $!; wait"])
+    proc = record(pcap, d, ["sh", "-c", f"{sim} & {wait}; {driver}; kill $!; wait"])
     tr = read_pcap(pcap)
     assert {ep.topic for _, ep in tr.endpoints if ep.kind == "reader"} == {"rt/dex3/left/cmd"}, proc.stderr[-2000:]
     report = validate_traffic(tr)
