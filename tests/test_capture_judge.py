@@ -230,7 +230,7 @@ def test_states_on_the_other_hands_topic_give_the_simple_paths_report(tmp_path):
     tr.endpoints = [(f, dataclasses.replace(ep, topic=state_topics("right")[0]) if ep.topic == L_STATE else ep)
                     for f, ep in tr.endpoints if ep.guid not in right] + silent
     tr.samples = [s for s in tr.samples if s.writer not in right]
-    # a driver reads the left state topic (else DDS would send nothing there: see _unsent below)
+    # a driver reads the left state topic (without a reader DDS sends nothing there: pcap_validate._unsent)
     f, ep = silent[0]
     tr.endpoints.append((f, dataclasses.replace(ep, kind="reader", guid="0110eeee" + "0" * 16 + "00000407",
                                                 participant="0110eeee" + "0" * 16 + "000001c1")))
@@ -268,7 +268,7 @@ def _as_heard(tr, drop: str, readers=(), unannounce: str | None = None):
     gone = {ep.guid for _, ep in tr.endpoints if ep.kind == "writer" and ep.topic == drop}
     out.samples = [s for s in tr.samples if s.writer not in gone]
     out.endpoints = [(f, ep) for f, ep in tr.endpoints if not (ep.kind == "writer" and ep.topic == unannounce)]
-    f0, like = tr.endpoints[0]
+    f0 = tr.endpoints[0][0]
     for k, (prefix, topic) in enumerate(readers):
         typed = next((ep for _, ep in tr.endpoints if ep.topic == topic), None) or \
             next(ep for _, ep in tr.endpoints if ep.topic == L_STATE)  # rt/lf/...: the state type
@@ -279,7 +279,7 @@ def _as_heard(tr, drop: str, readers=(), unannounce: str | None = None):
 
 NO_STATES = "no reader of HandState_ on rt/dex3/left/state appears in the capture's discovery: DDS sent no states"
 NO_CMDS = "no reader of HandCmd_ on rt/dex3/left/cmd appears in the capture's discovery: DDS sent no commands"
-# name -> (topic whose samples are gone, readers as (whose participant, topic), whether the reason is given)
+# name -> (topic whose samples are gone, readers as (whose participant, topic), the skip's reason (None: judged))
 AS_HEARD = {
     "no-reader": (L_STATE, [], NO_STATES),
     "reader-of-the-other-hand": (L_STATE, [("driver", state_topics("right")[0])], NO_STATES),
