@@ -42,6 +42,12 @@ if [ "$job" = test ]; then
   fi
   have unshare || missing+=(util-linux)
   have ip || missing+=(iproute2)
+  # the second DDS stack (fixtures/fastdds): eProsima Fast DDS 2.9, type support made by fastddsgen
+  [ -f /usr/include/fastdds/dds/domain/DomainParticipant.hpp ] || missing+=(libfastrtps-dev)
+  [ -f /usr/include/fastcdr/Cdr.h ] || missing+=(libfastcdr-dev)
+  have fastddsgen || missing+=(fastddsgen)
+  have cmake || missing+=(cmake)
+  have g++ || missing+=(g++)
 fi
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" != 0 ]; then
@@ -71,6 +77,12 @@ fi
 # --- the C fixtures (independent codec, shim, DDS peer) ---------------------------------------
 if [ -f fixtures/c/Makefile ]; then
   make -s -C fixtures/c
+fi
+
+# --- the Fast DDS driver and hand (fixtures/fastdds), cached in fixtures/fastdds/build -----------
+# A failure here does not stop the run: tests/test_fastdds.py fails (under CI) with the build's output.
+if [ "$job" = test ]; then
+  fixtures/fastdds/build.sh || say "the Fast DDS driver and hand could not be built: the Fast DDS tests will fail"
 fi
 
 # --- Unitree's Python SDK in its own cached venv (.venv-sdk), for the SDK peer tests ---------------
