@@ -28,9 +28,16 @@ passed) or an observation recorded by a DDS adapter (`observe:PLAN`). Kinds: `ca
 enumerated list; `property` is driven by Hypothesis with the reference codec as oracle and shrinks
 a failure to a minimal input; `observation` judges timestamped samples.
 
-Verdicts: passed, acceptable (matches a variant declared with `--accept`), skipped (with the
-reason), failed (expected vs got), type-mismatch, protocol-error, timeout, crashed. Every failure
-prints a one-line `dex3-conformance run ... --check ID --case TOKEN` that replays exactly that case.
+Verdicts: passed, acceptable (matches a variant declared with `--accept`, or a reading
+docs/protocol.md leaves open, with the clause cited), skipped (with the reason), failed (expected
+vs got), type-mismatch, protocol-error, timeout, crashed. Every failure prints a one-line
+`dex3-conformance run ... --check ID --case TOKEN` that replays exactly that case.
+
+TYPE-001/002 pass only endpoints whose announced type identifiers equal the reference. An endpoint
+that announces no type information (matched by name only: Cyclone `idlc -t`, Fast DDS
+`fastddsgen` without `-typeobject`) is *acceptable*, never passed: its field layout cannot be
+verified from discovery, and a swapped or re-typed field would be mis-decoded silently by the
+robot (docs/protocol.md A27). `--accept type-info=required` makes it a failure.
 """
 
 

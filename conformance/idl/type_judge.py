@@ -14,7 +14,8 @@ Cyclone matches by name alone), ``wrong-name``, ``legacy`` (identifiers equal th
 ``names-differ`` (the minimal identifier equals the reference's, the complete one does not: only a
 type or member name differs, and :func:`name_differences` says which when the peer's type objects
 could be fetched), ``mismatch`` (identifiers differ, with a diagnosis when a known variant explains
-them). Every status but ``match`` and ``name-only`` is a type mismatch.
+them). Every status but ``match`` and ``name-only`` is a type mismatch; ``name-only`` is not a
+match either (TYPE-001/002 make it acceptable, docs/protocol.md A27).
 
 Why the ``uint8`` diagnosis names a version: on cyclonedds-python 0.10.x ``types.uint8`` is TK_BYTE,
 the robot's IDL ``octet`` (Unitree's ``unitree_sdk2py`` declares it and pins 0.10.2, so it announces
@@ -113,8 +114,8 @@ def judge_endpoint(topic: str, kind: str, type_name: str, minimal: str | None, c
     if type_name != want:
         return finding("wrong-name", f"wrong type name, expected {want!r}")
     if minimal is None and complete is None:
-        return finding("name-only", "no type information announced (built with idlc -t?): matched by name only, "
-                       "a wrong field order would go unnoticed")
+        return finding("name-only", "no type information announced (Cyclone idlc -t, or fastddsgen without "
+                       "-typeobject?): matched by name only, a wrong field order would go unnoticed")
     ref_min, ref_complete = reference_ids(expected)
     if (minimal in (None, ref_min)) and (complete in (None, ref_complete)):
         return finding("match", "the reference type")

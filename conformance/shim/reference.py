@@ -11,7 +11,9 @@ equals the variant's (:class:`VariantHandler`) is ``acceptable``. Known variants
 (:data:`VARIANTS`): ``rounding=truncate|nearest-even|nearest-away``, ``saturation=clamp|strict``,
 ``reserved=reject`` (decoders refuse a non-zero reserved byte), ``status6=forward|refuse`` (what
 the firmware does with a status-6 command, A3: read by the bridge and controller checks through
-``conformance.checks.status6``, not by a handler).
+``conformance.checks.status6``, not by a handler), ``type-info=required`` (an endpoint that
+announces no type information fails TYPE-001/002 instead of being acceptable, A27: read by
+``conformance.checks.roles.types``, not by a handler).
 """
 
 from __future__ import annotations
@@ -202,6 +204,7 @@ VARIANTS: dict[str, tuple[str, ...]] = {
     "saturation": SATURATION_POLICIES,
     "reserved": ("reject",),
     "status6": ("forward", "refuse"),  # A3: conformance.checks.status6 reads it (no reference variant)
+    "type-info": ("required",),  # A27: conformance.checks.roles.types reads it (no reference variant)
 }
 
 
