@@ -75,6 +75,19 @@ def reader_qos(depth: int = READER_DEPTH) -> Qos:
     return Qos(Policy.Reliability.Reliable(_BLOCK_NS), Policy.Durability.Volatile, Policy.History.KeepLast(depth))
 
 
+def legacy_state_reader_qos(depth: int = READER_DEPTH) -> Qos:
+    """A legacy-layout HandState_ reader's QoS: :func:`reader_qos` that matches only writers
+    announcing type information (the legacy identifiers). Matched by type name alone to a hand that
+    announces none (Fast DDS types without type objects, ``idlc -t``), it would be handed every
+    current-layout state, fail to deserialize each and log one Cyclone line per sample
+    ("deserialization ... failed (for reasons unknown)"), thousands in a hand run. The price: a
+    name-only hand on the legacy layout is no longer recognised by its samples (docs/dds.md). A
+    legacy HandCmd_ reader keeps matching by name: it decodes a current HandCmd_ (the reserve words
+    are trailing bytes to it), so it floods nothing. Cyclone's defaults otherwise."""
+    return Qos(Policy.Reliability.Reliable(_BLOCK_NS), Policy.Durability.Volatile, Policy.History.KeepLast(depth),
+               Policy.TypeConsistency.AllowTypeCoercion(ignore_member_names=False, force_type_validation=True))
+
+
 def writer_qos(depth: int = WRITER_DEPTH) -> Qos:
     return Qos(Policy.Reliability.Reliable(_BLOCK_NS), Policy.Durability.Volatile, Policy.History.KeepLast(depth))
 
@@ -162,7 +175,8 @@ class DdsLink:
         """A reader of ``kind`` in ``layout`` on ``topic`` (before :meth:`start`)."""
         if self._thread is not None:
             raise RuntimeError("add readers before start()")
-        reader = DataReader(self.participant, self._topic(topic, CLASSES[(kind, layout)]), qos=reader_qos(depth))
+        qos = legacy_state_reader_qos(depth) if (kind, layout) == ("HandState_", "legacy") else reader_qos(depth)
+        reader = DataReader(self.participant, self._topic(topic, CLASSES[(kind, layout)]), qos=qos)
         self._waitset.attach(ReadCondition(reader, _MASK))
         self._readers.append((reader, topic, kind, layout))
 
