@@ -46,6 +46,7 @@ if [ "$job" = test ]; then
   [ -f /usr/include/fastdds/dds/domain/DomainParticipant.hpp ] || missing+=(libfastrtps-dev)
   [ -f /usr/include/fastcdr/Cdr.h ] || missing+=(libfastcdr-dev)
   have fastddsgen || missing+=(fastddsgen)
+  have java || missing+=(default-jre-headless)  # fastddsgen is a Java program
   have cmake || missing+=(cmake)
   have g++ || missing+=(g++)
 fi
