@@ -78,9 +78,9 @@ def _run(tmp: Path, build: Path, name: str) -> dict:
         proc = record(pcap, d, argv)
     else:
         proc = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=90, check=False)
-    assert report.exists(), proc.stderr[-3000:]
-    live = json.loads(report.read_text())
-    return {"rc": proc.returncode, "stderr": proc.stderr, "live": {r["id"]: r for r in live["results"]},
+    # no report (a usage error, exit 2): each test on this run fails with the stderr, the others run
+    live = json.loads(report.read_text())["results"] if report.exists() else []
+    return {"rc": proc.returncode, "stderr": proc.stderr, "live": {r["id"]: r for r in live},
             "pcap": pcap if recorded else None}
 
 
@@ -93,6 +93,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory, fastdds_build: Path) -> dict[
 
 
 def _verdicts(run: dict) -> dict[str, str]:
+    assert run["live"], f"the run wrote no report (exit {run['rc']}): {run['stderr'][-2000:]}"
     return {k: r["verdict"] for k, r in run["live"].items()}
 
 
