@@ -26,14 +26,17 @@ from conformance.codec.errors import CodecError, NonFiniteError
 from conformance.codec.frame import MotorCmdFrame
 from conformance.codec.mode import RisMode
 from conformance.codec.scaling import ScalingProfile
-from conformance.hand.command import BRIDGE_NEGATIVE_GAINS, command_refusal, mode_byte
+from conformance.hand.command import BRIDGE_NEGATIVE_GAINS, Refusal, Rule, command_refusal, mode_byte
 
 
 class BridgeRejected(CodecError):
-    """The bridge must not actuate this command; ``kind`` is ``invalid``, ``nan`` or ``range``."""
+    """The bridge must not actuate this command; ``kind`` is ``invalid``, ``nan`` or ``range``.
+    ``refusal``: the rule of :func:`conformance.hand.command.command_refusal` the command broke
+    (its kind, rule, motor and field), or None for a value a strict profile refuses (``range``)."""
 
-    def __init__(self, kind: str, message: str) -> None:
+    def __init__(self, kind: str, message: str, refusal: Refusal | None = None) -> None:
         self.kind = kind
+        self.refusal = refusal
         super().__init__(message)
 
 
@@ -42,7 +45,7 @@ def cmd_to_frame_values(cmd: Any, profile: ScalingProfile, *, status6: str = "re
     """See :func:`cmd_to_frames`."""
     refusal = command_refusal(cmd, negative_gains=BRIDGE_NEGATIVE_GAINS, status6=status6)
     if refusal is not None:
-        raise BridgeRejected(refusal.kind, refusal.message)
+        raise BridgeRejected(refusal.kind, refusal.message, refusal)
     motors = list(cmd.motor_cmd)
     modes = [RisMode.from_byte(mode_byte(m.mode)) for m in motors]
     out = []
@@ -50,7 +53,8 @@ def cmd_to_frame_values(cmd: Any, profile: ScalingProfile, *, status6: str = "re
         try:
             raw = profile.to_raw(tau=m.tau, dq=m.dq, q=m.q, kp=m.kp, kd=m.kd, **overrides)
         except NonFiniteError as exc:
-            raise BridgeRejected("nan", f"motor_cmd[{i}].{exc.field} is not finite") from None
+            why = Refusal("nan", Rule.NON_FINITE, i, exc.field, f"motor_cmd[{i}].{exc.field} is not finite")
+            raise BridgeRejected(why.kind, why.message, why) from None
         except CodecError as exc:
             raise BridgeRejected(exc.kind, f"motor_cmd[{i}]: {exc}") from None
         out.append(MotorCmdFrame(mode, **raw))

@@ -10,7 +10,6 @@ reason (which check, which motor, which field). The reference is :mod:`conforman
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Callable
 from typing import Any
 
@@ -26,6 +25,7 @@ from conformance.codec.scaling import (
     builtin_profiles,
     load_profile,
 )
+from conformance.hand.command import Rule
 from conformance.hand.model import HAND
 from conformance.idl import hand_cmd_from_json, hand_cmd_to_json
 from conformance.idl.jsondiff import same_json
@@ -266,31 +266,19 @@ def by_policy(message: Message, p: ScalingProfile) -> list[dict[str, Any]]:
             for r in ROUNDING_MODES for s in SATURATION_POLICIES]
 
 
-_MOTOR = re.compile(r"motor_cmd\[(\d+)\]")
-_FIELD = re.compile(r"motor_cmd\[\d+\]\.(\w+) is not finite")
-
-
 def rejection(message: Message, p: ScalingProfile) -> dict[str, Any] | None:
-    """Why the reference sends nothing for ``message`` under every policy (kind, reason, motor,
-    field), or None when it sends frames under some policy or fails only for a policy (range)."""
+    """Why the reference sends nothing for ``message`` under every policy (kind, reason: the rule of
+    ``conformance.hand.command`` it broke, motor, field: the non-finite one), or None when it sends
+    frames under some policy or fails only for a policy (range)."""
     try:
         cmd_to_frames(hand_cmd_from_json(message), p)
         return None
     except BridgeRejected as exc:
-        kind, text = exc.kind, str(exc)
-    if kind == "range":
+        why = exc.refusal
+    if why is None:  # range: a policy's refusal, not the command's
         return None
-    m, f = _MOTOR.search(text), _FIELD.search(text)
-    if kind == "nan" and (m is None or f is None):  # the reference's message is where motor and field come from
-        raise ValueError(f"cannot tell motor and field from the reference's refusal {text!r}")
-    if kind == "nan":
-        reason = "non-finite"
-    elif m is None:
-        reason = "motor-count"
-    else:
-        reason = "mode-id" if " id " in text else "mode-status"
-    return {"error": kind, "reason": reason, "motor": int(m.group(1)) if m else None,
-            "field": f.group(1) if f else None}
+    return {"error": why.kind, "reason": why.rule.value, "motor": why.motor,
+            "field": why.field if why.rule is Rule.NON_FINITE else None}
 
 
 def canonical(message: Message) -> Message:
