@@ -140,9 +140,9 @@ def test_an_external_bridge_through_the_tty_option_gets_only_safe_commands(tmp_p
         with pytest.raises(IutSpecError, match="allow_hardware"):
             open_iut(f"dds:role=bridge,side=left,domain={domain}", tty=b.peer_path)
         with open_iut(f"dds:role=bridge,side=left,domain={domain}", tty=b.peer_path, allow_hardware=True) as iut:
-            obs = iut.observe(plan_for("bridge", "left"))
+            obs = iut.observe(plan_for("bridge", "left", hardware=True))
         assert _v("BRIDGE-004", obs).verdict == "passed" and _v("BRIDGE-005", obs).verdict == "skipped"
-        assert obs.unsent == (1, 2, 3) and all("safety envelope" in p for p in obs.problems)
+        assert obs.unsent == (1, 2, 3, 4, 5) and all("safety envelope" in p for p in obs.problems)
         assert len(obs.sent()) == 3 and len(obs.frames) == 21
         proc.terminate()
         out, err = proc.communicate(timeout=WAIT_S)
@@ -223,18 +223,24 @@ def _v(check: str, obs: Observation, ctx: CheckContext = CTX):
     return observation_impl(check)(obs, ctx)
 
 
+def _label_at(label: str) -> int:
+    return next(k for k, c in enumerate(plan_for("bridge", "left").commands) if c.label == label)
+
+
 def test_the_wire_checks_diagnose_a_stale_crc_urdf_order_and_silence() -> None:
     assert _v("BRIDGE-004", _recorded()).verdict == "passed"
     assert _v("BRIDGE-005", _recorded()).verdict == "acceptable"  # status 6 refused: A3
 
+    k4 = _label_at("hold-0.3")
+
     def stale(k: int, got: list[str]) -> list[WireFrame]:
-        if k != 4:
+        if k != k4:
             return [WireFrame(0.2 * k, h, k) for h in got]
         bad = "".join(h[:32] + "00000000" for h in got)  # fields right, CRC word wrong
         return [WireFrame(0.8, bad, k, "crc")]
 
     v = _v("BRIDGE-004", _recorded(mangle=stale))
-    assert v.verdict == "failed" and "wrong CRC word" in v.diagnosis and v.evidence["command"] == 4
+    assert v.verdict == "failed" and "wrong CRC word" in v.diagnosis and v.evidence["command"] == k4
     assert _v("BRIDGE-005", _recorded(mangle=stale)).verdict == "acceptable"  # a dropped frame actuates nothing
 
     from conformance.checks.codec.bridge import _urdf_rank
@@ -261,5 +267,6 @@ def test_which_commands_must_actuate_is_the_references_call_under_the_profile() 
     assert _v("BRIDGE-005", refusing, strict).verdict == "acceptable"  # status 6 refused: A3
     assert _v("BRIDGE-004", refusing).verdict == "failed"  # under dex3 the clamped frames were due
     # a command the adapter did not send (safety envelope) is not judged: skipped, never passed
-    unsent = dataclasses.replace(_recorded(), unsent=(1, 2, 3), problems=["not sent"])
+    invalid = tuple(k for k, c in enumerate(plan_for("bridge", "left").commands) if not c.valid)
+    unsent = dataclasses.replace(_recorded(), unsent=invalid, problems=["not sent"])
     assert _v("BRIDGE-005", unsent).verdict == "skipped" and _v("BRIDGE-004", unsent).verdict == "passed"

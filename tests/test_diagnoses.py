@@ -134,7 +134,7 @@ def test_a_stale_crc_is_diagnosed_as_stale():
     first = my_bridge(plan_for("bridge", "left").commands[0].msg)
 
     def frames_for(k, c, mine):  # noqa: ANN001, ANN202
-        if k == 4:  # hold-0.3: new fields, the CRC words of hold-mid's frames
+        if c.label == "hold-0.3":  # new fields, the CRC words of hold-mid's frames
             return [WireFrame(T0 + c.at_s + 0.01, _with_crc(f, first[i][32:]), k, "crc") for i, f in enumerate(mine)]
         return [WireFrame(T0 + c.at_s + 0.01, f, k) for f in mine]
 
@@ -145,7 +145,7 @@ def test_a_stale_crc_is_diagnosed_as_stale():
 
 def test_another_wrong_crc_is_not_called_stale():
     def frames_for(k, c, mine):  # noqa: ANN001, ANN202
-        if k == 4:
+        if c.label == "hold-0.3":
             return [WireFrame(T0 + c.at_s + 0.01, _with_crc(f, "00000000"), k, "crc") for f in mine]
         return [WireFrame(T0 + c.at_s + 0.01, f, k) for f in mine]
 

@@ -94,6 +94,32 @@ def _nan_cmd() -> Any:
     return replace(g, motor_cmd=[replace(m, q=math.nan) if i == 3 else m for i, m in enumerate(g.motor_cmd)])
 
 
+def _with_modes(modes: dict[int, int]) -> Any:
+    """The grip command with the mode bytes ``modes`` (motor -> byte) replaced."""
+    from dataclasses import replace
+
+    g = grip("left")
+    return replace(g, motor_cmd=[replace(m, mode=modes.get(i, m.mode)) for i, m in enumerate(g.motor_cmd)])
+
+
+def _lax(cmd: Callable[[], Any]) -> Callable[[str, pytest.MonkeyPatch], tuple[Any, Any]]:
+    """Whether the bridge program's frames function actuates ``cmd()``, and the reference's."""
+    return lambda name, mp: (isinstance(_frames(_mod(name).make_frames, [cmd()])[0], list),
+                             isinstance(_frames(_reference_make, [cmd()])[0], list))
+
+
+def _hand_follows(name: str, mp: pytest.MonkeyPatch) -> tuple[Any, Any]:
+    """Whether the hand takes a command with every mode byte addressed to motor 0, and one with
+    status 3 on motor 2: the mutant's acceptance patched into the model as its program does."""
+    from conformance.sim import model
+
+    def takes() -> tuple[bool, bool]:
+        return (model.command_problem(_with_modes({i: 0x10 for i in range(7)})) is None,
+                model.command_problem(_with_modes({2: 0x32})) is None)
+
+    return _patched(model, "command_problem", _mod(name)._problem, mp, takes), takes()
+
+
 def _crc_ok(frame_hex: str) -> bool:
     from conformance.codec.frame import frame_crc
 
@@ -210,6 +236,9 @@ BUGS: dict[str, tuple[Callable[[str, pytest.MonkeyPatch], tuple[Any, Any]], Any]
     "bridge_wire_stale_crc": (lambda name, mp: ([_crc_ok(f) for f in _frames(_mod(name).make_frames, _moved_cmds())[1]],
                                                 [_crc_ok(f) for f in _frames(_reference_make, _moved_cmds())[1]]),
                               [True] + [False] * 6),  # motor 0 sits at q = 0, so its frame did not change
+    "bridge_wire_mode_ids_forwarded": (_lax(lambda: _with_modes({i: 0x10 for i in range(7)})), True),
+    "bridge_wire_undefined_status": (_lax(lambda: _with_modes({2: 0x32})), True),
+    "hand_follows_invalid_modes": (_hand_follows, (True, True)),
     # FE EF on every frame, the CRC computed over it (so only the header is wrong)
     "bridge_wire_bad_header": (_headers, [("feef", True)]),
 }

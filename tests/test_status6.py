@@ -44,7 +44,7 @@ def test_refusing_and_forwarding_status6_are_both_acceptable_citing_a3(forward):
     v = observation_impl("BRIDGE-005")(_wire(forward), ctx())
     assert v.verdict == "acceptable", v.detail
     assert "A3" in v.detail and ("forwarded unchanged" if forward else "refused") in v.detail
-    assert "no valid frame followed any of the 2 invalid commands" in v.detail  # what was observed
+    assert "no valid frame followed any of the 4 invalid commands" in v.detail  # what was observed
 
 
 @pytest.mark.parametrize("forward, pin, want", [(False, "refuse", "passed"), (True, "forward", "passed"),

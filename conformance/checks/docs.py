@@ -125,6 +125,43 @@ def params_section() -> str:
     return "\n".join(lines) + "\n"
 
 
+def rules_section() -> str:
+    """Which planned command breaks which rule of the one acceptance function, per role (read
+    from the plans and ``conformance.hand.command``, so it cannot go stale)."""
+    from conformance.checks.observation import plan_for
+    from conformance.hand.command import BRIDGE_NEGATIVE_GAINS, HAND_NEGATIVE_GAINS, RULES, NegativeGains, command_refusal
+    from conformance.idl import hand_cmd_from_json
+
+    def labels(plan: str) -> dict[str, str]:
+        out: dict[str, str] = {}
+        for c in plan_for(plan, "left").commands:
+            why = command_refusal(hand_cmd_from_json(c.msg), negative_gains=NegativeGains.REFUSE)
+            if why is not None and c.label != "status-6":
+                out.setdefault(why.rule.value, c.label)
+        return out
+
+    bridge, hand = labels("bridge"), labels("hand-timeout")
+    lines = ["## One command per rule (BRIDGE-005, STATE-008)", "",
+             "The rules of P-BRIDGE-2 (and A22) are those of the one acceptance function, "
+             "`conformance/hand/command.py` (`RULES`, in the order it applies them). The bridge plan sends one invalid "
+             "command per rule, in that order, then the status-6 command of A3 (refused or forwarded unchanged, both "
+             "*acceptable*); BRIDGE-005 fails a bridge that actuates any of them and names the rule the command broke. "
+             f"A bridge actuates gains below zero (A22, `{BRIDGE_NEGATIVE_GAINS.value}`), so that command is BRIDGE-004's "
+             f"to judge. A hand refuses it (`{HAND_NEGATIVE_GAINS.value}`): the hand-timeout plan holds every joint at "
+             "mid-range until settled, sends each rule's command in turn (each targeting 90 % of every range), holds "
+             "again and falls silent (STATE-005's timeout counts from that last valid command); STATE-008 fails a hand "
+             "whose joints move more than twice the settle tolerance while it receives them, naming the rule. With "
+             "`--allow-hardware` no invalid command is sent and STATE-008 is skipped. `tests/test_command_rules.py` "
+             "fails when a plan leaves a rule out.", "",
+             "| rule | bridge plan (BRIDGE-005) | hand-timeout plan (STATE-008) |", "|---|---|---|"]
+    for r in RULES:
+        b = bridge.get(r.value, "-")
+        if r.value == "negative-gain":
+            b += " (actuated, A22: BRIDGE-004)"
+        lines.append(f"| `{r.value}` | {b} | {hand.get(r.value, '-')} |")
+    return "\n".join(lines) + "\n"
+
+
 def render(mutants_file: Path | None = None) -> str:
     parts = [HEADER]
     roles = list(dict.fromkeys(s.role for s in CATALOGUE))
@@ -132,6 +169,7 @@ def render(mutants_file: Path | None = None) -> str:
         f"{sum(s.role == r for s in CATALOGUE)} {r}" for r in roles) + ".\n")
     for role in roles:
         parts.append(f"## Role: {role}\n\n" + catalogue_table([s for s in CATALOGUE if s.role == role]) + "\n")
+    parts.append(rules_section())
     clauses = sorted({s.clause for s in CATALOGUE})
     parts.append("## Clauses used\n\n" + ", ".join(f"`{c}`" for c in clauses) + "\n")
     parts.append(params_section())

@@ -205,6 +205,33 @@ HAND_PHASES = (-0.5, 0.5, 1.5)
 HAND_PHASE_S = 0.7  # long enough for the settle time of [params.motion], with states to spare
 
 
+# The hand-timeout plan's invalid commands (STATE-008): after INVALID_AFTER_S of a valid hold at
+# mid-range, each rule's command for INVALID_EACH_S, targeting INVALID_FRACTION of every range.
+INVALID_AFTER_S = 0.6
+INVALID_EACH_S = 0.08
+INVALID_FRACTION = 0.9
+
+
+def invalid_commands(side: str, fraction: float, *, timeout: int = 0,
+                     soft: bool) -> list[tuple[str, dict[str, Any]]]:
+    """One HandCmd_ (JSON) per rule of ``conformance.hand.command.RULES``, in its order, each
+    holding every joint at ``fraction`` of its range and breaking that rule alone: six motor
+    commands; every mode byte addressed to motor 0; status 3 on motor 2; NaN q on motor 0; a
+    negative kd on every motor (``soft``: kp 0.02 and kd -0.0002, in range under the seed's
+    factors, for a bridge; else kp 1.5 and kd -0.1, which a hand that follows it obeys).
+    (label, message) pairs; ``tests/test_command_rules.py`` holds them to the rules."""
+    good = hold_command(side, fraction, timeout=timeout)
+    ms = good["motor_cmd"]
+    neg = (hold_command(side, fraction, timeout=timeout, kp=0.02, kd=-0.0002) if soft
+           else hold_command(side, fraction, timeout=timeout, kp=1.5, kd=-0.1))
+    return [("6-motors", dict(good, motor_cmd=ms[:6])),
+            ("ids-all-0", dict(good, motor_cmd=[dict(m, mode=RisMode(0, 1, timeout).byte) for m in ms])),
+            ("status-3", dict(good, motor_cmd=[dict(m, mode=RisMode(2, 3, timeout).byte) if i == 2 else m
+                                               for i, m in enumerate(ms)])),
+            ("nan-q", dict(good, motor_cmd=[dict(ms[0], q="nan"), *ms[1:]])),
+            ("negative-kd", neg)]
+
+
 def plan_for(name: str, side: str, *, rate_hz: float = 100.0, hardware: bool = False) -> ObservationPlan:
     """The stimulus and window of each plan the catalogue uses (pure data). ``hardware``: a real
     hand may be listening (``--allow-hardware``): every command stays inside the safety envelope
@@ -231,27 +258,43 @@ def plan_for(name: str, side: str, *, rate_hz: float = 100.0, hardware: bool = F
         return ObservationPlan(name, side, len(HAND_PHASES) * HAND_PHASE_S + 0.3, cmd_topic(side), topics,
                                tuple(cmds))
     if name == "hand-timeout":
+        # Held at mid-range (timeout bit set) until settled, then one invalid command per rule
+        # (STATE-008: none moves a joint), held again briefly, then silence (STATE-005: the timeout
+        # counts from that last command). Towards real hardware no invalid command is sent.
         step = 1.0 / rate_hz
-        cmds = [PlannedCommand(k * step, hold_command(side, 0.5, timeout=1)) for k in range(int(0.5 * rate_hz))]
-        return ObservationPlan(name, side, 2.5, cmd_topic(side), topics, tuple(cmds))
+        hold = hold_command(side, 0.5, timeout=1)
+        settle = round(INVALID_AFTER_S * rate_hz)
+        cmds = [PlannedCommand(k * step, hold, label="hold-0.5") for k in range(settle)]
+        t = settle * step
+        if not hardware:
+            per_rule = round(INVALID_EACH_S * rate_hz)
+            for label, msg in invalid_commands(side, INVALID_FRACTION, timeout=1, soft=False):
+                cmds += [PlannedCommand(round(t + k * step, 6), msg, False, label) for k in range(per_rule)]
+                t += per_rule * step
+        cmds += [PlannedCommand(round(t + k * step, 6), hold, label="hold-0.5") for k in range(round(0.1 * rate_hz))]
+        return ObservationPlan(name, side, round(cmds[-1].at_s + 2.0, 6), cmd_topic(side), topics, tuple(cmds))
     if name == "bridge":
         # Valid commands (kp 1.5 and kd 0.1 saturate k_pos and k_spd under dex3, so their reference
         # frames are the clamped ones, P-BRIDGE-2; the soft one is in range under the seed's
-        # factors, so a strict profile has a command to actuate too), and one invalid command of
-        # each kind P-BRIDGE-2 names; each is followed by 0.2 s of quiet so every frame is
-        # attributed to the command it answers. Which commands must actuate is the reference's
-        # call under the run's profile; ``valid`` is the dex3 reading.
+        # factors, so a strict profile has a command to actuate too), and one invalid command per
+        # rule of P-BRIDGE-2, in the order conformance/hand/command.py applies them, with the
+        # status-6 command of A3 after them; each is followed by 0.2 s of quiet so every frame is
+        # attributed to the command it answers. The negative-gain command is the bridge's to
+        # actuate (A22), so BRIDGE-004 judges its frames. Which commands must actuate is the
+        # reference's call under the run's profile; ``valid`` is the dex3 reading. Towards real
+        # hardware the adapter sends no invalid command (``unsent``) and the negative gain is left out.
         good = hold_command(side, 0.5)
-        bad_count = dict(good, motor_cmd=good["motor_cmd"][:6])
-        bad_nan = dict(good, motor_cmd=[dict(good["motor_cmd"][0], q="nan"), *good["motor_cmd"][1:]])
         status6 = RisMode(5, 6, 0).byte  # A3: known but unnamed: refused or forwarded (conformance.checks.status6)
         bad_mode = dict(good, motor_cmd=[*good["motor_cmd"][:5], dict(good["motor_cmd"][5], mode=status6),
                                          good["motor_cmd"][6]])
-        cmds = (PlannedCommand(0.0, good, True, "hold-mid"), PlannedCommand(0.2, bad_count, False, "6-motors"),
-                PlannedCommand(0.4, bad_nan, False, "nan-q"), PlannedCommand(0.6, bad_mode, False, "status-6"),
-                PlannedCommand(0.8, hold_command(side, 0.3), True, "hold-0.3"),
-                PlannedCommand(1.0, hold_command(side, 0.7, kp=0.02, kd=0.0002), True, "soft-0.7"))
-        return ObservationPlan(name, side, 1.3, cmd_topic(side), topics, cmds)
+        rules = invalid_commands(side, 0.5, soft=True)
+        negative = [] if hardware else [(*rules[-1], True)]  # outside the safety envelope (kd < 0): not planned
+        plan = [("hold-mid", good, True), *((label, msg, False) for label, msg in rules[:-1]),
+                ("status-6", bad_mode, False), *negative,
+                ("hold-0.3", hold_command(side, 0.3), True),
+                ("soft-0.7", hold_command(side, 0.7, kp=0.02, kd=0.0002), True)]
+        cmds = tuple(PlannedCommand(round(0.2 * k, 6), msg, valid, label) for k, (label, msg, valid) in enumerate(plan))
+        return ObservationPlan(name, side, round(cmds[-1].at_s + 0.3, 6), cmd_topic(side), topics, cmds)
     raise ValueError(f"unknown observation plan {name!r}")
 
 

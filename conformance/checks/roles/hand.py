@@ -521,3 +521,78 @@ def right_topic(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     return ObservationVerdict("failed", f"no state on {expected}; states on {topics} only, and they do not fit the "
                               f"{side} hand's joint limits", "the IUT publishes another hand's states only: if that "
                               "is the hand under test, run with its --side", measurements={"states_by_topic": counts})
+
+
+def _refusal_of(msg: dict[str, Any]) -> Any:
+    """The hand's refusal of a sent command (JSON mapping; ``conformance.hand.command``, a hand's
+    A22 choice: refuse), or None when the hand must follow it (also when it is no HandCmd_ at all)."""
+    from conformance.hand.command import HAND_NEGATIVE_GAINS, command_refusal
+    from conformance.idl import hand_cmd_from_json
+
+    try:
+        cmd = hand_cmd_from_json(msg)
+    except (ValueError, TypeError, KeyError):
+        return None
+    return command_refusal(cmd, negative_gains=HAND_NEGATIVE_GAINS)
+
+
+@observation_check("STATE-008")
+def invalid_commands_move_nothing(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    """An invalid command moves no joint (P-STATE-4): for each run of sent commands the hand must
+    refuse (``conformance.hand.command.command_refusal``: one per rule in the hand-timeout plan),
+    after a valid target held for ``settle_s`` or more (so a conforming hand is settled within
+    ``settle_tolerance`` of it), no joint moves more than twice ``settle_tolerance`` from where it
+    was when the run began, until the next valid command. Movement, not the distance to the target,
+    is judged, so a hand that reports other units or never drives (STATE-002/003's to report) is
+    not blamed here. A joint that moves is blamed on the refused command last sent before that
+    state, and the rule it broke is named."""
+    states, sent = _states(obs), list(obs.sent())
+    if not sent:
+        return ObservationVerdict("skipped", "the harness sent no commands in this observation")
+    if not states:
+        return no_samples("HandState_")
+    motion = Motion.from_params(ctx.params)
+    bound = 2 * motion.settle_tolerance
+    refusals = [_refusal_of(s.msg) for s in sent]
+    ts = [s.t for s in states]
+    judged: list[str] = []
+    k = 0
+    while k < len(sent):
+        if refusals[k] is None:
+            k += 1
+            continue
+        j = k
+        while j + 1 < len(sent) and refusals[j + 1] is not None:
+            j += 1
+        until = sent[j + 1].t if j + 1 < len(sent) else obs.window[1]
+        first, held = k - 1, [num(m.get("q")) for m in sent[k - 1].msg.get("motor_cmd", [])] if k else None
+        while first > 0 and refusals[first - 1] is None and \
+                [num(m.get("q")) for m in sent[first - 1].msg.get("motor_cmd", [])] == held:
+            first -= 1
+        lo = bisect_right(ts, sent[k].t)
+        if held is None or sent[k].t - sent[first].t < motion.settle_s or lo == 0:
+            k = j + 1  # no settled valid target before the run (or no state yet): not judged here
+            continue
+        q0 = _q(states[lo - 1])
+        run = sent[k:j + 1]
+        judged += [r.rule.value for r in refusals[k:j + 1]]
+        for n, s in enumerate(states[lo:bisect_right(ts, until)], lo):
+            for i, q in enumerate(_q(s)[:len(q0)]):
+                if abs(q - q0[i]) <= bound:
+                    continue
+                blamed = max((c for c in run if c.t < s.t), key=lambda c: c.t, default=run[0])
+                why = refusals[k + run.index(blamed)]
+                return ObservationVerdict(
+                    "failed", f"joint {i} ({HAND.joints[i]}) moved {abs(q - q0[i]):.3f} rad (from {q0[i]:.3f} to "
+                    f"{q:.3f}; at most {bound:g}) {s.t - blamed.t:.3f} s after an invalid command the hand must "
+                    f"refuse: rule {why.rule.value} ({why.message})",
+                    "the hand follows an invalid command", evidence=where(s, n, f"motor_state[{i}].q"),
+                    measurements={"rule": why.rule.value})
+        k = j + 1
+    if not judged:
+        return ObservationVerdict("skipped", "no command the hand must refuse was sent after a settled valid target"
+                                  + (" (--allow-hardware: only commands inside the safety envelope are sent)"
+                                     if not any(r is not None for r in refusals) else ""))
+    rules = list(dict.fromkeys(judged))
+    return ObservationVerdict("passed", f"no joint moved for the invalid commands (rules {', '.join(rules)}): each "
+                              f"stayed within {bound:g} rad of where it was", measurements={"rules": rules})

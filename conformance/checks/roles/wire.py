@@ -1,5 +1,10 @@
 """BRIDGE-004/005: HandCmd_ in over DDS, RS485 frames out on the serial line.
 
+The bridge plan sends one invalid command per rule of P-BRIDGE-2 (``conformance.hand.command.RULES``,
+in its order) and the status-6 command of A3; BRIDGE-005 names the rule a forwarded command broke
+(the ``Refusal`` the reference's ``BridgeRejected`` carries). The negative-gain command is the
+bridge's to actuate (A22), so BRIDGE-004 judges its frames.
+
 Which planned commands must actuate is the reference bridge's call under the run's profile
 (``conformance.bridge.cmd_to_frames``): a command it turns into frames (clamped ones included,
 P-BRIDGE-2) is judged by BRIDGE-004, a command it rejects (``BridgeRejected``) by BRIDGE-005.
@@ -22,16 +27,41 @@ _MODE_AT = FIELD_BY_NAME["mode"].offset
 
 def _reference(obs: Observation, ctx: CheckContext) -> list[list[str] | None]:
     """Per planned command: the reference's frames (hex) under the profile, or None if rejected."""
+    return [frames for frames, _ in _judged(obs, ctx)]
+
+
+def _judged(obs: Observation, ctx: CheckContext) -> list[tuple[list[str] | None, Any]]:
+    """Per planned command: (the reference's frames or None, the ``BridgeRejected`` or None)."""
     from conformance.bridge import BridgeRejected, cmd_to_frames
     from conformance.idl import hand_cmd_from_json
 
-    out: list[list[str] | None] = []
+    out: list[tuple[list[str] | None, Any]] = []
     for c in obs.plan.commands:
         try:
-            out.append([f.hex() for f in cmd_to_frames(hand_cmd_from_json(c.msg), ctx.profile)])
-        except BridgeRejected:
-            out.append(None)
+            out.append(([f.hex() for f in cmd_to_frames(hand_cmd_from_json(c.msg), ctx.profile)], None))
+        except BridgeRejected as exc:
+            out.append((None, exc))
     return out
+
+
+def _actuated_by_a22(obs: Observation, ctx: CheckContext) -> list[tuple[int, Any, str]]:
+    """The planned commands the reference bridge actuates that a hand refuses (negative gains, A22)."""
+    from conformance.hand.command import HAND_NEGATIVE_GAINS, command_refusal
+    from conformance.idl import hand_cmd_from_json
+
+    out = []
+    for k, (c, (want, _)) in enumerate(zip(obs.plan.commands, _judged(obs, ctx))):
+        why = command_refusal(hand_cmd_from_json(c.msg), negative_gains=HAND_NEGATIVE_GAINS) if want else None
+        if why is not None:
+            out.append((k, c, why.rule.value))
+    return out
+
+
+def broken_rule(rejected: Any) -> str:
+    """What a rejected command broke, for a message: ``rule mode-id (motor_cmd[1].mode id is 0 ...)``,
+    or the strict profile's ``range`` refusal."""
+    why = rejected.refusal
+    return f"rule {why.rule.value} ({why.message})" if why is not None else f"{rejected.kind} ({rejected})"
 
 
 def _after(obs: Observation, k: int) -> list[WireFrame]:
@@ -156,9 +186,10 @@ def invalid_commands_do_not(obs: Observation, ctx: CheckContext) -> ObservationV
     from conformance.checks.codec.bridge import forwarded_frames
 
     judged: list[str] = []
+    rules: list[str] = []
     discarded_runs = 0
     six: tuple[str, str] | None = None
-    for k, (c, want) in enumerate(zip(obs.plan.commands, _reference(obs, ctx))):
+    for k, (c, (want, rejected)) in enumerate(zip(obs.plan.commands, _judged(obs, ctx))):
         if want is not None or k in obs.unsent:
             continue
         after = _after(obs, k)
@@ -180,18 +211,23 @@ def invalid_commands_do_not(obs: Observation, ctx: CheckContext) -> ObservationV
                 return ObservationVerdict("failed", six[1], evidence={"command": k, "label": c.label,
                                                                       "frames": actuating})
             continue
+        rule = rejected.refusal.rule.value if rejected.refusal is not None else rejected.kind
         if actuating:
-            return ObservationVerdict("failed", f"command {k} ({c.label}) is invalid but {len(actuating)} valid "
-                                      "frame(s) followed it", "actuation on invalid input",
-                                      evidence={"command": k, "label": c.label, "frames": actuating})
-        judged.append(f"{k} ({c.label})")
+            return ObservationVerdict("failed", f"command {k} ({c.label}) is invalid, {broken_rule(rejected)} of "
+                                      f"P-BRIDGE-2, but {len(actuating)} valid frame(s) followed it",
+                                      "actuation on invalid input",
+                                      evidence={"command": k, "label": c.label, "rule": rule, "frames": actuating})
+        judged.append(f"{k} ({c.label}: {rule})")
+        rules.append(rule)
     if not judged and six is None:
         return ObservationVerdict("skipped", "no invalid command was sent" + (f": {'; '.join(obs.problems)}"
                                                                               if obs.problems else ""))
     seen = (f"no valid frame followed any of the {len(judged)} invalid commands ({', '.join(judged)})"
             + (f"; {discarded_runs} discarded run(s) followed them (not frames a motor accepts)" if discarded_runs
                else ", nor any bytes the frame reader discarded"))
-    m = {"commands": len(judged), "discarded_runs": discarded_runs}
+    seen += "".join(f"; command {k} ({c.label}) breaks rule {rule}, which a bridge actuates (A22): BRIDGE-004 judges it"
+                    for k, c, rule in _actuated_by_a22(obs, ctx))
+    m = {"commands": len(judged), "rules": rules, "discarded_runs": discarded_runs}
     if six is not None:
         return ObservationVerdict(six[0], f"{seen}; {six[1]}", measurements=m)
     return ObservationVerdict("passed", seen, measurements=m)
