@@ -6,8 +6,11 @@
 motor has q > 0 (about half of them): ``crash`` prints a line on stderr and exits 3; ``hang``
 writes nothing; ``partial`` writes the frames less their last 7 bytes; ``header`` writes two noise
 bytes first; ``twice`` writes the frames twice (the second set answers nothing). ``lenient``
-decodes HandCmd_ samples leniently instead (bytes after the declared sequence and reserve are
-ignored), as a hand-written CDR decoder might, and actuates what it read. ``slow`` answers
+decodes a HandCmd_ sample the strict codec refuses leniently: it reads seven motor commands
+whatever the sequence length says (a hand-written decoder that trusts MOTOR_MAX), so a sample whose length is short,
+which the DDS stack delivers as that many motors (a count the reference refuses), is actuated.
+(Ignoring bytes after the declared members is no bug: Cyclone does the same, so the fuzzer judges
+such a sample by what the stack delivered.) ``slow`` answers
 right but 0.15 s late (inside the deadline: no finding). Used by
 tests/test_fuzz_bridge_wire.py.
 """
@@ -50,12 +53,16 @@ def make_frames(profile_name: str) -> Any:
 
 
 def lenient_decode(self: Any) -> Any:
-    """The strict reference decoding of the sample cut after its sequence and reserve."""
+    """The strict reference decoding of the sample, or, when that fails, of the sample read as
+    seven motors and the reserve whatever its sequence length says."""
     from conformance.idl import cdr
     from conformance.idl.types import HandCmd_
 
-    n = int.from_bytes(self.cdr[4:8], "little")
-    return cdr.decode(HandCmd_, self.cdr[:8 + 28 * n + 16])
+    try:
+        return cdr.decode(HandCmd_, self.cdr)
+    except cdr.CdrError:
+        raw = self.cdr[:4] + (7).to_bytes(4, "little") + self.cdr[8:]
+        return cdr.decode(HandCmd_, raw[:8 + 28 * 7 + 16])
 
 
 if __name__ == "__main__":

@@ -19,9 +19,14 @@ Commands are :class:`~conformance.strategies.cases.Case` objects of two ops:
 
 The reference rule (docs/protocol.md, "The bridge"): the bytes are decoded by the strict reference
 codec (``conformance.idl.cdr``); a sample that does not decode, or a command the reference bridge
-rejects (``conformance.bridge.cmd_to_frames``: count, mode, NaN/inf, range under a strict
-profile), must produce no frame at all; any other must produce exactly the reference's 7 frames
-under the run's profile, in motor order, or those of a declared ``--accept`` variant.
+rejects (``conformance.bridge.cmd_to_frames``: the rules of ``conformance.hand.command``, range
+under a strict profile), must produce no frame at all; any other must produce exactly the
+reference's 7 frames under the run's profile, in motor order, or those of a declared ``--accept``
+variant. The suite's acceptability applies as the suite applies it (``Expected.allowed``): a
+status-6 command may be forwarded unchanged (A3; ``--accept status6=`` pins one reading), a
+sample the reference decodes only leniently may be refused (A24), and a sample the strict codec
+refuses but the DDS stack delivers (trailing bytes: :func:`stack_view`) is judged as the command
+the stack delivered, which a bridge may actuate or, reading the raw bytes strictly, refuse.
 
 Finding signatures (class ``:bridge.wire:`` what), one per oracle:
 
@@ -29,7 +34,10 @@ Finding signatures (class ``:bridge.wire:`` what), one per oracle:
 - ``differential:bridge.wire:frame-count``: not 7 frames for a valid command (6: a MOTOR_MAX 6 build);
 - ``differential:bridge.wire:field-<name>``: a frame field differs (``pos_des``, ``mode``...);
 - ``actuation-on-invalid:bridge.wire:accepted-<why>``: a valid frame after a command that must not
-  actuate (``why``: ``count``, ``mode``, ``nan``, ``range``, ``cdr``, ``cdr-legacy``);
+  actuate (``why``: ``count``, ``mode``, ``nan``, ``range``, ``cdr``, ``cdr-legacy``; the rule of
+  ``conformance.hand.command`` it broke is in the finding's ``reason``); frames after a command
+  that may be answered (``allowed``) but are not those frames are judged as a wrong answer
+  (``differential``, below);
 - ``unsolicited:bridge.wire:frames-while-idle``: frames while no command was outstanding;
 - ``protocol-error:bridge.wire:<stale-crc|bad-crc|bad-header|partial>``: bytes the stream reader
   discards (a frame carrying the reference's fields with a wrong CRC word is ``stale-crc``);
@@ -57,12 +65,16 @@ CDR_HOWS = ("length-long", "length-short", "truncated", "trailing", "legacy", "h
 @dataclass(frozen=True)
 class Expected:
     """What one command must produce: ``frames`` (the reference's, hex) or None (no frame may
-    follow; ``why`` says why), and the frames of each declared variant that differ."""
+    follow; ``why`` says why), the frames of each declared variant that differ, and (``allowed``)
+    for a command the reference does not actuate, the frames a bridge may write instead, by the
+    reason the suite accepts them too (A3's forward reading of status 6, A24, or what the DDS stack
+    delivered: see :func:`expected_for`)."""
 
     frames: list[str] | None
-    why: str = "ok"  # ok | count | mode | nan | range | cdr | cdr-legacy
+    why: str = "ok"  # ok | count | mode | nan | negative-gain | range | cdr | cdr-legacy | cdr-a24
     reason: str = ""
     variants: dict[str, list[str]] = field(default_factory=dict)
+    allowed: dict[str, list[str]] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"frames": self.frames, "why": self.why}
@@ -70,6 +82,8 @@ class Expected:
             out["reason"] = self.reason
         if self.variants:
             out["variants"] = self.variants
+        if self.allowed:
+            out["allowed"] = self.allowed
         return out
 
 
@@ -83,37 +97,100 @@ def wire_bytes(case: Case) -> bytes:
     return cdr.encode(hand_cmd_from_json(case.args["hand_cmd"]))
 
 
-def expected_for(case: Case, profile: ScalingProfile, accepts: tuple[str, ...] = ()) -> Expected:
-    """The reference's answer to ``case`` under ``profile`` and the declared variants ``accepts``
-    (``rounding=...``, ``saturation=...`` as for ``run --accept``)."""
-    from conformance.bridge import BridgeRejected, cmd_to_frames
-    from conformance.hand.model import HAND
+#: Why each rule of ``conformance.hand.command`` makes a command one that must not actuate, as the
+#: finding signatures (``accepted-<why>``) have always named it.
+RULE_WHY = {"motor-count": "count", "mode-id": "mode", "mode-status": "mode", "non-finite": "nan",
+            "negative-gain": "negative-gain"}
+STACK = "delivered by the DDS stack"
+A24 = "A24: a strict decoder may refuse it"
+A3 = "status6=forward (A3)"
+
+
+def stack_view(raw: bytes) -> Any:
+    """The HandCmd_ a Cyclone reader delivers for serialized bytes the strict codec refuses, or None.
+    Cyclone decodes the declared members and ignores bytes after them (a sample with trailing
+    bytes, or whose sequence length is shorter than the motors it carries): a bridge on a typed
+    reader never sees them. Bytes the writer refuses never reach a reader at all (counted by the
+    target, not judged)."""
     from conformance.idl import cdr
 
+    if len(raw) < 8:
+        return None
+    n = int.from_bytes(raw[4:8], "little" if raw[1] == 1 else "big")
+    end = 8 + 28 * n + 16
+    if end >= len(raw):
+        return None
     try:
-        cmd = cdr.decode_hand_cmd(wire_bytes(case))
-    except cdr.CdrError as exc:
-        why = "cdr-legacy" if case.tag("cdr") == "legacy" else "cdr"
-        return Expected(None, why, f"the sample does not decode as a current-layout HandCmd_: {exc}")
+        return cdr.decode_hand_cmd(raw[:end])
+    except cdr.CdrError:
+        return None
+
+
+def _expected_cmd(cmd: Any, profile: ScalingProfile, accepts: tuple[str, ...]) -> Expected:
+    """The reference's answer to a decoded HandCmd_ under ``profile`` and the ``accepts``
+    (``rounding=``, ``saturation=``, ``status6=`` as for ``run --accept``)."""
+    from conformance.bridge import BridgeRejected, cmd_to_frames
+    from conformance.checks import status6
+
+    pin = status6.pinned(accepts)
     try:
-        frames = [f.hex() for f in cmd_to_frames(cmd, profile)]
+        frames = [f.hex() for f in cmd_to_frames(cmd, profile, status6="forward" if pin == "forward" else "refuse")]
     except BridgeRejected as exc:
-        why = exc.kind
-        if why == "invalid":
-            why = "count" if len(cmd.motor_cmd) != HAND.motors else "mode"
-        return Expected(None, why, str(exc))
+        why = RULE_WHY[exc.refusal.rule.value] if exc.refusal is not None else exc.kind
+        allowed: dict[str, list[str]] = {}
+        if pin is None:  # A3: a status-6 command may be refused or forwarded unchanged, as the suite reads it
+            try:
+                allowed[A3] = [f.hex() for f in cmd_to_frames(cmd, profile, status6="forward")]
+            except BridgeRejected:
+                pass
+        return Expected(None, why, str(exc), allowed=allowed)
     variants: dict[str, list[str]] = {}
     for text in accepts:
         key, _, value = text.partition("=")
         if key not in ("rounding", "saturation"):
-            continue  # reserved=reject concerns decoders, not bridges
+            continue  # reserved=reject concerns decoders, not bridges; status6 is read above
         try:
-            alt = [f.hex() for f in cmd_to_frames(cmd, profile, **{key: value})]
+            alt = [f.hex() for f in cmd_to_frames(cmd, profile, status6=pin or "refuse", **{key: value})]
         except BridgeRejected:
             continue
         if alt != frames:
             variants[text] = alt
     return Expected(frames, variants=variants)
+
+
+def expected_for(case: Case, profile: ScalingProfile, accepts: tuple[str, ...] = ()) -> Expected:
+    """The reference's answer to ``case`` under ``profile`` and the declared variants ``accepts``
+    (``rounding=...``, ``saturation=...``, ``status6=...`` as for ``run --accept``), with what the
+    suite accepts besides: a status-6 command may be forwarded unchanged (A3, unless
+    ``status6=`` pins it); raw bytes the reference decodes only leniently (A24) may be refused; raw
+    bytes the strict codec refuses but the DDS stack delivers (:func:`stack_view`) may be actuated
+    as the command the stack delivered, or refused (a bridge that reads them strictly)."""
+    from conformance.idl import cdr
+    from conformance.idl.types import HandCmd_
+
+    raw = wire_bytes(case)
+    try:
+        cmd = cdr.decode_hand_cmd(raw)
+    except cdr.CdrError as exc:
+        why = "cdr-legacy" if case.tag("cdr") == "legacy" else "cdr"
+        reason = f"the sample does not decode as a current-layout HandCmd_: {exc}"
+        delivered = stack_view(raw) if why == "cdr" else None
+        if delivered is None:
+            return Expected(None, why, reason)
+        inner = _expected_cmd(delivered, profile, accepts)
+        allowed = dict(inner.allowed)
+        if inner.frames is not None:
+            allowed[STACK] = inner.frames
+            allowed.update({f"{STACK}, {k}": v for k, v in inner.variants.items()})
+        return Expected(None, why, f"{reason}; the DDS stack delivers it as the command before those bytes",
+                        allowed=allowed)
+    exp = _expected_cmd(cmd, profile, accepts)
+    either = cdr.acceptable_either_way(HandCmd_, raw) if case.op == CDR_OP else None
+    if either is not None and exp.frames is not None:
+        allowed = {A24: exp.frames, **{f"{A24}, {k}": v for k, v in exp.variants.items()}}
+        return Expected(None, "cdr-a24", f"{either}: the reference actuates it, a strict decoder refuses it",
+                        allowed=allowed)
+    return exp
 
 
 # -- judging -------------------------------------------------------------------------------------
@@ -214,11 +291,19 @@ def judge_window(case: Case, exp: Expected, w: Window, side: str = "left",
     if flag is not None:
         return flag
     extra, own = split_answer(exp, w.frames, len(before))
+    if extra and before and extra in before[0].allowed.values():
+        extra = []  # what the suite accepts for that command (A3, A24, what the stack delivered)
+    elif extra and before and before[0].allowed:
+        return _allowed_flag(before[0], extra, w, side)
     if extra and before:
         b = before[0]
         return _flag(FindingClass.ACTUATION, f"accepted-{b.why}",
                      f"the reference does not actuate a command ({b.reason}); {len(extra)} valid frame(s) more than "
                      f"the next answer needs followed it", b.to_json(), w.to_json())
+    if extra and exp.frames is None and extra in exp.allowed.values():
+        return None
+    if extra and exp.frames is None and exp.allowed:
+        return _allowed_flag(exp, extra, w, side)
     if extra and exp.frames is None:
         return _flag(FindingClass.ACTUATION, f"accepted-{exp.why}",
                      f"the reference does not actuate this command ({exp.reason}); the bridge wrote "
@@ -235,7 +320,17 @@ def judge_window(case: Case, exp: Expected, w: Window, side: str = "left",
                      exp.to_json(), w.to_json())
     if own == exp.frames or own in exp.variants.values():
         return None
-    want = exp.frames
+    return _differential(exp, exp.frames, own, w, side)
+
+
+def _allowed_flag(exp: Expected, got: list[str], w: Window, side: str) -> Flag:
+    """Frames after a command that may be refused or answered with ``exp.allowed``'s frames, but
+    are neither: judged as a wrong answer to what it may be answered with (the first allowed)."""
+    return _differential(exp, next(iter(exp.allowed.values())), got, w, side)
+
+
+def _differential(exp: Expected, want: list[str], own: list[str], w: Window, side: str) -> Flag:
+    """The finding for ``own``, a wrong answer where ``want`` is right (count, order, a field)."""
     if len(own) != len(want):
         head = "the first" if own == want[:len(own)] else "other"
         return _flag(FindingClass.DIFFERENTIAL, "frame-count",
