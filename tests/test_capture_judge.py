@@ -19,7 +19,7 @@ import dpkt
 import numpy as np
 import pytest
 from conftest import bench_script
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as hst
 
 from conformance.capture.pcap import RtpsSample, read_pcap
@@ -358,8 +358,36 @@ def _same_verdicts(plan: str, side: str, items, window, checks) -> None:
         assert va == vb, (cid, va, vb)
 
 
+def _nan_target_after_a_hold(side: str = "left"):
+    """The observation Hypothesis once drew (issue 25): a target at 0 s, then a run of two commands
+    with a NaN target from 0.5 s, then a state holding the first target. The hand must refuse the
+    NaN commands (P-BRIDGE-2): they set no target, and the first phase goes on to the end."""
+    hold = hold_command(side, 0.5)
+    nan = hold_command(side, 0.5)
+    nan["motor_cmd"][0]["q"] = jsonmap.float_to_json(math.nan)
+    good, bad = (cdr.encode(jsonmap.hand_cmd_from_json(c)) for c in (hold, nan))
+    state = cdr.encode(make_hand_state(q=[m["q"] for m in hold["motor_cmd"]], press_sensors=7))
+    items = [(0.0, cmd_topic(side), "HandCmd_", "harness", good), (0.5, cmd_topic(side), "HandCmd_", "harness", bad),
+             (0.7, cmd_topic(side), "HandCmd_", "harness", bad), (0.8, state_topics(side)[0], "HandState_", "iut", state)]
+    return side, items, 1.0
+
+
+def test_a_command_with_a_nan_target_sets_no_target_on_a_view_and_on_a_list():
+    """STATE-002 judges the state against the target before the refused commands, settled (1 s after
+    it was set), on the View and on the list alike (the list path once merged the NaN commands into
+    one phase, by the identity of Python's NaN, and the View split them: settled 0 against 1)."""
+    side, items, end = _nan_target_after_a_hold()
+    view, plain = _store_view(items)
+    ctx = CheckContext(profile=load_profile("dex3"), side=side, params=PARAMS)
+    for samples, scr in ((view, screen), (plain, None)):
+        obs = Observation(plan_for("hand", side), (0.0, end), samples, [], [], screen=scr)
+        got = observation_impl("STATE-002")(obs, ctx)
+        assert (got.verdict, got.measurements) == ("passed", {"phases": 1, "settled_phases": 1, "states": 1}), got
+
+
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(drawn=_hand_observation())
+@example(drawn=_nan_target_after_a_hold())
 def test_every_hand_check_on_a_view_equals_the_check_on_a_list(drawn):
     side, items, end = drawn
     _same_verdicts("hand", side, items, (0.0, end), HAND_CHECKS)

@@ -106,12 +106,43 @@ def _unclamped(q: float, commanded: float, limit: float) -> bool:
     return commanded != limit and past and abs(q - commanded) <= abs(commanded - limit)
 
 
-def _phases(sent: list[Sample], end: float) -> list[tuple[float, float, list[float]]]:
-    """(start, end, commanded q) for each run of identical commanded targets."""
+def refused(s: Sample) -> bool:
+    """Whether the hand must refuse command ``s`` (``conformance.hand.command.command_refusal``
+    with the hand's A22 choice, as the simulated hand and the hand fuzzer apply it): a refused
+    command moves no joint (P-BRIDGE-2), so it sets no target. A message that does not map to a
+    HandCmd_ is refused too."""
+    from conformance.hand.command import HAND_NEGATIVE_GAINS, command_refusal
+    from conformance.idl import hand_cmd_from_json
+
+    try:
+        cmd = hand_cmd_from_json(s.msg)
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError):
+        return True
+    return command_refusal(cmd, negative_gains=HAND_NEGATIVE_GAINS) is not None
+
+
+# The screen keys (``Observation.judged``) whose rules a command fails for every reason
+# ``command_refusal`` gives: the motor count (CMD-001), a mode byte (CMD-002, and status 6, which
+# a hand refuses), a value not finite (CMD-003), a negative gain (CMD-005: kp, kd outside [0, max]).
+_REFUSAL_KEYS = ("CMD-001", "CMD-002", "CMD-002:status6", "CMD-003", "CMD-005")
+
+
+def _refused_indices(obs: Observation, sent: Any) -> set[int]:
+    """The indices of the commands in ``sent`` the hand must refuse (:func:`refused`): of a bulk
+    reader's, only those its screen flags for a refusal key are asked, the others are accepted."""
+    candidates = sorted({int(k) for key in _REFUSAL_KEYS for k in obs.judged(key, sent)})
+    return {k for k in candidates if refused(sent[k])}
+
+
+def _phases(sent: list[Sample], end: float, skip: set[int]) -> list[tuple[float, float, list[float]]]:
+    """(start, end, commanded q) for each run of identical commanded targets; the commands of
+    ``skip`` (refused, :func:`_refused_indices`) set none: a phase goes on through them."""
     phases: list[tuple[float, float, list[float]]] = []
-    for k, s in enumerate(sent):
+    accepted = [k for k in range(len(sent)) if k not in skip]
+    for n, k in enumerate(accepted):
+        s = sent[k]
         target = [num(m.get("q")) for m in s.msg.get("motor_cmd", [])]
-        until = sent[k + 1].t if k + 1 < len(sent) else end
+        until = sent[accepted[n + 1]].t if n + 1 < len(accepted) else end
         if phases and phases[-1][2] == target:
             phases[-1] = (phases[-1][0], until, target)
         else:
@@ -133,14 +164,17 @@ def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     """For each run of identical commanded targets (clamped into the joint limits, P-HAND-3), every
     joint approaches and settles (``Motion``, [params.motion]): from ``settle_s`` after the target
     was set it stays within ``settle_tolerance`` of it; before, it gets no farther from it than it
-    was at the first state of the run, plus ``approach_tolerance``. The curve is not judged."""
+    was at the first state of the run, plus ``approach_tolerance``. The curve is not judged. A
+    command the hand must refuse (:func:`refused`, P-BRIDGE-2: a NaN target, say) moves no joint:
+    it sets no target, and the run of the target before it goes on through it."""
     states, sent = _states(obs), obs.sent()
     if not states:
         return no_samples("HandState_")
     if not sent:
         return ObservationVerdict("skipped", "the harness sent no commands in this observation")
     motion = Motion.from_params(ctx.params)
-    screened = _phase_screen(obs.plan.side, states, sent, obs.window[1], motion)
+    skip = _refused_indices(obs, sent)
+    screened = _phase_screen(obs.plan.side, states, sent, obs.window[1], motion, skip)
     if screened is not None:  # a bulk reader's columns: only the phases the screen flags are judged here
         flagged, judged, settled = screened
         for _p, (start, _end, commanded, inside, judged_p, settled_p) in flagged:
@@ -151,7 +185,7 @@ def tracks_commands(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
         judged = settled = 0
         ts = [s.t for s in states]
         ordered = all(a <= b for a, b in zip(ts, ts[1:]))  # states in time order: each phase by bisection
-        for start, end, commanded in _phases(sent, obs.window[1]):
+        for start, end, commanded in _phases(sent, obs.window[1], skip):
             inside = (states[bisect_right(ts, start):bisect_right(ts, end)] if ordered
                       else [s for s in states if start < s.t <= end])
             if not inside:
@@ -203,7 +237,7 @@ def _phase_failure(obs: Observation, motion: Motion, start: float, commanded: li
 _SCREEN_MARGIN = 1e-9
 
 
-def _phase_screen(side: str, states: Any, sent: Any, end: float, motion: Motion) -> Any:
+def _phase_screen(side: str, states: Any, sent: Any, end: float, motion: Motion, skip: set[int]) -> Any:
     """STATE-002's phases from a bulk reader's columns (numpy): ``(flagged, judged, settled)`` where
     ``flagged`` yields, in order, the phases a state of which could fail the rule, each as ``(index,
     (start, end, commanded, inside, judged so far, settled so far))`` for :func:`_phase_failure`,
@@ -213,7 +247,7 @@ def _phase_screen(side: str, states: Any, sent: Any, end: float, motion: Motion)
     import numpy as np
 
     state_cols = states.q_columns if isinstance(states, BulkSamples) else None
-    runs = _phase_runs(sent, end)
+    runs = _phase_runs(sent, end, skip)
     if state_cols is None or runs is None:
         return None
     s_ok, q = state_cols("HandState_")
@@ -258,10 +292,10 @@ def _phase_screen(side: str, states: Any, sent: Any, end: float, motion: Motion)
     return flagged(), total, int(settled_upto[-1]) if len(settled_upto) else 0
 
 
-def _phase_runs(sent: Any, end: float) -> Any:
+def _phase_runs(sent: Any, end: float, skip: set[int]) -> Any:
     """:func:`_phases` from a bulk reader's columns: ``(first, last, starts, ends, q)``, the index of
-    each phase's first and last command, its start and end, and every command's q (float64), or
-    None unless every command has the common layout."""
+    each phase's first and last command (of those not in ``skip``), its start and end, and every
+    command's q (float64), or None unless every command has the common layout."""
     import numpy as np
 
     cmd_cols = sent.q_columns if isinstance(sent, BulkSamples) else None
@@ -271,20 +305,23 @@ def _phase_runs(sent: Any, end: float) -> Any:
     if not c_ok.all() or not len(cq) or cq.shape[1] != HAND.motors:
         return None
     tc = sent.times()
-    new = np.ones(len(cq), dtype=bool)  # a run of identical targets (NaN equals nothing, as in _phases)
-    new[1:] = np.any(cq[1:] != cq[:-1], axis=1)
-    first = np.flatnonzero(new)
-    last = np.append(first[1:] - 1, len(cq) - 1)
+    acc = np.setdiff1d(np.arange(len(cq)), np.fromiter(skip, dtype=np.int64, count=len(skip)))
+    aq = cq[acc]  # the accepted commands' targets: all finite (a refused command sets none)
+    new = np.ones(len(aq), dtype=bool)  # a run of identical targets
+    new[1:] = np.any(aq[1:] != aq[:-1], axis=1)
+    first_a = np.flatnonzero(new)
+    last_a = np.append(first_a[1:] - 1, len(aq) - 1) if len(aq) else first_a
+    first, last = acc[first_a], acc[last_a]
     return first, last, tc[first], np.append(tc[first[1:]], end), cq
 
 
-def _phase_at(sent: Any, end: float, t: float) -> tuple[float, float] | None:
+def _phase_at(sent: Any, end: float, t: float, skip: set[int]) -> tuple[float, float] | None:
     """(start, end) of the first phase (:func:`_phases`) holding ``t`` (start < t <= end), or None."""
     import numpy as np
 
-    runs = _phase_runs(sent, end)
+    runs = _phase_runs(sent, end, skip)
     if runs is None:
-        return next(((a, b) for a, b, _ in _phases(sent, end) if a < t <= b), None)
+        return next(((a, b) for a, b, _ in _phases(sent, end, skip) if a < t <= b), None)
     _first, _last, starts, ends, _q = runs
     hit = np.flatnonzero((starts < t) & (t <= ends))
     return (float(starts[hit[0]]), float(ends[hit[0]])) if len(hit) else None
@@ -360,7 +397,7 @@ def q_in_limits(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
             if not lo[i] - tol <= q <= hi[i] + tol:
                 diag = None
                 c = _commanded_before(sent, s.t)
-                phase = _phase_at(sent, obs.window[1], s.t)
+                phase = _phase_at(sent, obs.window[1], s.t, _refused_indices(obs, sent))
                 if c is not None and phase is not None and i < len(c.msg.get("motor_cmd", [])):
                     tq = num(c.msg["motor_cmd"][i].get("q"))
                     inside = _between(states, phase[0], phase[1])
