@@ -14,6 +14,15 @@ the machine. A worker that cannot make one (not root) runs on the host's network
 ``require_tool(name)``: a missing external program (redis-server, chromium, idlc, ...) is a skip
 on a developer's machine, shown in pytest's summary, but a failure when ``CI`` is set (``.ci/run``
 runs with ``CI=true``), so CI cannot go green while silently testing less.
+
+Hypothesis: the project's own property tests run under the profile ``dex3-tests`` (loaded here,
+so by ``./bootstrap.sh test`` and ``.ci/run``): derandomised, each test's examples follow from its
+own code, the same on every run and from every clone, and no example database, so what an earlier
+run left in ``.hypothesis/`` replays nothing: a failure is a regression, never a new draw.
+``--hypothesis-profile explore`` draws fresh examples (more where a test names no count) and keeps
+its failures in ``.hypothesis/``; ``bench/explore.py`` runs it for a set time. What it finds
+becomes an ``@example`` or a vector (docs/TEAM-NOTES.md). The product's own fuzzing keeps its
+profiles (``conformance.fuzz.profiles``, with Hypothesis' defaults as their parent).
 """
 
 from __future__ import annotations
@@ -29,6 +38,16 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from hypothesis import HealthCheck, settings
+
+# Both from Hypothesis' defaults, not from whatever profile is loaded (CI=true loads its "ci").
+# No deadline and no too_slow health check: a loaded runner makes examples slow, not wrong.
+_HYPOTHESIS_DEFAULT = settings.get_profile("default")
+settings.register_profile("dex3-tests", parent=_HYPOTHESIS_DEFAULT, derandomize=True, database=None, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("explore", parent=_HYPOTHESIS_DEFAULT, derandomize=False, deadline=None, max_examples=1000,
+                          print_blob=True, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("dex3-tests")  # `--hypothesis-profile explore` loads the other one after this
 
 ROOT = Path(__file__).resolve().parents[1]
 # The mutants and IUT fixtures (fixtures/...) import as `fixtures.*` from the repository root,

@@ -21,10 +21,14 @@ from hypothesis import HealthCheck, Phase, Verbosity, settings
 _QUIET_CHECKS = [HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large,
                  HealthCheck.large_base_example]
 
-settings.register_profile("ci", derandomize=True, database=None, deadline=None, verbosity=Verbosity.quiet,
+# Hypothesis' own defaults as the parent, not the profile the process happens to have loaded (a
+# user's conftest, CI=true's "ci", the project's tests' derandomised "dex3-tests"): a campaign's
+# randomness and database are these profiles' and the campaign's own, wherever it runs.
+_PARENT = settings.get_profile("default")
+settings.register_profile("ci", parent=_PARENT, derandomize=True, database=None, deadline=None, verbosity=Verbosity.quiet,
                           suppress_health_check=_QUIET_CHECKS, print_blob=False, report_multiple_bugs=False,
                           phases=(Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink))
-settings.register_profile("nightly", derandomize=False, deadline=None, verbosity=Verbosity.quiet,
+settings.register_profile("nightly", parent=_PARENT, derandomize=False, deadline=None, verbosity=Verbosity.quiet,
                           suppress_health_check=_QUIET_CHECKS, print_blob=False, report_multiple_bugs=False,
                           phases=(Phase.explicit, Phase.reuse, Phase.generate, Phase.target, Phase.shrink))
 
