@@ -62,3 +62,15 @@ def test_the_tests_profile_has_no_database_and_the_fuzz_profiles_keep_their_own(
     assert not nightly.derandomize and nightly.database is not None  # Hypothesis' default directory
     assert ci.derandomize and ci.database is None
     assert nightly.max_examples == ci.max_examples == settings.get_profile("default").max_examples
+
+
+def test_bench_explore_runs_a_round_with_fresh_randomness(tmp_path):
+    """bench/explore.py (docs/TEAM-NOTES.md): one round (``--minutes 0``) of the probe, explored."""
+    out = tmp_path / "drawn"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
+    env.update({PROBE_ENV: str(out), "DEX3_TEST_NETNS": "off", "PYTEST_DISABLE_PLUGIN_AUTOLOAD": "1"})
+    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "explore.py"), "--minutes", "0", "-p", "no:xdist",
+                           "-p", "_hypothesis_pytestplugin", f"tests/{Path(__file__).name}::test_a_probe_records_what_it_draws"],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120, check=False)
+    assert proc.returncode == 0 and "explore: round 1 passed" in proc.stderr, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert len(out.read_text().splitlines()) == 20
