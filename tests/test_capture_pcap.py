@@ -514,7 +514,8 @@ def test_the_readers_seen_set_is_a_set(st_keys):
 
 # --- the screens (conformance/capture/screens.py): every sample a check fails is flagged -------------
 
-_CMD_KEYS = ("CMD-001", "CMD-002", "CMD-002:status6", "CMD-003", "CMD-004", "CMD-005", "CMD-006", "CMD-007")
+_CMD_KEYS = ("CMD-001", "CMD-002", "CMD-002:status6", "CMD-003", "CMD-004", "CMD-005", "CMD-006", "CMD-007",
+             "STATE-002:refused")
 
 
 def _live_fails(key: str, side: str, msg: dict) -> bool:
@@ -525,6 +526,10 @@ def _live_fails(key: str, side: str, msg: dict) -> bool:
 
     if key == "CMD-002:status6":
         return status6.uses_status6(msg.get("motor_cmd", []))
+    if key == "STATE-002:refused":  # not a check's verdict: the refusal STATE-002 asks of a command
+        from conformance.checks.roles.hand import refused
+
+        return refused(Sample(0.5, cmd_topic(side), msg))
     obs = Observation(plan_for("controller", side), (0.0, 1.0), [Sample(0.5, cmd_topic(side), msg)])
     ctx = CheckContext(profile=load_profile("dex3"), side=side, params=PARAMS)
     v = observation_impl(key)(obs, ctx)
@@ -613,11 +618,11 @@ def test_the_command_screens_flag_every_recorded_command_a_check_fails():
                 seen += 1
     assert seen > 100
     # and a screen can fail: a command with a NaN q is flagged for CMD-003 only (it fits neither
-    # hand's limits, so it cannot be the other hand's command, CMD-007)
+    # hand's limits, so it cannot be the other hand's command, CMD-007), and as one a hand refuses
     bad = fastdecode.to_json("HandCmd_", next(s.payload for s in read_pcap(fixture("driver_nan_target")).samples
                                               if s.payload and len(s.payload) < 400))
     (flags,) = screens.cmd_flags([cdr.encode_hand_cmd(jsonmap.hand_cmd_from_json(bad))], "left", PARAMS)
-    assert {k for k, b in screens.BITS.items() if flags & b} == {"CMD-003"}
+    assert {k for k, b in screens.BITS.items() if flags & b} == {"CMD-003", "STATE-002:refused"}
 
 
 _STATE_KEYS = ("STATE-001", "STATE-003:left", "STATE-003:right", "STATE-004", "STATE-005")

@@ -20,7 +20,10 @@ defaults), one bit per key ``Observation.judged`` is asked for:
 - ``CMD-005``: a finite kp outside [0, kp_max], kd outside [0, kd_max], |tau| above tau_max;
 - ``CMD-006``: a reserve word that is not zero;
 - ``CMD-007``: a q vector that does not fit the topic's hand's limits (NaN included) but fits the
-  other hand's.
+  other hand's;
+- ``STATE-002:refused``: a command a hand must refuse (``conformance.hand.command.command_refusal``,
+  which STATE-002 asks of every flagged command: a refused one sets no target): a mode byte
+  flagged for CMD-002 or its status 6, a value not finite, a negative kp or kd.
 
 For HandState_ (:func:`state_flags`; the hand checks, ``conformance.checks.roles.hand``):
 
@@ -46,7 +49,7 @@ from conformance.hand.model import HAND, SIDES, limits
 
 BITS = {"CMD-001": 1, "CMD-002": 2, "CMD-002:status6": 4, "CMD-003": 8, "CMD-004": 16, "CMD-005": 32,
         "CMD-006": 64, "CMD-007": 128, "STATE-001": 256, "STATE-003:left": 512, "STATE-003:right": 1024,
-        "STATE-004": 2048, "STATE-005": 4096}
+        "STATE-004": 2048, "STATE-005": 4096, "STATE-002:refused": 8192}
 ALL = sum(BITS.values())
 
 
@@ -127,6 +130,8 @@ def _cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str,
         gains = ((np.isfinite(kp) & ~((0 <= kp) & (kp <= kp_max))) | (np.isfinite(kd) & ~((0 <= kd) & (kd <= kd_max)))
                  | (np.isfinite(tau) & ~(np.abs(tau) <= tau_max)))
         f |= np.where(gains.any(axis=1), BITS["CMD-005"], 0)
+        refused = (bad_mode[idx, mode] | six[mode] | ~finite | (kp < 0) | (kd < 0)).any(axis=1)
+        f |= np.where(refused, BITS["STATE-002:refused"], 0)
         f |= np.where((m["reserve"] != 0).any(axis=1) | (rows["reserve"] != 0).any(axis=1), BITS["CMD-006"], 0)
         lo_o, hi_o = (np.array(x, dtype=np.float64) for x in limits(next(x for x in SIDES if x != side)))
         fits_other = ((lo_o - tol <= q) & (q <= hi_o + tol)).all(axis=1)  # NaN compares False: no fit

@@ -121,17 +121,10 @@ def refused(s: Sample) -> bool:
     return command_refusal(cmd, negative_gains=HAND_NEGATIVE_GAINS) is not None
 
 
-# The screen keys (``Observation.judged``) whose rules a command fails for every reason
-# ``command_refusal`` gives: the motor count (CMD-001), a mode byte (CMD-002, and status 6, which
-# a hand refuses), a value not finite (CMD-003), a negative gain (CMD-005: kp, kd outside [0, max]).
-_REFUSAL_KEYS = ("CMD-001", "CMD-002", "CMD-002:status6", "CMD-003", "CMD-005")
-
-
 def _refused_indices(obs: Observation, sent: Any) -> set[int]:
     """The indices of the commands in ``sent`` the hand must refuse (:func:`refused`): of a bulk
-    reader's, only those its screen flags for a refusal key are asked, the others are accepted."""
-    candidates = sorted({int(k) for key in _REFUSAL_KEYS for k in obs.judged(key, sent)})
-    return {k for k in candidates if refused(sent[k])}
+    reader's, only those its screen flags (``STATE-002:refused``) are asked, the others are accepted."""
+    return {int(k) for k in obs.judged("STATE-002:refused", sent) if refused(sent[int(k)])}
 
 
 def _phases(sent: list[Sample], end: float, skip: set[int]) -> list[tuple[float, float, list[float]]]:
