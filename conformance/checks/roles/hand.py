@@ -110,14 +110,14 @@ def refused(s: Sample) -> bool:
     """Whether the hand must refuse command ``s`` (``conformance.hand.command.command_refusal``
     with the hand's A22 choice, as the simulated hand and the hand fuzzer apply it): a refused
     command moves no joint (P-BRIDGE-2), so it sets no target. A message that does not map to a
-    HandCmd_ is refused too."""
+    HandCmd_ at all is judged as before, by the q it holds."""
     from conformance.hand.command import HAND_NEGATIVE_GAINS, command_refusal
     from conformance.idl import hand_cmd_from_json
 
     try:
         cmd = hand_cmd_from_json(s.msg)
     except (KeyError, IndexError, TypeError, ValueError, AttributeError):
-        return True
+        return False
     return command_refusal(cmd, negative_gains=HAND_NEGATIVE_GAINS) is not None
 
 
