@@ -130,7 +130,8 @@ def _cmd_flags(payloads: list[bytes | None], side: str | None, params: dict[str,
         gains = ((np.isfinite(kp) & ~((0 <= kp) & (kp <= kp_max))) | (np.isfinite(kd) & ~((0 <= kd) & (kd <= kd_max)))
                  | (np.isfinite(tau) & ~(np.abs(tau) <= tau_max)))
         f |= np.where(gains.any(axis=1), BITS["CMD-005"], 0)
-        refused = (bad_mode[idx, mode] | six[mode] | ~finite | (kp < 0) | (kd < 0)).any(axis=1)
+        negative = (kp < 0) | (kd < 0)  # one-home: a screen; STATE-002 judges what it flags with command_refusal
+        refused = (bad_mode[idx, mode] | six[mode] | ~finite | negative).any(axis=1)
         f |= np.where(refused, BITS["STATE-002:refused"], 0)
         f |= np.where((m["reserve"] != 0).any(axis=1) | (rows["reserve"] != 0).any(axis=1), BITS["CMD-006"], 0)
         lo_o, hi_o = (np.array(x, dtype=np.float64) for x in limits(next(x for x in SIDES if x != side)))
