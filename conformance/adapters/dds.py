@@ -9,11 +9,14 @@ The spec body and the network safety envelope are in ``conformance.adapters.dds_
   the run does not expect (the other hand's, and the other name when one is selected), so a hand
   that publishes on a wrong one is observed and diagnosed (STATE-007), not reported as a QoS
   mismatch after the whole discovery wait.
-- ``role=controller``: the IUT is a driver. The harness is the hand: it reads the IUT's HandCmd_
-  and publishes the simulated hand's HandState_ (``conformance.sim``) on the state topic(s). It
-  reads HandCmd_ on both hands' command topics, so a driver that swaps the sides is observed
-  (and diagnosed by the checks from the joint limits) rather than reported as silence; only its
-  own side's commands drive the simulated hand.
+- ``role=controller``: the IUT is a driver. The harness is the robot's whole hand service: it
+  reads the IUT's HandCmd_ on both hands' command topics and publishes both simulated hands'
+  HandState_ (``conformance.sim``) on every state topic name (``DdsTarget.hands_played``,
+  ``state_topics_of``), each hand driven by its own side's commands, as on a G1: a driver that
+  waits for both hands' states before it commands either (Unitree's teleoperation controller)
+  gets them, and one that swaps the sides is observed (and diagnosed by the checks from the
+  joint limits) rather than reported as silence. ``side`` picks the hand whose commands are
+  judged; ``side=both`` judges both (the observation holds both, the suite judges each hand).
 
 On both sides it also listens with the legacy (pre-2025) layout, so a legacy peer is recognised.
 
@@ -73,6 +76,9 @@ from conformance.iut import (
     IutUnreachable,
 )
 
+#: Every Dex3 topic: both hands' command topics and both state names of each (TYPE-001/002 list
+#: the IUT's endpoints on all of them, whichever hand the run judges).
+DEX3_TOPICS = {**{cmd_topic(s): "HandCmd_" for s in SIDES}, **{t: "HandState_" for s in SIDES for t in state_topics(s)}}
 OPTIONS = ("allow_hardware", "capture", "launch", "env", "cwd", "discovery_timeout", "sim_rate", "time_constant",
            "press_sensors")
 DEFAULT_DISCOVERY_TIMEOUT = 10.0
@@ -99,10 +105,12 @@ class DdsIut(LaunchesPeer):
         self.roles = frozenset({target.role})
         self.allow_hardware = allow_hardware
         self.discovery_timeout = float(discovery_timeout)
-        self.cmd_topic = cmd_topic(target.side)
-        # the command topics the harness reads as the hand: its own first, then the other hand's
-        self.cmd_topics = ((self.cmd_topic, *(cmd_topic(s) for s in SIDES if s != target.side))
+        self.cmd_topic = cmd_topic(target.hands[0])
+        # the command topics the harness reads as the hand: the judged hand's first, then the other's
+        self.cmd_topics = ((self.cmd_topic, *(cmd_topic(s) for s in SIDES if s != target.hands[0]))
                            if target.role == "controller" else (self.cmd_topic,))
+        # role controller: every state topic of every hand the harness plays
+        self.played_state_topics = tuple(t for h in target.hands_played for t in target.state_topics_of(h))
         # role hand: the state topics the run does not expect, read so a hand on one is diagnosed
         self.stray_state_topics = (tuple(t for s in SIDES for t in state_topics(s) if t not in target.state_topics)
                                    if target.role == "hand" else ())
@@ -147,7 +155,7 @@ class DdsIut(LaunchesPeer):
         for topic in self.cmd_topics:
             self.link.add_reader(topic, "HandCmd_", "current")
             self.link.add_reader(topic, "HandCmd_", "legacy")
-        for topic in t.state_topics:
+        for topic in self.played_state_topics:
             self.link.add_writer(topic, "HandState_")
         self._sim = simulated_hand(self.link, t, sim_rate, time_constant, press_sensors)
 
@@ -158,7 +166,8 @@ class DdsIut(LaunchesPeer):
     # -- discovery ---------------------------------------------------------------------------
     def _expected(self) -> dict[str, str]:
         out = dict.fromkeys(self.cmd_topics, "HandCmd_")
-        out.update({t: "HandState_" for t in (*self.target.state_topics, *self.stray_state_topics)})
+        states = self.played_state_topics if self.target.role == "controller" else self.target.state_topics
+        out.update({t: "HandState_" for t in (*states, *self.stray_state_topics)})
         return out
 
     def _needed(self, matched: list[MatchedEndpoint]) -> tuple[bool, tuple[str, ...]]:
@@ -183,6 +192,18 @@ class DdsIut(LaunchesPeer):
     def findings(self) -> list[TypeFinding]:
         """A finding for every endpoint the IUT announces now on the role's topics."""
         return judge_announced(self.link.announced(), self._expected(), self._name_differences)
+
+    def every_finding(self) -> list[TypeFinding]:
+        """A finding for every endpoint the IUT announces now on any Dex3 topic (both hands'
+        command topics and both state names of each): what TYPE-001/002 list."""
+        return judge_announced(self.link.announced(every_topic=True), DEX3_TOPICS, self._name_differences)
+
+    def endpoints(self) -> list[Any]:
+        """Every endpoint of the IUT's participants (those with one on a Dex3 topic), on any topic:
+        what the silence diagnosis names (``dds_observe.iut_endpoints``)."""
+        from conformance.adapters.dds_observe import iut_endpoints
+
+        return iut_endpoints(self.link.announced(every_topic=True), self.link.matched(), DEX3_TOPICS)
 
     def _name_differences(self, complete: str, kind: str) -> tuple[str, ...] | None:
         """Which names differ in the peer's type objects (type lookup, once per identifier)."""
@@ -249,10 +270,11 @@ class DdsIut(LaunchesPeer):
                 if not states and stray:
                     self.last_discovery.notes.append(
                         f"the IUT writes HandState_ on {', '.join(stray)}, not on {' or '.join(self.target.state_topics)}")
-                if self.target.role == "controller" and self.cmd_topic not in self.last_discovery.cmd_topics_used:
-                    self.last_discovery.notes.append(
-                        f"the IUT writes HandCmd_ on {', '.join(self.last_discovery.cmd_topics_used)}, not on the "
-                        f"{self.target.side} hand's {self.cmd_topic}")
+                for hand in self.target.hands if self.target.role == "controller" else ():
+                    if cmd_topic(hand) not in self.last_discovery.cmd_topics_used:
+                        self.last_discovery.notes.append(
+                            f"the IUT writes HandCmd_ on {', '.join(self.last_discovery.cmd_topics_used)}, not on the "
+                            f"{hand} hand's {cmd_topic(hand)}")
                 return self.last_discovery
             if bad or self.link.legacy_rx:
                 # A wrong type name can still match (the minimal identifier has no name): a
@@ -280,7 +302,8 @@ class DdsIut(LaunchesPeer):
                 "a BEST_EFFORT writer does not match a RELIABLE reader",
                 details=discovery_details("protocol-error", announced, role_needs, wait))
         silence = (f"{self.label}: silence: no endpoint of the IUT was discovered on {', '.join(self._expected())} "
-                   f"within {wait:g} s (needed: {role_needs}); {silence_causes(self.target.domain, self._peer is not None)}")
+                   f"within {wait:g} s (needed: {role_needs}); {silence_causes(self.target.domain, self._peer is not None)}"
+                   + (f"; the launched IUT's output: {self._peer.output_tail()[-1500:] or '(none)'}" if self._peer else ""))
         if not self._seen:
             raise IutUnreachable(silence)  # nothing at all ever: not reached (exit 3)
         raise IutTimeout(silence, details=discovery_details("timeout", announced, role_needs, wait))
@@ -304,7 +327,7 @@ class DdsIut(LaunchesPeer):
         from conformance.idl.types import HandCmd_, HandState_
 
         if topic is None:
-            topic = self.cmd_topic if self.target.role == "hand" else self.target.state_topics[0]
+            topic = self.cmd_topic if self.target.role == "hand" else self.played_state_topics[0]
         if topic not in self.link.writer_topics:
             raise ValueError(f"the harness has no writer on {topic!r} in role {self.target.role!r}")
         is_cmd = topic == self.cmd_topic

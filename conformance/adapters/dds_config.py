@@ -2,14 +2,18 @@
 
 Spec body (``dds:BODY``), comma-separated ``key=value`` pairs::
 
-    role=hand|controller,side=left|right,domain=N[,state_topic=T][,interface=lo][,peers=A+B][,launch=CMD]
+    role=hand|controller,side=left|right|both,domain=N[,state_topic=T][,interface=lo][,peers=A+B][,launch=CMD]
 
 - ``role`` is the IUT's role: ``hand`` (the IUT publishes HandState_; the harness plays the
   controller), ``controller`` (the IUT publishes HandCmd_; the harness plays the hand) or
   ``bridge`` (the IUT reads HandCmd_ and writes RS485 frames on a serial line; the harness
   publishes and reads the line: ``conformance.adapters.bridge_role``).
+- ``side``: the hand whose commands (controller) or states (hand, bridge) are judged. ``both``
+  (role controller only) judges both hands' commands in one run. In role controller the harness
+  plays both hands whatever ``side`` says (:attr:`DdsTarget.hands_played`), as the robot does.
 - ``state_topic``: one of the two names of dex3-facts.md (A10), or ``both`` (the default: the
-  harness listens/publishes on both and reports which one the IUT used).
+  harness listens/publishes on both and reports which one the IUT used). In role controller the
+  other hand's states go on the same name family (:meth:`DdsTarget.state_topics_of`).
 - ``peers``: unicast discovery peers, ``+``-separated (default ``127.0.0.1``).
 - ``launch`` must come last: everything after ``launch=`` (commas included) is the command.
 
@@ -31,6 +35,7 @@ from conformance.idl.cyclone_config import loopback_config
 ROLES = ("hand", "controller", "bridge")  # bridge: conformance.adapters.bridge_role
 KEYS = ("role", "side", "domain", "state_topic", "interface", "peers", "launch")
 LOOPBACK_INTERFACES = ("lo", "127.0.0.1")
+BOTH = "both"  # side=both: both hands' commands judged in one run (role controller)
 MAX_DOMAIN = 232  # Cyclone's port mapping (7400 + 250 * domain) runs out of ports above this
 
 
@@ -51,9 +56,30 @@ class DdsTarget:
     launch: str | None = None
 
     @property
+    def hands(self) -> tuple[str, ...]:
+        """The hands whose traffic is judged: ``side``'s, or both for ``side=both``."""
+        return SIDES if self.side == BOTH else (self.side,)
+
+    @property
+    def hands_played(self) -> tuple[str, ...]:
+        """The hands the harness plays: both in role controller (a driver may wait for every
+        hand's state before it commands any, as Unitree's teleoperation controller does), else
+        ``side``'s."""
+        return SIDES if self.role == "controller" else self.hands
+
+    def state_topics_of(self, hand: str) -> tuple[str, ...]:
+        """``hand``'s state topics: both names (the seed's first), or the one of the selected
+        ``state_topic``'s family (``rt/lf/dex3/left/state`` -> ``rt/lf/dex3/right/state``)."""
+        names = state_topics(hand)
+        if not self.state_topic:
+            return names
+        family = next(k for s in SIDES for k, t in enumerate(state_topics(s)) if t == self.state_topic)
+        return (names[family],)
+
+    @property
     def state_topics(self) -> tuple[str, ...]:
-        """The state topics the harness uses: the selected one, or both (the seed's name first)."""
-        return (self.state_topic,) if self.state_topic else state_topics(self.side)
+        """The state topics of the judged hand(s): the selected name, or both (the seed's first)."""
+        return tuple(t for h in self.hands for t in self.state_topics_of(h))
 
     def cyclone_xml(self) -> str:
         """The Cyclone DDS configuration for this target (unicast discovery, multicast off)."""
@@ -132,8 +158,11 @@ def target_from_body(body: str, *, launch: str | None = None, allow_hardware: bo
     role, side = items["role"], items["side"]
     if role not in ROLES:
         raise IutSpecError(f"dds: role must be one of {', '.join(ROLES)} (the IUT's role), not {role!r}")
-    if side not in SIDES:
-        raise IutSpecError(f"dds: side must be one of {', '.join(SIDES)}, not {side!r}")
+    if side == BOTH and role != "controller":
+        raise IutSpecError("dds: side=both judges a driver's commands for both hands (role=controller); a "
+                           f"{role} is run once per side (side=left, side=right)")
+    if side not in (*SIDES, BOTH):
+        raise IutSpecError(f"dds: side must be one of {', '.join(SIDES)} (or both, role=controller), not {side!r}")
     try:
         domain = int(items["domain"])
     except ValueError:
@@ -141,9 +170,10 @@ def target_from_body(body: str, *, launch: str | None = None, allow_hardware: bo
     state_topic = items.get("state_topic") or None
     if state_topic == "both":
         state_topic = None
-    if state_topic is not None and state_topic not in state_topics(side):
+    names = [t for h in (SIDES if side == BOTH else (side,)) for t in state_topics(h)]
+    if state_topic is not None and state_topic not in names:
         raise IutSpecError(f"dds: state_topic {state_topic!r} is not a {side} state topic; "
-                           f"use one of {', '.join(state_topics(side))} or both")
+                           f"use one of {', '.join(names)} or both")
     interface = items.get("interface", "lo") or "lo"
     peers = tuple(p for p in items.get("peers", "127.0.0.1").split("+") if p) or ("127.0.0.1",)
     if "launch" in items and launch is not None:

@@ -287,14 +287,15 @@ class DdsLink:
                     out.append(MatchedEndpoint(topic, "reader", ep.participant_key, ep.type_name, "current"))
         return out
 
-    def announced(self, timeout: float = 0.0, min_count: int = 1) -> list[Any]:
-        """Remote endpoints discovery knows on this link's topics (``discovery.AnnouncedType``)."""
+    def announced(self, timeout: float = 0.0, min_count: int = 1, *, every_topic: bool = False) -> list[Any]:
+        """Remote endpoints discovery knows on this link's topics (``discovery.AnnouncedType``);
+        ``every_topic``: on any topic."""
         from conformance.idl.discovery import announced_types
 
         topics = set(self.reader_topics) | set(self._writers)
         found = announced_types(self.participant, None, exclude_participant=self.guid, timeout=timeout,
                                 min_count=min_count)
-        return [a for a in found if a.topic_name in topics]
+        return found if every_topic else [a for a in found if a.topic_name in topics]
 
     # -- end ---------------------------------------------------------------------------------
     def close(self) -> None:

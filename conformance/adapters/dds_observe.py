@@ -13,7 +13,10 @@ bytes share one ``msg`` object: treat messages as read-only. Legacy-layout sampl
 not samples of the reference type and are left out; when the received samples of a type decode
 only with the legacy layout (a peer without type information, matched by name), the observation
 raises ``IutTypeMismatch`` instead (:func:`legacy_evidence`).
-``announced`` holds the IUT's endpoints on the plan's topics as discovery saw them.
+``announced`` holds the IUT's endpoints on every Dex3 topic (both hands' command and state
+topics, whichever hand the run judges) as discovery saw them; ``endpoints`` every endpoint of the
+IUT's participants on any topic, with whether one of the harness's endpoints matched it (what the
+checks' silence diagnosis names: :func:`iut_endpoints`).
 """
 
 from __future__ import annotations
@@ -55,6 +58,10 @@ class ObservedIut(Protocol):
     def publish(self, msg: Any, topic: str | None = None) -> DdsSample: ...
 
     def findings(self) -> list[TypeFinding]: ...
+
+    def every_finding(self) -> list[TypeFinding]: ...
+
+    def endpoints(self) -> list[Any]: ...
 
     def _check_peer(self) -> None: ...
 
@@ -122,11 +129,28 @@ def announced_of(findings: list[Any], names: dict[str, Any] | None = None) -> li
             for f in findings]
 
 
+def iut_endpoints(announced: list[Any], matched: list[MatchedEndpoint], dex3_topics: Any) -> list[Any]:
+    """The checks' ``IutEndpoint`` records of every endpoint (``discovery.AnnouncedType``) of the
+    participants that have one on a ``dex3_topics`` topic: the IUT's, on any topic (a reader on a
+    misspelled state topic is the IUT's too), each with whether a harness endpoint matched it."""
+    from conformance.checks.observation import IutEndpoint
+
+    iut = {a.participant_key for a in announced if a.topic_name in dex3_topics}
+    ours = {(m.topic, m.kind, m.participant_key) for m in matched}
+    found: dict[tuple[str, str], tuple[str, bool]] = {}  # (kind, topic) -> (type name, matched)
+    for a in announced:
+        if a.participant_key in iut:
+            key = ("writer" if a.kind == "publication" else "reader", a.topic_name)
+            hit = (a.topic_name, key[0], a.participant_key) in ours
+            found[key] = (a.type_name, hit or found.get(key, ("", False))[1])
+    return [IutEndpoint(topic, kind, name, hit) for (kind, topic), (name, hit) in sorted(found.items())]
+
+
 def final_findings(iut: ObservedIut, disc: Discovery) -> list[Any]:
-    """Every endpoint announced up to the end of the window: an endpoint the IUT created after
-    discovery (its reader after its writer, late) is judged the same as one created first. An
-    endpoint that left keeps its discovery-time finding."""
-    now = iut.findings()
+    """Every endpoint announced up to the end of the window, on every Dex3 topic: an endpoint the
+    IUT created after discovery (its reader after its writer, late) is judged the same as one
+    created first. An endpoint that left keeps its discovery-time finding."""
+    now = iut.every_finding()
     keys = {(f.topic, f.kind, f.participant, f.type_name, f.minimal, f.complete) for f in now}
     return now + [f for f in disc.findings
                   if (f.topic, f.kind, f.participant, f.type_name, f.minimal, f.complete) not in keys]
@@ -161,7 +185,8 @@ def run_plan(iut: ObservedIut, plan: Any, disc: Discovery) -> Any:
     legacy = legacy_evidence(recorded)
     if legacy:
         raise IutTypeMismatch(disc.findings, legacy)
-    return Observation(plan, (t0, t1), to_samples(recorded), [], announced_of(final_findings(iut, disc), iut._names))
+    return Observation(plan, (t0, t1), to_samples(recorded), [], announced_of(final_findings(iut, disc), iut._names),
+                       endpoints=iut.endpoints())
 
 
 def _wait_until(t: float, iut: ObservedIut) -> None:

@@ -23,11 +23,12 @@ The contract with the DDS / simulator adapters (they do the I/O; the checks stay
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol, runtime_checkable
 
 from conformance.codec.mode import RisMode
 from conformance.hand.model import HAND, cmd_topic, limits, state_topics
+from conformance.hand.model import SIDES as HAND_SIDES
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,18 @@ class AnnouncedType:
     complete: str | None = None
     kind: str = "writer"  # writer | reader
     names: tuple[str, ...] | None = None  # only the complete identifier differs: the names that do (None: unknown)
+
+
+@dataclass(frozen=True)
+class IutEndpoint:
+    """One endpoint of the IUT's participants as discovery saw it, on any topic, and whether one
+    of the harness's endpoints matched it (a reader of the IUT no harness writer matched gets
+    nothing: on a misspelled topic, say)."""
+
+    topic: str
+    kind: str  # writer | reader
+    type_name: str
+    matched: bool = False
 
 
 @dataclass(frozen=True)
@@ -152,6 +165,7 @@ class Observation:
     announced: list[AnnouncedType] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)  # what the adapter saw go wrong (discarded runs, unsent commands)
     unsent: tuple[int, ...] = ()  # plan commands the adapter did not send (safety envelope, allow_hardware)
+    endpoints: list[IutEndpoint] = field(default_factory=list)  # the IUT's, any topic (DDS adapters; else empty)
     # A bulk reader's screen (``capture validate`` of a long pcap): ``screen(key, samples)`` -> the
     # indices, ascending, of the ``samples`` a check's per-sample rule ``key`` could fail; every
     # other sample passes that rule (tests/test_capture_pcap.py proves each screen conservative
@@ -193,6 +207,20 @@ def hold_command(side: str, fraction: float, *, timeout: int = 0, kp: float = 1.
             "reserve": [0, 0, 0, 0]}
 
 
+BOTH = "both"  # side both: one observation of a driver's commands for both hands, judged per hand
+
+
+def hand_view(obs: Observation, hand: str) -> Observation:
+    """``obs`` (a ``side=both`` controller observation) as one hand's run would have recorded it
+    for judging: its plan is ``hand``'s (side, command and state topics) and the IUT's commands
+    on the other hand's command topic are left out. The checks judge each hand's view as a
+    ``side=hand`` run (the suite: ``conformance.suite.kinds.observation``)."""
+    other = cmd_topic(next(s for s in HAND_SIDES if s != hand))
+    plan = replace(obs.plan, side=hand, cmd_topic=cmd_topic(hand), state_topics=state_topics(hand),
+                   min_iut_samples=obs.plan.min_iut_samples // len(HAND_SIDES))
+    return replace(obs, plan=plan, samples=[s for s in obs.samples if not (s.writer == "iut" and s.topic == other)])
+
+
 def _params(group: str) -> dict[str, Any]:
     from conformance.checks.catalogue import PARAMS
 
@@ -210,14 +238,16 @@ def plan_for(name: str, side: str, *, rate_hz: float = 100.0, hardware: bool = F
     hand may be listening (``--allow-hardware``): every command stays inside the safety envelope
     (``conformance.safety``), so the hand plan's targets beyond the limits become the envelope's
     edges (a hand that does not clamp cannot be told from one that does, there)."""
-    topics = state_topics(side)
     if name == "controller":
         # A slow driver (the seed's grip demo publishes once per second) is observed until it has
         # sent enough commands to judge, within a cap a 0.5 Hz driver fits in (checks.toml).
         obs = _params("observe")
-        return ObservationPlan(name, side, 2.0, cmd_topic(side), topics,
-                               min_iut_samples=int(obs.get("min_commands", 4)),
+        hands = HAND_SIDES if side == BOTH else (side,)
+        return ObservationPlan(name, side, 2.0, "" if side == BOTH else cmd_topic(side),
+                               tuple(t for h in hands for t in state_topics(h)),
+                               min_iut_samples=int(obs.get("min_commands", 4)) * len(hands),
                                max_duration_s=float(obs.get("max_observe_s", 10.0)))
+    topics = state_topics(side)
     if name == "hand":
         step = 1.0 / rate_hz
         per_phase = round(HAND_PHASE_S * rate_hz)

@@ -29,7 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_sandbox_arguments(p)
     p.add_argument("--role", action="append", default=None, help="codec, bridge, controller, hand (repeatable or "
                    "comma-separated; default: what the IUT's adapter offers)")
-    p.add_argument("--side", choices=["left", "right"], default=None, help="hand side (default left)")
+    p.add_argument("--side", choices=["left", "right", "both"], default=None,
+                   help="hand side (default left; both: a driver's commands for both hands, dds:role=controller)")
     p.add_argument("--profile", default=None, help="scaling profile name or TOML path (default dex3)")
     p.add_argument("--accept", action="append", default=None, metavar="VARIANT",
                    help="a variant the IUT declares, e.g. rounding=nearest-even (repeatable)")

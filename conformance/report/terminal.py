@@ -16,6 +16,7 @@ from conformance.checks.catalogue import CheckSpec
 from conformance.checks.verdict import CheckResult, Verdict
 from conformance.suite.results import SuiteReport
 
+_OUTPUT_LINES = 40  # of a launched IUT's output, with -v
 _COLOURS = {
     Verdict.PASSED: "32", Verdict.ACCEPTABLE: "36", Verdict.SKIPPED: "33", Verdict.FAILED: "31",
     Verdict.TYPE_MISMATCH: "35", Verdict.PROTOCOL_ERROR: "31", Verdict.TIMEOUT: "31", Verdict.CRASHED: "31;1",
@@ -114,6 +115,9 @@ def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> 
             if f.last_request:
                 lines.append(f"  last request: {_clip(f.last_request, 300)}")
             lines.append(f"  replay:    {f.replay}")
+    if verbose and report.iut_output is not None:
+        lines += ["", paint("IUT OUTPUT", "1") + " (the launched program's stdout and stderr, last lines):"]
+        lines += [f"  | {line}" for line in (report.iut_output or "(none)").splitlines()[-_OUTPUT_LINES:]]
     lines += ["", paint("SUMMARY", "1")]
     by_area: dict[str, list[CheckResult]] = {}
     for r in report.results:

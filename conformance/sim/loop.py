@@ -124,8 +124,9 @@ class SimLoop:
 
 def simulated_hand(link: DdsLink, target: Any, rate_hz: float, time_constant_s: float,
                    press_sensors: int | None) -> SimLoop:
-    """The simulated hand of ``target.side`` publishing on ``target.state_topics`` over ``link``:
-    what the ``dds:`` adapter plays in role controller (``conformance.adapters.dds.SimulatedHand``)."""
-    params = SimParams(side=target.side, time_constant_s=time_constant_s,
-                       **({"press_sensors": press_sensors} if press_sensors is not None else {}))
-    return SimLoop(link, [HandSimulator(params, target.state_topics)], rate_hz)
+    """The simulated hands of ``target.hands_played`` (both: the robot's whole hand service), each
+    publishing on its ``target.state_topics_of(hand)`` over ``link`` and driven by its own side's
+    commands: what the ``dds:`` adapter plays in role controller (``conformance.adapters.dds.SimulatedHand``)."""
+    extra = {"press_sensors": press_sensors} if press_sensors is not None else {}
+    return SimLoop(link, [HandSimulator(SimParams(side=hand, time_constant_s=time_constant_s, **extra),
+                                        target.state_topics_of(hand)) for hand in target.hands_played], rate_hz)

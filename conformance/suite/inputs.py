@@ -12,7 +12,7 @@ options are its only input) and applies the rules:
 - a bridge program the adapter launches (``sim:bridge``, ``dds:role=bridge``) gets the run's
   profile as its ``{profile}`` (the ``profile`` option), so the bridge and the checks use one;
 - the side is the one given, else the ``dds:`` spec's ``side=``, else left; a given side that
-  contradicts the spec's is the user's mistake.
+  contradicts the spec's is the user's mistake; ``both`` only for a ``dds:role=controller`` IUT.
 
 Every refusal is a :class:`~conformance.errors.UserError` (exit 2).
 """
@@ -60,16 +60,21 @@ def _side(iut: str, side: str | None) -> str:
     A side that contradicts the spec's ``side=`` is the user's mistake (exit 2)."""
     from conformance.suite.results import SuiteUsageError
 
-    spec_side = None
+    spec_side = role = None
     scheme, _, body = iut.partition(":")
     if scheme == "dds":
         from conformance.adapters.dds_config import parse_body
 
-        spec_side = parse_body(body).get("side")
+        items = parse_body(body)
+        spec_side, role = items.get("side"), items.get("role")
     if side is not None and spec_side is not None and side != spec_side:
         raise SuiteUsageError(f"--side {side} contradicts the IUT spec's side={spec_side} (drop --side: the run "
                               "takes its side from the spec)")
-    return side or spec_side or "left"
+    chosen = side or spec_side or "left"
+    if chosen == "both" and role != "controller":
+        raise SuiteUsageError("--side both judges a driver's commands for both hands: it needs a "
+                              "dds:role=controller,side=both,... IUT (run a hand or a bridge once per side)")
+    return chosen
 
 
 def run_settings(given: RunInputs, config: Mapping[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:

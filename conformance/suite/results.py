@@ -74,6 +74,8 @@ class SuiteReport:
     duration_s: float = 0.0
     # the observations the checks judged, by plan name (the HTML report draws them)
     observations: dict[str, Any] = field(default_factory=dict)
+    # a launched IUT's last output (stdout and stderr as written) when a check failed: None otherwise
+    iut_output: str | None = None
 
     def counts(self) -> dict[str, int]:
         out = {v.value: 0 for v in Verdict}

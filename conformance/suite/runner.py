@@ -10,7 +10,9 @@ Callers may rely on:
   :class:`~conformance.iut.IutUnreachable` (a shim that cannot be started at all)
   aborts the run (CLI exit code 3);
 - each non-passing check carries one :class:`CaseFailure` whose ``replay`` command re-runs
-  exactly that case.
+  exactly that case;
+- when a check failed and the adapter launched the IUT (its ``peer``), ``iut_output`` holds
+  the tail of what the program wrote on stdout and stderr (the reports show it).
 """
 
 from __future__ import annotations
@@ -70,4 +72,7 @@ def run_suite(iut: Any, specs: list[CheckSpec], settings: RunSettings, progress:
     observed = kinds["observation"]
     assert isinstance(observed, ObservationKind)
     report.observations = {k: v for k, v in observed.cache.items() if not isinstance(v, IutFailure)}
+    peer = getattr(iut, "peer", None)
+    if peer is not None and any(r.failing for r in report.results):
+        report.iut_output = peer.output_tail()
     return report

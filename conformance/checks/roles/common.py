@@ -77,8 +77,43 @@ def finite(v: Any) -> bool:
     return math.isfinite(num(v))
 
 
-def no_samples(what: str) -> ObservationVerdict:
-    return ObservationVerdict("failed", f"no {what} observed in the window", "the IUT published nothing")
+def no_samples(what: str, obs: Any = None) -> ObservationVerdict:
+    """Nothing of ``what`` came; the diagnosis names why, from what discovery saw (``obs``)."""
+    return ObservationVerdict("failed", f"no {what} observed in the window", silence_diagnosis(obs))
+
+
+def silence_diagnosis(obs: Any = None) -> str:
+    """Why the IUT published nothing, from what discovery saw of it (``Observation.endpoints``):
+    the writers and readers it created, which of its readers had no matching writer or got no
+    sample from the harness in the window, and the likely cause: a driver that waits for a
+    hand's state (Unitree's teleoperation controller waits for both hands') before it commands.
+    Without endpoints (an offline capture, an adapter that does not list them): the bare fact."""
+    bare = "the IUT published nothing"
+    endpoints = list(getattr(obs, "endpoints", None) or [])
+    if not endpoints:
+        return bare
+    writers = [e.topic for e in endpoints if e.kind == "writer"]
+    readers = [e for e in endpoints if e.kind == "reader"]
+    sent = {topic: len(group) for topic, group in by_topic(obs.sent()).items()}
+    parts = [f"{bare}; discovery saw its writer(s) on {', '.join(writers) or 'no topic'} and its reader(s) on "
+             f"{', '.join(e.topic for e in readers) or 'no topic'}"]
+    starved = []
+    for e in readers:
+        if not e.matched:
+            starved.append(e.topic)
+            parts.append(f"its reader on {e.topic} had no matching writer (the harness publishes nothing there)")
+        elif not sent.get(e.topic):
+            starved.append(e.topic)
+            parts.append(f"its reader on {e.topic} matched the harness's writer but got no sample in the window")
+    if starved:
+        waits = "; ".join(f"the driver created a reader on {t}; it is probably waiting for "
+                          + ("that hand's state" if t.endswith("/state") else "samples there") for t in starved)
+        return "; ".join(parts) + f". Likely cause: {waits}"
+    fed = ", ".join(f"{e.topic} ({sent[e.topic]} samples)" for e in readers)
+    return "; ".join(parts) + (f"; every reader of it got samples ({fed}): the cause is inside the driver (a "
+                               "condition the states do not meet? its output may say)" if readers else
+                               "; it created no reader, so it waits for nothing from DDS: the cause is inside the "
+                               "driver (its output may say)")
 
 
 def value_at(msg: Any, path: str) -> Any:
@@ -130,15 +165,16 @@ class Motion:
 
 
 def judge_rate(samples: list[Sample], what: str, floor_hz: float, tolerance: float, window_s: float,
-               extra: dict[str, Any] | None = None) -> ObservationVerdict:
+               extra: dict[str, Any] | None = None, silence: str | None = None) -> ObservationVerdict:
     """A stream's rate against ``floor_hz`` (passing down to ``floor_hz * (1 - tolerance)``),
     judged from the samples' own timestamps over ``window_s`` of observation. A rate is never
-    computed from fewer than two samples: one sample in the window is a stalled stream, said so."""
+    computed from fewer than two samples: one sample in the window is a stalled stream, said so.
+    ``silence``: the diagnosis when none came (:func:`silence_diagnosis`)."""
     r = {**rate(samples), "window_s": round(window_s, 3), "floor_hz": floor_hz, **(extra or {})}
     n = r["samples"]
     if n == 0:
         return ObservationVerdict("failed", f"no {what} observed in the {window_s:.1f} s window",
-                                  "the IUT published nothing", measurements=r)
+                                  silence or "the IUT published nothing", measurements=r)
     if n == 1:
         return ObservationVerdict("failed", f"1 {what} in the {window_s:.1f} s window: no rate can be computed from "
                                   f"one sample, and a stream at {floor_hz:g} Hz would have sent "

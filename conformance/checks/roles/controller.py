@@ -3,7 +3,9 @@
 The observation holds the driver's commands on both hands' command topics (the DDS adapter reads
 both), so a left/right swap is seen and told from the joint limits: commands that fit the run's
 hand's limits but not those of the hand whose topic carries them are "commands for the left hand
-published on rt/dex3/right/cmd" (CMD-007, and CMD-004 for the limits themselves)."""
+published on rt/dex3/right/cmd" (CMD-007, and CMD-004 for the limits themselves). A driver that
+published nothing is diagnosed from what discovery saw of it (``common.silence_diagnosis``). With
+``side=both`` the suite judges each hand's view of the observation (``observation.hand_view``)."""
 
 from __future__ import annotations
 
@@ -12,7 +14,17 @@ from typing import Any
 from conformance.checks import status6
 from conformance.checks.base import CheckContext, observation_check
 from conformance.checks.observation import Observation, ObservationVerdict, Sample
-from conformance.checks.roles.common import by_topic, finite, fmt, judge_rate, no_samples, num, on_topics, where
+from conformance.checks.roles.common import (
+    by_topic,
+    finite,
+    fmt,
+    judge_rate,
+    no_samples,
+    num,
+    on_topics,
+    silence_diagnosis,
+    where,
+)
 from conformance.codec.mode import RisMode, StatusClass
 from conformance.hand.model import HAND, SIDES, cmd_topic, limits
 
@@ -28,7 +40,7 @@ def _first(obs: Observation, test: Any, key: str) -> ObservationVerdict | None:
     observation's screen for ``key`` leaves, when it has one: ``Observation.judged``)."""
     cmds = _commands(obs)
     if not cmds:
-        return no_samples("HandCmd_")
+        return no_samples("HandCmd_", obs)
     for k in obs.judged(key, cmds):
         s = cmds[k]
         bad = test(s, k)
@@ -184,7 +196,7 @@ def right_topic(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     tol = float(ctx.params.get("envelope", {}).get("q_tolerance", 0.01))
     cmds = _commands(obs)
     if not cmds:
-        return no_samples("HandCmd_")
+        return no_samples("HandCmd_", obs)
     groups = by_topic(cmds)
     topics = sorted(groups)
     counts = {t: len(groups[t]) for t in topics}
@@ -222,4 +234,5 @@ def cmd_rate(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     topic = obs.plan.cmd_topic if mine or not cmds else cmds[0].topic
     timing = ctx.params.get("timing", {})
     return judge_rate(mine or cmds, "command", float(timing.get("min_cmd_rate_hz", 0.5)),
-                      float(timing.get("rate_tolerance", 0.1)), obs.window[1] - obs.window[0], {"topic": topic})
+                      float(timing.get("rate_tolerance", 0.1)), obs.window[1] - obs.window[0], {"topic": topic},
+                      silence_diagnosis(obs))
