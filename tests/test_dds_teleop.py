@@ -91,8 +91,12 @@ def test_a_teleoperation_style_driver_passes_with_either_side_and_both(tmp_path:
 
 
 def test_a_driver_waiting_on_a_state_nobody_publishes_is_diagnosed_and_its_output_reported(tmp_path: Path) -> None:
-    [(report, text)] = _runs(tmp_path, ("left", _driver("--right-state", "rt/dex3/rigth/state"),
-                                        ("-v", "--check", "CMD-001", "--check", "TYPE-001")))
+    [(report, text), (late, _)] = _runs(
+        tmp_path, ("left", _driver("--right-state", "rt/dex3/rigth/state"),
+                   ("-v", "--check", "CMD-001", "--check", "TYPE-001")),
+        # a driver that creates its writers only after its gate: silence at discovery, not "incompatible QoS?"
+        ("left", _driver("--right-state", "rt/dex3/rigth/state", "--late-writers"),
+         ("--check", "CMD-001", "--iut-opt", "discovery_timeout=3")))
     results = _by_id(report)
     r = results["CMD-001"]
     assert r["verdict"] == "failed" and r["message"] == "no HandCmd_ observed in the window"
@@ -109,3 +113,9 @@ def test_a_driver_waiting_on_a_state_nobody_publishes_is_diagnosed_and_its_outpu
     # TYPE-001 lists the driver's endpoints on both hands' topics, not only side's
     seen = {(e["endpoint"], e["topic"]) for e in results["TYPE-001"]["measurements"]["endpoints"]}
     assert {("writer", "rt/dex3/right/cmd"), ("writer", "rt/dex3/left/cmd"), ("reader", "rt/dex3/left/state")} <= seen
+    r = _by_id(late)["CMD-001"]
+    assert r["verdict"] == "timeout" and "incompatible QoS" not in r["message"], r["message"]
+    assert "the driver created no HandCmd_ writer within 3 s" in r["message"]
+    assert "discovery saw its writer(s) on no topic and its reader(s) on rt/dex3/left/state, rt/dex3/rigth/state" in r["message"]
+    assert "it is probably waiting for that hand's state" in r["message"]
+    assert "teleop_driver: reading rt/dex3/left/state then rt/dex3/rigth/state" in r["message"]  # its output

@@ -293,6 +293,15 @@ class DdsIut(LaunchesPeer):
             role_needs = f"a HandCmd_ writer on {' or '.join(self.cmd_topics)}"
         topics = set(self._expected())
         announced = [a for a in self.link.announced() if a.topic_name in topics]
+        output = f"; the launched IUT's output: {self._peer.output_tail()[-1500:] or '(none)'}" if self._peer else ""
+        if self.target.role == "controller" and findings and not any(
+                f.kind == "writer" and f.topic in self.cmd_topics for f in findings):
+            # readers only: not a QoS problem, a driver that waits before it creates its writers
+            from conformance.checks.roles.common import describe_silence
+
+            raise IutTimeout(f"{self.label}: silence: the driver created no HandCmd_ writer within {wait:g} s "
+                             f"(needed: {role_needs}): {describe_silence(self.endpoints(), None)}{output}",
+                             details=discovery_details("timeout", announced, role_needs, wait))
         if findings:
             raise IutProtocolError(
                 f"{self.label}: the IUT announces {len(findings)} endpoint(s) of the reference type "
@@ -303,7 +312,7 @@ class DdsIut(LaunchesPeer):
                 details=discovery_details("protocol-error", announced, role_needs, wait))
         silence = (f"{self.label}: silence: no endpoint of the IUT was discovered on {', '.join(self._expected())} "
                    f"within {wait:g} s (needed: {role_needs}); {silence_causes(self.target.domain, self._peer is not None)}"
-                   + (f"; the launched IUT's output: {self._peer.output_tail()[-1500:] or '(none)'}" if self._peer else ""))
+                   f"{output}")
         if not self._seen:
             raise IutUnreachable(silence)  # nothing at all ever: not reached (exit 3)
         raise IutTimeout(silence, details=discovery_details("timeout", announced, role_needs, wait))

@@ -88,13 +88,19 @@ def silence_diagnosis(obs: Any = None) -> str:
     sample from the harness in the window, and the likely cause: a driver that waits for a
     hand's state (Unitree's teleoperation controller waits for both hands') before it commands.
     Without endpoints (an offline capture, an adapter that does not list them): the bare fact."""
-    bare = "the IUT published nothing"
     endpoints = list(getattr(obs, "endpoints", None) or [])
+    sent = {topic: len(group) for topic, group in by_topic(obs.sent()).items()} if endpoints else {}
+    return describe_silence(endpoints, sent)
+
+
+def describe_silence(endpoints: list[Any], sent: dict[str, int] | None) -> str:
+    """:func:`silence_diagnosis` from the IUT's endpoints (``IutEndpoint``) and the samples the
+    harness sent per topic (None: not known, as during discovery: a matched reader counts as fed)."""
+    bare = "the IUT published nothing"
     if not endpoints:
         return bare
     writers = [e.topic for e in endpoints if e.kind == "writer"]
     readers = [e for e in endpoints if e.kind == "reader"]
-    sent = {topic: len(group) for topic, group in by_topic(obs.sent()).items()}
     parts = [f"{bare}; discovery saw its writer(s) on {', '.join(writers) or 'no topic'} and its reader(s) on "
              f"{', '.join(e.topic for e in readers) or 'no topic'}"]
     starved = []
@@ -102,14 +108,14 @@ def silence_diagnosis(obs: Any = None) -> str:
         if not e.matched:
             starved.append(e.topic)
             parts.append(f"its reader on {e.topic} had no matching writer (the harness publishes nothing there)")
-        elif not sent.get(e.topic):
+        elif sent is not None and not sent.get(e.topic):
             starved.append(e.topic)
             parts.append(f"its reader on {e.topic} matched the harness's writer but got no sample in the window")
     if starved:
         waits = "; ".join(f"the driver created a reader on {t}; it is probably waiting for "
                           + ("that hand's state" if t.endswith("/state") else "samples there") for t in starved)
         return "; ".join(parts) + f". Likely cause: {waits}"
-    fed = ", ".join(f"{e.topic} ({sent[e.topic]} samples)" for e in readers)
+    fed = ", ".join(e.topic + (f" ({sent[e.topic]} samples)" if sent is not None else "") for e in readers)
     return "; ".join(parts) + (f"; every reader of it got samples ({fed}): the cause is inside the driver (a "
                                "condition the states do not meet? its output may say)" if readers else
                                "; it created no reader, so it waits for nothing from DDS: the cause is inside the "
