@@ -68,6 +68,10 @@ def test_each_hand_is_judged_on_its_own_commands_and_the_worse_one_is_the_result
     assert r7.verdict.value == "passed" and r7.message.count("6 commands judged") == 2
     assert not rt.message.startswith("left: ")  # the endpoints are judged once, not per hand
     assert len(report.results) == 3 and report.exit_code() == 1
+    from conformance.report import html
+
+    page = html.render(run_suite(_Recorded(obs), [get("CMD-004")], settings))
+    assert "no picture" not in page and "<h4>left hand</h4>" in page and "<h4>right hand</h4>" in page
 
 
 def test_silence_names_the_readers_that_got_nothing_and_the_likely_cause() -> None:

@@ -64,14 +64,25 @@ def _plots(report: SuiteReport, data: dict[str, Any]) -> list[str]:
         if not spec.plot or obs is None:
             continue
         evidence = result.failure.got if result.failure and isinstance(result.failure.got, dict) else None
-        try:
-            svg = plot(spec.plot, obs, r["id"], evidence)
-        except Exception as exc:  # noqa: BLE001 (a picture must never cost the report; say why it is missing)
-            svg = f'<p class="plot-error">no picture: {_e(type(exc).__name__)}: {_e(exc)}</p>'
+        svg = ""
+        for hand, view in _views(obs):  # side both: one picture per hand, the failure on its own hand's
+            mark = evidence if hand is None or (result.failure and result.failure.input.get("side") == hand) else None
+            try:
+                svg += (f"<h4>{_e(hand)} hand</h4>" if hand else "") + plot(spec.plot, view, r["id"], mark)
+            except Exception as exc:  # noqa: BLE001 (a picture must never cost the report; say why it is missing)
+                svg += f'<p class="plot-error">no picture: {_e(type(exc).__name__)}: {_e(exc)}</p>'
         link = f' <a href="#fail-{_e(r["id"])}">(failure)</a>' if r["failure"] else ""
         out.append(f'<section class="plot {_e(r["verdict"])}" id="plot-{_e(r["id"])}" data-plot="{_e(spec.plot)}">'
                    f'<h3>{_e(r["id"])}: {_e(r["verdict"])}{link}</h3><p>{_e(r["message"])}</p>{svg}</section>')
     return out
+
+
+def _views(obs: Any) -> list[tuple[str | None, Any]]:
+    """The observation to draw: itself, or each hand's view of a ``side=both`` one."""
+    from conformance.checks.observation import BOTH, hand_view
+    from conformance.hand.model import SIDES
+
+    return [(hand, hand_view(obs, hand)) for hand in SIDES] if obs.plan.side == BOTH else [(None, obs)]
 
 
 def render(report: SuiteReport) -> str:
