@@ -146,6 +146,17 @@ def iut_endpoints(announced: list[Any], matched: list[MatchedEndpoint], dex3_top
     return [IutEndpoint(topic, kind, name, hit) for (kind, topic), (name, hit) in sorted(found.items())]
 
 
+def merge_endpoints(*seen: list[Any]) -> list[Any]:
+    """The ``IutEndpoint`` records of several looks at discovery, one per (kind, topic): matched
+    if it was matched in any of them."""
+    out: dict[tuple[str, str], Any] = {}
+    for looks in seen:
+        for e in looks:
+            key = (e.kind, e.topic)
+            out[key] = e if key not in out or e.matched else out[key]
+    return [out[k] for k in sorted(out)]
+
+
 def final_findings(iut: ObservedIut, disc: Discovery) -> list[Any]:
     """Every endpoint announced up to the end of the window, on every Dex3 topic: an endpoint the
     IUT created after discovery (its reader after its writer, late) is judged the same as one
@@ -169,6 +180,7 @@ def run_plan(iut: ObservedIut, plan: Any, disc: Discovery) -> Any:
         raise ValueError("only the harness as controller (IUT role hand) sends planned commands")
     iut.link.start_recording()
     t0 = time.monotonic()
+    seen = iut.endpoints()  # as the window opens, too: a driver that exits in it leaves with its endpoints
     try:
         for at_s, cmd in commands:
             _wait_until(t0 + at_s, iut)
@@ -186,7 +198,7 @@ def run_plan(iut: ObservedIut, plan: Any, disc: Discovery) -> Any:
     if legacy:
         raise IutTypeMismatch(disc.findings, legacy)
     return Observation(plan, (t0, t1), to_samples(recorded), [], announced_of(final_findings(iut, disc), iut._names),
-                       endpoints=iut.endpoints())
+                       endpoints=merge_endpoints(seen, iut.endpoints()))
 
 
 def _wait_until(t: float, iut: ObservedIut) -> None:
