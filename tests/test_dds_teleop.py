@@ -62,9 +62,20 @@ def _by_id(report: dict) -> dict[str, dict]:
     return {r["id"]: r for r in report["results"]}
 
 
-def test_a_teleoperation_style_driver_passes_with_either_side_and_both(tmp_path: Path) -> None:
-    left, right, both = _runs(tmp_path, ("left", _driver(), ()), ("right", _driver("--state-names", "sdk"), ()),
-                              ("both", _driver(), ()))
+def test_a_teleoperation_style_driver_passes_and_a_waiting_one_is_diagnosed(tmp_path: Path) -> None:
+    """One test, five runs at once (the silent drivers mostly wait: their windows overlap the others')."""
+    waiting, late, left, right, both = _runs(
+        tmp_path,
+        ("left", _driver("--right-state", "rt/dex3/rigth/state"), ("-v", "--check", "CMD-001", "--check", "TYPE-001")),
+        # a driver that creates its writers only after its gate: silence at discovery, not "incompatible QoS?"
+        ("left", _driver("--right-state", "rt/dex3/rigth/state", "--late-writers"),
+         ("--check", "CMD-001", "--iut-opt", "discovery_timeout=3")),
+        ("left", _driver(), ()), ("right", _driver("--state-names", "sdk"), ()), ("both", _driver(), ()))
+    _passes(left, right, both)
+    _diagnosed(waiting, late)
+
+
+def _passes(left: tuple[dict, str], right: tuple[dict, str], both: tuple[dict, str]) -> None:
     for report, text in (left, right, both):
         bad = {c: (r["verdict"], r["message"]) for c, r in _by_id(report).items() if r["verdict"] != "passed"}
         assert not bad, (bad, text[-2000:])
@@ -90,13 +101,9 @@ def test_a_teleoperation_style_driver_passes_with_either_side_and_both(tmp_path:
     assert {("reader", "rt/lf/dex3/left/state"), ("reader", "rt/lf/dex3/right/state")} <= seen
 
 
-def test_a_driver_waiting_on_a_state_nobody_publishes_is_diagnosed_and_its_output_reported(tmp_path: Path) -> None:
-    [(report, text), (late, _)] = _runs(
-        tmp_path, ("left", _driver("--right-state", "rt/dex3/rigth/state"),
-                   ("-v", "--check", "CMD-001", "--check", "TYPE-001")),
-        # a driver that creates its writers only after its gate: silence at discovery, not "incompatible QoS?"
-        ("left", _driver("--right-state", "rt/dex3/rigth/state", "--late-writers"),
-         ("--check", "CMD-001", "--iut-opt", "discovery_timeout=3")))
+def _diagnosed(waiting: tuple[dict, str], late_run: tuple[dict, str]) -> None:
+    """A driver waiting on a state topic nobody publishes: the diagnosis, its output, TYPE-001's list."""
+    (report, text), late = waiting, late_run[0]
     results = _by_id(report)
     r = results["CMD-001"]
     assert r["verdict"] == "failed" and r["message"] == "no HandCmd_ observed in the window"
