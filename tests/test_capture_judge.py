@@ -306,7 +306,8 @@ def test_checks_of_samples_no_reader_was_sent_are_skipped_with_the_reason(small_
     report = _reports(_as_heard(small_bench, drop, [(who[w], t) for w, t in readers]))
     role = "CMD-" if drop == L_CMD else "STATE-"
     judged = [c for c in report.checks if c.side == "left" and c.check.startswith(role)]
-    assert len(judged) == (8 if role == "CMD-" else 7)
+    checks = CONTROLLER_CHECKS if role == "CMD-" else HAND_CHECKS
+    assert len(judged) == len([c for c in checks if c.startswith(role)])
     other = [c for c in report.checks if not (c.side == "left" and c.check.startswith(role))]
     if reason is not None:
         for c in judged:
@@ -322,8 +323,9 @@ def test_checks_of_samples_no_reader_was_sent_are_skipped_with_the_reason(small_
             failed.to_json()
     assert next(c for c in report.checks if c.side == "left" and c.check == ("TYPE-001" if role == "CMD-" else
                                                                             "TYPE-002")).verdict == "passed"
-    assert all(c.verdict == "passed" for c in report.checks if c.side == "right" and c.check != "STATE-005"), \
-        [c.to_json() for c in report.checks if c.side == "right"]  # samples there: judged, reader or not
+    assert all(c.verdict == "passed" for c in report.checks if c.side == "right" and c.check not in ("STATE-005", "STATE-008")), \
+        [c.to_json() for c in report.checks if c.side == "right"]  # samples there: judged, reader or not (the bench
+    # sends neither a timeout nor an invalid command: STATE-005 and STATE-008 are skipped)
 
 
 def test_a_capture_started_after_discovery_cannot_tell_and_judges_as_before(small_bench):

@@ -59,7 +59,7 @@ from conformance.hand.model import SIDES, cmd_topic, state_topics
 CONTROLLER_CHECKS = ("TYPE-001", "CMD-001", "CMD-002", "CMD-003", "CMD-004", "CMD-005", "CMD-006", "CMD-007",
                      "CMD-008")
 HAND_CHECKS = ("TYPE-002", "STATE-001", "STATE-002", "STATE-003", "STATE-004", "STATE-005", "STATE-006",
-               "STATE-007")
+               "STATE-007", "STATE-008")
 CMD_TOPICS = tuple(cmd_topic(s) for s in SIDES)
 STATE_TOPICS = tuple(t for s in SIDES for t in state_topics(s))
 

@@ -575,8 +575,11 @@ def invalid_commands_move_nothing(obs: Observation, ctx: CheckContext) -> Observ
         return no_samples("HandState_")
     motion = Motion.from_params(ctx.params)
     bound = 2 * motion.settle_tolerance
-    refusals = [_refusal_of(s.msg) for s in sent]
-    ts = [s.t for s in states]
+    # only the commands a bulk reader's screen flags can be refused (STATE-002's screen, the same rule)
+    refusals: list[Any] = [None] * len(sent)
+    for k in obs.judged("STATE-002:refused", sent):
+        refusals[int(k)] = _refusal_of(sent[int(k)].msg)
+    ts = [s.t for s in states] if any(r is not None for r in refusals) else []
     judged: list[str] = []
     k = 0
     while k < len(sent):
