@@ -20,7 +20,11 @@ Callers may rely on:
   each written sample is recorded as well (direction ``tx``); both go to the capture if one is set
   (channel ``dds:<topic>``, ``hex`` = the CDR bytes with their 4-byte header, plus ``layout``);
 - ``t_ns`` is ``time.monotonic_ns()`` just before the write call (tx) or when the batch was taken
-  (rx); the receiving thread wakes within 1 ms of a sample's arrival;
+  (rx); the receiving thread wakes within 1 ms of a sample's arrival (when it is scheduled);
+- ``source_ns`` is the sample's DDS source timestamp (wall clock): the writer's for rx, and for tx
+  the one this link wrote the sample with (``t_ns`` on the wall clock, so the two are one instant);
+  :class:`SourceClock` turns source timestamps into times on the monotonic clock, so a timing is
+  measured between writes, whenever the harness got round to taking them;
 - :meth:`close` is idempotent and bounded; it stops the thread and deletes the participant.
 """
 
@@ -33,7 +37,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from cyclonedds._clayer import ddspy_take, ddspy_write
+from cyclonedds._clayer import ddspy_take, ddspy_write_ts
 from cyclonedds.core import (
     GuardCondition,
     InstanceState,
@@ -109,6 +113,51 @@ class DdsSample:
         return jsonmap.hand_cmd_to_json(msg) if self.kind == "HandCmd_" else jsonmap.hand_state_to_json(msg)
 
 
+def wall_offset_ns() -> int:
+    """Wall clock minus monotonic clock, ns (the closest of a few readings)."""
+    best: tuple[int, int] | None = None
+    for _ in range(5):
+        a = time.monotonic_ns()
+        w = time.time_ns()
+        b = time.monotonic_ns()
+        if best is None or b - a < best[0]:
+            best = (b - a, w - (a + b) // 2)
+    assert best is not None
+    return best[1]
+
+
+class SourceClock:
+    """Source timestamps as times on the harness's monotonic clock, per writer.
+
+    A writer's wall clock may be another host's, offset from ours: each writer's offset is the
+    smallest reception-minus-source difference of its samples seen so far (a sample taken at once,
+    with the transport's latency, which on loopback is well under a millisecond), so a source time
+    maps to ``source_ns - offset`` and a sample taken late shows its lateness as
+    ``t_ns - mono(sample)``. A sample without a usable source timestamp (none, or a writer whose
+    differences spread over more than ``SPREAD_NS``: a clock that jumps) maps to its ``t_ns``."""
+
+    SPREAD_NS = 5_000_000_000
+
+    def __init__(self) -> None:
+        self._low: dict[tuple[str, int | None], int] = {}
+        self._high: dict[tuple[str, int | None], int] = {}
+
+    def see(self, s: DdsSample) -> None:
+        if not s.source_ns:
+            return
+        key, d = (s.direction, s.writer), s.t_ns - s.source_ns
+        self._low[key] = min(self._low.get(key, d), d)
+        self._high[key] = max(self._high.get(key, d), d)
+
+    def mono_ns(self, s: DdsSample) -> int:
+        """``s``'s source time on the monotonic clock (``see`` it first), never after ``t_ns``."""
+        key = (s.direction, s.writer)
+        low = self._low.get(key)
+        if not s.source_ns or low is None or self._high[key] - low > self.SPREAD_NS:
+            return s.t_ns
+        return min(s.t_ns, s.source_ns + low)
+
+
 @dataclass(frozen=True)
 class MatchedEndpoint:
     """A remote endpoint Cyclone matched with one of ours (so its type and QoS are compatible)."""
@@ -149,6 +198,7 @@ class DdsLink:
         self._thread: threading.Thread | None = None
         self.rx_count = 0
         self.legacy_rx = 0  # samples received with the legacy layout
+        self.wall_offset_ns = wall_offset_ns()
         self.errors: list[str] = []
 
     # -- endpoints ---------------------------------------------------------------------------
@@ -205,10 +255,11 @@ class DdsLink:
         ``dds_stream_normalize``; a refusal is DDS_RETCODE_BAD_PARAMETER, -3)."""
         writer, kind = (self._writers if layout == "current" else self._legacy_writers)[topic]
         t = time.monotonic_ns()
-        rc = ddspy_write(writer._ref, raw)
+        source = t + self.wall_offset_ns  # the source timestamp is the instant t_ns records
+        rc = ddspy_write_ts(writer._ref, raw, source)
         if rc is not None and rc < 0:
             raise RuntimeError(f"dds write on {topic} failed: {rc}")
-        sample = DdsSample(t, "tx", topic, kind, layout, bytes(raw))
+        sample = DdsSample(t, "tx", topic, kind, layout, bytes(raw), source)
         self._record(sample)
         return sample
 

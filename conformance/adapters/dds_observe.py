@@ -4,8 +4,10 @@ The plan and the observation types belong to the checks (``conformance.checks.ob
 this module only does the timing and the conversion, so the checks stay pure functions of data.
 
 Conversion (callers may rely on it): every sample of the recording window becomes one
-``Sample(t, topic, msg, writer)``, in the order seen: ``t`` in seconds of ``time.monotonic``
-(the ``t_ns`` of ``dds_link.DdsSample`` / 1e9), ``writer`` ``"iut"`` for received samples and
+``Sample(t, topic, msg, writer, t_rx)``, in the order seen: ``t`` in seconds of ``time.monotonic``,
+the sample's source time (``dds_link.SourceClock``: when its writer wrote it; for the harness's
+own samples the ``t_ns`` of ``dds_link.DdsSample``), ``t_rx`` when the harness took a received
+one (``t_ns`` / 1e9), ``writer`` ``"iut"`` for received samples and
 ``"harness"`` for sent ones, ``msg`` the JSON mapping of docs/iut-protocol.md. A received sample
 that does not decode by the strict reference codec keeps its place with
 ``msg = {"malformed": REASON, "cdr": HEX}`` (so the checks see it fail). Samples with identical
@@ -22,7 +24,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from conformance.adapters.dds_link import DdsLink, DdsSample, MatchedEndpoint
+from conformance.adapters.dds_link import DdsLink, DdsSample, MatchedEndpoint, SourceClock
 from conformance.adapters.dds_types import IutTypeMismatch, TypeFinding
 
 _LINGER_S = 0.2
@@ -66,6 +68,9 @@ def to_samples(recorded: list[DdsSample]) -> list[Any]:
 
     out = []
     seen: dict[tuple[str, bytes], dict[str, Any]] = {}  # a hand at rest repeats its state bytes
+    clock = SourceClock()
+    for s in recorded:
+        clock.see(s)
     with fastdecode.gc_paused():  # thousands of acyclic messages kept: no collector walks over them
         for s in recorded:
             if s.layout != "current":
@@ -74,7 +79,9 @@ def to_samples(recorded: list[DdsSample]) -> list[Any]:
             if msg is None:
                 # the proven-equal fast path of capture.fastdecode (strict decoder for any other layout)
                 msg = seen[(s.kind, s.cdr)] = fastdecode.to_json(s.kind, s.cdr)
-            out.append(Sample(s.t_ns / 1e9, s.topic, msg, "iut" if s.direction == "rx" else "harness"))
+            rx = s.direction == "rx"
+            out.append(Sample(clock.mono_ns(s) / 1e9, s.topic, msg, "iut" if rx else "harness",
+                              s.t_ns / 1e9 if rx else None))
     return out
 
 
@@ -143,32 +150,59 @@ def run_plan(iut: ObservedIut, plan: Any, disc: Discovery) -> Any:
     commands = [(c.at_s, hand_cmd_from_json(c.msg)) for c in plan.commands] if plan.commands else []
     if commands and iut.target.role != "hand":
         raise ValueError("only the harness as controller (IUT role hand) sends planned commands")
+    wakes: list[tuple[float, float]] = []  # how late the harness's loop was (docs/suite.md, "Inconclusive")
     iut.link.start_recording()
+    runq = runq_probe(iut.peer)
     t0 = time.monotonic()
     try:
         for at_s, cmd in commands:
-            _wait_until(t0 + at_s, iut)
-            iut.publish(cmd)
-        _wait_until(t0 + plan.duration_s, iut)
+            _wait_until(t0 + at_s, iut, wakes)
+            sent = iut.publish(cmd)
+            wakes.append((sent.t_ns / 1e9, sent.t_ns / 1e9 - (t0 + at_s)))  # sent this late after its time
+        _wait_until(t0 + plan.duration_s, iut, wakes)
         while not observation_done(plan, time.monotonic() - t0, iut.link.recorded_rx()):
             if iut.peer is not None and iut.peer.exited() is not None:
                 break
-            _wait_until(time.monotonic() + _POLL_S, iut)
+            _wait_until(time.monotonic() + _POLL_S, iut, wakes)
         t1 = time.monotonic()
     finally:
         recorded = iut.link.stop_recording()
+    waited = runq()
     time.sleep(_LINGER_S)
     legacy = legacy_evidence(recorded)
     if legacy:
         raise IutTypeMismatch(disc.findings, legacy)
-    return Observation(plan, (t0, t1), to_samples(recorded), [], announced_of(final_findings(iut, disc), iut._names))
+    return Observation(plan, (t0, t1), to_samples(recorded), [], announced_of(final_findings(iut, disc), iut._names),
+                       wakes=[w for w in wakes if w[1] > 0], iut_runq_s=waited)
 
 
-def _wait_until(t: float, iut: ObservedIut) -> None:
+def runq_probe(peer: Any) -> Any:
+    """A function returning the CPU run-queue wait (s) of ``peer``'s process group since this call
+    (``launch.LaunchedPeer.runq_wait_ns``), or None when there is no launched peer or no schedstat."""
+    read = getattr(peer, "runq_wait_ns", None)
+    start = read() if callable(read) else None
+    if start is None:
+        return lambda: None
+
+    def waited() -> float | None:
+        now = read()
+        return None if now is None else max(0, now - start) / 1e9
+    return waited
+
+
+def _wait_until(t: float, iut: ObservedIut, wakes: list[tuple[float, float]] | None = None) -> None:
+    """Sleep until monotonic ``t`` (checking the peer); each wake-up's lateness against the sleep
+    asked for goes into ``wakes`` as (when, how late), s."""
     while True:
-        left = t - time.monotonic()
+        now = time.monotonic()
+        left = t - now
         if left <= 0:
             return
         if left > 0.1:
             iut._check_peer()
-        time.sleep(min(left, 0.05))
+        nap = min(left, 0.05)
+        asked = time.monotonic() + nap
+        time.sleep(nap)
+        if wakes is not None:
+            woke = time.monotonic()
+            wakes.append((woke, woke - asked))

@@ -145,6 +145,25 @@ class LaunchedPeer:
                 pids.append(int(name))
         return pids
 
+    def runq_wait_ns(self) -> int | None:
+        """The CPU run-queue wait so far (ns: time runnable but not running, the second field of
+        /proc/PID/task/TID/schedstat) summed over every thread of the peer's process group; None
+        where /proc has no schedstat. Its delta over a window tells a starved IUT from a slow one."""
+        total, found = 0, False
+        for pid in self.group_pids():
+            try:
+                tids = os.listdir(f"/proc/{pid}/task")
+            except OSError:
+                continue
+            for tid in tids:
+                try:
+                    with open(f"/proc/{pid}/task/{tid}/schedstat", "rb") as fh:
+                        total += int(fh.read().split()[1])
+                        found = True
+                except (OSError, IndexError, ValueError):
+                    continue
+        return total if found else None
+
     def has_open(self, path: str) -> bool:
         """True if the peer or a process of its group has ``path`` open (Linux /proc)."""
         for pid in self.group_pids():

@@ -33,12 +33,16 @@ from conformance.hand.model import HAND, cmd_topic, limits, state_topics
 @dataclass(frozen=True)
 class Sample:
     """One DDS sample: monotonic time ``t`` (s), topic, the JSON mapping of the message
-    (``conformance.idl.jsonmap``), and who wrote it (``iut`` or ``harness``)."""
+    (``conformance.idl.jsonmap``), and who wrote it (``iut`` or ``harness``). ``t`` is the
+    sample's source time (when its writer wrote it, on the harness's monotonic clock) where the
+    adapter knows it, so a timing is measured between writes, not between the harness's wake-ups;
+    ``t_rx`` is when the harness took it (None: not known, or the same as ``t``)."""
 
     t: float
     topic: str
     msg: dict[str, Any]
     writer: str = "iut"
+    t_rx: float | None = None
 
 
 @dataclass(frozen=True)
@@ -87,6 +91,9 @@ class ObservationPlan:
     commands: tuple[PlannedCommand, ...] = ()
     min_iut_samples: int = 0  # record past duration_s until this many samples came from the IUT ...
     max_duration_s: float | None = None  # ... or this long (the cap); None: duration_s exactly
+    # the plan to run before this one is run again (an inconclusive check's repeat): one that puts
+    # the IUT back where the first run found it (hand-timeout: a hand in timeout, cleared)
+    before_repeat: str | None = None
 
 
 def observation_done(plan: ObservationPlan, elapsed_s: float, iut_samples: int) -> bool:
@@ -157,6 +164,11 @@ class Observation:
     # other sample passes that rule (tests/test_capture_pcap.py proves each screen conservative
     # against the check itself). None: every sample is judged (:func:`judged`).
     screen: Callable[[str, list[Sample]], Sequence[int]] | None = None
+    # How late the harness itself was (docs/suite.md, "Inconclusive"): (when a loop of the harness
+    # woke, how late it was against its schedule), s; and the CPU run-queue wait of a launched
+    # IUT's process group over the window (/proc/PID/schedstat), s (None: not launched or unknown)
+    wakes: Sequence[tuple[float, float]] = ()
+    iut_runq_s: float | None = None
 
     def judged(self, key: str, samples: list[Sample]) -> Sequence[int]:
         """The indices of ``samples`` a per-sample rule ``key`` must look at (see ``screen``)."""
@@ -171,6 +183,29 @@ class Observation:
         if isinstance(self.samples, BulkSamples):
             return self.samples.select("harness")  # type: ignore[return-value]
         return [s for s in self.samples if s.writer == "harness"]
+
+
+def harness_lateness(obs: Observation, a: float, b: float) -> dict[str, float]:
+    """How late the harness was between times ``a`` and ``b`` (s, the samples' time base): the
+    worst lateness of a wake-up of its loops whose delay overlaps ``[a, b]`` (``wake``), the worst
+    reception minus source time of a sample written in ``[a, b]`` (``rx``), and the larger of the
+    two (``late``), rounded to the ms; with the launched IUT's run-queue wait (``iut_runq_wait_s``)
+    when the adapter measured it. A bulk reader (a capture) has neither: its times are the wire's."""
+    wake = max((late for t, late in obs.wakes if t >= a and t - late <= b), default=0.0)
+    rx = 0.0
+    if not isinstance(obs.samples, BulkSamples):
+        rx = max((s.t_rx - s.t for s in obs.samples if s.t_rx is not None and a <= s.t <= b), default=0.0)
+    out = {"harness_late_s": round(max(wake, rx, 0.0), 4), "harness_wake_late_s": round(max(wake, 0.0), 4),
+           "harness_rx_late_s": round(max(rx, 0.0), 4)}
+    if obs.iut_runq_s is not None:
+        out["iut_runq_wait_s"] = round(obs.iut_runq_s, 4)
+    return out
+
+
+def missed_by_lateness(excess_s: float, late: dict[str, float]) -> bool:
+    """A limit missed by ``excess_s`` (> 0) is inconclusive, not failed, when the harness was at
+    least that late in the window (:func:`harness_lateness`): its own delay could be the miss."""
+    return 0.0 < excess_s <= late.get("harness_late_s", 0.0)
 
 
 @dataclass(frozen=True)
@@ -233,7 +268,13 @@ def plan_for(name: str, side: str, *, rate_hz: float = 100.0, hardware: bool = F
     if name == "hand-timeout":
         step = 1.0 / rate_hz
         cmds = [PlannedCommand(k * step, hold_command(side, 0.5, timeout=1)) for k in range(int(0.5 * rate_hz))]
-        return ObservationPlan(name, side, 2.5, cmd_topic(side), topics, tuple(cmds))
+        return ObservationPlan(name, side, 2.5, cmd_topic(side), topics, tuple(cmds), before_repeat="hand-clear")
+    if name == "hand-clear":
+        # commands with the timeout bit clear: they clear a reported timeout (P-TIMEOUT-1), so a
+        # repeated hand-timeout plan starts from a hand that is not in timeout, as the first did
+        step = 1.0 / rate_hz
+        cmds = [PlannedCommand(k * step, hold_command(side, 0.5)) for k in range(int(0.2 * rate_hz))]
+        return ObservationPlan(name, side, 0.3, cmd_topic(side), topics, tuple(cmds))
     if name == "bridge":
         # Valid commands (kp 1.5 and kd 0.1 saturate k_pos and k_spd under dex3, so their reference
         # frames are the clamped ones, P-BRIDGE-2; the soft one is in range under the seed's

@@ -1,9 +1,12 @@
 """Verdicts and results: the data the checks produce and the reports consume (what one request
 came back with, :class:`~conformance.shim.outcome.Outcome`, is the shim's). Pure.
 
-Verdicts (``Verdict``), from best to worst: passed, acceptable, skipped, failed, type-mismatch,
-protocol-error, timeout, crashed. ``skipped`` is never a pass. A check result whose verdict is in
-:data:`FAILING` makes a MUST check, and so the IUT, non-conformant.
+Verdicts (``Verdict``), from best to worst: passed, acceptable, skipped, inconclusive, failed,
+type-mismatch, protocol-error, timeout, crashed. ``skipped`` is never a pass. A check result whose
+verdict is in :data:`FAILING` makes a MUST check, and so the IUT, non-conformant.
+``inconclusive`` is neither: a timing limit missed by no more than the harness itself was late
+while it measured (its loops' wake-ups, its reception of the samples; docs/suite.md, "Inconclusive:
+when the harness was too busy to judge"): no failure, never a fuzz finding, and no pass either.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ class Verdict(str, enum.Enum):
     PASSED = "passed"
     ACCEPTABLE = "acceptable"
     SKIPPED = "skipped"
+    INCONCLUSIVE = "inconclusive"  # a timing limit missed by no more than the harness's own lateness
     FAILED = "failed"
     TYPE_MISMATCH = "type-mismatch"
     PROTOCOL_ERROR = "protocol-error"

@@ -12,8 +12,10 @@ error (the user's: ``conformance.errors.UserError``) or a safety refusal
 (``conformance.errors.SafetyRefusal``), 3 implementation under test unreachable (an IUT that was
 reached and then broke the transport, where no verb turned that into a verdict, is 1), 4 a bug in the
 harness itself (``conformance.errors.HarnessBug`` or any other exception: the traceback is
-printed). :data:`FAULTS` is the one mapping from error to exit code and message prefix; a verb
-raises, or hands what it caught to :func:`error_exit`.
+printed), 5 no MUST check failed but one stayed inconclusive: a timing the harness was too busy to
+judge, even on the repeat (``conformance.suite.results.SuiteReport.exit_code``; docs/suite.md).
+:data:`FAULTS` is the one mapping from error to exit code and message prefix; a verb raises, or
+hands what it caught to :func:`error_exit`.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from typing import Any
 from conformance.adapters.spec import DEFAULT_SPEC
 from conformance.errors import HarnessBug, SafetyRefusal, UserError
 from conformance.iut import IutFailure, IutUnreachable
+from conformance.suite.results import EXIT_INCONCLUSIVE  # noqa: F401 (the report decides it; listed here with the others)
 
 EXIT_OK = 0
 EXIT_NONCONFORMANT = 1

@@ -3,7 +3,7 @@
 ``dex3-conformance run`` with no arguments runs the suite against ``sim``: the built-in
 simulated hands (``conformance.sim``: over DDS, with the reference codec). Exit codes: 0
 conformant, 1 not conformant, 2 usage or configuration error, 3 IUT unreachable, 4 a bug in the harness
-(conformance.cli.FAULTS).
+(conformance.cli.FAULTS), 5 inconclusive (a MUST timing the harness was too busy to judge).
 """
 
 from __future__ import annotations

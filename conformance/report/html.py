@@ -16,7 +16,7 @@ from typing import Any
 
 from conformance.checks.verdict import Verdict
 from conformance.report.json_report import to_json
-from conformance.suite.results import SuiteReport
+from conformance.suite.results import EXIT_INCONCLUSIVE, SuiteReport
 
 _CSS = """
 body{font:14px/1.4 system-ui,sans-serif;margin:1.5em;color:#222}
@@ -24,7 +24,7 @@ h1{font-size:1.4em} table{border-collapse:collapse;margin:1em 0}
 th,td{border:1px solid #ccc;padding:3px 8px;text-align:left;vertical-align:top}
 td.cell{text-align:center;width:5.5em} .hit{font-weight:bold} td:nth-child(-n+4){white-space:nowrap}
 tfoot td{font-weight:bold}
-.passed{background:#d9f2d9} .acceptable{background:#d5eef5} .skipped{background:#f7efcf}
+.passed{background:#d9f2d9} .acceptable{background:#d5eef5} .skipped{background:#f7efcf} .inconclusive{background:#f2e2c4}
 .failed,.protocol-error,.timeout,.crashed{background:#f6d3d3} .type-mismatch{background:#ecd5f2}
 .banner{padding:.6em 1em;font-weight:bold;display:inline-block}
 section.plot svg{max-width:100%;height:auto} section.plot{margin-bottom:1.5em}
@@ -110,6 +110,8 @@ def render(report: SuiteReport) -> str:
     counts = " ".join(f'<span class="{_e(k)}">{_e(k)}: {n}</span>' for k, n in data["counts"].items() if n)
     banner_cls = "passed" if data["conformant"] else "failed"
     banner = "CONFORMANT" if data["conformant"] else "NOT CONFORMANT"
+    if data["exit_code"] == EXIT_INCONCLUSIVE:  # no MUST failure; a MUST timing the harness could not judge
+        banner_cls, banner = "inconclusive", "INCONCLUSIVE (the harness was too busy to judge)"
     filters = "".join(f'<label><input type="checkbox" value="{_e(v)}" checked> {_e(v)}</label>' for v in verdicts)
     iut = data["iut"]
     plots = _plots(report, data)

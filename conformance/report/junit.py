@@ -1,5 +1,6 @@
 """JUnit XML: one <testcase> per check (classname ``dex3.AREA``, name the check id), failing
-verdicts as <failure type=VERDICT>, skipped as <skipped>, a MUST check skipped for want of the
+verdicts as <failure type=VERDICT>, skipped as <skipped>, inconclusive (the harness too busy to
+judge a timing: no failure, no pass) as <skipped message="inconclusive: ...">, a MUST check skipped for want of the
 harness's own data (an incomplete installation) as <error type="missing">, clause and level as
 properties."""
 
@@ -18,7 +19,7 @@ def to_xml(report: SuiteReport) -> str:
     missing = {r.check_id for r in report.installation_problems}
     suite = ET.Element("testsuite", name="dex3-conformance", tests=str(len(report.results)),
                        failures=str(failures), errors=str(len(missing)),
-                       skipped=str(counts["skipped"] - len(missing)),
+                       skipped=str(counts["skipped"] + counts["inconclusive"] - len(missing)),
                        time=f"{report.duration_s:.3f}", timestamp=report.started)
     props = ET.SubElement(suite, "properties")
     for k, v in (("iut", report.settings.iut), ("profile", report.settings.profile),
@@ -45,6 +46,9 @@ def to_xml(report: SuiteReport) -> str:
             el.text = "\n".join(body)
         elif r.check_id in missing:
             ET.SubElement(case, "error", type="missing", message=r.message[:500]).text = r.missing
+        elif r.verdict.value == "inconclusive":
+            ET.SubElement(case, "skipped", message=f"inconclusive: {r.message}"[:500]).text = json.dumps(
+                r.measurements, default=str)
         elif r.verdict.value == "skipped":
             ET.SubElement(case, "skipped", message=r.message)
         elif r.verdict.value == "acceptable":

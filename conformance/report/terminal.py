@@ -17,10 +17,11 @@ from conformance.checks.verdict import CheckResult, Verdict
 from conformance.suite.results import SuiteReport
 
 _COLOURS = {
-    Verdict.PASSED: "32", Verdict.ACCEPTABLE: "36", Verdict.SKIPPED: "33", Verdict.FAILED: "31",
+    Verdict.PASSED: "32", Verdict.ACCEPTABLE: "36", Verdict.SKIPPED: "33", Verdict.INCONCLUSIVE: "33;1",
+    Verdict.FAILED: "31",
     Verdict.TYPE_MISMATCH: "35", Verdict.PROTOCOL_ERROR: "31", Verdict.TIMEOUT: "31", Verdict.CRASHED: "31;1",
 }
-_SYMBOL = {Verdict.PASSED: ".", Verdict.ACCEPTABLE: "a", Verdict.SKIPPED: "s", Verdict.FAILED: "F",
+_SYMBOL = {Verdict.PASSED: ".", Verdict.ACCEPTABLE: "a", Verdict.SKIPPED: "s", Verdict.INCONCLUSIVE: "?", Verdict.FAILED: "F",
            Verdict.TYPE_MISMATCH: "T", Verdict.PROTOCOL_ERROR: "P", Verdict.TIMEOUT: "W", Verdict.CRASHED: "C"}
 
 
@@ -72,6 +73,18 @@ def _clip(value: Any, limit: int = 600) -> str:
     return text if len(text) <= limit else text[:limit] + f"... ({len(text)} chars)"
 
 
+def lateness_line(m: dict[str, Any]) -> str | None:
+    """How late the harness was in a timed window, and the launched IUT's run-queue wait, as one
+    line (None when the check measured no timing)."""
+    if "harness_late_s" not in m:
+        return None
+    line = (f"harness late up to {m['harness_late_s']:.3f} s (loop wake-ups {m.get('harness_wake_late_s', 0):.3f} s, "
+            f"reception {m.get('harness_rx_late_s', 0):.3f} s)")
+    if "iut_runq_wait_s" in m:
+        line += f"; IUT run-queue wait {m['iut_runq_wait_s']:.3f} s"
+    return line
+
+
 def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> str:
     paint = Painter(colour)
     s = report.settings
@@ -114,6 +127,18 @@ def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> 
             if f.last_request:
                 lines.append(f"  last request: {_clip(f.last_request, 300)}")
             lines.append(f"  replay:    {f.replay}")
+    unsure = [r for r in report.results if r.verdict is Verdict.INCONCLUSIVE]
+    if unsure:
+        lines += ["", paint(f"INCONCLUSIVE ({len(unsure)}: the harness was too busy to judge; no failure)", "1")]
+        for r in unsure:
+            spec = report.specs[r.check_id]
+            lines.append("")
+            lines.append(f"{paint.verdict(r.verdict, 'INCONCLUSIVE')} {paint(r.check_id, '1')} [{spec.level}, "
+                         f"{spec.clause}] {spec.title}")
+            lines.append(f"  {r.message}")
+            late = lateness_line(r.measurements)
+            if late:
+                lines.append(f"  {late}")
     lines += ["", paint("SUMMARY", "1")]
     by_area: dict[str, list[CheckResult]] = {}
     for r in report.results:
@@ -128,7 +153,11 @@ def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> 
         if verbose:
             for r in results:
                 lines.append(f"      {r.check_id:<11} {paint.verdict(r.verdict):<12} {r.message[:100]}")
-    measured = [r for r in report.results if r.measurements and not r.failing and r.verdict is not Verdict.ACCEPTABLE]
+                late = lateness_line(r.measurements)
+                if late:
+                    lines.append(f"      {'':<11} {'':<12} {late}")
+    measured = [r for r in report.results if r.measurements and not r.failing
+                and r.verdict not in (Verdict.ACCEPTABLE, Verdict.INCONCLUSIVE)]
     if measured and not verbose:
         lines.append("  measured:")
         for r in measured:
@@ -154,6 +183,11 @@ def render(report: SuiteReport, colour: bool = False, verbose: bool = False) -> 
     missing = report.installation_problems
     if report.conformant:
         lines.append(paint("CONFORMANT", "32;1") + (" (SHOULD failures reported above)" if failing else ""))
+    elif report.must_inconclusive and not report.must_failures and not missing:
+        unsure_ids = ", ".join(r.check_id for r in report.must_inconclusive)
+        lines.append(paint(f"INCONCLUSIVE: the harness was too busy to judge {len(report.must_inconclusive)} MUST "
+                           f"check(s) ({unsure_ids}), twice; no verdict (exit 5): run again on a quieter machine",
+                           "33;1"))
     elif missing and not report.must_failures:
         lines.append(paint(f"INCOMPLETE INSTALLATION: {len(missing)} MUST check(s) could not run for want of the "
                            f"harness's own data ({', '.join(r.check_id for r in missing)}); no verdict", "33;1"))

@@ -17,6 +17,10 @@ from conformance.checks.verdict import CheckResult, Verdict
 from conformance.codec.scaling import load_profile
 from conformance.errors import UserError
 
+#: The exit code of a run whose MUST checks all passed but for some the harness was too busy to
+#: judge (``inconclusive`` after the repeat); ``conformance.cli.EXIT_INCONCLUSIVE`` is this one.
+EXIT_INCONCLUSIVE = 5
+
 
 class SuiteUsageError(UserError):
     """The run was asked for something impossible (bad --case, unknown profile...): exit 2."""
@@ -86,6 +90,11 @@ class SuiteReport:
         return [r for r in self.results if r.failing and self.specs[r.check_id].level == "MUST"]
 
     @property
+    def must_inconclusive(self) -> list[CheckResult]:
+        """MUST checks the harness was too busy to judge, even on the repeat (docs/suite.md)."""
+        return [r for r in self.results if r.verdict is Verdict.INCONCLUSIVE and self.specs[r.check_id].level == "MUST"]
+
+    @property
     def must_ran(self) -> bool:
         """Some MUST check passed or was acceptable (True when no MUST check was selected)."""
         musts = [r for r in self.results if self.specs[r.check_id].level == "MUST"]
@@ -93,9 +102,10 @@ class SuiteReport:
 
     @property
     def conformant(self) -> bool:
-        """No MUST check failing, something passed, and not every MUST check skipped."""
+        """No MUST check failing or inconclusive, something passed, and not every MUST check skipped."""
         ran = any(r.verdict in (Verdict.PASSED, Verdict.ACCEPTABLE) for r in self.results)
-        return ran and self.must_ran and not self.must_failures and not self.installation_problems
+        return (ran and self.must_ran and not self.must_failures and not self.installation_problems
+                and not self.must_inconclusive)
 
     def skipped_by_op(self) -> dict[str, int]:
         """For each op the IUT's hello does not list: how many selected checks were skipped for it."""
@@ -118,11 +128,14 @@ class SuiteReport:
 
     def exit_code(self) -> int:
         """1 when a MUST check failed (whatever else happened), 2 when a MUST check could not run
-        for want of the harness's own data (an incomplete installation), 0 when conformant."""
+        for want of the harness's own data (an incomplete installation), 5 when a MUST check stayed
+        inconclusive (the harness too busy to judge it, twice; no verdict), 0 when conformant."""
         if self.must_failures:
             return 1
         if self.installation_problems:
             return 2
+        if self.must_inconclusive:
+            return EXIT_INCONCLUSIVE
         return 0 if self.conformant else 1
 
 

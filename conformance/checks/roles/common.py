@@ -130,11 +130,14 @@ class Motion:
 
 
 def judge_rate(samples: list[Sample], what: str, floor_hz: float, tolerance: float, window_s: float,
-               extra: dict[str, Any] | None = None) -> ObservationVerdict:
+               extra: dict[str, Any] | None = None, late: dict[str, float] | None = None) -> ObservationVerdict:
     """A stream's rate against ``floor_hz`` (passing down to ``floor_hz * (1 - tolerance)``),
     judged from the samples' own timestamps over ``window_s`` of observation. A rate is never
-    computed from fewer than two samples: one sample in the window is a stalled stream, said so."""
-    r = {**rate(samples), "window_s": round(window_s, 3), "floor_hz": floor_hz, **(extra or {})}
+    computed from fewer than two samples: one sample in the window is a stalled stream, said so.
+    ``late``: how late the harness was in the window (``observation.harness_lateness``, reported
+    with the rate); a rate below the floor that the stream's span less that lateness would lift
+    to it is inconclusive, not failed."""
+    r = {**rate(samples), "window_s": round(window_s, 3), "floor_hz": floor_hz, **(extra or {}), **(late or {})}
     n = r["samples"]
     if n == 0:
         return ObservationVerdict("failed", f"no {what} observed in the {window_s:.1f} s window",
@@ -146,6 +149,11 @@ def judge_rate(samples: list[Sample], what: str, floor_hz: float, tolerance: flo
                                   f"stopped after one {what} (or runs slower than once per {window_s:.0f} s)",
                                   measurements=r)
     low = floor_hz * (1 - tolerance)
+    if r["rate_hz"] < low and late and _rate_if_on_time(samples, late) >= low:
+        return ObservationVerdict("inconclusive", f"{n} {what}s, {r['rate_hz']} Hz (below {floor_hz:g} Hz, "
+                                  f"{low:g} Hz with the {tolerance:.0%} tolerance), but the harness itself was up to "
+                                  f"{late['harness_late_s']:.3f} s late in the window: too busy to judge",
+                                  measurements=r)
     if r["rate_hz"] < low:
         # one diagnosis for one sample or a few: how many land in the window is the IUT's timing
         return ObservationVerdict("failed", f"{n} {what}s, {r['rate_hz']} Hz (below {floor_hz:g} Hz, "
@@ -153,3 +161,11 @@ def judge_rate(samples: list[Sample], what: str, floor_hz: float, tolerance: flo
                                   f"the {what} stream stalls: {r['rate_hz']} Hz, below the {floor_hz:g} Hz floor",
                                   measurements=r)
     return ObservationVerdict("passed", f"{r['rate_hz']} Hz over {n} {what}s", measurements=r)
+
+
+def _rate_if_on_time(samples: Any, late: dict[str, float]) -> float:
+    """The stream's rate with its span shortened by the harness's lateness (the most the harness's
+    own delay can have stretched it)."""
+    ts = times(samples)
+    span = float(max(ts)) - float(min(ts)) - late.get("harness_late_s", 0.0)
+    return math.inf if span <= 0 else (len(ts) - 1) / span

@@ -11,7 +11,7 @@ from typing import Any
 
 from conformance.checks import status6
 from conformance.checks.base import CheckContext, observation_check
-from conformance.checks.observation import Observation, ObservationVerdict, Sample
+from conformance.checks.observation import Observation, ObservationVerdict, Sample, harness_lateness
 from conformance.checks.roles.common import by_topic, finite, fmt, judge_rate, no_samples, num, on_topics, where
 from conformance.codec.mode import RisMode, StatusClass
 from conformance.hand.model import HAND, SIDES, cmd_topic, limits
@@ -222,4 +222,5 @@ def cmd_rate(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     topic = obs.plan.cmd_topic if mine or not cmds else cmds[0].topic
     timing = ctx.params.get("timing", {})
     return judge_rate(mine or cmds, "command", float(timing.get("min_cmd_rate_hz", 0.5)),
-                      float(timing.get("rate_tolerance", 0.1)), obs.window[1] - obs.window[0], {"topic": topic})
+                      float(timing.get("rate_tolerance", 0.1)), obs.window[1] - obs.window[0], {"topic": topic},
+                      late=harness_lateness(obs, *obs.window))

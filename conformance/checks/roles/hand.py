@@ -13,7 +13,14 @@ from bisect import bisect_right
 from typing import Any
 
 from conformance.checks.base import CheckContext, observation_check
-from conformance.checks.observation import BulkSamples, Observation, ObservationVerdict, Sample
+from conformance.checks.observation import (
+    BulkSamples,
+    Observation,
+    ObservationVerdict,
+    Sample,
+    harness_lateness,
+    missed_by_lateness,
+)
 from conformance.checks.roles.common import Motion, by_topic, judge_rate, no_samples, num, on_topics, times, where
 from conformance.codec.mode import RisMode
 from conformance.hand.model import HAND, SIDES, PressureClass, classify_pressure, limits, state_topics
@@ -459,6 +466,9 @@ def _timed_out(s: Sample) -> bool:
 
 @observation_check("STATE-005")
 def timeout_reported(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
+    """The timeout is reported between ``timeout_s`` - and + ``timeout_tolerance_s`` after the last
+    command, both times the samples' source times; a report later than that by no more than the
+    harness itself was late in the window (``harness_lateness``) is inconclusive, not failed."""
     timing: dict[str, Any] = ctx.params.get("timing", {})
     limit, tol = float(timing.get("timeout_s", 1.0)), float(timing.get("timeout_tolerance_s", 0.25))
     sent, states = obs.sent(), _states(obs)
@@ -474,11 +484,24 @@ def timeout_reported(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     hit = first_timed_out(obs, states, lambda t: t > t_last)
     if hit is None:
         seen = seen_after(states, t_last)
+        late = harness_lateness(obs, t_last, t_last + seen)
+        m = {"seen_s": round(seen, 4), "limit_s": limit, "tolerance_s": tol, **late}
+        if missed_by_lateness(seen - limit - tol, late):
+            return ObservationVerdict("inconclusive", f"no timeout reported within {seen:.2f} s after the last "
+                                      f"command (limit {limit} s + {tol} s), but the harness itself was up to "
+                                      f"{late['harness_late_s']:.3f} s late then: too busy to judge", measurements=m)
         return ObservationVerdict("failed", f"no timeout reported within {seen:.2f} s after the last command "
-                                  f"(limit {limit} s + {tol} s)", "timeout protection not implemented or not reported")
+                                  f"(limit {limit} s + {tol} s)", "timeout protection not implemented or not reported",
+                                  measurements=m)
     latency = hit.t - t_last
-    m = {"latency_s": round(latency, 4), "limit_s": limit, "tolerance_s": tol}
+    late = harness_lateness(obs, t_last, hit.t)
+    m = {"latency_s": round(latency, 4), "limit_s": limit, "tolerance_s": tol, **late}
     if not limit - tol <= latency <= limit + tol:
+        if missed_by_lateness(latency - limit - tol, late):
+            return ObservationVerdict("inconclusive", f"timeout reported {latency:.3f} s after the last command "
+                                      f"(expected {limit} s +- {tol} s), but the harness itself was up to "
+                                      f"{late['harness_late_s']:.3f} s late then: too busy to judge", measurements=m,
+                                      evidence=where(hit, 0))
         return ObservationVerdict("failed", f"timeout reported {latency:.3f} s after the last command "
                                   f"(expected {limit} s +- {tol} s)", measurements=m, evidence=where(hit, 0))
     return ObservationVerdict("passed", f"timeout reported after {latency:.3f} s", measurements=m)
@@ -488,7 +511,8 @@ def timeout_reported(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
 def state_rate(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     timing = ctx.params.get("timing", {})
     return judge_rate(_states(obs), "state", float(timing.get("min_rate_hz", 1.0)),
-                      float(timing.get("rate_tolerance", 0.1)), obs.window[1] - obs.window[0])
+                      float(timing.get("rate_tolerance", 0.1)), obs.window[1] - obs.window[0],
+                      late=harness_lateness(obs, *obs.window))
 
 
 @observation_check("STATE-007")

@@ -1,15 +1,21 @@
 """Kind ``observation``: each observation plan runs once over DDS, when its first check comes
 up; each of its checks then judges the recorded ``Observation`` (a pure function of data). A
 failure of the plan itself (the IUT silent, a type mismatch...) is every such check's verdict, one
-cause shared by all the checks it affects."""
+cause shared by all the checks it affects.
+
+A check ``inconclusive`` on the observation (a timing the harness was too busy to judge:
+docs/suite.md) is judged once more on a fresh run of its plan; what it says then is its verdict,
+with the first attempt's figures under ``measurements["first_attempt"]``. The other checks of the
+plan keep the first observation."""
 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Any
 
 from conformance.checks.catalogue import CheckSpec
-from conformance.checks.observation import plan_for
+from conformance.checks.observation import ObservationVerdict, plan_for
 from conformance.checks.registry import observation_impl
 from conformance.checks.verdict import CaseFailure, CheckResult, Verdict
 from conformance.iut import IutFailure, IutUnreachable, ObservableOverDds
@@ -64,6 +70,8 @@ class ObservationKind:
             details["affects"].append(spec.id)
             return CheckResult(spec.id, Verdict(obs.verdict), f"observation {plan_name!r}: {obs}", details=details)
         v = observation_impl(spec.id)(obs, self.ctx)
+        if v.verdict == Verdict.INCONCLUSIVE.value:
+            v, obs = self._repeat(spec, plan_name, v, obs)
         verdict = Verdict(v.verdict)
         failure = None
         if verdict.failing:
@@ -74,3 +82,21 @@ class ObservationKind:
         return CheckResult(spec.id, verdict, v.detail, failed_cases=int(verdict.failing), failure=failure,
                            measurements=v.measurements, duration_s=time.perf_counter() - t0,
                            details=v.evidence if verdict in _STRUCTURED else None)
+
+    def _repeat(self, spec: CheckSpec, plan_name: str, first: ObservationVerdict, obs: Any) -> tuple[Any, Any]:
+        """``spec`` judged on a second run of its plan, its first (inconclusive) figures kept; a
+        second run the IUT fails keeps the first verdict, with why the repeat could not judge."""
+        hardware = bool(getattr(self.iut, "allow_hardware", False))
+        plan = plan_for(plan_name, self.settings.side, hardware=hardware)
+        try:
+            if plan.before_repeat:
+                self.iut.observe(plan_for(plan.before_repeat, self.settings.side, hardware=hardware))
+            again = self.iut.observe(plan)
+        except IutUnreachable:
+            raise
+        except IutFailure as exc:
+            return replace(first, detail=f"{first.detail} (the repeat failed: {exc.verdict}: {exc})"), obs
+        v = observation_impl(spec.id)(again, self.ctx)
+        said = "still inconclusive" if v.verdict == Verdict.INCONCLUSIVE.value else "judged"
+        return replace(v, detail=f"{v.detail} (repeated once, {said}; the first attempt was inconclusive)",
+                       measurements={**v.measurements, "first_attempt": first.measurements}), again
