@@ -109,6 +109,26 @@ def test_a_hand_slightly_inside_the_window_passes_and_just_outside_fails():
     assert Played(early(1.27)).play([("cmd", STOP), ("wait", 1.4)]).what == "timeout-late"
 
 
+def test_a_report_late_by_no_more_than_the_harness_was_is_inconclusive_never_a_finding():
+    """The harness stopped for 300 ms around the time the report was due (docs/fuzzing.md, "A busy
+    harness"): 20 ms past the limit is inconclusive, recorded with the figure; a hand 350 ms past it
+    (reporting at 1.6 s) is still timeout-late; an early one is early whatever the harness did."""
+    stopped = (round(1.45 * NS), round(0.3 * NS))  # woke at 1.45 s, 300 ms late
+    p = Played(early(1.27))
+    p.judge.late(*stopped)
+    assert p.play([("cmd", STOP), ("wait", 1.4)]) is None
+    [inc] = [i for i in p.judge.inconclusive if i["motor"] == 0]
+    assert inc["what"] == "timeout-late" and 1.25 < inc["since_armed_s"] < 1.3 and inc["harness_late_s"] == 0.3
+    late = Played(early(1.6))
+    late.judge.late(*stopped)
+    v = late.play([("cmd", STOP), ("wait", 1.8)])
+    assert v is not None and v.what == "timeout-late" and v.evidence["since_armed_s"] > 1.25 + 0.3
+    assert Played(early(1.27)).play([("cmd", STOP), ("wait", 1.4)]).what == "timeout-late"  # an idle harness
+    early_hand = Played(early(0.5))
+    early_hand.judge.late(round(0.7 * NS), round(0.3 * NS))
+    assert early_hand.play([("cmd", STOP), ("wait", 1.3)]).what == "timeout-early"
+
+
 def test_invalid_commands_must_not_rearm_the_timer():
     def rearming(state, cmd, t, params):  # a hand that takes any command as "a command arrived"
         out = M.apply_command(state, cmd, t, params)

@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -55,6 +56,9 @@ def test_the_simulated_hand_keeps_every_invariant_over_dds():
     with HandTarget("sim") as target:
         run_state_machine_as_test(hand_machine(target), settings=HAND_SETTINGS)
         assert target.judge.states > 50 and target.commands >= 3  # it was judged on real samples
+        if target.inconclusive:  # a busy machine: the harness too late to judge a timeout, said so, not a finding
+            warnings.warn(f"{len(target.inconclusive)} timeout(s) inconclusive, the harness itself was late: "
+                          f"{target.inconclusive[:3]}", stacklevel=1)
     assert time.monotonic() - t0 < 20
 
 

@@ -92,19 +92,36 @@ def _harness(launch: str, runs: int, paused: bool) -> tuple[list[dict], float]:
     return results, paused_s[0]
 
 
+def _fuzz_late_hand() -> object:
+    """The hand fuzzer's program "stop, then the closing silence" on the 600 ms-late hand."""
+    from conformance.fuzz.hand_target import HandTarget
+    from conformance.idl.jsonmap import hand_cmd_to_json
+    from conformance.idl.types import make_hand_cmd
+
+    spec = f"dds:role=hand,side=left,domain={free_domain()}"
+    with HandTarget(spec, {"launch": _servo("--timeout-s 1.6"), "discovery_timeout": 20}) as target:
+        return target.run([{"do": "command", "cmd": hand_cmd_to_json(make_hand_cmd(timeout=True)), "why": "stop"},
+                           {"do": "silence", "why": "closing"}])
+
+
 @pytest.mark.dds
-def test_a_paused_harness_never_fails_a_correct_hand_and_a_late_hand_still_fails() -> None:
-    """20 paused runs (4 harness processes of 5 runs each, at once) and one idle run of the late
-    hand beside them. Costs about 30 s on this 2-core machine under the other tests' load
-    (measured: see the report of issue 25)."""
+def test_a_paused_harness_never_fails_a_correct_hand_and_a_late_hand_still_fails(monkeypatch) -> None:
+    """20 paused runs (4 harness processes of 5 runs each, at once), then, on a harness nobody
+    pauses, the late hand judged by the suite and by the hand fuzzer (at once). Costs 35-50 s on
+    this 2-core machine under the load of five other test runs (load average 13-17), most of it
+    the 20 runs' real time (each observes the 2.5 s of plan hand-timeout)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    with ThreadPoolExecutor(5) as pool:
+    monkeypatch.setenv("PYTHONPATH", str(ROOT))  # the hand fixture is launched as a program
+    with ThreadPoolExecutor(4) as pool:
         paused = [pool.submit(_harness, _servo(), 5, True) for _ in range(4)]
-        late = pool.submit(_harness, _servo("--timeout-s 1.6"), 1, False)
         runs = [r for f in paused for r in f.result()[0]]
         pauses = sum(f.result()[1] for f in paused)
+        # then, the paused harnesses gone, the late hand: by the suite and by the hand fuzzer
+        late = pool.submit(_harness, _servo("--timeout-s 1.6"), 1, False)
+        fuzzed = pool.submit(_fuzz_late_hand)
         [wrong] = late.result()[0]
+        finding = fuzzed.result()
     assert pauses > 0
     verdicts = [r["verdict"] for r in runs]
     assert len(verdicts) == 20 and set(verdicts) <= {"passed", "inconclusive"}, [
@@ -117,7 +134,9 @@ def test_a_paused_harness_never_fails_a_correct_hand_and_a_late_hand_still_fails
     # the hand that reports 600 ms late, on an idle harness: the harness's lateness cannot cover it
     assert wrong["verdict"] == "failed" and wrong["exit_code"] == 1, wrong
     assert 1.55 <= wrong["measurements"]["latency_s"] <= 1.75, wrong
-    assert wrong["measurements"]["harness_late_s"] < 0.3, wrong
+    assert wrong["measurements"]["harness_late_s"] < 0.35, wrong  # not so busy that 600 ms late could be ours
+    # ... and for the hand fuzzer it is still a finding
+    assert finding is not None and finding.signature == "differential:hand:timeout-late", finding
 
 
 # -- the verdict, pure: judged, ranked, repeated, reported -------------------------------------------

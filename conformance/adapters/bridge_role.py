@@ -181,7 +181,7 @@ class BridgeIut(LaunchesPeer):
 
     def observe(self, plan: Any) -> Any:
         """Run the ``bridge`` plan and return the Observation (see the module docstring)."""
-        from conformance.adapters.dds_observe import announced_of, to_samples
+        from conformance.adapters.dds_observe import announced_of, runq_probe, to_samples
         from conformance.checks.observation import Observation, WireFrame
         from conformance.checks.roles.wire import split_run
 
@@ -197,17 +197,19 @@ class BridgeIut(LaunchesPeer):
         events: list[tuple[float, Any]] = []
         sent: list[float | None] = []
         problems: list[str] = []
+        wakes: list[tuple[float, float]] = []  # how late the harness's reads returned (docs/suite.md)
         self.link.start_recording()
+        runq = runq_probe(self.peer)
         t0 = time.monotonic()
         try:
             for k, c in enumerate(plan.commands):
-                self._pump(t0 + c.at_s, events)
+                self._pump(t0 + c.at_s, events, wakes)
                 try:
                     sent.append(self.publish(c.msg).t_ns / 1e9)
                 except SafetyRefusal as exc:  # kept back by the envelope (allow_hardware); nothing else is
                     sent.append(None)
                     problems.append(f"command {k} ({c.label}) not sent: {exc}")
-            self._pump(t0 + plan.duration_s, events)
+            self._pump(t0 + plan.duration_s, events, wakes)
             t1 = time.monotonic()
         finally:
             recorded = self.link.stop_recording()
@@ -226,17 +228,24 @@ class BridgeIut(LaunchesPeer):
                 problems.append(f"{len(data)} bytes discarded by the frame reader ({reason}) at stream offset "
                                 f"{offset}, after command {after}: {data[:24].hex()}{'...' if len(data) > 24 else ''}")
         unsent = tuple(k for k, ts in enumerate(sent) if ts is None)
-        return Observation(plan, (t0, t1), to_samples(recorded), frames, announced_of(disc.findings), problems, unsent)
+        return Observation(plan, (t0, t1), to_samples(recorded), frames, announced_of(disc.findings), problems, unsent,
+                           wakes=wakes, iut_runq_s=runq())
 
-    def _pump(self, until: float, events: list[tuple[float, Any]]) -> None:
-        """Read the serial line until ``until``, stamping what each read returns."""
+    def _pump(self, until: float, events: list[tuple[float, Any]],
+              wakes: list[tuple[float, float]] | None = None) -> None:
+        """Read the serial line until ``until``, stamping what each read returns; a read that
+        returned later than its timeout allows goes into ``wakes`` (when, how late)."""
         while True:
             left = until - time.monotonic()
             if left <= 0:
                 return
             self._check_peer()
-            got = self.serial.read(frames=1, timeout=min(left, _READ_SLICE_S))
+            slice_s = min(left, _READ_SLICE_S)
+            asked = time.monotonic() + slice_s
+            got = self.serial.read(frames=1, timeout=slice_s)
             now = time.monotonic()
+            if wakes is not None and now > asked + 0.001:
+                wakes.append((now, now - asked))
             events += [(now, ev) for ev in (*got.frames, *got.discarded)]
 
     # -- end ---------------------------------------------------------------------------------

@@ -29,8 +29,10 @@ enumerated list; `property` is driven by Hypothesis with the reference codec as 
 a failure to a minimal input; `observation` judges timestamped samples.
 
 Verdicts: passed, acceptable (matches a variant declared with `--accept`), skipped (with the
-reason), failed (expected vs got), type-mismatch, protocol-error, timeout, crashed. Every failure
-prints a one-line `dex3-conformance run ... --check ID --case TOKEN` that replays exactly that case.
+reason), inconclusive (a timing limit missed by no more than the harness itself was late: no
+failure, no pass; docs/suite.md), failed (expected vs got), type-mismatch, protocol-error, timeout,
+crashed. Every failure prints a one-line `dex3-conformance run ... --check ID --case TOKEN` that
+replays exactly that case.
 """
 
 

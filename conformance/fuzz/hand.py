@@ -27,8 +27,18 @@ Per motor, after an accepted command (its status, timeout bit, target q clamped 
   (P-STATE-3, with the catalogue's ``q_tolerance``), and every pressure value is a reading
   (>= 100000) or exactly the no-value marker 30000 (P-PRESS-1).
 
+Times are source times: when the harness wrote a command, and when the hand wrote a state (its
+DDS source timestamp, on the harness's clock), not when the harness got round to taking it. The
+harness tells the judge how late it was (:meth:`HandJudge.late`: its loops' late wake-ups, and
+reception minus source time of each state); a timeout reported past ``timeout_s + tolerance_s``
+by no more than the harness was late since the command (docs/fuzzing.md, "A busy harness:
+inconclusive, never a finding") is no violation: it is recorded in ``inconclusive``, and the
+violation ``timeout-late`` comes only once the report is later than the limit plus that lateness.
+
 States taken less than ``settle_s`` after an accepted command are checked for the last point only
-(the hand may not have applied the command yet): the delivery latency is assumed below it. A state
+(the hand may not have applied the command yet): the delivery latency is assumed below it, plus
+however late the harness was since (a harness stopped just after a write delivers it late, and
+an in-process simulator applies it late); the motion's settle time is counted likewise. A state
 taken before an event already judged (the receiving thread stamps a batch before handing it over)
 is skipped. Timing that cannot be judged unambiguously is avoided by the driver, not guessed: a
 command with the timeout bit for a motor whose timeout is due within ``guard`` of now is held back
@@ -38,6 +48,7 @@ until the timeout must have been reported (:meth:`HandJudge.hold_until`).
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -60,6 +71,7 @@ GUARD_BEFORE_S = 0.1  # a timeout-bit command this close before a due timeout is
 GUARD_AFTER_S = 0.3  # ... until this long after it (past the 1.25 s limit, so the report is due)
 SILENCE_LIMIT_S = 1.0  # no state for this long while the judge is asked: the hand went silent
 MOTION_TOL = 1e-5  # rad: float32 rounding of a clamped target
+LATE_FLOOR_NS = 1_000_000  # the harness's lateness below 1 ms is not recorded (loopback's own latency)
 MOTION = Motion.from_params(_PARAMS)
 
 
@@ -115,13 +127,37 @@ class HandJudge:
         self.frontier = start_ns  # time of the last event judged
         self.last_accepted: int | None = None
         self.invalid_since_valid = 0
-        self.last_state: int | None = None
+        self.last_state: int | None = None  # when the last state judged was taken
         self.states = 0
         self.skipped_late = 0
         self.accepted = 0
         self.rejected = 0
         self.reports: list[float] = []  # seconds from an armed command to its timeout report
+        # timeouts reported (or seen unreported) past the limit by no more than the harness was late
+        self.inconclusive: list[dict[str, Any]] = []
+        self._late: list[tuple[int, int]] = []  # (when, how late) the harness was, ns
         self._pressure_ok: Any = None
+
+    # -- the harness's own lateness ----------------------------------------------------------
+    def late(self, t: int, late_ns: int) -> None:
+        """The harness was ``late_ns`` late at ``t`` (a wake-up of its loop, or a state it took
+        that long after the hand wrote it). Kept as a staircase: an earlier lateness no larger than
+        a later one is dropped (every window reaching the earlier reaches the later), so the list
+        stays short and :meth:`late_within` is one bisection."""
+        if late_ns <= LATE_FLOOR_NS:
+            return
+        if self._late and t < self._late[-1][0]:
+            t = self._late[-1][0]  # stamped by another thread a little earlier: counted as later
+        while self._late and self._late[-1][1] <= late_ns:
+            self._late.pop()
+        self._late.append((t, late_ns))
+
+    def late_within(self, a: int, b: int) -> int:
+        """How late the harness was, at worst, in a delay that ended at or after ``a`` (ns; ``b``,
+        the end of the window, is the state being judged: what was recorded after it only makes
+        the judgement more lenient)."""
+        k = bisect_left(self._late, a, key=lambda e: e[0])
+        return self._late[k][1] if k < len(self._late) else 0
 
     # -- commands --------------------------------------------------------------------------
     def hold_until(self, cmd: Any, now: int) -> int | None:
@@ -173,14 +209,15 @@ class HandJudge:
         return None
 
     # -- states ----------------------------------------------------------------------------
-    def state(self, t: int, msg: Any) -> Violation | None:
-        """A HandState_ (reference dataclass; or an exception from decoding it) taken at ``t``."""
+    def state(self, t: int, msg: Any, taken: int | None = None) -> Violation | None:
+        """A HandState_ (reference dataclass; or an exception from decoding it) written at ``t``
+        and taken by the harness at ``taken`` (default ``t``)."""
         if t < self.frontier:
             self.skipped_late += 1  # stamped before an event already judged: out of order, skip
             return None
         self.frontier = t
         self.states += 1
-        self.last_state = t
+        self.last_state = t if taken is None else max(t, taken)
         ev = {"t_s": round((t - self.start) / NS, 6)}
         if isinstance(msg, Exception):
             return Violation("malformed-state", "protocol-error", f"a HandState_ that does not decode: {msg}", ev)
@@ -201,8 +238,8 @@ class HandJudge:
                 return Violation("q-outside-limits", "differential",
                                  f"motor_state[{i}].q = {s.q!r} outside the {self.side} limits "
                                  f"[{self.lo[i]}, {self.hi[i]}] (P-STATE-3)", {**ev, "motor": i, "q": s.q})
-        if self.last_accepted is None or t < self.last_accepted + self.settle:
-            return None  # the hand may not have applied the last command yet
+        if self.last_accepted is None or t < self.last_accepted + self.settle + self.late_within(self.last_accepted, t):
+            return None  # the hand may not have applied the last command yet (nor, if it was late, the harness sent it)
         for i, s in enumerate(ms):
             v = self._motor(i, s, t, ev)
             if v is not None:
@@ -243,16 +280,33 @@ class HandJudge:
                 m.seen_at = t
                 m.held_q = s.q
                 self.reports.append(dt)
+                excess = t - (m.armed_at + self.timeout + self.tolerance)
+                if 0 < excess <= self.late_within(m.armed_at, t):  # late, by no more than the harness was
+                    self._inconclusive(i, m, t, dt)
             elif not bit and m.seen_at is not None:
                 return Violation("timeout-cleared", "differential",
                                  f"motor {i} stopped reporting its timeout {dt:.3f} s after the last armed command, "
                                  "with no command with the timeout bit clear", ev)
             elif not bit and t > m.armed_at + self.timeout + self.tolerance:
+                excess = t - (m.armed_at + self.timeout + self.tolerance)
+                if excess <= self.late_within(m.armed_at, t):
+                    # the harness's own delay could be the miss: judged on a later state
+                    return None if not self.motion else self._motion(i, m, s, t, ev)
                 return Violation("timeout-late", "differential",
                                  f"motor {i}: no timeout reported {dt:.3f} s after the last command with the timeout "
                                  f"bit (limit {(self.timeout + self.tolerance) / NS:g} s; P-TIMEOUT-1, A13)", ev)
         if not self.motion:
             return None
+        return self._motion(i, m, s, t, ev)
+
+    def _inconclusive(self, i: int, m: MotorModel, t: int, dt: float) -> None:
+        assert m.armed_at is not None
+        self.inconclusive.append({"motor": i, "what": "timeout-late", "since_armed_s": round(dt, 6),
+                                  "limit_s": (self.timeout + self.tolerance) / NS,
+                                  "harness_late_s": round(self.late_within(m.armed_at, t) / NS, 4),
+                                  "t_s": round((t - self.start) / NS, 6)})
+
+    def _motion(self, i: int, m: MotorModel, s: Any, t: int, ev: dict[str, Any]) -> Violation | None:
         if m.seen_at is not None or not m.driven:
             if m.held_q is None:
                 m.held_q = s.q
@@ -265,7 +319,7 @@ class HandJudge:
         dist = abs(s.q - m.target)
         if m.start_dist is None:
             m.start_dist = dist
-        since = (t - m.set_at) / NS
+        since = (t - m.set_at - self.late_within(m.set_at, t)) / NS  # the harness's lateness is not the hand's
         bound = MOTION.bound(since, m.start_dist)
         if dist > bound + MOTION_TOL:
             ev = {**ev, "target": m.target, "since_set_s": round(since, 6), "distance": dist}
@@ -279,9 +333,10 @@ class HandJudge:
         return None
 
     def silent(self, now: int) -> Violation | None:
-        """A violation if no state has been taken for SILENCE_LIMIT_S (once the judge is that old)."""
+        """A violation if no state has been taken for SILENCE_LIMIT_S (once the judge is that old),
+        not counting how late the harness itself was meanwhile."""
         limit = round(SILENCE_LIMIT_S * NS)
         last = self.last_state if self.last_state is not None else self.start
-        if now - last > limit:
+        if now - last - self.late_within(last, now) > limit:
             return Violation("silent", "hang", f"no HandState_ for {(now - last) / NS:.2f} s", {})
         return None

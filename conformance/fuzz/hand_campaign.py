@@ -121,6 +121,8 @@ class HandCampaign:
                 self.behaviours.add(s.get("why", s["do"]))
             if t.judge.reports:
                 self.behaviours.add("timeout-reported")
+            if t.judge.inconclusive:  # the harness too late to judge a timeout: never a finding
+                self.behaviours.add("timeout-inconclusive")
             self.camp.progress.show(t.step_count, time.monotonic() - self.camp._t0, len(self.camp.findings),
                                     len(self.behaviours), self.camp._budget_text())
         return over

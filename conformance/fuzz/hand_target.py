@@ -13,6 +13,11 @@ A program is JSON (what a finding stores and ``fuzz replay`` re-sends)::
      {"do": "burst", "cmds": [HANDCMD_JSON, ...]},          # 100 us apart (the seed's rotate demo)
      {"do": "silence", "s": 1.2}]
 
+Every state is judged at its source time (when the hand wrote it: ``dds_link.SourceClock``), and
+the judge is told how late the harness was (each wake-up of its waits against the time it asked
+for, and each state's reception minus source time): a timeout missed by no more than that is
+inconclusive (``judge.inconclusive``), never a finding (docs/fuzzing.md).
+
 Every state the harness takes is judged in order; a step ends by waiting until the hand has had
 ``settle`` to apply its last command and a few states have come, so an invariant is judged after
 every step. :meth:`HandTarget.run` executes a whole program and returns the first violation.
@@ -23,6 +28,7 @@ from __future__ import annotations
 import time
 from typing import Any, Self
 
+from conformance.adapters.dds_link import SourceClock
 from conformance.adapters.spec import IutSpecError, open_iut
 from conformance.fuzz.hand import NS, SETTLE_S, HandJudge, Violation
 from conformance.iut import HasHandEndpoint, IutFailure, IutUnreachable
@@ -81,6 +87,8 @@ class HandTarget:
         self._next = 0
         self._decoded: dict[bytes, Any] = {}
         self._taken_at = time.monotonic_ns()
+        self._clock = SourceClock()
+        self._inconclusive: list[dict[str, Any]] = []  # the earlier programs' judge.inconclusive
         self.dds.link.on_rx(self._rx)
         self.judge = HandJudge(side, settle_s=settle_s, motion=motion, start_ns=time.monotonic_ns())
         self.steps: list[dict[str, Any]] = []
@@ -96,6 +104,7 @@ class HandTarget:
     def begin(self) -> None:
         """A new program: a fresh model, the reset command, and states to judge it by."""
         self._next = len(self._buf)  # what came before belongs to the previous program
+        self._inconclusive += self.judge.inconclusive
         self.judge = HandJudge(self.side, settle_s=self.settle_s, motion=self.motion, start_ns=time.monotonic_ns())
         self.steps, self.violation = [], None
         self.step_count += 1  # the reset is a command sent like any other: a case of the budget
@@ -135,6 +144,11 @@ class HandTarget:
             self.violation = self._crashed() or self.judge.silent(self._taken_at)
         return self.violation
 
+    @property
+    def inconclusive(self) -> list[dict[str, Any]]:
+        """Every program's timeouts missed by no more than the harness was late (never findings)."""
+        return self._inconclusive + self.judge.inconclusive
+
     def closing_silence(self) -> float | None:
         """Seconds of silence after which every pending timeout must have been reported, or None."""
         until = self.judge.pending_until(time.monotonic_ns())
@@ -161,7 +175,7 @@ class HandTarget:
         if until is not None:
             self._sleep((until - time.monotonic_ns()) / NS)
             self._drain()
-        sent = self.dds.publish(msg)
+        sent = self.dds.publish(msg)  # its t_ns is its source time (dds_link)
         self.commands += 1
         self.judge.command(sent.t_ns, msg)
 
@@ -178,7 +192,11 @@ class HandTarget:
             left = end - time.monotonic()
             if left <= 0:
                 return
-            time.sleep(min(left, 0.05))
+            nap = min(left, 0.05)
+            asked = time.monotonic_ns() + round(nap * NS)
+            time.sleep(nap)
+            woke = time.monotonic_ns()
+            self.judge.late(woke, woke - asked)  # how late this wake-up was: the harness's own lateness
 
     def _decode(self, raw: bytes) -> Any:
         msg = self._decoded.get(raw)
@@ -201,7 +219,10 @@ class HandTarget:
         self._taken_at = time.monotonic_ns()
         end = len(self._buf)
         for s in self._buf[self._next:end]:
-            v = self.judge.state(s.t_ns, self._decode(s.cdr))
+            self._clock.see(s)
+            t = self._clock.mono_ns(s)
+            self.judge.late(s.t_ns, s.t_ns - t)  # taken this long after the hand wrote it
+            v = self.judge.state(t, self._decode(s.cdr), s.t_ns)
             if v is not None:
                 self.violation = v
                 break

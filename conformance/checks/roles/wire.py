@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 from conformance.checks.base import CheckContext, observation_check
-from conformance.checks.observation import Observation, ObservationVerdict, WireFrame
+from conformance.checks.observation import Observation, ObservationVerdict, WireFrame, harness_lateness
 from conformance.codec.layout import FIELD_BY_NAME
 from conformance.codec.mode import RisMode
 
@@ -142,8 +142,9 @@ def valid_commands_actuate(obs: Observation, ctx: CheckContext) -> ObservationVe
     if not checked:
         return ObservationVerdict("skipped", f"no planned command is actuated under profile {ctx.profile.name}")
     m: dict[str, Any] = {"commands": checked}
-    if latencies:
+    if latencies:  # from the command's write to the read that returned its last frame: the harness's lateness beside
         m["max_latency_s"] = max(latencies)
+        m.update(harness_lateness(obs, *obs.window))
     return ObservationVerdict("passed", f"{checked} command{'' if checked == 1 else 's'} gave the reference's frames, "
                               "in motor order", measurements=m)
 
