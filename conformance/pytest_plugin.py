@@ -7,7 +7,9 @@ Items are named ``dex3::CHECK-ID`` (node id ``dex3-conformance::CHECK-ID``) and 
 markers ``dex3_<role>`` and ``dex3_<level>``. A failing verdict fails the item with the check's
 report (input, expected, got, replay command); ``skipped`` skips it with the reason, except
 a MUST check skipped for want of the harness's own data (no golden vector file: an incomplete
-installation), which fails; ``acceptable`` passes. Without ``--dex3-iut`` the plugin adds nothing. Each pytest process
+installation), which fails; ``inconclusive`` (the harness too busy to judge a timing) skips
+with ``inconclusive: `` and the figures; ``acceptable`` passes. Without ``--dex3-iut`` the plugin
+adds nothing. Each pytest process
 (each xdist worker) opens the IUT once, on first use, and closes it at the end of the session.
 """
 
@@ -66,6 +68,8 @@ class CheckItem(pytest.Item):
             raise Dex3Failure(f"INCOMPLETE INSTALLATION {self.spec.id} [MUST]: {result.missing}")
         if result.verdict.value == "skipped":
             pytest.skip(result.message)
+        if result.verdict.value == "inconclusive":  # too busy to judge, even on the repeat: no failure, no pass
+            pytest.skip(f"inconclusive: {result.message}")
         if result.failing:
             raise Dex3Failure(_describe(self.spec, result))
 
