@@ -106,15 +106,15 @@ def _fuzz_late_hand() -> object:
 
 @pytest.mark.dds
 def test_a_paused_harness_never_fails_a_correct_hand_and_a_late_hand_still_fails(monkeypatch) -> None:
-    """20 paused runs (4 harness processes of 5 runs each, at once), then, on a harness nobody
+    """20 paused runs (5 harness processes of 4 runs each, at once), then, on a harness nobody
     pauses, the late hand judged by the suite and by the hand fuzzer (at once). Costs 35-50 s on
     this 2-core machine under the load of five other test runs (load average 13-17), most of it
     the 20 runs' real time (each observes the 2.5 s of plan hand-timeout)."""
     from concurrent.futures import ThreadPoolExecutor
 
     monkeypatch.setenv("PYTHONPATH", str(ROOT))  # the hand fixture is launched as a program
-    with ThreadPoolExecutor(4) as pool:
-        paused = [pool.submit(_harness, _servo(), 5, True) for _ in range(4)]
+    with ThreadPoolExecutor(5) as pool:
+        paused = [pool.submit(_harness, _servo(), 4, True) for _ in range(5)]
         runs = [r for f in paused for r in f.result()[0]]
         pauses = sum(f.result()[1] for f in paused)
         # then, the paused harnesses gone, the late hand: by the suite and by the hand fuzzer
