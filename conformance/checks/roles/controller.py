@@ -13,7 +13,7 @@ from typing import Any
 
 from conformance.checks import status6
 from conformance.checks.base import CheckContext, observation_check
-from conformance.checks.observation import Observation, ObservationVerdict, Sample
+from conformance.checks.observation import Observation, ObservationVerdict, Sample, harness_lateness
 from conformance.checks.roles.common import (
     by_topic,
     finite,
@@ -235,4 +235,4 @@ def cmd_rate(obs: Observation, ctx: CheckContext) -> ObservationVerdict:
     timing = ctx.params.get("timing", {})
     return judge_rate(mine or cmds, "command", float(timing.get("min_cmd_rate_hz", 0.5)),
                       float(timing.get("rate_tolerance", 0.1)), obs.window[1] - obs.window[0], {"topic": topic},
-                      silence_diagnosis(obs))
+                      silence_diagnosis(obs), late=harness_lateness(obs, *obs.window))

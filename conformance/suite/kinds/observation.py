@@ -9,7 +9,12 @@ the worse of the two verdicts, the message ``left: ...; right: ...``, the measur
 (``{"hands": {"left": {...}, "right": {...}}}``) and the failure (with its evidence) of the worse
 hand, whose side its ``input`` names. TYPE-001/002 judge the endpoints, not a hand's commands: they
 judge the whole observation once. One result per check keeps every report's ids, counts and
-MUST verdicts those of the catalogue (docs/suite.md)."""
+MUST verdicts those of the catalogue (docs/suite.md).
+
+A check ``inconclusive`` on the observation (a timing the harness was too busy to judge:
+docs/suite.md) is judged once more on a fresh run of its plan; what it says then is its verdict,
+with the first attempt's figures under ``measurements["first_attempt"]``. The other checks of the
+plan keep the first observation."""
 
 from __future__ import annotations
 
@@ -73,11 +78,9 @@ class ObservationKind:
                 details["plans"].append(plan_name)
             details["affects"].append(spec.id)
             return CheckResult(spec.id, Verdict(obs.verdict), f"observation {plan_name!r}: {obs}", details=details)
-        side = self.settings.side
-        if side == BOTH and spec.area != "TYPE":
-            side, v = self._per_hand(spec.id, obs)
-        else:
-            v = observation_impl(spec.id)(obs, self.ctx)
+        side, v = self._judge(spec, obs)
+        if v.verdict == Verdict.INCONCLUSIVE.value:
+            side, v, obs = self._repeat(spec, plan_name, v, obs)
         verdict = Verdict(v.verdict)
         failure = None
         if verdict.failing:
@@ -88,6 +91,12 @@ class ObservationKind:
         return CheckResult(spec.id, verdict, v.detail, failed_cases=int(verdict.failing), failure=failure,
                            measurements=v.measurements, duration_s=time.perf_counter() - t0,
                            details=v.evidence if verdict in _STRUCTURED else None)
+
+    def _judge(self, spec: CheckSpec, obs: Any) -> tuple[str, ObservationVerdict]:
+        """(the side named in a failure, the verdict) of ``spec`` on ``obs``: per hand for ``side=both``."""
+        if self.settings.side == BOTH and spec.area != "TYPE":
+            return self._per_hand(spec.id, obs)
+        return self.settings.side, observation_impl(spec.id)(obs, self.ctx)
 
     def _per_hand(self, check_id: str, obs: Any) -> tuple[str, ObservationVerdict]:
         """(the worse hand, the one verdict for both) of a ``side=both`` observation (module doc)."""
@@ -100,3 +109,23 @@ class ObservationKind:
         detail = "; ".join(f"{hand}: {judged[hand].detail}" for hand in SIDES)
         return worst, ObservationVerdict(w.verdict, detail, f"{worst}: {w.diagnosis}" if w.diagnosis else None,
                                          {"hands": {hand: judged[hand].measurements for hand in SIDES}}, w.evidence)
+
+    def _repeat(self, spec: CheckSpec, plan_name: str, first: ObservationVerdict,
+                obs: Any) -> tuple[str, ObservationVerdict, Any]:
+        """``spec`` judged on a second run of its plan, its first (inconclusive) figures kept; a
+        second run the IUT fails keeps the first verdict, with why the repeat could not judge."""
+        hardware = bool(getattr(self.iut, "allow_hardware", False))
+        plan = plan_for(plan_name, self.settings.side, hardware=hardware)
+        try:
+            if plan.before_repeat:
+                self.iut.observe(plan_for(plan.before_repeat, self.settings.side, hardware=hardware))
+            again = self.iut.observe(plan)
+        except IutUnreachable:
+            raise
+        except IutFailure as exc:
+            return (self.settings.side, replace(first, detail=f"{first.detail} (the repeat failed: {exc.verdict}: "
+                                                f"{exc})"), obs)
+        side, v = self._judge(spec, again)
+        said = "still inconclusive" if v.verdict == Verdict.INCONCLUSIVE.value else "judged"
+        return side, replace(v, detail=f"{v.detail} (repeated once, {said}; the first attempt was inconclusive)",
+                             measurements={**v.measurements, "first_attempt": first.measurements}), again
