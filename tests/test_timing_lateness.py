@@ -142,15 +142,17 @@ def test_a_paused_harness_never_fails_a_correct_hand_and_a_late_hand_still_fails
 # -- the verdict, pure: judged, ranked, repeated, reported -------------------------------------------
 def _timeout_obs(latency: float, wakes: tuple = (), rx_late: float = 0.0):
     """A hand-timeout observation whose hand reports its timeout ``latency`` s after the last
-    command; ``wakes``: the harness's late wake-ups; ``rx_late``: every state taken that late."""
+    command; ``wakes``: the harness's late wake-ups, (when, how late), ``when`` counted from the
+    last command (the plan's shape is not this test's); ``rx_late``: every state taken that late."""
     from conformance.checks.observation import Observation, Sample, plan_for
     from conformance.hand.model import state_topics
 
     p = plan_for("hand-timeout", "left")
     t_last = max(c.at_s for c in p.commands)
+    wakes = [(t_last + t, late) for t, late in wakes]
     sent = [Sample(c.at_s, p.cmd_topic, c.msg, "harness") for c in p.commands]
     got = []
-    for k in range(250):
+    for k in range(int(p.duration_s * 100)):
         t = k / 100 + 0.005
         fired = t > t_last + latency
         got.append(Sample(t, state_topics("left")[0],
@@ -171,11 +173,11 @@ def _judge(obs):
 @pytest.mark.parametrize(("latency", "wakes", "rx_late", "expected"), [
     (1.0, (), 0.0, "passed"),
     (1.4, (), 0.0, "failed"),  # an idle harness: 150 ms past the limit is the hand's
-    (1.4, ((1.9, 0.3),), 0.0, "inconclusive"),  # the harness's loop woke 300 ms late meanwhile
-    (1.4, ((0.3, 0.3),), 0.0, "failed"),  # ... but before the window: no excuse
+    (1.4, ((1.41, 0.3),), 0.0, "inconclusive"),  # the harness's loop woke 300 ms late meanwhile
+    (1.4, ((-0.19, 0.3),), 0.0, "failed"),  # ... but before the window: no excuse
     (1.4, (), 0.2, "inconclusive"),  # every state taken 200 ms after it was written
-    (1.6, ((1.9, 0.3),), 0.0, "failed"),  # 350 ms past the limit: more than the harness was late
-    (0.5, ((1.0, 0.3),), 0.0, "failed"),  # early is never the harness's lateness
+    (1.6, ((1.41, 0.3),), 0.0, "failed"),  # 350 ms past the limit: more than the harness was late
+    (0.5, ((0.51, 0.3),), 0.0, "failed"),  # early is never the harness's lateness
 ])
 def test_a_late_report_is_inconclusive_only_within_the_harness_lateness(latency, wakes, rx_late, expected) -> None:
     v = _judge(_timeout_obs(latency, wakes, rx_late))
@@ -207,7 +209,7 @@ class _Hand:
         self.plans.append(plan.name)
         if plan.name != "hand-timeout":
             return _timeout_obs(1.0)
-        return _timeout_obs(self.latencies.pop(0), ((1.9, 0.3),))
+        return _timeout_obs(self.latencies.pop(0), ((1.41, 0.3),))
 
 
 def _report(hand: _Hand):
