@@ -263,3 +263,42 @@ def test_a_link_writes_the_legacy_layout_only_to_legacy_readers_and_its_writer_r
                 pytest.fail(f"Cyclone's writer took {what}")
     finally:
         link.close()
+
+
+def test_a_launched_driver_that_finished_before_the_harness_looked_is_judged_on_its_whole_run(c_build):
+    """A starved harness (a loaded CI runner) may get round to discovery only after a short driver
+    has matched, sent all its commands and exited cleanly: here the harness waits for that exit
+    before it observes. Its run was recorded from the launch and its endpoints are remembered, so
+    it is judged as if the harness had been on time: not 'unreachable', not 'crashed', not silence."""
+    from conformance.checks.registry import observation_impl
+    from conformance.suite.results import RunSettings
+
+    launch = f"{c_build / 'dds_peer'} controller --domain {{domain}} --side {{side}} --count 20 --rate 100 --quiet"
+    with open_iut(f"dds:role=controller,side=left,domain={free_domain()},launch={launch}") as iut:
+        peer = iut.peer
+        deadline = time.monotonic() + WAIT_S
+        while peer.exited() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert peer.exited() == 0, peer.output_tail()
+        obs = iut.observe(plan_for("controller", "left"))
+    assert len([s for s in obs.from_iut() if s.topic == "rt/dex3/left/cmd"]) == 20
+    ctx = RunSettings(side="left").context()
+    verdicts = {c.id: observation_impl(c.id)(obs, ctx).verdict for c in select(roles=["controller"])}
+    assert verdicts["TYPE-001"] == "passed" and verdicts["CMD-001"] == "passed", verdicts
+
+
+def test_a_launched_hand_that_left_before_the_harness_looked_crashed_it_was_not_unreachable(c_build):
+    """The same starved harness in role hand: the hand matched and exited before discovery's
+    first poll. DDS saw it (the link's builtin readers remember it), so it is a crash (a verdict),
+    not an IUT that never came (exit 3)."""
+    from conformance.iut import IutCrashed
+
+    launch = f"{c_build / 'dds_peer'} hand --domain {{domain}} --side {{side}} --quiet --lifetime 0.5"
+    with open_iut(f"dds:role=hand,side=left,domain={free_domain()},launch={launch}") as iut:
+        peer = iut.peer
+        deadline = time.monotonic() + WAIT_S
+        while peer.exited() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert peer.exited() == 0, peer.output_tail()
+        with pytest.raises(IutCrashed, match="after its endpoints were discovered"):
+            iut.discover(timeout=WAIT_S)

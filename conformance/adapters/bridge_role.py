@@ -125,7 +125,9 @@ class BridgeIut(LaunchesPeer):
         if rc is None:
             return
         assert self._peer is not None
-        raise exited_error(self.label, self._peer, self._seen)
+        # what DDS saw, not only what a poll noticed: a starved harness may poll after the bridge left
+        seen = self._seen or (self.link is not None and self.link.reached())
+        raise exited_error(self.label, self._peer, seen)
 
     def discover(self, timeout: float | None = None) -> Any:
         """Wait (bounded) until the bridge's HandCmd_ reader has matched the harness's writer."""

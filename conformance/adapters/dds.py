@@ -152,6 +152,11 @@ class DdsIut(LaunchesPeer):
         self._sim = simulated_hand(self.link, t, sim_rate, time_constant, press_sensors)
 
     def _launch(self, cmd: str, env: dict[str, str] | None, cwd: str | None) -> None:
+        if self.target.role == "controller":
+            # a driver's run is recorded from its launch: a short driver may match, send all its
+            # commands and exit before a starved harness gets round to discovery (or before
+            # enough of them fell in the window); the first observation then judges its whole run
+            self.link.start_recording()
         self._launch_peer(cmd, env, cwd, prefix="dex3-dds-", cmd_topic=self.cmd_topic,
                           state_topic=self.target.state_topics[0])
 
@@ -180,9 +185,11 @@ class DdsIut(LaunchesPeer):
         return (f.kind == "reader" and f.topic == self.cmd_topic) or (
             f.kind == "writer" and f.topic in self.target.state_topics)
 
-    def findings(self) -> list[TypeFinding]:
-        """A finding for every endpoint the IUT announces now on the role's topics."""
-        return judge_announced(self.link.announced(), self._expected(), self._name_differences)
+    def findings(self, *, include_gone: bool = False) -> list[TypeFinding]:
+        """A finding for every endpoint the IUT announces now on the role's topics (``include_gone``:
+        and every one it announced since the harness's participant was created)."""
+        return judge_announced(self.link.announced(include_gone=include_gone), self._expected(),
+                               self._name_differences)
 
     def _name_differences(self, complete: str, kind: str) -> tuple[str, ...] | None:
         """Which names differ in the peer's type objects (type lookup, once per identifier)."""
@@ -213,7 +220,20 @@ class DdsIut(LaunchesPeer):
         if rc is None or (rc == 0 and not discovering):
             return
         assert self._peer is not None
-        raise exited_error(self.label, self._peer, self._seen)
+        # what DDS saw, not only what a poll noticed: a starved harness may poll after the IUT left
+        raise exited_error(self.label, self._peer, self._seen or self.link.reached())
+
+    def _finished_run(self) -> list[MatchedEndpoint] | None:
+        """Role controller, a launched driver that exited cleanly after it was reached and sent
+        commands recorded since its launch: its command writers as discovery announced them (the
+        endpoints the harness would have matched had it looked in time); else None."""
+        if self.target.role != "controller" or self._peer is None or self._peer.exited() != 0:
+            return None
+        sent_on = {s.topic for s in self.link.recorded() if s.direction == "rx" and s.layout == "current"}
+        writers = [MatchedEndpoint(a.topic_name, "writer", a.participant_key, a.type_name, "current")
+                   for a in self.link.announced(include_gone=True)
+                   if a.kind == "publication" and a.topic_name in sent_on and a.topic_name in self.cmd_topics]
+        return writers or None
 
     def discover(self, timeout: float | None = None) -> Discovery:
         """Wait (bounded) until the IUT's endpoints for the role are matched; see the module doc."""
@@ -226,9 +246,11 @@ class DdsIut(LaunchesPeer):
         first_stray: float | None = (start - _STRAY_SETTLE_S if prev is not None and prev.stray_state_topics
                                      and not prev.state_topics_used else None)
         while True:
-            self._check_peer(discovering=True)
-            matched = self.link.matched()
-            findings = self.findings()
+            finished = self._finished_run()
+            if finished is None:
+                self._check_peer(discovering=True)
+            matched = finished or self.link.matched()
+            findings = self.findings(include_gone=finished is not None)
             self._seen = self._seen or bool(matched or findings)
             ok, states = self._needed(matched)
             # Once the endpoints the role needs are matched, the observation runs and a wrong type

@@ -52,6 +52,7 @@ from cyclonedds.topic import Topic
 from conformance.adapters.capture import CaptureWriter
 from conformance.adapters.dds_domain import DomainLease, acquire_domain
 from conformance.idl import legacy
+from conformance.idl.discovery import Announcements
 from conformance.idl.types import HandCmd_, HandState_
 
 Kind = Literal["HandCmd_", "HandState_"]
@@ -134,6 +135,9 @@ class DdsLink:
             self._lease.release()
             raise
         self.guid: uuid.UUID = self.participant.guid
+        # created with the participant, before any peer is launched: every endpoint a peer
+        # announces is remembered, even one gone before the harness got round to asking
+        self._announcements = Announcements(self.participant)
         self._capture = capture
         self._topics: dict[tuple[str, type], Topic] = {}
         self._readers: list[tuple[DataReader, str, Kind, Layout]] = []
@@ -141,6 +145,7 @@ class DdsLink:
         self._legacy_writers: dict[str, tuple[DataWriter, Kind]] = {}
         self._callbacks: list[Callable[[DdsSample], None]] = []
         self._recording: list[DdsSample] | None = None
+        self.recording_started_s: float | None = None  # time.monotonic() when the recording began
         self._rec_lock = threading.Lock()
         self._waitset = WaitSet(self.participant)
         self._guard = GuardCondition(self.participant)
@@ -254,16 +259,24 @@ class DdsLink:
                     if len(got) < _TAKE_BATCH:
                         break
 
-    def start_recording(self) -> None:
-        """From now on, append every sample sent or received to the recording."""
+    def start_recording(self) -> list[DdsSample]:
+        """From now on, append every sample sent or received to a new recording; returns what a
+        recording already running held (it ends here, atomically: no sample falls between)."""
         with self._rec_lock:
-            self._recording = []
+            before, self._recording = self._recording or [], []
+            self.recording_started_s = time.monotonic()
+        return before
 
     def recorded_rx(self) -> int:
         """How many received samples of the reference layout the recording holds so far."""
         with self._rec_lock:
             rec = self._recording or []
             return sum(1 for s in rec if s.direction == "rx" and s.layout == "current")
+
+    def recorded(self) -> list[DdsSample]:
+        """A copy of the samples recorded so far (empty when not recording)."""
+        with self._rec_lock:
+            return list(self._recording or [])
 
     def stop_recording(self) -> list[DdsSample]:
         """The samples recorded since :meth:`start_recording`, in the order they were seen."""
@@ -287,14 +300,18 @@ class DdsLink:
                     out.append(MatchedEndpoint(topic, "reader", ep.participant_key, ep.type_name, "current"))
         return out
 
-    def announced(self, timeout: float = 0.0, min_count: int = 1) -> list[Any]:
-        """Remote endpoints discovery knows on this link's topics (``discovery.AnnouncedType``)."""
-        from conformance.idl.discovery import announced_types
-
+    def announced(self, *, include_gone: bool = False) -> list[Any]:
+        """Remote endpoints discovery knows on this link's topics (``discovery.AnnouncedType``);
+        ``include_gone``: also those that left since the link was created."""
         topics = set(self.reader_topics) | set(self._writers)
-        found = announced_types(self.participant, None, exclude_participant=self.guid, timeout=timeout,
-                                min_count=min_count)
+        found = self._announcements.snapshot(exclude_participant=self.guid, include_gone=include_gone)
         return [a for a in found if a.topic_name in topics]
+
+    def reached(self) -> bool:
+        """Whether a remote peer ever announced an endpoint on this link's topics or sent it a
+        sample: what DDS itself saw, however late the caller asks (a peer may have come, run and
+        gone while the harness was starved of CPU)."""
+        return self.rx_count > 0 or bool(self.announced(include_gone=True))
 
     # -- end ---------------------------------------------------------------------------------
     def close(self) -> None:
@@ -308,6 +325,7 @@ class DdsLink:
             pass
         if self._thread is not None:
             self._thread.join(timeout=2.0)
+        self._announcements.close()
         self.participant.__del__()  # dds_delete: the participant and all its endpoints, now
         lease, self._lease = self._lease, None
         lease.release()

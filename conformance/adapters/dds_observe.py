@@ -143,7 +143,8 @@ def run_plan(iut: ObservedIut, plan: Any, disc: Discovery) -> Any:
     commands = [(c.at_s, hand_cmd_from_json(c.msg)) for c in plan.commands] if plan.commands else []
     if commands and iut.target.role != "hand":
         raise ValueError("only the harness as controller (IUT role hand) sends planned commands")
-    iut.link.start_recording()
+    since_launch = iut.link.recording_started_s  # a launched driver's recording (role controller), if any
+    before = iut.link.start_recording()
     t0 = time.monotonic()
     try:
         for at_s, cmd in commands:
@@ -157,6 +158,11 @@ def run_plan(iut: ObservedIut, plan: Any, disc: Discovery) -> Any:
         t1 = time.monotonic()
     finally:
         recorded = iut.link.stop_recording()
+    if before and since_launch is not None and iut.peer is not None and iut.peer.exited() == 0 \
+            and sum(1 for s in recorded if s.direction == "rx" and s.layout == "current") < plan.min_iut_samples:
+        # the driver finished before enough of its run fell in the window (a starved harness
+        # discovered it late, or after it exited): it is judged on its whole run, from its launch
+        recorded, t0 = before + recorded, since_launch
     time.sleep(_LINGER_S)
     legacy = legacy_evidence(recorded)
     if legacy:

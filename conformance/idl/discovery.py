@@ -14,7 +14,10 @@ by libddsc 0.10 and 11 with the same signatures.
 Callers may rely on: ``announced_types`` returns one ``AnnouncedType`` per alive endpoint
 (local ones included, flagged by participant), identifiers in the hex form of
 ``conformance.idl.typeids`` (``None`` when the peer announced no type information, e.g. a C peer
-built with ``idlc -t``); it waits at most ``timeout`` seconds. This module does I/O (DDS).
+built with ``idlc -t``); it waits at most ``timeout`` seconds. :class:`Announcements` keeps its
+builtin readers for the life of a participant, so it also remembers the endpoints that have gone
+since it was created (a peer that announced, ran and exited before anyone asked): a reader
+created after an endpoint left never sees it. This module does I/O (DDS).
 """
 
 from __future__ import annotations
@@ -126,18 +129,19 @@ def _typeid_hex(lib: _Lib, typeid: int | None) -> str | None:
         lib.dds_free(buf)
 
 
-def _snapshot(lib: _Lib, reader: BuiltinDataReader, kind: Kind) -> list[AnnouncedType]:
+def _snapshot(lib: _Lib, reader: BuiltinDataReader, kind: Kind, include_gone: bool = False) -> list[AnnouncedType]:
     out: list[AnnouncedType] = []
     samples = (ct.c_void_p * _BATCH)()
     infos = (dds_c_t.sample_info * _BATCH)()
-    # dds_read (not take): later snapshots still see endpoints already reported.
+    # dds_read (not take): later snapshots still see endpoints already reported, and a disposed
+    # endpoint keeps its last announcement in this reader's history
     n = lib.dds_read(reader._ref, samples, infos, _BATCH, _BATCH)
     if n < 0:
         raise RuntimeError(f"dds_read on the {kind} builtin reader failed: {n}")
     try:
         for i in range(n):
-            # Only alive endpoints with data; disposed ones are the peers that left.
-            if not infos[i].valid_data or infos[i].instance_state != _IST_ALIVE:
+            # Only endpoints with data; disposed ones are the peers that left (kept if asked for).
+            if not infos[i].valid_data or (infos[i].instance_state != _IST_ALIVE and not include_gone):
                 continue
             ep = ct.cast(samples[i], ct.POINTER(_Endpoint)).contents
             info = ct.c_void_p()
@@ -162,6 +166,31 @@ def _snapshot(lib: _Lib, reader: BuiltinDataReader, kind: Kind) -> list[Announce
     return out
 
 
+class Announcements:
+    """The builtin readers of one participant, kept open: :meth:`snapshot` sees the endpoints alive
+    now and, with ``include_gone``, those that left since this object was created. ``_BATCH``
+    endpoints of each kind at most (a Dex3 run has a handful)."""
+
+    def __init__(self, participant: DomainParticipant) -> None:
+        self._lib = _lib()
+        self._readers = {
+            "publication": BuiltinDataReader(participant, BuiltinTopicDcpsPublication),
+            "subscription": BuiltinDataReader(participant, BuiltinTopicDcpsSubscription),
+        }
+
+    def snapshot(self, topic_name: str | None = None, *, kinds: tuple[Kind, ...] = ("publication", "subscription"),
+                 exclude_participant: uuid.UUID | None = None, include_gone: bool = False) -> list[AnnouncedType]:
+        """The endpoints known now (see :func:`announced_types` for the filters)."""
+        return [a for kind in kinds for a in _snapshot(self._lib, self._readers[kind], kind, include_gone)
+                if (topic_name is None or a.topic_name == topic_name)
+                and (exclude_participant is None or a.participant_key != exclude_participant)]
+
+    def close(self) -> None:
+        for r in self._readers.values():
+            # Entity.__del__ is cyclonedds-python's dds_delete (idempotent); do it now, not at GC.
+            r.__del__()
+
+
 def announced_types(
     participant: DomainParticipant,
     topic_name: str | None = None,
@@ -177,27 +206,16 @@ def announced_types(
     Polls until at least ``min_count`` matching endpoints are known or ``timeout`` seconds have
     passed, then returns what it has (possibly fewer, never waits longer).
     """
-    lib = _lib()
-    readers = {
-        "publication": BuiltinDataReader(participant, BuiltinTopicDcpsPublication),
-        "subscription": BuiltinDataReader(participant, BuiltinTopicDcpsSubscription),
-    }
+    readers = Announcements(participant)
     deadline = time.monotonic() + timeout
-    found: list[AnnouncedType] = []
     try:
         while True:
-            found = [
-                a for kind in kinds for a in _snapshot(lib, readers[kind], kind)
-                if (topic_name is None or a.topic_name == topic_name)
-                and (exclude_participant is None or a.participant_key != exclude_participant)
-            ]
+            found = readers.snapshot(topic_name, kinds=kinds, exclude_participant=exclude_participant)
             if len(found) >= min_count or time.monotonic() >= deadline:
                 return found
             time.sleep(min(_POLL_S, max(0.0, deadline - time.monotonic())))
     finally:
-        for r in readers.values():
-            # Entity.__del__ is cyclonedds-python's dds_delete (idempotent); do it now, not at GC.
-            r.__del__()
+        readers.close()
 
 
 def fetch_type_objects(participant: DomainParticipant, type_id_hex: str, timeout: float = 1.0) -> dict[str, object]:
