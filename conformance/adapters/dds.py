@@ -29,7 +29,10 @@ What callers may rely on:
   the reference type but nothing matches (incompatible QoS, e.g. a best-effort writer);
   :class:`~conformance.iut.IutCrashed` when a launched IUT exits after its endpoints were
   discovered; :class:`~conformance.iut.IutUnreachable` (exit 3) when it exits before any
-  appeared, or when nothing was ever announced ("silence", naming the likely causes); and
+  appeared, or when nothing was ever announced ("silence", naming the likely causes).
+  "Discovered" is what DDS saw (``DdsLink.reached``), however late the harness polled; a launched
+  driver that exited cleanly after sending commands is returned as discovered (its run was
+  recorded from its launch and is judged: ``run_plan``); and
   :class:`~conformance.iut.IutTimeout` ("silence") when an IUT discovered before is gone.
   Failures carry ``details`` (endpoints, identifiers, QoS) for the report.
 - :meth:`DdsIut.observe` takes an ``ObservationPlan`` and returns an ``Observation``
