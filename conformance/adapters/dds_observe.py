@@ -186,7 +186,8 @@ def run_plan(iut: ObservedIut, plan: Any, disc: Discovery) -> Any:
     if commands and iut.target.role != "hand":
         raise ValueError("only the harness as controller (IUT role hand) sends planned commands")
     wakes: list[tuple[float, float]] = []  # how late the harness's loop was (docs/suite.md, "Inconclusive")
-    iut.link.start_recording()
+    since_launch = iut.link.recording_started_s  # a launched driver's recording (role controller), if any
+    before = iut.link.start_recording()
     runq = runq_probe(iut.peer)
     t0 = time.monotonic()
     seen = iut.endpoints()  # as the window opens, too: a driver that exits in it leaves with its endpoints
@@ -204,6 +205,11 @@ def run_plan(iut: ObservedIut, plan: Any, disc: Discovery) -> Any:
     finally:
         recorded = iut.link.stop_recording()
     waited = runq()
+    if before and since_launch is not None and iut.peer is not None and iut.peer.exited() == 0 \
+            and sum(1 for s in recorded if s.direction == "rx" and s.layout == "current") < plan.min_iut_samples:
+        # the driver finished before enough of its run fell in the window (a starved harness
+        # discovered it late, or after it exited): it is judged on its whole run, from its launch
+        recorded, t0 = before + recorded, since_launch
     time.sleep(_LINGER_S)
     legacy = legacy_evidence(recorded)
     if legacy:
