@@ -68,10 +68,10 @@ CASES = {
     # the C hand echoes every command as its state (dds_peer.c), targets beyond the limits too; with a
     # 500-byte FragmentSize its 1428-byte states travel as DATA_FRAG, reassembled offline
     "c_hand": ("hand", "left", f"env CYCLONEDDS_URI={shlex.quote(_small_fragments())} {PEER} hand --domain {{domain}} "
-               "--side {side} --quiet --lifetime 20", None, {"STATE-002", "STATE-003", "STATE-005"}),
+               "--side {side} --quiet --lifetime 20", None, {"STATE-002", "STATE-003", "STATE-005", "STATE-008"}),
     # built from an IDL with MotorCmd_ q and dq swapped: its HandCmd_ reader is a type mismatch
     "c_hand_wrong_idl": ("hand", "left", f"{PEER.with_name('dds_peer_wrong')} hand --domain {{domain}} --side {{side}} "
-                         "--quiet --lifetime 10", None, {"TYPE-002", *(f"STATE-00{k}" for k in range(1, 8))}),
+                         "--quiet --lifetime 10", None, {"TYPE-002", *(f"STATE-00{k}" for k in range(1, 9))}),
     "driver_nan_target": ("controller", "left", _mutant("driver_nan_target"), None, {"CMD-003"}),
     "driver_mode_ids_shifted": ("controller", "left", _mutant("driver_mode_ids_shifted"), None, {"CMD-002"}),
     "hand_pressure_scaled": ("hand", "left", _mutant("hand_pressure_scaled"), ["STATE-004", "STATE-001"],
@@ -148,20 +148,29 @@ def recorded(tmp_path_factory: pytest.TempPathFactory, c_build: Path) -> dict[st
     return out
 
 
+# Checks offline judges on more of the run than live: a live check judges its own plan's
+# observation, a capture holds every plan's samples. The C echo hand answers the hand-timeout plan's
+# six-motor command (STATE-008's, one per rule of P-BRIDGE-2) with six motor states: offline
+# STATE-001 sees them, live STATE-001 judges the hand plan's states only (the next work on streaming
+# rules, issue 26, is where one rule should see one stream).
+OFFLINE_ONLY = {"c_hand": {"STATE-001"}}
+
+
 @pytest.mark.parametrize("name", list(CASES))
 def test_a_recorded_run_is_judged_offline_as_it_was_live(recorded, name):
     live_failing, live, pcap = recorded[name]
     want = CASES[name][4]
-    assert want == set(EXPECTED[name]["failing"]), "fixtures/captures/captures.toml says otherwise"
+    offline_want = want | OFFLINE_ONLY.get(name, set())
+    assert offline_want == set(EXPECTED[name]["failing"]), "fixtures/captures/captures.toml says otherwise"
     assert live_failing == want, f"the live run itself: {live_failing} (expected {want})"
     report = validate_traffic(read_pcap(pcap))
     offline_failing = {c.check for c in report.failures}
-    assert offline_failing == want, ([c.to_json() for c in report.failures], pcap.with_suffix(".log").read_text()[-500:])
+    assert offline_failing == offline_want, ([c.to_json() for c in report.failures], pcap.with_suffix(".log").read_text()[-500:])
     assert not report.problems, report.problems
     judged = {c.check for c in report.checks if c.verdict == "passed"}
     ran = {r["id"] for r in live["results"] if r["verdict"] == "passed"}
     # what passed live passes offline (STATE-005 needs the timeout plan's quiet end, there in full runs)
-    assert ran - judged <= {"STATE-005"}, (ran - judged, [c.to_json() for c in report.checks])
+    assert ran - judged <= {"STATE-005"} | OFFLINE_ONLY.get(name, set()), (ran - judged, [c.to_json() for c in report.checks])
     tr = read_pcap(pcap)
     for c in report.failures:  # the frame named is the failing sample's, or the mismatching endpoint's SEDP
         assert c.frame is not None and c.writer, c.to_json()
