@@ -69,7 +69,9 @@ def _stop_when(proc: subprocess.Popen[str], workdir: Path, done, within_s: float
         time.sleep(0.2)
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
+    # a hang guard: the verb stops HypoFuzz's group (SIGTERM, SIGKILL after 10 s each) and writes its
+    # summary; with two busy loops beside the suite that took over 60 s once (a fresh-clone run)
+    out, err = proc.communicate(timeout=180)
     assert proc.returncode in (0, 1), err[-3000:]
     return json.loads(out.strip().splitlines()[-1]), err
 
