@@ -265,6 +265,14 @@ def test_a_link_writes_the_legacy_layout_only_to_legacy_readers_and_its_writer_r
         link.close()
 
 
+def _wait_for_exit(peer) -> None:
+    """The starved harness: it looks only once the launched peer has run and exited cleanly."""
+    deadline = time.monotonic() + WAIT_S
+    while peer.exited() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert peer.exited() == 0, peer.output_tail()
+
+
 def test_a_launched_driver_that_finished_before_the_harness_looked_is_judged_on_its_whole_run(c_build):
     """A starved harness (a loaded CI runner) may get round to discovery only after a short driver
     has matched, sent all its commands and exited cleanly: here the harness waits for that exit
@@ -275,11 +283,7 @@ def test_a_launched_driver_that_finished_before_the_harness_looked_is_judged_on_
 
     launch = f"{c_build / 'dds_peer'} controller --domain {{domain}} --side {{side}} --count 20 --rate 100 --quiet"
     with open_iut(f"dds:role=controller,side=left,domain={free_domain()},launch={launch}") as iut:
-        peer = iut.peer
-        deadline = time.monotonic() + WAIT_S
-        while peer.exited() is None and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert peer.exited() == 0, peer.output_tail()
+        _wait_for_exit(iut.peer)
         obs = iut.observe(plan_for("controller", "left"))
     assert len([s for s in obs.from_iut() if s.topic == "rt/dex3/left/cmd"]) == 20
     ctx = RunSettings(side="left").context()
@@ -295,10 +299,6 @@ def test_a_launched_hand_that_left_before_the_harness_looked_crashed_it_was_not_
 
     launch = f"{c_build / 'dds_peer'} hand --domain {{domain}} --side {{side}} --quiet --lifetime 0.5"
     with open_iut(f"dds:role=hand,side=left,domain={free_domain()},launch={launch}") as iut:
-        peer = iut.peer
-        deadline = time.monotonic() + WAIT_S
-        while peer.exited() is None and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert peer.exited() == 0, peer.output_tail()
+        _wait_for_exit(iut.peer)
         with pytest.raises(IutCrashed, match="after its endpoints were discovered"):
             iut.discover(timeout=WAIT_S)
